@@ -1,0 +1,171 @@
+"""One validator for every matrix and scalar a user passes in.
+
+The checks are shared by :mod:`solvers` and :mod:`formctl` so that every
+message has the same form: it names the argument, says what was expected and
+what was received, e.g. ``"R must be symmetric positive definite (smallest
+eigenvalue -0.2)"``.  Symmetry is judged relative to the matrix norm, as in
+:func:`scipy.linalg.solve_discrete_are`, and symmetric results are returned
+symmetrised so that round-off never leaks into a factorisation.
+"""
+
+from __future__ import annotations
+
+import numbers
+from typing import Any
+
+import numpy as np
+
+from .exceptions import DefinitenessError, DimensionError, NonFiniteError
+
+__all__ = [
+    "as_array",
+    "as_matrix",
+    "as_positive_definite",
+    "as_positive_int",
+    "as_positive_scalar",
+    "as_psd",
+    "as_square",
+    "check_symmetric",
+]
+
+#: Relative tolerance for symmetry, ``||M - M^T|| <= SYM_RTOL * ||M||``.
+SYM_RTOL = 1e-10
+#: Relative tolerance for definiteness, eigenvalues are compared against
+#: ``-DEF_RTOL * ||M||`` (PSD) or ``DEF_RTOL * ||M||`` (PD).
+DEF_RTOL = 1e-12
+
+
+def _shape_text(shape: tuple[int | None, ...]) -> str:
+    return "(" + ", ".join("any" if s is None else str(s) for s in shape) + ("," if len(shape) == 1 else "") + ")"
+
+
+def as_array(
+    name: str,
+    value: Any,
+    *,
+    ndim: int | None = None,
+    shape: tuple[int | None, ...] | None = None,
+    finite: bool = True,
+) -> np.ndarray:
+    """Convert ``value`` to a float array and check its shape and finiteness.
+
+    Parameters
+    ----------
+    name : str
+        Argument name used in error messages.
+    value : array_like
+        Real numbers.
+    ndim : int, optional
+        Required number of dimensions.
+    shape : tuple of int or None, optional
+        Required shape; ``None`` entries match any length.
+    finite : bool, default True
+        Reject NaN and infinite entries.
+
+    Raises
+    ------
+    TypeError
+        If ``value`` is not real numeric data.
+    DimensionError
+        If the dimensions or shape differ from the requirement.
+    NonFiniteError
+        If ``finite`` and the array holds NaN or inf.
+    """
+    if isinstance(value, (str, bytes)):
+        raise TypeError(f"{name} must be a real numeric array, got {type(value).__name__}")
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(
+            f"{name} must be a real numeric array, got {type(value).__name__}"
+        ) from exc
+    if np.iscomplexobj(value):
+        raise TypeError(f"{name} must be real, got complex values")
+    if shape is not None:
+        ndim = len(shape)
+    if ndim is not None and arr.ndim != ndim:
+        expected = _shape_text(shape) if shape is not None else f"{ndim}-D"
+        raise DimensionError(f"{name} must have shape {expected}, got shape {arr.shape}")
+    if shape is not None and any(s is not None and s != a for s, a in zip(shape, arr.shape)):
+        raise DimensionError(
+            f"{name} must have shape {_shape_text(shape)}, got shape {arr.shape}"
+        )
+    if finite and not np.all(np.isfinite(arr)):
+        raise NonFiniteError(f"{name} must be finite, got NaN or inf entries")
+    return arr
+
+
+def as_matrix(name: str, value: Any, shape: tuple[int | None, int | None] | None = None) -> np.ndarray:
+    """A finite 2-D float array, optionally of a given shape."""
+    return as_array(name, value, ndim=2, shape=shape)
+
+
+def as_square(name: str, value: Any, n: int | None = None) -> np.ndarray:
+    """A finite square matrix of order ``n``; a scalar is promoted to 1x1."""
+    arr = as_array(name, value)
+    if arr.ndim == 0:
+        arr = arr.reshape(1, 1)
+    if arr.ndim != 2 or arr.shape[0] != arr.shape[1]:
+        raise DimensionError(f"{name} must be a square matrix, got shape {arr.shape}")
+    if n is not None and arr.shape[0] != n:
+        raise DimensionError(f"{name} must have shape ({n}, {n}), got shape {arr.shape}")
+    return arr
+
+
+def check_symmetric(name: str, M: np.ndarray, rtol: float = SYM_RTOL) -> np.ndarray:
+    """Check symmetry relative to the norm and return the symmetrised matrix."""
+    scale = np.linalg.norm(M, 1)
+    asym = np.linalg.norm(M - M.T, 1)
+    if asym > rtol * max(scale, np.finfo(float).tiny):
+        raise DefinitenessError(
+            f"{name} must be symmetric; ||{name} - {name}^T|| / ||{name}|| = {asym / scale:.3g}"
+        )
+    return 0.5 * (M + M.T)
+
+
+def _min_eig(M: np.ndarray) -> float:
+    return float(np.linalg.eigvalsh(M)[0]) if M.size else 0.0
+
+
+def as_psd(name: str, value: Any, n: int | None = None) -> np.ndarray:
+    """A symmetric positive semidefinite matrix (symmetrised copy)."""
+    M = check_symmetric(name, as_square(name, value, n))
+    lam = _min_eig(M)
+    if lam < -DEF_RTOL * max(np.linalg.norm(M, 2), 1.0):
+        raise DefinitenessError(
+            f"{name} must be symmetric positive semidefinite (smallest eigenvalue {lam:.3g})"
+        )
+    return M
+
+
+def as_positive_definite(name: str, value: Any, n: int | None = None) -> np.ndarray:
+    """A symmetric positive definite matrix (symmetrised copy)."""
+    M = check_symmetric(name, as_square(name, value, n))
+    lam = _min_eig(M)
+    if lam <= DEF_RTOL * np.linalg.norm(M, 2):
+        raise DefinitenessError(
+            f"{name} must be symmetric positive definite (smallest eigenvalue {lam:.3g})"
+        )
+    return M
+
+
+def as_positive_scalar(name: str, value: Any, *, allow_zero: bool = False) -> float:
+    """A finite real number > 0 (or >= 0 with ``allow_zero``)."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{name} must be a real number, got {type(value).__name__}")
+    x = float(value)
+    if not np.isfinite(x):
+        raise NonFiniteError(f"{name} must be finite, got {x}")
+    if x < 0 or (x == 0 and not allow_zero):
+        bound = ">= 0" if allow_zero else "> 0"
+        raise ValueError(f"{name} must be {bound}, got {x}")
+    return x
+
+
+def as_positive_int(name: str, value: Any, minimum: int = 1) -> int:
+    """An integer >= ``minimum`` (booleans are refused)."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise TypeError(f"{name} must be an integer, got {type(value).__name__}")
+    if value < minimum:
+        raise ValueError(f"{name} must be >= {minimum}, got {value}")
+    return int(value)
