@@ -1,10 +1,37 @@
-"""QP backends behind one interface (see issue 3).
+"""QP backends behind one interface.
 
 This package knows nothing of quadrotors: it validates and solves parametric
-quadratic programs.  For now it holds the shared exception tree and the
-argument validators used by :mod:`formctl`.
+quadratic programs
+
+.. math:: \\min_z \\tfrac12 z^T H z + q^T z \\quad \\text{s.t.}\\quad
+          l \\le A z \\le u,\\; lb \\le z \\le ub
+
+with the structure ``(H, A)`` fixed and the data ``(q, l, u, lb, ub)``
+changing every step.  Backends are built by name through one registry::
+
+    >>> import numpy as np, solvers
+    >>> qp = solvers.QP(np.eye(2), [1.0, -1.0])
+    >>> solvers.make("analytic", qp).solve().z
+    array([-1.,  1.])
 """
 
+from .backend import Backend
 from .exceptions import DefinitenessError, DimensionError, NonFiniteError, SolverError
+from .problem import QP
+from .registry import BackendNotAvailableError, available, make, register
+from .solution import QPSolution, Status
 
-__all__ = ["DefinitenessError", "DimensionError", "NonFiniteError", "SolverError"]
+__all__ = [
+    "QP",
+    "Backend",
+    "BackendNotAvailableError",
+    "DefinitenessError",
+    "DimensionError",
+    "NonFiniteError",
+    "QPSolution",
+    "SolverError",
+    "Status",
+    "available",
+    "make",
+    "register",
+]

@@ -36,7 +36,12 @@ DEF_RTOL = 1e-12
 
 
 def _shape_text(shape: tuple[int | None, ...]) -> str:
-    return "(" + ", ".join("any" if s is None else str(s) for s in shape) + ("," if len(shape) == 1 else "") + ")"
+    return (
+        "("
+        + ", ".join("any" if s is None else str(s) for s in shape)
+        + ("," if len(shape) == 1 else "")
+        + ")"
+    )
 
 
 def as_array(
@@ -73,29 +78,31 @@ def as_array(
     """
     if isinstance(value, (str, bytes)):
         raise TypeError(f"{name} must be a real numeric array, got {type(value).__name__}")
+    if np.iscomplexobj(value):
+        raise TypeError(f"{name} must be real, got complex values")
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError) as exc:
         raise TypeError(
             f"{name} must be a real numeric array, got {type(value).__name__}"
         ) from exc
-    if np.iscomplexobj(value):
-        raise TypeError(f"{name} must be real, got complex values")
     if shape is not None:
         ndim = len(shape)
     if ndim is not None and arr.ndim != ndim:
         expected = _shape_text(shape) if shape is not None else f"{ndim}-D"
         raise DimensionError(f"{name} must have shape {expected}, got shape {arr.shape}")
-    if shape is not None and any(s is not None and s != a for s, a in zip(shape, arr.shape)):
-        raise DimensionError(
-            f"{name} must have shape {_shape_text(shape)}, got shape {arr.shape}"
-        )
+    if shape is not None and any(
+        s is not None and s != a for s, a in zip(shape, arr.shape, strict=True)
+    ):
+        raise DimensionError(f"{name} must have shape {_shape_text(shape)}, got shape {arr.shape}")
     if finite and not np.all(np.isfinite(arr)):
         raise NonFiniteError(f"{name} must be finite, got NaN or inf entries")
     return arr
 
 
-def as_matrix(name: str, value: Any, shape: tuple[int | None, int | None] | None = None) -> np.ndarray:
+def as_matrix(
+    name: str, value: Any, shape: tuple[int | None, int | None] | None = None
+) -> np.ndarray:
     """A finite 2-D float array, optionally of a given shape."""
     return as_array(name, value, ndim=2, shape=shape)
 

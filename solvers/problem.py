@@ -1,0 +1,194 @@
+"""The parametric quadratic program every backend solves.
+
+.. math::
+
+    \\min_z \\tfrac12 z^T H z + q^T z
+    \\quad \\text{s.t.}\\quad l \\le A z \\le u, \\qquad lb \\le z \\le ub
+
+``H`` and ``A`` are the *structure*: they are fixed when a backend is built
+(factorisations and solver workspaces are set up once).  ``q``, ``l``, ``u``,
+``lb`` and ``ub`` are the *data*: they change every step of a receding-horizon
+loop and are passed to :meth:`solvers.Backend.solve`.  Infinite bounds
+(``-inf``/``inf``) mean "no bound"; an equality row has ``l == u``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .exceptions import DimensionError
+from .validation import as_array, as_matrix, as_psd
+
+__all__ = ["QP", "check_bounds"]
+
+
+def check_bounds(name_lo: str, lo: np.ndarray, name_hi: str, hi: np.ndarray) -> None:
+    """Raise ``ValueError`` unless ``lo <= hi`` elementwise and neither is NaN."""
+    if np.isnan(lo).any() or np.isnan(hi).any():
+        raise ValueError(f"{name_lo} and {name_hi} must not contain NaN")
+    bad = np.flatnonzero(lo > hi)
+    if bad.size:
+        i = int(bad[0])
+        raise ValueError(
+            f"{name_lo} must be <= {name_hi} elementwise; at index {i}: "
+            f"{name_lo}[{i}] = {lo[i]:.6g} > {name_hi}[{i}] = {hi[i]:.6g}"
+        )
+
+
+def _bounds(name: str, value, n: int, fill: float) -> np.ndarray:
+    if value is None:
+        return np.full(n, fill)
+    return as_array(name, value, shape=(n,), finite=False)
+
+
+@dataclass(frozen=True, eq=False)
+class QP:
+    """A convex QP ``min 1/2 z'Hz + q'z  s.t.  l <= Az <= u,  lb <= z <= ub``.
+
+    Parameters
+    ----------
+    H : array_like, shape (n, n)
+        Symmetric positive semidefinite Hessian (symmetrised on input).
+    q : array_like, shape (n,), optional
+        Linear term; zeros if omitted.
+    A : array_like, shape (m, n), optional
+        Constraint matrix; no general constraints if omitted.
+    l, u : array_like, shape (m,), optional
+        Constraint bounds; ``-inf`` / ``inf`` where omitted.
+    lb, ub : array_like, shape (n,), optional
+        Variable bounds; ``-inf`` / ``inf`` where omitted.
+
+    Raises
+    ------
+    DimensionError
+        On inconsistent shapes.
+    DefinitenessError
+        If ``H`` is not symmetric positive semidefinite.
+    ValueError
+        If a lower bound exceeds its upper bound, or a bound is NaN.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from solvers import QP
+    >>> qp = QP(np.eye(2), [1.0, -1.0], lb=[-0.5, -0.5], ub=[0.5, 0.5])
+    >>> qp.n, qp.m, qp.has_constraints
+    (2, 0, True)
+    """
+
+    H: np.ndarray
+    q: np.ndarray | None = None
+    A: np.ndarray | None = None
+    l: np.ndarray | None = None
+    u: np.ndarray | None = None
+    lb: np.ndarray | None = None
+    ub: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        H = as_psd("H", self.H)
+        n = H.shape[0]
+        q = np.zeros(n) if self.q is None else as_array("q", self.q, shape=(n,))
+        if self.A is None:
+            if self.l is not None or self.u is not None:
+                raise ValueError("l and u need a constraint matrix A")
+            A = np.zeros((0, n))
+        else:
+            A = as_matrix("A", self.A)
+            if A.shape[1] != n:
+                raise DimensionError(
+                    f"A must have {n} columns (the size of H), got shape {A.shape}"
+                )
+        m = A.shape[0]
+        lo, hi = _bounds("l", self.l, m, -np.inf), _bounds("u", self.u, m, np.inf)
+        check_bounds("l", lo, "u", hi)
+        lb, ub = _bounds("lb", self.lb, n, -np.inf), _bounds("ub", self.ub, n, np.inf)
+        check_bounds("lb", lb, "ub", ub)
+        for name, value in (
+            ("H", H),
+            ("q", q),
+            ("A", A),
+            ("l", lo),
+            ("u", hi),
+            ("lb", lb),
+            ("ub", ub),
+        ):
+            object.__setattr__(self, name, value)
+
+    @property
+    def n(self) -> int:
+        """Number of variables."""
+        return self.H.shape[0]
+
+    @property
+    def m(self) -> int:
+        """Number of general constraint rows."""
+        return self.A.shape[0]
+
+    @property
+    def has_box(self) -> bool:
+        """True when some variable bound is finite."""
+        return bool(np.isfinite(self.lb).any() or np.isfinite(self.ub).any())
+
+    @property
+    def has_constraints(self) -> bool:
+        """True when any row or bound is finite (the problem is constrained)."""
+        rows = np.isfinite(self.l).any() or np.isfinite(self.u).any()
+        return bool(rows or self.has_box)
+
+    def objective(self, z: np.ndarray, q: np.ndarray | None = None) -> float:
+        """``1/2 z'Hz + q'z`` at ``z`` (with this problem's ``q`` unless given)."""
+        q = self.q if q is None else q
+        return float(0.5 * z @ self.H @ z + q @ z)
+
+    def primal_residual(
+        self,
+        z: np.ndarray,
+        l: np.ndarray | None = None,
+        u: np.ndarray | None = None,
+        lb: np.ndarray | None = None,
+        ub: np.ndarray | None = None,
+    ) -> float:
+        """Largest constraint violation (inf-norm) of ``z``; 0 when feasible."""
+        l = self.l if l is None else l
+        u = self.u if u is None else u
+        lb = self.lb if lb is None else lb
+        ub = self.ub if ub is None else ub
+        viol = 0.0
+        if self.m:
+            Az = self.A @ z
+            viol = max(viol, float(np.max(np.maximum(l - Az, 0.0), initial=0.0)))
+            viol = max(viol, float(np.max(np.maximum(Az - u, 0.0), initial=0.0)))
+        viol = max(viol, float(np.max(np.maximum(lb - z, 0.0), initial=0.0)))
+        viol = max(viol, float(np.max(np.maximum(z - ub, 0.0), initial=0.0)))
+        return viol
+
+    def active_count(
+        self,
+        z: np.ndarray,
+        l: np.ndarray | None = None,
+        u: np.ndarray | None = None,
+        lb: np.ndarray | None = None,
+        ub: np.ndarray | None = None,
+        tol: float = 1e-7,
+    ) -> int:
+        """Number of rows and bounds active (within ``tol``, relative) at ``z``."""
+        l = self.l if l is None else l
+        u = self.u if u is None else u
+        lb = self.lb if lb is None else lb
+        ub = self.ub if ub is None else ub
+        count = 0
+        if self.m:
+            Az = self.A @ z
+            count += _active(Az, l, u, tol)
+        count += _active(z, lb, ub, tol)
+        return count
+
+
+def _active(v: np.ndarray, lo: np.ndarray, hi: np.ndarray, tol: float) -> int:
+    scale_lo = tol * np.maximum(1.0, np.abs(lo))
+    scale_hi = tol * np.maximum(1.0, np.abs(hi))
+    at_lo = np.isfinite(lo) & (v - lo <= scale_lo)
+    at_hi = np.isfinite(hi) & (hi - v <= scale_hi)
+    return int(np.count_nonzero(at_lo | at_hi))

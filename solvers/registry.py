@@ -1,0 +1,100 @@
+"""Registry of backends: names, availability, construction.
+
+Names:
+
+- ``"analytic"``: closed-form unconstrained solution (always available).
+- ``"osqp"``: OSQP used directly.
+- ``"qpsolvers:<solver>"``: any solver qpsolvers finds installed.
+- ``"casadi:<plugin>"``: CasADi's ``conic`` interface with that plugin.
+- ``"casadi:opti"``: the QP written with ``casadi.Opti`` and solved by IPOPT.
+
+Optional dependencies are imported only here and in the backend modules,
+and only when a backend is asked for.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+from collections.abc import Callable
+from typing import Any
+
+from .backend import Backend
+from .problem import QP
+
+__all__ = ["BackendNotAvailableError", "available", "make", "register"]
+
+#: Family -> (module, class name, pip requirement for the error message).
+_FAMILIES: dict[str, tuple[str, str, str]] = {
+    "analytic": ("solvers.analytic_", "AnalyticBackend", ""),
+    "osqp": ("solvers.osqp_", "OSQPBackend", "osqp"),
+    "qpsolvers": ("solvers.qpsolvers_", "QpsolversBackend", "qpsolvers[clarabel,daqp]"),
+    "casadi": ("solvers.casadi_", "CasadiBackend", "casadi"),
+}
+_EXTRA: dict[str, Callable[..., Backend]] = {}
+
+
+class BackendNotAvailableError(ImportError):
+    """The requested backend is not installed (or unknown)."""
+
+
+def register(name: str, factory: Callable[..., Backend]) -> None:
+    """Register a user backend under ``name`` (``factory(problem, **settings)``)."""
+    if not isinstance(name, str) or not name:
+        raise TypeError("name must be a non-empty string")
+    _EXTRA[name] = factory
+
+
+def _module_present(module: str) -> bool:
+    return importlib.util.find_spec(module) is not None
+
+
+def available() -> list[str]:
+    """Registry names of every backend usable on this machine, sorted."""
+    names = ["analytic", *sorted(_EXTRA)]
+    if _module_present("osqp"):
+        names.append("osqp")
+    if _module_present("qpsolvers"):
+        names += [f"qpsolvers:{s}" for s in _variants("solvers.qpsolvers_", "installed_solvers")]
+    if _module_present("casadi"):
+        plugins = _variants("solvers.casadi_", "installed_plugins")
+        names += [f"casadi:{p}" for p in plugins] + (["casadi:opti"] if plugins else [])
+    return names
+
+
+def _variants(module: str, lister: str) -> list[str]:
+    # A family whose wrapper cannot be imported is simply not available.
+    try:
+        return list(getattr(importlib.import_module(module), lister)())
+    except ImportError:
+        return []
+
+
+def make(name: str, problem: QP, **settings: Any) -> Backend:
+    """Build backend ``name`` for ``problem``.
+
+    Raises
+    ------
+    BackendNotAvailableError
+        If ``name`` is unknown or its package is missing; the message lists
+        the installed backends and the pip requirement to get the missing one.
+    """
+    if not isinstance(name, str):
+        raise TypeError(f"name must be a string, got {type(name).__name__}")
+    if name in _EXTRA:
+        return _EXTRA[name](problem, **settings)
+    family, _, variant = name.partition(":")
+    if family not in _FAMILIES or (family in ("qpsolvers", "casadi") and not variant):
+        raise BackendNotAvailableError(
+            f"unknown backend {name!r}; installed backends: {', '.join(available())}"
+        )
+    module_name, class_name, requirement = _FAMILIES[family]
+    if family != "analytic" and not _module_present(family):
+        raise BackendNotAvailableError(
+            f"backend {name!r} needs the package {family!r}, which is not installed "
+            f"(pip install {requirement!r}); installed backends: {', '.join(available())}"
+        )
+    cls = getattr(importlib.import_module(module_name), class_name)
+    if variant:
+        return cls(problem, variant=variant, **settings)
+    return cls(problem, **settings)
