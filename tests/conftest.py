@@ -28,6 +28,79 @@ TOL = {
     "fdm_exact_rel": 1e-8,
     # Jacobians from CasADi automatic differentiation: exact up to round-off.
     "jacobian_abs": 1e-12,
+    # Quadrotor EOM, mixer and eq. (43) transforms against closed forms: a
+    # handful of flops on numbers <= ~1e3 (mixer condition number <= ~1e2), so
+    # round-off stays below ~1e-13 relative; any wrong sign or missing term of
+    # the EOM shows at >= 1e-6.
+    "closed_form_rel": 1e-12,
+    # The same EOM expressions evaluated by two engines (NumPy vs CasADi SX, or
+    # a batch vs single calls): only libm sin/cos paths and operation order
+    # differ, a few ulp.
+    "backend_rel": 1e-12,
+    # Complex-step derivative (step 1e-30, no subtraction) vs CasADi AD: both
+    # exact up to round-off.
+    "complex_step_rel": 1e-12,
+    # Central differences with h = 1e-6 on O(1) states: truncation
+    # h^2 |f'''| / 6 ~ 1e-12 plus round-off eps |f| / h ~ 1e-10 |f|.
+    "central_diff_rel": 1e-7,
+    # Formation slots and references: a rotation by sin/cos plus a few additions
+    # of positions <= ~1e3 m, so round-off is ~1e-13 m; 1e-10 m is still far below
+    # anything physical (a sign or axis swap shows at >= 1e-1 m).
+    "geometry_abs": 1e-10,
+    # Yaw PI closed loop after 30 s (300 steps): the slowest discrete pole has
+    # |z| = 0.886, so a transient decays by 0.886**300 ~ 1e-16; the 1e-9 rad
+    # (and rad/s) margin covers eigenvector conditioning and round-off.
+    "yaw_settled_abs": 1e-9,
+    # O(1) yaw quantities computed two ways: 4x4 eigenvalues vs roots of the
+    # degree-5 closed-loop polynomial (observed 5e-13), controller steps vs the
+    # closed-loop matrix (~1e-15), wrapped angles.  A 1 % gain error moves the
+    # poles by ~1e-2, so 1e-10 still catches any wrong gain or sign.
+    "yaw_roundoff_abs": 1e-10,
+    # Error ratio of the fourth-order stencils of eq. (40) when h halves
+    # (0.1 -> 0.05 s, sin on [0, 2]): 2**4 = 16 asymptotically, measured
+    # 15.98; the band admits the next Taylor term but excludes order 3 (8) or 5 (32).
+    "fdm_order4_ratio": (14.0, 18.0),
+    # Consensus flight path (precomputed linear maps) vs a step-by-step loop
+    # of eq. (15), horizon <= 40: matrix powers with |eig| < 1 and gains <= 60,
+    # round-off measured ~1e-15 relative to the largest path entry.
+    "consensus_loop_rel": 1e-12,
+    # Scalar DARE vs its quadratic-formula root: a well-conditioned scalar
+    # problem, so the Schur-based solver is accurate to a few ulp.
+    "dare_closed_form_rel": 1e-12,
+    # Riccati residual relative to the sum of the norms of its four terms, on
+    # random stabilisable problems (n <= 6, ||A|| <= ~3): backward-stable
+    # solver, measured <= 1.3e-13 over 400 draws; 1e-10 leaves room for
+    # ill-conditioned draws.
+    "dare_residual_rel": 1e-10,
+    # J(u* + d) - J(u*) = d'Hd/2 at the minimiser, relative to J + d'Hd/2:
+    # sums of N (n + m) rounded products, measured <= 6e-16; a wrong gradient
+    # term shows at the size of the perturbation (>= 1e-3).
+    "cost_identity_rel": 1e-12,
+    # H u* + F' xbar = 0 relative to ||H|| ||u*|| + ||F' xbar||: a backward-
+    # stable Cholesky solve (cond(H) <= ~3e2 on the paper problems), measured
+    # <= 3e-16.
+    "stationarity_rel": 1e-12,
+    # Predicted states of eq. (23) vs the step x+ = A x + B u, N <= 30:
+    # products of well-scaled matrices, measured <= 9e-16 of the largest state.
+    "prediction_rel": 1e-12,
+    # --- QP backends (tests/test_solvers.py) --------------------------------
+    # Issue 3's acceptance: every backend's z within 1e-6 of the exact one,
+    # relative to max(||z||, 1), with solver tolerances tightened in the test.
+    "qp_backend_rel": 1e-6,
+    # Issue 3's acceptance: every hard constraint satisfied to 1e-5 (absolute).
+    "qp_feasibility_abs": 1e-5,
+    # Objective at the backend's z vs the exact optimum, relative to
+    # max(|f*|, 1): first-order in the z error, second-order at an interior
+    # optimum, so it is no looser than the z check.
+    "qp_objective_rel": 1e-6,
+    # KKT residuals (stationarity, primal, complementarity) of a backend's
+    # (z, multipliers), relative to ||H|| ||z|| + ||q|| + 1 (times the bound
+    # scale for complementarity): the multipliers are as accurate as z, so the
+    # same 1e-6; a wrong active set shows at O(1).
+    "qp_kkt_rel": 1e-6,
+    # KKT residuals of the reference (quadprog, an exact active-set method on
+    # problems with cond(H) <= ~50 and n <= 40): round-off only.
+    "qp_reference_kkt": 1e-9,
 }
 
 

@@ -1,0 +1,354 @@
+"""Finite differences of sampled trajectories: the FDM Algorithm of Figs. 5, 9 and 11.
+
+The leader sends each follower only desired *positions* over the prediction
+horizon (Section 2).  The follower rebuilds the velocities, attitudes and body
+rates that the consensus control of eq. (15) and the vertical LQT need from the
+central stencils of eq. (40):
+
+.. math::
+
+    f'_i &= \\frac{-f_{i+2} + 8 f_{i+1} - 8 f_{i-1} + f_{i-2}}{12 h}, \\\\
+    f''_i &= \\frac{-f_{i+2} + 16 f_{i+1} - 30 f_i + 16 f_{i-1} - f_{i-2}}{12 h^2}, \\\\
+    f'''_i &= \\frac{-f_{i+3} + 8 f_{i+2} - 13 f_{i+1} + 13 f_{i-1} - 8 f_{i-2} + f_{i-3}}
+    {8 h^3}.
+
+All three are fourth-order accurate; ``f'`` is exact on polynomials of degree
+<= 4, ``f''`` on degree <= 5 and ``f'''`` on degree <= 6.  They need three
+samples beyond each end of the trajectory; :data:`BOUNDARIES` lists the ways
+to supply them.
+
+References
+----------
+The paper, Section 5.2.1, eq. (40); Section 5.2.2; Section 6.2 (Figs. 9, 11).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from solvers.validation import as_array, as_positive_scalar
+
+from .exceptions import DimensionError
+
+__all__ = [
+    "BOUNDARIES",
+    "MIN_SAMPLES",
+    "derivatives",
+    "horizontal_desired_states",
+    "vertical_desired_states",
+]
+
+#: Boundary treatments accepted by :func:`derivatives`.
+BOUNDARIES = ("cubic", "linear", "one_sided")
+#: Fewest samples each boundary treatment needs: two points fix the line,
+#: four the cubic, and the one-sided stencils use seven points.
+MIN_SAMPLES = {"linear": 2, "cubic": 4, "one_sided": 7}
+
+#: Ghost points f_{-1}, f_{-2}, f_{-3} (rows) from f_0, f_1 (columns), eq. (40) text:
+#: the line through the first two samples, f_{-k} = (1 + k) f_0 - k f_1.
+_LINEAR_GHOSTS = np.array([[2.0, -1.0], [3.0, -2.0], [4.0, -3.0]])
+#: Ghost points f_{-1}, f_{-2}, f_{-3} from f_0..f_3: the Lagrange cubic through
+#: the first four samples evaluated at -1, -2, -3.
+_CUBIC_GHOSTS = np.array(
+    [[4.0, -6.0, 4.0, -1.0], [10.0, -20.0, 15.0, -4.0], [20.0, -45.0, 36.0, -10.0]]
+)
+_GHOSTS = {"linear": _LINEAR_GHOSTS, "cubic": _CUBIC_GHOSTS}
+
+#: Central stencils of eq. (40): offsets -3..3 and denominators (times h^order).
+_CENTRAL = {
+    1: (np.array([0.0, 1.0, -8.0, 0.0, 8.0, -1.0, 0.0]), 12.0),
+    2: (np.array([0.0, -1.0, 16.0, -30.0, 16.0, -1.0, 0.0]), 12.0),
+    3: (np.array([1.0, -8.0, 13.0, 0.0, -13.0, 8.0, -1.0]), 8.0),
+}
+
+_ONE_SIDED_WIDTH = 7
+
+
+def _fornberg_weights(x0: float, nodes: np.ndarray, order: int) -> np.ndarray:
+    """Finite-difference weights for the ``order``-th derivative at ``x0`` on ``nodes``.
+
+    Fornberg's recursion (Math. Comp. 51, 1988, 699-706), stable for any node
+    set; used once at import to build the one-sided stencils.
+    """
+    n = len(nodes)
+    c = np.zeros((n, order + 1))
+    c[0, 0] = 1.0
+    c1 = 1.0
+    c4 = nodes[0] - x0
+    for i in range(1, n):
+        mn = min(i, order)
+        c2 = 1.0
+        c5 = c4
+        c4 = nodes[i] - x0
+        for j in range(i):
+            c3 = nodes[i] - nodes[j]
+            c2 *= c3
+            if j == i - 1:
+                for k in range(mn, 0, -1):
+                    c[i, k] = c1 * (k * c[i - 1, k - 1] - c5 * c[i - 1, k]) / c2
+                c[i, 0] = -c1 * c5 * c[i - 1, 0] / c2
+            for k in range(mn, 0, -1):
+                c[j, k] = (c4 * c[j, k] - k * c[j, k - 1]) / c3
+            c[j, 0] = c4 * c[j, 0] / c3
+        c1 = c2
+    return c[:, order]
+
+
+#: One-sided weights on the first seven samples for the first three points,
+#: order -> (3, 7); exact on polynomials of degree <= 6 (at least as exact as the
+#: central stencils they replace).
+_ONE_SIDED = {
+    m: np.array(
+        [
+            _fornberg_weights(float(i), np.arange(_ONE_SIDED_WIDTH, dtype=float), m)
+            for i in range(3)
+        ]
+    )
+    for m in (1, 2, 3)
+}
+
+
+def _pad(f: np.ndarray, ghosts: np.ndarray) -> np.ndarray:
+    """``f`` with three extrapolated samples before its start and after its end."""
+    k = ghosts.shape[1]
+    before = np.tensordot(ghosts, f[:k], axes=1)[::-1]
+    # Time reversal maps the end onto the start, so the same weights apply.
+    after = np.tensordot(ghosts, f[: -k - 1 : -1], axes=1)
+    return np.concatenate((before, f, after))
+
+
+def _central(padded: np.ndarray, order: int, h: float) -> np.ndarray:
+    """Eq. (40) on every sample of the unpadded range of ``padded``."""
+    weights, denominator = _CENTRAL[order]
+    n = padded.shape[0] - 6
+    out = np.zeros((n, *padded.shape[1:]))
+    for offset, w in enumerate(weights):
+        if w:
+            out += w * padded[offset : offset + n]
+    return out / (denominator * h**order)
+
+
+def _one_sided(f: np.ndarray, order: int, h: float) -> np.ndarray:
+    """Eq. (40) inside, seven-point one-sided stencils on the first/last three points."""
+    n = f.shape[0]
+    padded = np.concatenate((np.zeros((3, *f.shape[1:])), f, np.zeros((3, *f.shape[1:]))))
+    out = _central(padded, order, h)
+    scale = h**order
+    w = _ONE_SIDED[order]
+    out[:3] = np.tensordot(w, f[:_ONE_SIDED_WIDTH], axes=1) / scale
+    # Reversing time flips the sign of odd derivatives.
+    sign = (-1.0) ** order
+    out[n - 3 :] = sign * np.tensordot(w, f[: -_ONE_SIDED_WIDTH - 1 : -1], axes=1)[::-1] / scale
+    return out
+
+
+def _checked(name: str, samples: Any, dt: Any, boundary: str) -> tuple[np.ndarray, float]:
+    if boundary not in BOUNDARIES:
+        raise ValueError(f"boundary must be one of {BOUNDARIES}, got {boundary!r}")
+    f = as_array(name, samples)
+    h = as_positive_scalar("dt", dt)
+    need = MIN_SAMPLES[boundary]
+    if f.ndim == 0 or f.shape[0] < need:
+        got = "a scalar" if f.ndim == 0 else f"{f.shape[0]} samples"
+        raise DimensionError(
+            f"{name} must hold at least {need} samples along axis 0 for "
+            f"boundary={boundary!r}, got {got}"
+        )
+    return f, h
+
+
+def _derivative_fn(f: np.ndarray, h: float, boundary: str) -> Callable[[int], np.ndarray]:
+    """A function of the derivative order; the padding is built once for all orders."""
+    if boundary == "one_sided":
+        return lambda order: _one_sided(f, order, h)
+    padded = _pad(f, _GHOSTS[boundary])
+    return lambda order: _central(padded, order, h)
+
+
+def derivatives(
+    samples: Any, dt: float, *, boundary: str = "cubic"
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """First, second and third time derivatives of uniformly sampled data, eq. (40).
+
+    Parameters
+    ----------
+    samples : array_like, shape (N+1, ...)
+        Samples ``f(t_0 + k dt)``, ``k = 0..N``, along axis 0; any trailing
+        shape (e.g. ``(N+1, 2)`` for ``[x, y]``) is differentiated column-wise.
+    dt : float
+        Sample interval ``h`` [s], > 0.
+    boundary : {"cubic", "linear", "one_sided"}, default "cubic"
+        How the three samples missing beyond each end are supplied:
+
+        ``"linear"``
+            The paper's treatment (Section 5.2.1): linear extrapolation
+            backward from the first two samples and forward from the last two.
+            Needs >= 2 samples.
+        ``"cubic"``
+            Extrapolation with the cubic through the first (last) four
+            samples.  Needs >= 4 samples.
+        ``"one_sided"``
+            Eq. (40) inside; on the first and last three points, one-sided
+            seven-point stencils (Fornberg weights) exact on polynomials of
+            degree <= 6.  Needs >= 7 samples.
+
+    Returns
+    -------
+    d1, d2, d3 : numpy.ndarray
+        Same shape as ``samples``; units of ``samples`` per s, s^2 and s^3.
+
+    Raises
+    ------
+    ValueError
+        If ``boundary`` is unknown or ``dt`` is not a finite number > 0.
+    DimensionError
+        If there are fewer samples than ``boundary`` needs (see above).
+    NonFiniteError
+        If ``samples`` holds NaN or inf.
+    TypeError
+        If ``samples`` is not real numeric data.
+
+    Notes
+    -----
+    The default is ``"cubic"`` because it makes the central stencils exact on
+    every cubic at *every* sample, the ends included, whereas the paper's
+    linear extrapolation bends a straight-line continuation onto a curved
+    trajectory.  For a constant-acceleration trajectory
+    :math:`f = a t^2 / 2` sampled at :math:`t_k = k h`, ``k = 0..N``
+    (``N >= 6``), the ``"linear"`` treatment gives on the first three points
+    ``p = 0, 1, 2`` and on the last three points ``k = N - q``, ``q = 0, 1, 2``:
+
+    ==========  ====================================  ====================================
+    derivative  at ``k = p``                          at ``k = N - q``
+    ==========  ====================================  ====================================
+    ``d1``      :math:`a t_k + a h (5, -1, 0)/12`     :math:`a t_k - a h (5, -1, 0)/12`
+    ``d2``      :math:`a (-1, 13, 12)/12`             :math:`a (-1, 13, 12)/12`
+    ``d3``      :math:`(a / h) (5, 5, -1)/8`          :math:`-(a / h) (5, 5, -1)/8`
+    ==========  ====================================  ====================================
+
+    (exact values: ``a t_k``, ``a``, ``0``; from the fourth point on, all three
+    are exact).  So the end-point acceleration is ``-a/12`` instead of ``a``
+    and, at ``h = 0.1`` s, a spurious jerk of ``6.25 a`` [1/s] appears at the
+    start of the horizon, which is exactly where the consensus rollout and the
+    MPC weigh the reference most.
+
+    On smooth data all treatments are fourth-order accurate from the fourth
+    point on.  At the end points the error is :math:`O(h, 1, h^{-1})` for
+    ``(d1, d2, d3)`` with ``"linear"`` (the jerk does not converge),
+    :math:`O(h^3, h^2, h)` with ``"cubic"`` and :math:`O(h^6, h^5, h^4)` with
+    ``"one_sided"``, whose large one-sided weights (up to 62 for ``d3``) in
+    exchange amplify noise in the samples more.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> t = 0.1 * np.arange(8)
+    >>> d1, d2, d3 = derivatives(t**3, 0.1)
+    >>> bool(np.allclose(d3, 6.0))
+    True
+    >>> float(derivatives(0.5 * t**2, 0.1, boundary="linear")[1][0].round(12))
+    -0.083333333333
+    """
+    f, h = _checked("samples", samples, dt, boundary)
+    derivative = _derivative_fn(f, h, boundary)
+    return derivative(1), derivative(2), derivative(3)
+
+
+def horizontal_desired_states(positions: Any, dt: float, *, boundary: str = "cubic") -> np.ndarray:
+    """Normalised desired horizontal states of eq. (43) from desired positions.
+
+    In the normalised model of eq. (44) each axis is a chain of integrators,
+    ``x' = u``, ``u' = th~``, ``th~' = q~`` (and ``y' = v``, ``v' = ph~``,
+    ``ph~' = p~``), so the desired state follows from the derivatives of the
+    desired position, eq. (40):
+
+    .. math::
+
+        \\tilde{x}_d = [x, y, x', y', x'', y'', x''', y'''].
+
+    Parameters
+    ----------
+    positions : array_like, shape (N+1, 2)
+        Desired ``[x, y]`` [m] at ``t_k = k dt``, as sent by the leader
+        (Section 5.1.1).
+    dt : float
+        Sample interval [s], > 0 (0.1 s in the paper, Section 6.1).
+    boundary : {"cubic", "linear", "one_sided"}, default "cubic"
+        Boundary treatment, see :func:`derivatives`.
+
+    Returns
+    -------
+    numpy.ndarray, shape (N+1, 8)
+        ``[x, y, u, v, th~, ph~, q~, p~]`` in [m, m, m/s, m/s, m/s^2, m/s^2,
+        m/s^3, m/s^3].
+
+    Raises
+    ------
+    DimensionError
+        If ``positions`` is not ``(N+1, 2)`` or has too few samples.
+    ValueError, NonFiniteError, TypeError
+        As :func:`derivatives`.
+
+    Notes
+    -----
+    The body velocities ``u, v`` are set equal to the inertial velocities
+    ``x', y'``: the linearisation of eq. (13) is about hover at zero yaw
+    (Table 1), where the two coincide.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> t = 0.1 * np.arange(10)
+    >>> xd = horizontal_desired_states(np.column_stack((2.0 * t, 0.5 * t**2)), 0.1)
+    >>> xd[4].round(12).tolist()
+    [0.8, 0.08, 2.0, 0.4, 0.0, 1.0, 0.0, 0.0]
+    """
+    p = as_array("positions", positions, shape=(None, 2))
+    f, h = _checked("positions", p, dt, boundary)
+    derivative = _derivative_fn(f, h, boundary)
+    blocks = (f, derivative(1), derivative(2), derivative(3))
+    # Each block is [x, y]; concatenating keeps the order of eq. (43).
+    return np.concatenate(blocks, axis=1)
+
+
+def vertical_desired_states(altitudes: Any, dt: float, *, boundary: str = "cubic") -> np.ndarray:
+    """Desired vertical states ``[h, w]`` of eq. (38) from desired altitudes.
+
+    With ``h = -z`` the altitude and ``w`` the body z-velocity (down positive),
+    ``h' = -w``, so ``w_d = -h_d'`` with ``h_d'`` from eq. (40).
+
+    Parameters
+    ----------
+    altitudes : array_like, shape (N+1,)
+        Desired altitude ``h`` [m] at ``t_k = k dt`` (Section 5.1.2).
+    dt : float
+        Sample interval [s], > 0.
+    boundary : {"cubic", "linear", "one_sided"}, default "cubic"
+        Boundary treatment, see :func:`derivatives`.
+
+    Returns
+    -------
+    numpy.ndarray, shape (N+1, 2)
+        ``[h, w]`` in [m, m/s].
+
+    Raises
+    ------
+    DimensionError
+        If ``altitudes`` is not 1-D or has too few samples.
+    ValueError, NonFiniteError, TypeError
+        As :func:`derivatives`.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> vertical_desired_states(4.0 * 0.1 * np.arange(5), 0.1)[:, 1].round(12).tolist()
+    [-4.0, -4.0, -4.0, -4.0, -4.0]
+    """
+    a = as_array("altitudes", altitudes, ndim=1)
+    f, h = _checked("altitudes", a, dt, boundary)
+    # Only the first derivative is needed here; skip d2 and d3.
+    w = -_derivative_fn(f, h, boundary)(1)
+    return np.column_stack((f, w))

@@ -1,0 +1,469 @@
+"""Formation geometry: the leader's heading and the followers' desired positions.
+
+Section 5.1.1 of the paper: each follower ``i`` has a slot ``(rho_par, rho_perp)``
+in the frame of the leader's horizontal velocity (Eq. (31)).  The slot is
+rotated into the inertial NED frame by the heading ``theta_VL`` of the velocity
+(Eqs. (32)-(35)) and added to every point of the leader's predicted trajectory
+(Eq. (36)).
+
+Conventions (NED, ``x`` north, ``y`` east):
+
+* ``theta_VL`` is measured from north toward east, ``atan2(v_y, v_x)``, in
+  ``(-pi, pi]``.  Eq. (33) prints ``arccos(V_L . i / |V_L|)``, which is blind to
+  the sign of ``v_y``: it returns the heading of the velocity mirrored about
+  north, so a leader flying west gets ``+90 deg`` and its followers are laid
+  out as for a leader flying east (ahead of it, right and left swapped).
+  ``atan2`` is the signed angle the rotation of Eq. (32) needs.
+* ``rho_par`` is along the velocity (negative = behind the leader) and
+  ``rho_perp`` is positive to the **right** of the velocity (east when flying
+  north), which is what the rows of Eq. (35) give:
+  ``r_L2F,I = rho_par [cos, sin] + rho_perp [-sin, cos]``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from solvers.validation import as_array, as_positive_int, as_positive_scalar
+
+from .exceptions import DimensionError
+
+__all__ = [
+    "FormationPattern",
+    "HeadingTracker",
+    "desired_positions",
+    "formation_offsets",
+    "heading",
+    "headings",
+]
+
+#: Two slots closer than this [m] are the same point.  Far below any physical
+#: spacing and far above round-off of offsets of order 1-100 m.
+COINCIDENCE_TOL = 1e-6
+
+
+def heading(vx: float, vy: float) -> float:
+    """Heading ``theta_VL`` of a horizontal velocity, Eqs. (33)-(34) with the sign kept.
+
+    Parameters
+    ----------
+    vx, vy : float
+        North and east components of the leader's inertial velocity [m/s]
+        (``x_dot``, ``y_dot`` of Eq. (8)).
+
+    Returns
+    -------
+    float
+        ``atan2(vy, vx)`` [rad] in ``(-pi, pi]``, measured from north toward
+        east.  At zero speed the heading is undefined and 0 is returned; use
+        :class:`HeadingTracker` to hold the last valid heading instead.
+
+    Raises
+    ------
+    TypeError, NonFiniteError
+        If ``vx`` or ``vy`` is not a finite real number.
+
+    Examples
+    --------
+    >>> import math
+    >>> round(math.degrees(heading(0.0, -2.0)), 6)  # flying west
+    -90.0
+    """
+    x = float(as_array("vx", vx, shape=()))
+    y = float(as_array("vy", vy, shape=()))
+    return math.atan2(y, x)
+
+
+def headings(velocities: Any) -> np.ndarray:
+    """Vectorised :func:`heading` over an array of velocities ``(..., 2)``.
+
+    Parameters
+    ----------
+    velocities : array_like, shape (..., 2)
+        ``[v_north, v_east]`` rows [m/s].
+
+    Returns
+    -------
+    numpy.ndarray, shape (...)
+        Headings [rad] in ``(-pi, pi]`` (0 where the speed is exactly 0).
+
+    Raises
+    ------
+    DimensionError
+        If the last axis does not have length 2.
+    NonFiniteError
+        If an entry is NaN or inf.
+    """
+    v = _velocity_array("velocities", velocities)
+    return np.arctan2(v[..., 1], v[..., 0])
+
+
+def _velocity_array(name: str, value: Any) -> np.ndarray:
+    v = as_array(name, value)
+    if v.ndim < 1 or v.shape[-1] != 2:
+        raise DimensionError(f"{name} must have shape (..., 2), got shape {v.shape}")
+    return v
+
+
+class HeadingTracker:
+    """The leader's heading, held while the leader is (nearly) at rest.
+
+    ``theta_VL`` of Eq. (33) is undefined at zero speed and noisy near it, so
+    below ``min_speed`` the last valid heading is kept; this keeps the
+    formation from spinning about a hovering leader.
+
+    Parameters
+    ----------
+    min_speed : float, default 0.1
+        Horizontal speed [m/s] below which the heading is held, > 0.
+    initial : float, default 0.0
+        Heading [rad] reported until the leader first moves faster than
+        ``min_speed`` (0 = the formation faces north).
+
+    Raises
+    ------
+    ValueError, TypeError
+        If ``min_speed`` is not a finite positive number or ``initial`` is not
+        a finite real number.
+
+    Examples
+    --------
+    >>> t = HeadingTracker()
+    >>> round(t.update([0.0, 1.0]), 4)  # flying east
+    1.5708
+    >>> round(t.update([0.0, 0.0]), 4)  # stopped: heading held
+    1.5708
+    """
+
+    def __init__(self, min_speed: float = 0.1, initial: float = 0.0) -> None:
+        self.min_speed = as_positive_scalar("min_speed", min_speed)
+        self._initial = float(as_array("initial", initial, shape=()))
+        self._heading = self._initial
+
+    @property
+    def heading(self) -> float:
+        """The current heading [rad]."""
+        return self._heading
+
+    def update(self, velocity: Any) -> float:
+        """Heading [rad] for the current velocity ``[v_north, v_east]`` [m/s].
+
+        Raises
+        ------
+        DimensionError, NonFiniteError
+            If ``velocity`` is not a finite array of shape (2,).
+        """
+        v = as_array("velocity", velocity, shape=(2,))
+        if math.hypot(v[0], v[1]) >= self.min_speed:
+            self._heading = math.atan2(v[1], v[0])
+        return self._heading
+
+    def predict(self, velocities: Any) -> np.ndarray:
+        """Headings along a predicted velocity sequence, without changing the state.
+
+        Each slow point (speed below ``min_speed``) takes the heading of the
+        last fast point before it, or the current heading if there is none,
+        exactly as repeated :meth:`update` calls would.
+
+        Parameters
+        ----------
+        velocities : array_like, shape (M, 2)
+            Predicted ``[v_north, v_east]`` [m/s], e.g. of the leader's MPC.
+
+        Returns
+        -------
+        numpy.ndarray, shape (M,)
+            Headings [rad], ready for :func:`desired_positions`.
+        """
+        v = as_array("velocities", velocities, shape=(None, 2))
+        raw = np.arctan2(v[:, 1], v[:, 0])
+        fast = np.hypot(v[:, 0], v[:, 1]) >= self.min_speed
+        # Forward-fill: index of the last fast point at or before each point.
+        last = np.maximum.accumulate(np.where(fast, np.arange(len(raw)), -1))
+        return np.where(last >= 0, raw[np.maximum(last, 0)], self._heading)
+
+    def reset(self, heading: float | None = None) -> None:
+        """Forget the history; restart from ``heading`` [rad] or the initial heading."""
+        if heading is None:
+            self._heading = self._initial
+        else:
+            self._heading = float(as_array("heading", heading, shape=()))
+
+
+@dataclass(frozen=True, eq=False)
+class FormationPattern:
+    """Slots of the followers in the leader's velocity frame, Eq. (31).
+
+    Attributes
+    ----------
+    offsets : numpy.ndarray, shape (N_F, 2)
+        Row ``i`` is ``(rho_par, rho_perp)`` [m] of follower ``i + 1``:
+        ``rho_par`` along the leader's velocity (negative = behind),
+        ``rho_perp`` positive to the right of the velocity.  Stored as a
+        read-only copy.
+    name : str
+        A label for plots and logs.
+
+    Raises
+    ------
+    DimensionError
+        If ``offsets`` is not of shape (N_F, 2) with N_F >= 1.
+    NonFiniteError
+        If an offset is NaN or inf.
+    ValueError
+        If a slot is on the leader or two slots coincide (closer than
+        :data:`COINCIDENCE_TOL`), or ``name`` is empty.
+    TypeError
+        If ``name`` is not a string.
+
+    Examples
+    --------
+    >>> p = FormationPattern.triangle(5.0)
+    >>> p.offsets.tolist()
+    [[-5.0, 0.0], [-5.0, -5.0], [-5.0, 5.0]]
+    >>> p.min_separation
+    5.0
+    """
+
+    offsets: np.ndarray
+    name: str = "custom"
+
+    def __post_init__(self) -> None:
+        off = as_array("offsets", self.offsets, shape=(None, 2)).copy()
+        if off.shape[0] < 1:
+            raise DimensionError("offsets must have at least one follower row, got shape (0, 2)")
+        if not isinstance(self.name, str):
+            raise TypeError(f"name must be a string, got {type(self.name).__name__}")
+        if not self.name:
+            raise ValueError("name must be a non-empty string, got ''")
+        radius = np.hypot(off[:, 0], off[:, 1])
+        on_leader = np.flatnonzero(radius < COINCIDENCE_TOL)
+        if on_leader.size:
+            raise ValueError(
+                f"offsets must keep every follower off the leader; follower {on_leader[0] + 1} "
+                f"is at {off[on_leader[0]].tolist()} m"
+            )
+        gaps = _pairwise(off)
+        i, j = np.unravel_index(np.argmin(gaps), gaps.shape)
+        if gaps[i, j] < COINCIDENCE_TOL:
+            raise ValueError(
+                f"offsets must give every follower its own slot; followers {i + 1} and "
+                f"{j + 1} are {gaps[i, j]:.3g} m apart"
+            )
+        off.setflags(write=False)
+        object.__setattr__(self, "offsets", off)
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, FormationPattern):
+            return NotImplemented
+        return self.name == other.name and np.array_equal(self.offsets, other.offsets)
+
+    def __hash__(self) -> int:
+        return hash((self.name, self.offsets.tobytes()))
+
+    @property
+    def n_followers(self) -> int:
+        """Number of followers ``N_F``."""
+        return self.offsets.shape[0]
+
+    @property
+    def min_separation(self) -> float:
+        """Smallest distance [m] between any two vehicles (leader included) in formation."""
+        with_leader = np.vstack([np.zeros((1, 2)), self.offsets])
+        return float(np.min(_pairwise(with_leader)))
+
+    @classmethod
+    def custom(cls, offsets: Any, name: str = "custom") -> FormationPattern:
+        """Any pattern, from rows ``(rho_par, rho_perp)`` [m]."""
+        return cls(offsets, name)
+
+    @classmethod
+    def triangle(cls, spacing: float = 5.0) -> FormationPattern:
+        """The paper's triangle (Section 7.2) for three followers.
+
+        The paper gives no coordinates.  The leader is the apex; the followers
+        are on the base line ``spacing`` behind it, ``spacing`` apart:
+        follower 1 in the middle (directly behind, the hub of Fig. 1b),
+        follower 2 on the left, follower 3 on the right.
+
+        Parameters
+        ----------
+        spacing : float, default 5.0
+            Longitudinal and lateral spacing [m], > 0.
+        """
+        s = as_positive_scalar("spacing", spacing)
+        return cls(np.array([[-s, 0.0], [-s, -s], [-s, s]]), "triangle")
+
+    @classmethod
+    def line(cls, n: int, spacing: float, abreast: bool = False) -> FormationPattern:
+        """A line of ``n`` followers.
+
+        ``abreast=False``: a trail (column) behind the leader at ``k * spacing``.
+        ``abreast=True``: a rank through the leader, perpendicular to the
+        velocity; followers alternate left and right, ``ceil(k / 2) * spacing``
+        out, odd followers on the left (as in :meth:`triangle`).
+
+        Parameters
+        ----------
+        n : int
+            Number of followers, >= 1.
+        spacing : float
+            Distance [m] between neighbours, > 0.
+        abreast : bool, default False
+            Line abreast instead of a trail.
+        """
+        n = as_positive_int("n", n)
+        s = as_positive_scalar("spacing", spacing)
+        k = np.arange(1, n + 1)
+        if abreast:
+            side = np.where(k % 2 == 1, -1.0, 1.0)
+            off = np.column_stack([np.zeros(n), side * np.ceil(k / 2) * s])
+            return cls(off, "line abreast")
+        return cls(np.column_stack([-k * s, np.zeros(n)]), "trail")
+
+    @classmethod
+    def v_shape(cls, n: int, spacing: float) -> FormationPattern:
+        """A V (echelons both sides) of ``n`` followers, the leader at the point.
+
+        Follower ``k`` is ``j = ceil(k / 2)`` steps down an arm at
+        ``(-j * spacing, -+j * spacing)``: odd ``k`` on the left arm, even
+        ``k`` on the right, so each arm is at 45 deg to the velocity.
+
+        Parameters
+        ----------
+        n : int
+            Number of followers, >= 1.
+        spacing : float
+            Longitudinal and lateral step [m] along an arm, > 0.
+        """
+        n = as_positive_int("n", n)
+        s = as_positive_scalar("spacing", spacing)
+        k = np.arange(1, n + 1)
+        j = np.ceil(k / 2)
+        side = np.where(k % 2 == 1, -1.0, 1.0)
+        return cls(np.column_stack([-j * s, side * j * s]), "v")
+
+    @classmethod
+    def diamond(cls, spacing: float) -> FormationPattern:
+        """A diamond of three followers with the leader at the front.
+
+        Follower 1 left ``(-s, -s)``, follower 2 right ``(-s, s)``,
+        follower 3 at the tail ``(-2 s, 0)``.
+
+        Parameters
+        ----------
+        spacing : float
+            Longitudinal and lateral step [m], > 0.
+        """
+        s = as_positive_scalar("spacing", spacing)
+        return cls(np.array([[-s, -s], [-s, s], [-2.0 * s, 0.0]]), "diamond")
+
+
+def _pairwise(points: np.ndarray) -> np.ndarray:
+    """Distances between rows, with ``inf`` on and below the diagonal."""
+    d = np.linalg.norm(points[:, None, :] - points[None, :, :], axis=-1)
+    d[np.tril_indices(len(points))] = np.inf
+    return d
+
+
+def _check_pattern(pattern: Any) -> FormationPattern:
+    if not isinstance(pattern, FormationPattern):
+        raise TypeError(f"pattern must be a FormationPattern, got {type(pattern).__name__}")
+    return pattern
+
+
+def formation_offsets(pattern: FormationPattern, heading: Any) -> np.ndarray:
+    r"""Slots rotated into the inertial frame, ``r_L2F,I`` of Eqs. (32) and (35).
+
+    .. math::
+
+        r_{L2F,I} = \rho_\parallel [\cos\theta_{VL}, \sin\theta_{VL}]
+                  + \rho_\perp [-\sin\theta_{VL}, \cos\theta_{VL}]
+
+    Parameters
+    ----------
+    pattern : FormationPattern
+        The followers' slots.
+    heading : float or array_like
+        ``theta_VL`` [rad], any shape ``S``.
+
+    Returns
+    -------
+    numpy.ndarray, shape (N_F, *S, 2)
+        ``[north, east]`` offset [m] of each follower from the leader.
+
+    Raises
+    ------
+    TypeError
+        If ``pattern`` is not a :class:`FormationPattern`.
+    NonFiniteError
+        If a heading is NaN or inf.
+
+    Examples
+    --------
+    >>> import math
+    >>> p = FormationPattern.custom([[0.0, 1.0]])  # one slot 1 m to the right
+    >>> formation_offsets(p, -math.pi / 2).round(12).tolist()  # flying west: north
+    [[1.0, 0.0]]
+    """
+    pattern = _check_pattern(pattern)
+    th = as_array("heading", heading)
+    c, s = np.cos(th)[None, ..., None], np.sin(th)[None, ..., None]
+    # Follower axis first, then the heading axes, then [north, east].
+    shape = (pattern.n_followers,) + (1,) * (th.ndim + 1)
+    rho_par = pattern.offsets[:, 0].reshape(shape)
+    rho_perp = pattern.offsets[:, 1].reshape(shape)
+    along = np.concatenate([c, s], axis=-1)
+    right = np.concatenate([-s, c], axis=-1)
+    return rho_par * along + rho_perp * right
+
+
+def desired_positions(
+    leader_positions: Any, headings: Any, pattern: FormationPattern
+) -> np.ndarray:
+    """Desired formation trajectories of all followers, Eq. (36) at every horizon point.
+
+    Parameters
+    ----------
+    leader_positions : array_like, shape (N+1, 2)
+        The leader's current and predicted ``[x, y]`` [m] (NED), k = 0..N.
+    headings : float or array_like, shape (N+1,)
+        ``theta_VL`` [rad] at each point (see :func:`headings`,
+        :meth:`HeadingTracker.predict`), or one heading for all points.
+    pattern : FormationPattern
+        The followers' slots.
+
+    Returns
+    -------
+    numpy.ndarray, shape (N_F, N+1, 2)
+        ``r_d,F`` [m] of each follower at each horizon step.
+
+    Raises
+    ------
+    DimensionError
+        If ``leader_positions`` is not (N+1, 2) or ``headings`` is neither a
+        scalar nor of length N+1.
+    NonFiniteError
+        If an input holds NaN or inf.
+    TypeError
+        If ``pattern`` is not a :class:`FormationPattern`.
+
+    Examples
+    --------
+    >>> p = FormationPattern.triangle(5.0)
+    >>> desired_positions([[0.0, 0.0], [1.0, 0.0]], 0.0, p)[:, 1].tolist()
+    [[-4.0, 0.0], [-4.0, -5.0], [-4.0, 5.0]]
+    """
+    r = as_array("leader_positions", leader_positions, shape=(None, 2))
+    th = as_array("headings", headings)
+    if th.ndim != 0 and th.shape != (r.shape[0],):
+        raise DimensionError(
+            f"headings must be a scalar or have shape ({r.shape[0]},) to match "
+            f"leader_positions, got shape {th.shape}"
+        )
+    offsets = formation_offsets(pattern, np.broadcast_to(th, (r.shape[0],)))
+    return r[None, :, :] + offsets

@@ -1,0 +1,524 @@
+"""The leader's reference trajectories: altitude (Table 3, Eq. (39)) and waypoints (Section 6.2).
+
+Both generators have one step method that returns the reference over the MPC
+horizon ``k = 0..N`` (``N + 1`` rows), computed from the current state.
+
+* :class:`VerticalReference` feeds the leader's vertical LQT (Eq. (46)) with
+  rows ``[h_ref, w_ref]`` of the state of Eq. (38): altitude ``h`` [m] up
+  positive, body ``z``-velocity ``w`` [m/s] down positive, so a climb rate
+  ``RC`` gives ``w_ref = -RC``.
+* :class:`WaypointReference` feeds the leader's horizontal QP (Eq. (45),
+  ``Q = I_8``) with rows of the normalised state of Eq. (43),
+  ``[x, y, u, v, 0, 0, 0, 0]``; ``u, v`` are the north and east velocities
+  [m/s], which equal the body velocities of Eq. (43) at the zero yaw the yaw
+  controller holds (Fig. 18).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import numpy as np
+
+from solvers.validation import as_array, as_positive_int, as_positive_scalar
+
+from .exceptions import DimensionError
+
+__all__ = [
+    "DEFAULT_ARRIVAL_RADIUS",
+    "DEFAULT_CLIMB_RATE",
+    "DEFAULT_MAX_LEAD",
+    "DEFAULT_SWITCH_RADIUS",
+    "AltitudeCommand",
+    "VerticalReference",
+    "WaypointReference",
+]
+
+#: ``RC_default`` of Eq. (39) [m/s].  The paper uses it but gives no value; 1 m/s
+#: is a gentle climb, a quarter of the fastest rate of Section 7.2 (4 m/s).
+DEFAULT_CLIMB_RATE = 1.0
+#: ``d_2`` [m]: the active waypoint advances when the vehicle is closer (Section
+#: 6.2; no value given).  Four times the 0.5 m a vehicle covers per 0.1 s step
+#: at 5 m/s, so a pass cannot be missed between samples, and well below the
+#: spacing of the waypoints of Fig. 12.
+DEFAULT_SWITCH_RADIUS = 2.0
+#: ``d_1`` [m]: arrival radius at the last waypoint (Section 6.2; no value
+#: given).  A hover-hold accuracy a position MPC reaches easily.
+DEFAULT_ARRIVAL_RADIUS = 0.5
+#: How far [m] the carrot may run ahead of the vehicle before it waits.
+#: About 1 s of flight at 5 m/s.  A carrot that carries its own velocity is
+#: tracked in straight flight with no steady lag, so the limit acts only in
+#: transients: the start from rest, turns, gusts.
+DEFAULT_MAX_LEAD = 5.0
+
+#: Consecutive waypoints closer than this [m] would make a leg of no direction.
+_COINCIDENT = 1e-6
+
+
+def _real(name: str, value: Any) -> float:
+    return float(as_array(name, value, shape=()))
+
+
+# --- vertical: Table 3 and Eq. (39) ---------------------------------------------------
+
+
+@dataclass(frozen=True)
+class AltitudeCommand:
+    """What the leader is asked to do vertically: the four cases of Table 3.
+
+    Attributes
+    ----------
+    target : float or None
+        Desired altitude [m], up positive (``h = -z``).  ``None``: not given.
+    rate : float or None
+        Desired climb rate [m/s], up positive, nonzero.  ``None``: not given.
+
+    Raises
+    ------
+    TypeError, NonFiniteError
+        If a given value is not a finite real number.
+    ValueError
+        If ``rate`` is 0 (the case I hold is ``AltitudeCommand()``).
+
+    Examples
+    --------
+    >>> AltitudeCommand().case, AltitudeCommand(target=20.0, rate=4.0).case
+    ('I', 'IV')
+    """
+
+    target: float | None = None
+    rate: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.target is not None:
+            object.__setattr__(self, "target", _real("target", self.target))
+        if self.rate is not None:
+            rate = _real("rate", self.rate)
+            if rate == 0.0:
+                raise ValueError(
+                    "rate must be nonzero (use rate=None to hold or climb at the default "
+                    "rate), got 0.0"
+                )
+            object.__setattr__(self, "rate", rate)
+
+    @property
+    def case(self) -> Literal["I", "II", "III", "IV"]:
+        """The case of Table 3: I hold, II target, III rate, IV target and rate."""
+        if self.target is None:
+            return "I" if self.rate is None else "III"
+        return "II" if self.rate is None else "IV"
+
+
+class VerticalReference:
+    """The leader's altitude reference for the vertical LQT (Section 5.1.2, Table 3).
+
+    Each call returns rows ``[h_ref(k), w_ref(k)]``, ``k = 0..N``, for the
+    current altitude ``h_now`` and an :class:`AltitudeCommand`:
+
+    * Case I (hold): a constant altitude with ``w_ref = 0``.  The paper's
+      "reference of ``Delta h`` equal to zero" is read as *hold the altitude
+      at which the hold began*: the altitude is latched on the first case I
+      call and kept until another case is commanded or :meth:`reset`.
+      Re-reading ``h_now`` each step would give the LQT no restoring action, so
+      the altitude would drift with every disturbance.
+    * Cases II and IV (climb to ``target``): the ramp of Eq. (39),
+      ``h_ref(k) = h_now + RC k dt``, ``w_ref = -RC``, with ``|RC|`` the default
+      rate (II) or ``|rate|`` (IV).  Its sign always points toward the target:
+      a case IV rate that points away from it is used with its magnitude only.
+      Deceleration rule: once ``|target - h_now| < |RC| * decel_time`` the
+      reference is the target itself with ``w_ref = 0``.  With
+      ``clip_at_target`` (an improvement on the paper, which would ask for
+      altitudes beyond the target late in the horizon) ramp points past the
+      target are replaced by the target with ``w_ref = 0``.
+    * Case III (climb at ``rate``): the ramp of Eq. (39), no deceleration.
+
+    Parameters
+    ----------
+    horizon : int
+        MPC horizon ``N`` (steps), >= 1.
+    dt : float
+        Step ``Delta h_s`` of Eq. (39) [s], > 0 (the paper: 0.1 s).
+    default_rate : float, default :data:`DEFAULT_CLIMB_RATE`
+        ``RC_default`` [m/s], > 0.
+    clip_at_target : bool, default True
+        Stop the ramp at the target inside the horizon.
+    decel_time : float, default 1.0
+        Window [s] of the deceleration rule; the paper's "within one second".
+
+    Raises
+    ------
+    TypeError, ValueError
+        If a parameter is of the wrong type or not positive.
+
+    Examples
+    --------
+    >>> ref = VerticalReference(horizon=3, dt=0.1)
+    >>> ref.reference(10.0, AltitudeCommand(target=20.0, rate=4.0)).round(6).tolist()
+    [[10.0, -4.0], [10.4, -4.0], [10.8, -4.0], [11.2, -4.0]]
+    """
+
+    def __init__(
+        self,
+        horizon: int,
+        dt: float,
+        default_rate: float = DEFAULT_CLIMB_RATE,
+        *,
+        clip_at_target: bool = True,
+        decel_time: float = 1.0,
+    ) -> None:
+        self.horizon = as_positive_int("horizon", horizon)
+        self.dt = as_positive_scalar("dt", dt)
+        self.default_rate = as_positive_scalar("default_rate", default_rate)
+        if not isinstance(clip_at_target, bool):
+            raise TypeError(f"clip_at_target must be a bool, got {type(clip_at_target).__name__}")
+        self.clip_at_target = clip_at_target
+        self.decel_time = as_positive_scalar("decel_time", decel_time)
+        self._t = np.arange(self.horizon + 1) * self.dt
+        self._hold: float | None = None
+
+    @property
+    def latched(self) -> float | None:
+        """The altitude [m] held in case I, or ``None`` when not holding."""
+        return self._hold
+
+    def reset(self) -> None:
+        """Forget the latched hold altitude."""
+        self._hold = None
+
+    def reference(self, h_now: float, command: AltitudeCommand) -> np.ndarray:
+        """Reference rows ``[h_ref, w_ref]`` for ``k = 0..N``, shape (N+1, 2).
+
+        Parameters
+        ----------
+        h_now : float
+            The leader's current altitude ``L_p`` of Eq. (39) [m], up positive.
+        command : AltitudeCommand
+            Desired altitude and/or climb rate.
+
+        Raises
+        ------
+        TypeError
+            If ``command`` is not an :class:`AltitudeCommand` or ``h_now`` not
+            a real number.
+        NonFiniteError
+            If ``h_now`` is NaN or inf.
+        """
+        h = _real("h_now", h_now)
+        if not isinstance(command, AltitudeCommand):
+            raise TypeError(f"command must be an AltitudeCommand, got {type(command).__name__}")
+        case = command.case
+        if case == "I":
+            if self._hold is None:
+                self._hold = h
+            return self._constant(self._hold)
+        self._hold = None
+        if case == "III":
+            return self._ramp(h, command.rate)
+        speed = self.default_rate if case == "II" else abs(command.rate)
+        gap = command.target - h
+        if abs(gap) < speed * self.decel_time:
+            return self._constant(command.target)
+        rc = math.copysign(speed, gap)
+        ref = self._ramp(h, rc)
+        if self.clip_at_target:
+            beyond = (ref[:, 0] - command.target) * rc >= 0.0
+            ref[beyond] = (command.target, 0.0)
+        return ref
+
+    def _constant(self, h: float) -> np.ndarray:
+        ref = np.zeros((self.horizon + 1, 2))
+        ref[:, 0] = h
+        return ref
+
+    def _ramp(self, h: float, rc: float) -> np.ndarray:
+        """Eq. (39): ``h + RC k dt`` with ``w = -RC`` (w is down positive)."""
+        return np.column_stack([h + rc * self._t, np.full(self._t.shape, -rc)])
+
+
+# --- horizontal: waypoints, Section 6.2 -----------------------------------------------
+
+
+class WaypointReference:
+    """The leader's horizontal reference from a list of waypoints (Section 6.2, Fig. 10).
+
+    Two modes:
+
+    ``"carrot"`` (default)
+        A reference point (the carrot) travels along the polyline *start ->
+        waypoint 0 -> waypoint 1 -> ...* at the cruise speed of each leg, one
+        control step per call; the start is the vehicle's position at the
+        first :meth:`step`.  The horizon rows are the carrot advanced
+        ``k dt`` further at cruise speed, turning the corner into the next leg
+        when it gets there and stopping at the last waypoint.  Velocity rows
+        are the cruise speed along the leg the point is on (zero at the last
+        waypoint).  The carrot does not run more than ``max_lead`` ahead of
+        the vehicle: once farther away it waits, moving on only where that does
+        not take it farther (so a vehicle that overshot it never stalls it).
+        A waypoint counts as passed when the *carrot* reaches it: the carrot
+        lies on the path by construction, whereas the vehicle cuts corners and
+        may never come within ``d2`` of a waypoint.
+    ``"setpoint"``
+        The paper-literal rule: the reference is the active waypoint itself
+        with zero velocity at every horizon step; the active waypoint advances
+        when the vehicle is within ``switch_radius`` (``d2``) of it.  With the
+        weights of Eq. (45) the first move demands a tilt of about 1.2 deg per
+        metre of distance (the LQR limit of the MPC), so legs longer than ~20 m
+        exceed the 25 deg of Section 8 (a 40 m leg asks for ~48 deg).
+
+    In both modes the reference holds at the last waypoint and :attr:`done`
+    becomes (and stays) true when the vehicle is within ``arrival_radius``
+    (``d1``) of it.  The printed text uses ``d2`` for both rules; the second
+    is read as ``d1``, the parameter the text introduces next for holding at
+    the last waypoint.  The last waypoint is counted as passed at arrival.
+
+    Parameters
+    ----------
+    waypoints : array_like, shape (K, 2)
+        ``[x, y]`` [m] in frame I (NED: north, east); waypoint ``i`` is the
+        paper's ``#(i + 1)``.  Consecutive waypoints must differ.
+    cruise_speed : float or array_like, shape (K,)
+        Speed [m/s] > 0, for all legs or per leg; leg ``i`` ends at waypoint
+        ``i``.
+    horizon : int
+        MPC horizon ``N`` (steps), >= 1.
+    dt : float
+        Control step [s], > 0.
+    switch_radius : float, default :data:`DEFAULT_SWITCH_RADIUS`
+        ``d2`` [m], setpoint mode only.
+    arrival_radius : float, default :data:`DEFAULT_ARRIVAL_RADIUS`
+        ``d1`` [m].
+    mode : {"carrot", "setpoint"}, default "carrot"
+        Reference law, see above.
+    max_lead : float, default :data:`DEFAULT_MAX_LEAD`
+        Largest carrot-to-vehicle distance [m] (carrot mode).
+
+    Raises
+    ------
+    DimensionError, NonFiniteError, TypeError, ValueError
+        If an argument has the wrong shape, type or value.
+
+    Examples
+    --------
+    >>> wp = WaypointReference([[10.0, 0.0], [10.0, 10.0]], 2.0, horizon=2, dt=0.5)
+    >>> wp.step([0.0, 0.0])[:, :4].tolist()
+    [[0.0, 0.0, 2.0, 0.0], [1.0, 0.0, 2.0, 0.0], [2.0, 0.0, 2.0, 0.0]]
+    """
+
+    def __init__(
+        self,
+        waypoints: Any,
+        cruise_speed: Any,
+        horizon: int,
+        dt: float,
+        *,
+        switch_radius: float = DEFAULT_SWITCH_RADIUS,
+        arrival_radius: float = DEFAULT_ARRIVAL_RADIUS,
+        mode: Literal["carrot", "setpoint"] = "carrot",
+        max_lead: float = DEFAULT_MAX_LEAD,
+    ) -> None:
+        wp = as_array("waypoints", waypoints, shape=(None, 2)).copy()
+        if wp.shape[0] < 1:
+            raise DimensionError("waypoints must hold at least one row, got shape (0, 2)")
+        legs = np.linalg.norm(np.diff(wp, axis=0), axis=1)
+        if np.any(legs < _COINCIDENT):
+            i = int(np.argmax(legs < _COINCIDENT))
+            raise ValueError(
+                f"waypoints must differ from their successor; waypoints {i} and {i + 1} "
+                f"are {legs[i]:.3g} m apart"
+            )
+        wp.setflags(write=False)
+        self.waypoints = wp
+        self.speeds = self._speeds(cruise_speed, wp.shape[0])
+        self.horizon = as_positive_int("horizon", horizon)
+        self.dt = as_positive_scalar("dt", dt)
+        self.switch_radius = as_positive_scalar("switch_radius", switch_radius)
+        self.arrival_radius = as_positive_scalar("arrival_radius", arrival_radius)
+        self.max_lead = as_positive_scalar("max_lead", max_lead)
+        if mode not in ("carrot", "setpoint"):
+            raise ValueError(f"mode must be 'carrot' or 'setpoint', got {mode!r}")
+        self.mode = mode
+        self._t = np.arange(self.horizon + 1) * self.dt
+        self.reset()
+
+    @staticmethod
+    def _speeds(cruise_speed: Any, k: int) -> np.ndarray:
+        v = as_array("cruise_speed", cruise_speed)
+        if v.ndim == 0:
+            v = np.full(k, float(v))
+        elif v.shape != (k,):
+            raise DimensionError(
+                f"cruise_speed must be a scalar or have shape ({k},) (one per leg), "
+                f"got shape {v.shape}"
+            )
+        if np.any(v <= 0.0):
+            i = int(np.argmax(v <= 0.0))
+            raise ValueError(f"cruise_speed must be > 0 on every leg, got {v[i]} on leg {i}")
+        v = v.copy()
+        v.setflags(write=False)
+        return v
+
+    def reset(self) -> None:
+        """Start the route again; the next :meth:`step` position becomes its start."""
+        self._started = False
+        self._active = 0
+        self._done = False
+        self._passed: list[int] = []
+        self._newly: tuple[int, ...] = ()
+        self._tau = 0.0
+
+    # --- state -----------------------------------------------------------------------
+
+    @property
+    def active(self) -> int:
+        """Index of the waypoint the reference is heading to (the last one at the end)."""
+        return self._active
+
+    @property
+    def done(self) -> bool:
+        """True once the vehicle has come within ``arrival_radius`` of the last waypoint."""
+        return self._done
+
+    @property
+    def passed(self) -> tuple[int, ...]:
+        """Indices of all waypoints passed so far, in order."""
+        return tuple(self._passed)
+
+    @property
+    def newly_passed(self) -> tuple[int, ...]:
+        """Indices passed during the latest :meth:`step` (to trigger scenario events)."""
+        return self._newly
+
+    @property
+    def carrot(self) -> np.ndarray:
+        """Current carrot position [m] (carrot mode, after the first step)."""
+        if self.mode != "carrot" or not self._started:
+            raise RuntimeError("carrot exists in carrot mode after the first step() call")
+        return self._at(self._tau)
+
+    # --- step ------------------------------------------------------------------------
+
+    def step(self, position: Any) -> np.ndarray:
+        """Advance one control step and return the horizon reference, shape (N+1, 8).
+
+        Parameters
+        ----------
+        position : array_like, shape (2,)
+            The vehicle's current ``[x, y]`` [m] (NED).
+
+        Returns
+        -------
+        numpy.ndarray, shape (N+1, 8)
+            Rows ``[x, y, u, v, 0, 0, 0, 0]`` of the normalised state of
+            Eq. (43) for ``k = 0..N``.
+
+        Raises
+        ------
+        DimensionError, NonFiniteError
+            If ``position`` is not a finite array of shape (2,).
+        """
+        p = as_array("position", position, shape=(2,))
+        before = len(self._passed)
+        if not self._started:
+            self._start(p)
+        elif self.mode == "carrot":
+            self._advance(p)
+        if self.mode == "carrot":
+            self._sync_carrot_passes()
+            pos, vel = self._path(self._tau + self._t)
+        else:
+            self._switch(p)
+            pos = np.broadcast_to(self.waypoints[self._active], (self.horizon + 1, 2))
+            vel = np.zeros((self.horizon + 1, 2))
+        self._check_arrival(p)
+        self._newly = tuple(self._passed[before:])
+        ref = np.zeros((self.horizon + 1, 8))
+        ref[:, 0:2] = pos
+        ref[:, 2:4] = vel
+        return ref
+
+    def _start(self, p: np.ndarray) -> None:
+        """Build the route's constant data once: vertices, leg directions, leg times."""
+        self._started = True
+        self._tau = 0.0
+        verts = np.vstack([p, self.waypoints])
+        delta = np.diff(verts, axis=0)
+        length = np.linalg.norm(delta, axis=1)
+        # A start on waypoint 0 makes leg 0 empty: zero direction and zero duration.
+        unit = np.divide(
+            delta, length[:, None], out=np.zeros_like(delta), where=length[:, None] > 0
+        )
+        self._verts = verts[:-1]
+        self._vel = unit * self.speeds[:, None]
+        self._dur = length / self.speeds
+        self._times = np.concatenate([[0.0], np.cumsum(self._dur)])
+
+    def _leg(self, tau: np.ndarray) -> np.ndarray:
+        """Index of the leg the path time ``tau`` [s] is on (exact corners: the next leg)."""
+        idx = np.searchsorted(self._times, tau, side="right") - 1
+        return np.clip(idx, 0, len(self._dur) - 1)
+
+    def _path(self, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Position and velocity of the carrot schedule at path times ``tau``."""
+        i = self._leg(tau)
+        local = np.minimum(tau - self._times[i], self._dur[i])
+        pos = self._verts[i] + self._vel[i] * local[:, None]
+        vel = np.where((tau < self._times[-1])[:, None], self._vel[i], 0.0)
+        return pos, vel
+
+    def _at(self, tau: float) -> np.ndarray:
+        return self._path(np.array([tau]))[0][0]
+
+    def _advance(self, p: np.ndarray) -> None:
+        """Move the carrot ``dt`` along the path, but not away from ``p`` beyond ``max_lead``.
+
+        The allowed region is the disc of radius ``max(max_lead, |carrot - p|)``
+        about the vehicle: a carrot within ``max_lead`` may go up to it, one
+        already farther (the vehicle fell behind, or overshot a corner) may
+        not get farther.  A vehicle *ahead* of the carrot therefore never
+        stalls it, which a plain ``|carrot - p| <= max_lead`` test would do: an
+        MPC asked for the carrot's position *and* the cruise velocity settles
+        a fixed distance ahead of a waiting carrot, and with that distance
+        above ``max_lead`` both would wait for ever.
+        """
+        t0, t1 = self._tau, min(self._tau + self.dt, float(self._times[-1]))
+        lead = max(self.max_lead, float(np.linalg.norm(self._at(t0) - p)))
+        if t1 <= t0 or np.linalg.norm(self._at(t1) - p) <= lead:
+            self._tau = t1
+            return
+        # The distance to p along a straight piece is convex in time, so the carrot
+        # leaves the disc at the larger root of a quadratic.
+        for i in range(int(self._leg(np.array([t0]))[0]), int(self._leg(np.array([t1]))[0]) + 1):
+            a, b = max(t0, float(self._times[i])), min(float(self._times[i + 1]), t1)
+            if b > a and np.linalg.norm(self._at(b) - p) > lead:
+                w, v = self._at(a) - p, self._vel[i]
+                vv, wv, c = v @ v, w @ v, min(w @ w - lead * lead, 0.0)
+                self._tau = a + (-wv + math.sqrt(max(wv * wv - vv * c, 0.0))) / vv
+                return
+        self._tau = t1
+
+    def _sync_carrot_passes(self) -> None:
+        """Record the waypoints (all but the last) the carrot has reached."""
+        k = len(self.waypoints)
+        reached = int(np.searchsorted(self._times[1:k], self._tau, side="right"))
+        self._passed.extend(range(self._active, reached))
+        self._active = min(reached, k - 1)
+
+    def _switch(self, p: np.ndarray) -> None:
+        """Setpoint mode: advance while the vehicle is within ``d2`` of the active waypoint."""
+        last = len(self.waypoints) - 1
+        while (
+            self._active < last
+            and np.linalg.norm(p - self.waypoints[self._active]) < self.switch_radius
+        ):
+            self._passed.append(self._active)
+            self._active += 1
+
+    def _check_arrival(self, p: np.ndarray) -> None:
+        last = len(self.waypoints) - 1
+        on_last = self._active == last if self.mode == "setpoint" else self._tau >= self._times[-1]
+        near = np.linalg.norm(p - self.waypoints[last]) < self.arrival_radius
+        if not self._done and on_last and near:
+            self._done = True
+            self._passed.append(last)

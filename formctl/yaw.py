@@ -1,0 +1,204 @@
+r"""Dual-loop PI yaw control (Section 6.2, Fig. 8).
+
+The yaw axis of Eq. (13) is a double integrator, ``psi' = r``,
+``r' = M_psi / I_zz``.  An outer PI loop turns the yaw-angle error into a
+yaw-rate command and an inner PI loop turns the yaw-rate error into the yaw
+moment ``M_psi``, both sampled at the control period with the moment held
+(zero-order hold) between updates:
+
+.. math::
+
+    e_\psi(k) &= \mathrm{wrap}(\psi_{ref} - \psi(k)), &
+    r_c(k) &= K_{p\psi} e_\psi(k) + K_{i\psi} z_\psi(k), &
+    z_\psi(k) &= z_\psi(k-1) + \Delta t\, e_\psi(k), \\
+    e_r(k) &= r_c(k) - r(k), &
+    M_\psi(k) &= K_{pr} e_r(k) + K_{ir} z_r(k), &
+    z_r(k) &= z_r(k-1) + \Delta t\, e_r(k).
+
+The paper gives no gains.  The defaults of :class:`YawPISettings` come from
+pole placement on the exact discrete closed loop (ZOH plant at 0.1 s, Table 4's
+``I_zz = 0.0018 kg m^2``, integrators as above): inner pair at
+``omega_n = 5 rad/s``, ``zeta = 0.8``; outer pair at ``omega_n = 1.5 rad/s``,
+``zeta = 0.8``, then rounded to two digits.  The rounded gains put the
+discrete poles at ``|z| = 0.668`` (5.0 rad/s, zeta 0.81) and ``|z| = 0.886``
+(1.5 rad/s, zeta 0.79).  Loop broken at ``M_psi``: phase margin 41 deg at
+8.3 rad/s, stable for loop-gain factors 0.28 to 2.5 (gain margins -11 dB /
++8.0 dB).  Outer loop broken at the rate command (inner loop closed): phase
+margin 52 deg at 2.7 rad/s, gain margin 16 dB.  A 10 deg step overshoots by
+about 26 % (the outer PI zero at ``K_ipsi / K_ppsi = 1.25 rad/s``) and is
+within 0.3 % after 5 s; a constant 0.005 N m disturbance moment peaks at
+4.6 deg and is integrated out.  The rate gains scale with ``I_zz``: for another
+vehicle multiply ``kp_rate`` and ``ki_rate`` by ``I_zz / 0.0018``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from solvers.validation import as_array, as_positive_scalar
+
+from . import paper
+
+__all__ = ["YawPI", "YawPISettings", "wrap_angle"]
+
+
+def wrap_angle(angle: float) -> float:
+    """``angle`` [rad] wrapped to ``(-pi, pi]``.
+
+    Examples
+    --------
+    >>> round(wrap_angle(math.radians(358.0)), 6) == round(math.radians(-2.0), 6)
+    True
+    >>> wrap_angle(-math.pi) == math.pi
+    True
+
+    Raises
+    ------
+    TypeError, NonFiniteError
+        If ``angle`` is not a finite real number.
+    """
+    return _wrap(float(as_array("angle", angle, shape=())))
+
+
+def _wrap(angle: float) -> float:
+    return math.pi - (math.pi - angle) % (2.0 * math.pi)
+
+
+@dataclass(frozen=True)
+class YawPISettings:
+    """Gains and limits of :class:`YawPI` (not in the paper; see the module notes).
+
+    Attributes
+    ----------
+    kp_angle : float
+        Outer proportional gain [1/s] (rad/s of rate command per rad).
+    ki_angle : float
+        Outer integral gain [1/s^2].
+    kp_rate : float
+        Inner proportional gain [N m s/rad].
+    ki_rate : float
+        Inner integral gain [N m/rad].
+    dt : float
+        Control period [s], Section 6.1: 0.1.
+    rate_limit : float or None
+        Largest ``|r_c|`` [rad/s]; ``None`` for none.
+    moment_limit : float or None
+        Largest ``|M_psi|`` [N m]; ``None`` for none.
+
+    Anti-windup is by clamping (conditional integration, as in Simulink's PID
+    block): while a loop's output is at its limit and its error would drive
+    it further out, that loop's integrator is frozen.
+
+    Raises
+    ------
+    ValueError, TypeError
+        If a gain, ``dt`` or a given limit is not a finite positive number.
+    """
+
+    kp_angle: float = 2.0
+    ki_angle: float = 2.5
+    kp_rate: float = 0.013
+    ki_rate: float = 0.025
+    dt: float = paper.SAMPLE_TIME
+    rate_limit: float | None = None
+    moment_limit: float | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("kp_angle", "ki_angle", "kp_rate", "ki_rate", "dt"):
+            object.__setattr__(self, name, as_positive_scalar(name, getattr(self, name)))
+        for name in ("rate_limit", "moment_limit"):
+            if getattr(self, name) is not None:
+                object.__setattr__(self, name, as_positive_scalar(name, getattr(self, name)))
+
+
+class YawPI:
+    """The dual-loop PI yaw controller of Fig. 8: yaw angle -> yaw rate -> ``M_psi``.
+
+    Parameters
+    ----------
+    settings : YawPISettings, optional
+        Gains, period and limits; the documented defaults if omitted.
+
+    Raises
+    ------
+    TypeError
+        If ``settings`` is not a :class:`YawPISettings`.
+
+    Examples
+    --------
+    >>> pi = YawPI()
+    >>> # r_c = 2.0 * 0.1 + 2.5 * 0.01 = 0.225; M = 0.013 * 0.225 + 0.025 * 0.0225
+    >>> round(pi.step(psi=0.0, r=0.0, psi_ref=0.1), 6)  # N m
+    0.003488
+    """
+
+    def __init__(self, settings: YawPISettings | None = None) -> None:
+        if settings is None:
+            settings = YawPISettings()
+        if not isinstance(settings, YawPISettings):
+            raise TypeError(f"settings must be a YawPISettings, got {type(settings).__name__}")
+        self.settings = settings
+        self.reset()
+
+    def reset(self) -> None:
+        """Zero both integrators."""
+        self._z_angle = 0.0
+        self._z_rate = 0.0
+        self._rate_command = 0.0
+
+    @property
+    def rate_command(self) -> float:
+        """The yaw-rate command ``r_c`` [rad/s] of the latest :meth:`step`."""
+        return self._rate_command
+
+    @property
+    def integrators(self) -> tuple[float, float]:
+        """``(z_psi [rad s], z_r [rad])``, the integrator states."""
+        return self._z_angle, self._z_rate
+
+    def step(self, psi: float, r: float, psi_ref: float = 0.0) -> float:
+        """One control period: the yaw moment ``M_psi`` [N m] to hold until the next.
+
+        Parameters
+        ----------
+        psi : float
+            Yaw angle [rad] (any branch; the error is wrapped).
+        r : float
+            Body yaw rate [rad/s].
+        psi_ref : float, default 0.0
+            Desired yaw angle [rad]; the paper holds 0 (Fig. 18).
+
+        Raises
+        ------
+        TypeError, NonFiniteError
+            If an argument is not a finite real number.
+        """
+        psi = float(as_array("psi", psi, shape=()))
+        r = float(as_array("r", r, shape=()))
+        psi_ref = float(as_array("psi_ref", psi_ref, shape=()))
+        s = self.settings
+        e_angle = _wrap(psi_ref - psi)
+        self._z_angle, r_c = _pi(
+            e_angle, self._z_angle, s.kp_angle, s.ki_angle, s.dt, s.rate_limit
+        )
+        self._rate_command = r_c
+        self._z_rate, moment = _pi(
+            r_c - r, self._z_rate, s.kp_rate, s.ki_rate, s.dt, s.moment_limit
+        )
+        return moment
+
+
+def _pi(
+    error: float, z: float, kp: float, ki: float, dt: float, limit: float | None
+) -> tuple[float, float]:
+    """A PI step with clamping anti-windup: the new integrator and the limited output."""
+    z_new = z + dt * error
+    out = kp * error + ki * z_new
+    if limit is None or abs(out) <= limit:
+        return z_new, out
+    if error * out > 0.0:
+        # Saturated and the error pushes further out: do not integrate.
+        z_new = z
+        out = kp * error + ki * z_new
+    return z_new, max(-limit, min(limit, out))
