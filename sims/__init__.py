@@ -1,0 +1,1 @@
+"""Simulation harness, scenarios, reports and the command-line interface."""

@@ -1,0 +1,42 @@
+"""The command line: ``formctl check`` recomputes the paper's numbers."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+
+from sims.cli import main
+from sims.paper_check import Check, run_checks
+
+
+def test_every_paper_check_holds():
+    failed = [c.name for c in run_checks() if not c.ok]
+    assert failed == []
+
+
+def test_a_check_with_nan_fails():
+    assert not Check("x", "eq. 0", float("nan"), 1.0).ok
+    assert not Check("x", "eq. 0", 2.0, 1.0).ok
+
+
+def test_check_command_prints_a_table(capsys):
+    assert main(["check"]) == 0
+    out = capsys.readouterr().out
+    assert "eq. 48" in out
+    assert "paper checks hold" in out
+
+
+def test_unknown_command_exits_with_usage():
+    with pytest.raises(SystemExit) as info:
+        main(["fly-to-the-moon"])
+    assert info.value.code == 2
+
+
+def test_python_dash_m_formctl_runs():
+    res = subprocess.run(
+        [sys.executable, "-m", "formctl", "check"], capture_output=True, text=True, check=False
+    )
+    assert res.returncode == 0, res.stderr
+    assert "7 of 7 paper checks hold" in res.stdout
