@@ -11,7 +11,26 @@ from .problem import QP, check_bounds
 from .solution import QPSolution, Status
 from .validation import as_array
 
-__all__ = ["Backend"]
+__all__ = ["ACTIVE_TOL", "Backend"]
+
+#: A row or bound counts as active within this tolerance, relative to max(1, |bound|).
+ACTIVE_TOL = 1e-7
+
+
+def _vector(name: str, value: Any, n: int, *, finite: bool) -> np.ndarray:
+    """Per-step validation of a data vector, cheap on the common path.
+
+    A float64 array of the right shape costs one ufunc pass; anything else
+    (or a failing check) goes through the full validator, which names the
+    problem.  Returns a private copy.
+    """
+    plain = type(value) is np.ndarray and value.dtype == np.float64 and value.shape == (n,)
+    if plain and (np.isfinite(value).all() if finite else not np.isnan(value).any()):
+        return value.copy()
+    arr = as_array(name, value, shape=(n,), finite=finite)
+    if not finite and np.isnan(arr).any():
+        raise ValueError(f"{name} must not contain NaN")
+    return arr.copy()
 
 
 class Backend:
@@ -54,6 +73,9 @@ class Backend:
         self.l, self.u = problem.l.copy(), problem.u.copy()
         self.lb, self.ub = problem.lb.copy(), problem.ub.copy()
         self._last_z: np.ndarray | None = None
+        self._n, self._m = problem.n, problem.m
+        self._H, self._A = problem.H, problem.A
+        self._rows_changed()
         self._setup()
 
     # --- to implement ------------------------------------------------------
@@ -92,25 +114,49 @@ class Backend:
             and ``z`` is NaN unless :attr:`QPSolution.found`.
         """
         t0 = time.perf_counter()
-        p = self.problem
+        n, m = self._n, self._m
         if q is not None:
-            self.q = as_array("q", q, shape=(p.n,))
+            self.q = _vector("q", q, n, finite=True)
         if l is not None or u is not None:
             if l is not None:
-                self.l = as_array("l", l, shape=(p.m,), finite=False)
+                self.l = _vector("l", l, m, finite=False)
             if u is not None:
-                self.u = as_array("u", u, shape=(p.m,), finite=False)
-            check_bounds("l", self.l, "u", self.u)
+                self.u = _vector("u", u, m, finite=False)
+            if (self.l > self.u).any():
+                check_bounds("l", self.l, "u", self.u)
+            self._rows_changed()
         if lb is not None or ub is not None:
             if lb is not None:
-                self.lb = as_array("lb", lb, shape=(p.n,), finite=False)
+                self.lb = _vector("lb", lb, n, finite=False)
             if ub is not None:
-                self.ub = as_array("ub", ub, shape=(p.n,), finite=False)
-            check_bounds("lb", self.lb, "ub", self.ub)
+                self.ub = _vector("ub", ub, n, finite=False)
+            if (self.lb > self.ub).any():
+                check_bounds("lb", self.lb, "ub", self.ub)
+            self._rows_changed()
         if warm_start is not None:
-            warm_start = as_array("warm_start", warm_start, shape=(p.n,))
+            warm_start = _vector("warm_start", warm_start, n, finite=True)
         z, status, iterations, extras = self._solve(warm_start)
         return self._finish(t0, z, status, iterations, extras)
+
+    def _rows_changed(self) -> None:
+        self._lo = self._hi = None
+
+    def _check(self, z: np.ndarray) -> tuple[float, int]:
+        """Largest violation and number of active rows/bounds at ``z``.
+
+        Rows and bounds are checked together as ``lo <= [A; I] z <= hi`` so
+        that the check costs a handful of vector operations per solve.
+        """
+        if self._lo is None:
+            self._lo = np.concatenate([self.l, self.lb])
+            self._hi = np.concatenate([self.u, self.ub])
+            self._tol_lo = ACTIVE_TOL * np.maximum(1.0, np.abs(self._lo))
+            self._tol_hi = ACTIVE_TOL * np.maximum(1.0, np.abs(self._hi))
+        v = np.concatenate([self._A.dot(z), z]) if self._m else z
+        below, above = self._lo - v, v - self._hi
+        violation = max(float(below.max()), float(above.max()), 0.0)
+        active = int(np.count_nonzero((below >= -self._tol_lo) | (above >= -self._tol_hi)))
+        return violation, active
 
     def _finish(
         self,
@@ -121,17 +167,15 @@ class Backend:
         extras: dict,
         constraints_ignored: bool = False,
     ) -> QPSolution:
-        p = self.problem
-        if status.found and not np.all(np.isfinite(z)):
+        if status.found and not np.isfinite(z).all():
             extras = {**extras, "reason": "backend reported success with non-finite z"}
             status = Status.NUMERICAL_ERROR
         if status.found:
             self._last_z = z
-            objective = float(0.5 * z @ p.H @ z + self.q @ z)
-            residual = p.primal_residual(z, self.l, self.u, self.lb, self.ub)
-            active = p.active_count(z, self.l, self.u, self.lb, self.ub)
+            objective = float(0.5 * z.dot(self._H.dot(z)) + self.q.dot(z))
+            residual, active = self._check(z)
         else:
-            z = np.full(p.n, np.nan)
+            z = np.full(self._n, np.nan)
             objective, residual, active = float("nan"), float("nan"), 0
         return QPSolution(
             z=z,

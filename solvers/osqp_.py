@@ -22,7 +22,7 @@ _DEFAULTS: dict[str, Any] = {
     "eps_prim_inf": 1e-6,
     "eps_dual_inf": 1e-6,
     "max_iter": 10000,
-    "polish": True,
+    "polishing": True,
     "time_limit": None,
     "warm_starting": True,
     "adaptive_rho": True,
@@ -56,7 +56,7 @@ class OSQPBackend(Backend):
     """OSQP on ``l <= [A; I] z <= u`` (identity rows only when a box is present).
 
     Settings are OSQP's own (``eps_abs``, ``eps_rel``, ``max_iter``,
-    ``polish``, ``time_limit`` [s, None = no limit], ``warm_starting``, ...), with
+    ``polishing``, ``time_limit`` [s, None = no limit], ``warm_starting``, ...), with
     tighter defaults than OSQP's; see ``OSQPBackend.default_settings``.
     A ``warm_start`` passed to :meth:`solve` sets the primal start (the dual
     start is the previous dual solution); otherwise OSQP starts from its

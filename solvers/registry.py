@@ -4,6 +4,7 @@ Names:
 
 - ``"analytic"``: closed-form unconstrained solution (always available).
 - ``"osqp"``: OSQP used directly.
+- ``"daqp"``: DAQP used directly (hot-started dual active set).
 - ``"qpsolvers:<solver>"``: any solver qpsolvers finds installed.
 - ``"casadi:<plugin>"``: CasADi's ``conic`` interface with that plugin.
 - ``"casadi:opti"``: the QP written with ``casadi.Opti`` and solved by IPOPT.
@@ -28,6 +29,7 @@ __all__ = ["BackendNotAvailableError", "available", "make", "register"]
 _FAMILIES: dict[str, tuple[str, str, str]] = {
     "analytic": ("solvers.analytic_", "AnalyticBackend", ""),
     "osqp": ("solvers.osqp_", "OSQPBackend", "osqp"),
+    "daqp": ("solvers.daqp_", "DaqpBackend", "daqp"),
     "qpsolvers": ("solvers.qpsolvers_", "QpsolversBackend", "qpsolvers[clarabel,daqp]"),
     "casadi": ("solvers.casadi_", "CasadiBackend", "casadi"),
 }
@@ -54,6 +56,8 @@ def available() -> list[str]:
     names = ["analytic", *sorted(_EXTRA)]
     if _module_present("osqp"):
         names.append("osqp")
+    if _module_present("daqp"):
+        names.append("daqp")
     if _module_present("qpsolvers"):
         names += [f"qpsolvers:{s}" for s in _variants("solvers.qpsolvers_", "installed_solvers")]
     if _module_present("casadi"):

@@ -1,0 +1,425 @@
+"""Any solver qpsolvers finds installed, behind the common interface.
+
+qpsolvers [1]_ states a QP as
+
+.. math::
+
+    \\min_z \\tfrac12 z^T P z + q^T z \\quad\\text{s.t.}\\quad
+    G z \\le h, \\quad A_{eq} z = b, \\quad lb \\le z \\le ub .
+
+Our rows ``l <= A z <= u`` map onto it as: rows with ``l == u`` become
+equalities ``A_eq z = b``; finite upper bounds become ``A_i z <= u_i`` and
+finite lower bounds ``-A_i z <= -l_i`` (one row each, so a two-sided row
+gives two); rows with both bounds infinite are dropped.  The variable bounds
+are passed as qpsolvers' ``lb`` / ``ub`` (infinite entries included).
+
+qpsolvers reports only ``Solution.found``; the solver-specific exit flags it
+keeps in ``extras`` differ per solver and are missing for some (daqp,
+quadprog).  This module maps what exists and, where nothing tells
+"infeasible" from "failed", certifies infeasibility with a phase-1 LP
+(:func:`check_feasibility`) before saying so.
+
+References
+----------
+.. [1] S. Caron et al., qpsolvers: Quadratic Programming Solvers in Python,
+   https://github.com/qpsolvers/qpsolvers.
+"""
+
+from __future__ import annotations
+
+import warnings
+from typing import TYPE_CHECKING, Any, ClassVar
+
+import numpy as np
+import scipy.sparse as sp
+
+from .backend import Backend
+from .exceptions import DefinitenessError
+from .problem import QP
+from .registry import BackendNotAvailableError
+from .solution import Status
+from .validation import as_positive_scalar
+
+if TYPE_CHECKING:
+    import qpsolvers
+
+__all__ = ["QpsolversBackend", "check_feasibility", "installed_solvers"]
+
+#: Settings every variant accepts (see :class:`QpsolversBackend`).
+_COMMON: dict[str, Any] = {
+    "residual_tol": 1e-5,
+    "verify_infeasibility": True,
+    "solver_kwargs": {},
+}
+
+# Per-solver settings forwarded to the solver, with our defaults.  Tolerances
+# are tighter than the solvers' own where those leave the first control of an
+# MPC visibly off (OSQP's 1e-3); the others are the solvers' documented
+# defaults, listed so that they can be set by name (and typos are refused).
+_SOLVER_DEFAULTS: dict[str, dict[str, Any]] = {
+    "clarabel": {
+        "tol_gap_abs": 1e-8,
+        "tol_gap_rel": 1e-8,
+        "tol_feas": 1e-8,
+        "max_iter": 200,
+        "time_limit": float("inf"),
+    },
+    "daqp": {"primal_tol": 1e-6, "dual_tol": 1e-12, "iter_limit": 10000, "time_limit": 0.0},
+    "osqp": {
+        "eps_abs": 1e-6,
+        "eps_rel": 1e-6,
+        "eps_prim_inf": 1e-6,
+        "eps_dual_inf": 1e-6,
+        "max_iter": 10000,
+        "polishing": True,
+        "time_limit": None,
+    },
+    "quadprog": {},
+}
+# Passed to the solver always: qpsolvers' OSQP interface otherwise warns that
+# its default will change to raising on failure; we want a status, not a raise.
+_FIXED: dict[str, dict[str, Any]] = {"osqp": {"raise_error": False}}
+
+_CLARABEL: dict[str, Status] = {
+    "Solved": Status.OPTIMAL,
+    "AlmostSolved": Status.OPTIMAL_INACCURATE,
+    "PrimalInfeasible": Status.PRIMAL_INFEASIBLE,
+    "AlmostPrimalInfeasible": Status.PRIMAL_INFEASIBLE,
+    "DualInfeasible": Status.DUAL_INFEASIBLE,
+    "AlmostDualInfeasible": Status.DUAL_INFEASIBLE,
+    "MaxIterations": Status.MAX_ITERATIONS,
+    "MaxTime": Status.TIME_LIMIT,
+}
+
+
+def installed_solvers() -> list[str]:
+    """Names of the solvers qpsolvers finds installed, sorted.
+
+    Every qpsolvers solver accepts the form above, so none is excluded.
+
+    Examples
+    --------
+    >>> names = installed_solvers()
+    >>> names == sorted(names) and all(isinstance(s, str) for s in names)
+    True
+    """
+    import qpsolvers
+
+    return sorted(qpsolvers.available_solvers)
+
+
+def check_feasibility(
+    A: np.ndarray, l: np.ndarray, u: np.ndarray, lb: np.ndarray, ub: np.ndarray
+) -> bool | None:
+    """Whether ``{z : l <= A z <= u, lb <= z <= ub}`` is non-empty (phase-1 LP).
+
+    Solves the LP ``min 0`` over the constraints with HiGHS
+    (:func:`scipy.optimize.linprog`); it runs only after a solver failed, to
+    tell an infeasible problem from a failed solve.
+
+    Returns
+    -------
+    bool or None
+        True if HiGHS finds a feasible point, False if it proves the
+        constraints infeasible, None if the LP itself did not conclude.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> A = np.array([[1.0, 1.0]])
+    >>> check_feasibility(A, [3.0], [np.inf], [0.0, 0.0], [1.0, 1.0])
+    False
+    >>> check_feasibility(A, [1.5], [np.inf], [0.0, 0.0], [1.0, 1.0])
+    True
+    """
+    from scipy.optimize import linprog
+
+    A = np.asarray(A, dtype=float)
+    l, u = np.asarray(l, dtype=float), np.asarray(u, dtype=float)
+    eq = l == u
+    up, lo = np.isfinite(u) & ~eq, np.isfinite(l) & ~eq
+    A_ub = np.vstack([A[up], -A[lo]])
+    b_ub = np.concatenate([u[up], -l[lo]])
+    bounds = [
+        (None if np.isneginf(a) else a, None if np.isposinf(b) else b)
+        for a, b in zip(lb, ub, strict=True)
+    ]
+    res = linprog(
+        np.zeros(A.shape[1]),
+        A_ub=A_ub if A_ub.size else None,
+        b_ub=b_ub if b_ub.size else None,
+        A_eq=A[eq] if eq.any() else None,
+        b_eq=u[eq] if eq.any() else None,
+        bounds=bounds,
+        method="highs",
+    )
+    return {0: True, 2: False}.get(res.status)
+
+
+class QpsolversBackend(Backend):
+    """One qpsolvers solver, ``variant``, on the problem mapped as above.
+
+    Parameters
+    ----------
+    problem : QP
+        Structure and initial data.
+    variant : str
+        qpsolvers solver name, one of :func:`installed_solvers`.
+    **settings
+        The common settings below, plus the solver's own settings known here
+        (clarabel: ``tol_gap_abs``, ``tol_gap_rel``, ``tol_feas``,
+        ``max_iter``, ``time_limit`` [s]; daqp: ``primal_tol``, ``dual_tol``,
+        ``iter_limit``, ``time_limit`` [s, 0 = none]; osqp: ``eps_abs``,
+        ``eps_rel``, ``eps_prim_inf``, ``eps_dual_inf``, ``max_iter``,
+        ``polishing``, ``time_limit`` [s, None = none]; quadprog: none).  Unknown
+        names raise ``TypeError``; anything else goes through
+        ``solver_kwargs``.
+
+    Settings
+    --------
+    residual_tol : float, default 1e-5
+        A solution the solver calls found is reported ``OPTIMAL`` only if its
+        largest constraint violation is at most this (absolute, in the units of
+        the constraints); otherwise ``NUMERICAL_ERROR``.
+    verify_infeasibility : bool, default True
+        When the solver fails without a status that says why (daqp and
+        quadprog through qpsolvers never give one; clarabel's
+        ``NumericalError``, ``InsufficientProgress``, ... say nothing about
+        feasibility), run the phase-1 LP of :func:`check_feasibility`:
+        ``PRIMAL_INFEASIBLE`` if the constraints are proved infeasible,
+        ``NUMERICAL_ERROR`` otherwise.  Off: ``NUMERICAL_ERROR``.  Costs
+        nothing on successful solves.
+    solver_kwargs : dict, default {}
+        Free-form keyword arguments forwarded to the solver unchecked, for
+        settings not listed above (a key may not repeat a listed setting).
+
+    Raises
+    ------
+    BackendNotAvailableError
+        If qpsolvers does not find ``variant``.
+    DefinitenessError
+        For quadprog, if ``H`` is not positive definite (quadprog needs it).
+
+    Notes
+    -----
+    ``warm_start`` is passed as qpsolvers' ``initvals`` (used by the solvers
+    that support it: daqp, osqp, ...; ignored by clarabel and quadprog).
+    qpsolvers builds the solver's workspace anew on every call, so this route
+    has no hot start; :class:`solvers.daqp_.DaqpBackend` has.  ``extras``
+    holds ``raw_status``, the qpsolvers ``Solution.extras``
+    (``qpsolvers_extras``), warnings raised during the solve, and, when the
+    solver returned them, ``y`` (row multipliers, shape (m,)) and ``y_box``
+    (shape (n,)) with ``H z + q + A^T y + y_box = 0``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from solvers.problem import QP
+    >>> qp = QP(np.eye(2), [-2.0, 0.5], A=[[1.0, 1.0]], u=[1.0], lb=[-1, -1], ub=[1, 1])
+    >>> sol = QpsolversBackend(qp, variant="quadprog").solve()
+    >>> sol.status.value, np.round(sol.z, 6).tolist()
+    ('optimal', [1.0, -0.5])
+    """
+
+    name: ClassVar[str] = "qpsolvers"
+
+    def __init__(self, problem: QP, variant: str, **settings: Any) -> None:
+        if not isinstance(variant, str):
+            raise TypeError(f"variant must be a string, got {type(variant).__name__}")
+        installed = installed_solvers()
+        if variant not in installed:
+            raise BackendNotAvailableError(
+                f"qpsolvers does not find the solver {variant!r} "
+                f"(pip install 'qpsolvers[{variant}]'); installed qpsolvers solvers: "
+                f"{', '.join(installed) or 'none'}"
+            )
+        import qpsolvers
+
+        # qpsolvers is imported here, not at module level, so that
+        # check_feasibility (used by other backends) does not need it.
+        self._qpsolvers = qpsolvers
+        self.variant = variant
+        # Instance attributes shadow the class ones: name and accepted
+        # settings depend on the solver.
+        self.name = f"qpsolvers:{variant}"
+        self.default_settings = {**_COMMON, **_SOLVER_DEFAULTS.get(variant, {})}
+        super().__init__(problem, **settings)
+
+    def _setup(self) -> None:
+        s = self.settings
+        as_positive_scalar("residual_tol", s["residual_tol"])
+        if not isinstance(s["verify_infeasibility"], bool):
+            raise TypeError(
+                "verify_infeasibility must be a bool, "
+                f"got {type(s['verify_infeasibility']).__name__}"
+            )
+        extra = s["solver_kwargs"]
+        if not isinstance(extra, dict):
+            raise TypeError(f"solver_kwargs must be a dict, got {type(extra).__name__}")
+        clash = sorted(set(extra) & set(self.default_settings))
+        if clash:
+            raise ValueError(
+                f"solver_kwargs must not repeat named settings; pass {', '.join(clash)} "
+                "directly instead"
+            )
+        p = self.problem
+        if self.variant == "quadprog":
+            try:
+                np.linalg.cholesky(p.H)
+            except np.linalg.LinAlgError as exc:
+                lam = float(np.linalg.eigvalsh(p.H)[0])
+                raise DefinitenessError(
+                    f"H must be positive definite for quadprog (smallest eigenvalue {lam:.3g})"
+                ) from exc
+        # None means "the solver's own default" (OSQP refuses time_limit = 0).
+        own = {k: s[k] for k in _SOLVER_DEFAULTS.get(self.variant, {}) if s[k] is not None}
+        self._kwargs = {**own, **extra, **_FIXED.get(self.variant, {})}
+        # Sparse-only solvers get CSC matrices once, instead of a conversion
+        # (and a warning) on every call.
+        qps = self._qpsolvers
+        self._sparse = self.variant in qps.sparse_solvers and self.variant not in qps.dense_solvers
+        self._H = sp.csc_matrix(p.H) if self._sparse else p.H
+        self._pattern: np.ndarray | None = None
+        self._qp: qpsolvers.Problem | None = None
+
+    def _matrix(self, rows: list[np.ndarray]) -> np.ndarray | sp.csc_matrix | None:
+        M = np.vstack(rows) if rows else np.zeros((0, self.problem.n))
+        if M.shape[0] == 0:
+            return None
+        return sp.csc_matrix(M) if self._sparse else M
+
+    def _refresh_structure(self) -> None:
+        """Rebuild the row index sets only when the pattern of finite bounds changed."""
+        eq = self.l == self.u
+        up = np.isfinite(self.u) & ~eq
+        lo = np.isfinite(self.l) & ~eq
+        pattern = np.concatenate([eq, up, lo])
+        if self._pattern is not None and np.array_equal(pattern, self._pattern):
+            return
+        A = self.problem.A
+        self._pattern = pattern
+        self._iu, self._il, self._ie = np.flatnonzero(up), np.flatnonzero(lo), np.flatnonzero(eq)
+        G = self._matrix([A[self._iu], -A[self._il]])
+        A_eq = self._matrix([A[self._ie]])
+        # Box always passed, infinite entries included: without any constraint
+        # qpsolvers hands clarabel (and others) to SciPy's LSQR, which is
+        # neither that solver nor accurate to 1e-6.
+        self._qp = self._qpsolvers.Problem(
+            self._H,
+            self.q,
+            G,
+            np.zeros(0) if G is not None else None,
+            A_eq,
+            np.zeros(0) if A_eq is not None else None,
+            self.lb,
+            self.ub,
+        )
+
+    def _solve(self, warm_start: np.ndarray | None) -> tuple[np.ndarray, Status, int, dict]:
+        self._refresh_structure()
+        qp = self._qp
+        qp.q, qp.lb, qp.ub = self.q, self.lb, self.ub
+        if qp.G is not None:
+            qp.h = np.concatenate([self.u[self._iu], -self.l[self._il]])
+        if qp.A is not None:
+            qp.b = self.u[self._ie]
+        extras: dict[str, Any] = {}
+        qps = self._qpsolvers
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            try:
+                sol = qps.solve_problem(
+                    qp, self.variant, initvals=warm_start, verbose=False, **self._kwargs
+                )
+            except (qps.ProblemError, qps.SolverError) as exc:
+                sol = None
+                extras["error"] = f"{type(exc).__name__}: {exc}"
+        if caught:
+            extras["warnings"] = [str(w.message) for w in caught]
+        if sol is None:
+            extras["raw_status"] = "exception"
+            return np.full(self.problem.n, np.nan), Status.NUMERICAL_ERROR, 0, extras
+        status, raw = self._status(sol)
+        extras["raw_status"] = raw
+        extras["qpsolvers_extras"] = sol.extras
+        x = sol.x if sol.x is not None else np.full(self.problem.n, np.nan)
+        if status.found:
+            status = self._check_residual(x, status, extras)
+            if status.found:
+                extras.update(self._duals(sol))
+        elif status is Status.NUMERICAL_ERROR:
+            status = self._verify_infeasible(extras)
+        return x, status, _iterations(sol), extras
+
+    def _status(self, sol: qpsolvers.Solution) -> tuple[Status, str]:
+        """Status from the solver's own flag where qpsolvers keeps one."""
+        ex = sol.extras or {}
+        if self.variant == "clarabel" and "status" in ex:
+            raw = str(ex["status"])
+            return _CLARABEL.get(raw, Status.NUMERICAL_ERROR), raw
+        if self.variant == "osqp" and "info" in ex:
+            from .osqp_ import status_from_osqp
+
+            return status_from_osqp(ex["info"].status_val), str(ex["info"].status)
+        if sol.found:
+            return Status.OPTIMAL, "found"
+        return Status.NUMERICAL_ERROR, "not found"
+
+    def _check_residual(self, x: np.ndarray, status: Status, extras: dict) -> Status:
+        if not np.all(np.isfinite(x)):
+            return status  # the base class turns this into NUMERICAL_ERROR
+        residual = self.problem.primal_residual(x, self.l, self.u, self.lb, self.ub)
+        if residual > self.settings["residual_tol"]:
+            extras["reason"] = (
+                f"solver reported {status.value} but the constraint violation {residual:.3g} "
+                f"exceeds residual_tol = {self.settings['residual_tol']:.3g}"
+            )
+            return Status.NUMERICAL_ERROR
+        return status
+
+    def _verify_infeasible(self, extras: dict) -> Status:
+        if not self.settings["verify_infeasibility"]:
+            extras["reason"] = "solver failed without a reason; infeasibility not checked"
+            return Status.NUMERICAL_ERROR
+        feasible = check_feasibility(self.problem.A, self.l, self.u, self.lb, self.ub)
+        extras["phase1_feasible"] = feasible
+        if feasible is False:
+            extras["reason"] = (
+                "solver failed; a phase-1 LP (HiGHS) proves the constraints infeasible"
+            )
+            return Status.PRIMAL_INFEASIBLE
+        extras["reason"] = (
+            "solver failed on a problem a phase-1 LP (HiGHS) finds feasible"
+            if feasible
+            else "solver failed and the phase-1 LP (HiGHS) did not conclude"
+        )
+        return Status.NUMERICAL_ERROR
+
+    def _duals(self, sol: qpsolvers.Solution) -> dict[str, np.ndarray]:
+        """Row and bound multipliers in our convention, when the solver gave them."""
+        n, m = self.problem.n, self.problem.m
+        nu, nl, ne = self._iu.size, self._il.size, self._ie.size
+        # Some interfaces (clarabel) return lists.
+        z, y_eq, z_box = (
+            None if v is None else np.asarray(v, float) for v in (sol.z, sol.y, sol.z_box)
+        )
+        z_ok = nu + nl == 0 or (z is not None and z.size == nu + nl)
+        y_ok = ne == 0 or (y_eq is not None and y_eq.size == ne)
+        if not (z_ok and y_ok and z_box is not None and z_box.size == n):
+            return {}
+        y = np.zeros(m)
+        if nu + nl:
+            y[self._iu] += z[:nu]
+            y[self._il] -= z[nu:]
+        if ne:
+            y[self._ie] += y_eq
+        return {"y": y, "y_box": z_box}
+
+
+def _iterations(sol: qpsolvers.Solution) -> int:
+    ex = sol.extras or {}
+    if "info" in ex and hasattr(ex["info"], "iter"):
+        return int(ex["info"].iter)
+    if "iterations" in ex:  # quadprog: (iterations, constraints dropped)
+        return int(np.ravel(ex["iterations"])[0])
+    return 0

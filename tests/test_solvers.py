@@ -1,0 +1,680 @@
+"""Cross-backend tests of :mod:`solvers`: every installed backend, one set of checks.
+
+References are independent of the code under test: ``numpy.linalg.solve``
+for the unconstrained minimiser, the ``quadprog`` package called directly
+(Goldfarb-Idnani, a dual active-set method unrelated to DAQP) for the
+constrained one, certified by its KKT conditions, and a phase-1 LP for
+feasibility.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import TOL
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
+
+from solvers.exceptions import DefinitenessError, DimensionError
+from solvers.problem import QP
+from solvers.registry import BackendNotAvailableError, available, make
+from solvers.solution import Status
+
+INSTALLED = available()
+#: Backends of the default install (issue 3); listed so that a missing one is
+#: reported as skipped, with the reason, rather than silently not tested.
+EXPECTED = (
+    "analytic",
+    "daqp",
+    "osqp",
+    "qpsolvers:clarabel",
+    "qpsolvers:daqp",
+    "qpsolvers:osqp",
+    "qpsolvers:quadprog",
+)
+ALL = sorted(set(EXPECTED) | set(INSTALLED))
+CONSTRAINED = [name for name in ALL if name != "analytic"]
+
+#: Settings that tighten a backend to the accuracy the tests ask for; a
+#: backend without an entry runs with its defaults.
+TIGHT: dict[str, dict] = {
+    "osqp": {"eps_abs": 1e-10, "eps_rel": 1e-10, "max_iter": 200_000},
+    "qpsolvers:osqp": {"eps_abs": 1e-10, "eps_rel": 1e-10, "max_iter": 200_000},
+    "qpsolvers:clarabel": {
+        "tol_gap_abs": 1e-10,
+        "tol_gap_rel": 1e-10,
+        "tol_feas": 1e-10,
+        "max_iter": 1000,
+    },
+}
+
+#: Backends that report PRIMAL_INFEASIBLE on an infeasible problem, and how:
+#: osqp, qpsolvers:osqp and qpsolvers:clarabel from the solver's own
+#: certificate; daqp from its exit flag -1 (or a phase-1 LP after other
+#: failures); qpsolvers:daqp and qpsolvers:quadprog, whose failures qpsolvers
+#: reports without a reason, from the phase-1 LP; casadi:* from the plugin or
+#: their phase-1 LP (verify_infeasibility, on by default).
+DETECTS_INFEASIBILITY = {
+    "daqp",
+    "osqp",
+    "qpsolvers:clarabel",
+    "qpsolvers:daqp",
+    "qpsolvers:osqp",
+    "qpsolvers:quadprog",
+    *(name for name in INSTALLED if name.startswith("casadi:")),
+}
+
+
+def _param(name: str):
+    reason = f"backend {name!r} not installed (installed: {', '.join(INSTALLED)})"
+    return pytest.param(
+        name, marks=pytest.mark.skipif(name not in INSTALLED, reason=reason), id=name
+    )
+
+
+def backends(names):
+    return pytest.mark.parametrize("name", [_param(n) for n in names])
+
+
+def build(name: str, qp: QP, **settings):
+    # casadi:* map one "tol" onto each plugin's own tolerances; their defaults
+    # leave casadi:osqp just outside 1e-6 on some of these problems.
+    tight = TIGHT.get(name, {"tol": 1e-9} if name.startswith("casadi:") else {})
+    return make(name, qp, **{**tight, **settings})
+
+
+# --------------------------------------------------------------------------- references
+
+
+def reference(qp: QP) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Exact minimiser and multipliers from quadprog, in our sign convention.
+
+    quadprog solves ``min 1/2 x'Gx - a'x  s.t.  C'x >= b`` (first ``meq``
+    equalities).  Multipliers are returned as ``y`` (rows) and ``y_box`` with
+    ``H z + q + A'y + y_box = 0``, positive at an upper bound.
+    """
+    quadprog = pytest.importorskip("quadprog")
+    n = qp.n
+    cols, rhs, kind = [], [], []  # kind: (target, index, sign of our multiplier)
+    eq = qp.l == qp.u
+    for i in np.flatnonzero(eq):
+        cols.append(qp.A[i])
+        rhs.append(qp.l[i])
+        kind.append(("y", i, -1.0))
+    for i in np.flatnonzero(~eq & np.isfinite(qp.u)):
+        cols.append(-qp.A[i])
+        rhs.append(-qp.u[i])
+        kind.append(("y", i, 1.0))
+    for i in np.flatnonzero(~eq & np.isfinite(qp.l)):
+        cols.append(qp.A[i])
+        rhs.append(qp.l[i])
+        kind.append(("y", i, -1.0))
+    for j in np.flatnonzero(np.isfinite(qp.ub)):
+        cols.append(-np.eye(n)[j])
+        rhs.append(-qp.ub[j])
+        kind.append(("box", j, 1.0))
+    for j in np.flatnonzero(np.isfinite(qp.lb)):
+        cols.append(np.eye(n)[j])
+        rhs.append(qp.lb[j])
+        kind.append(("box", j, -1.0))
+    C = np.array(cols).T if cols else np.zeros((n, 0))
+    x, *_, lam, _ = quadprog.solve_qp(qp.H, -qp.q, C, np.array(rhs), int(eq.sum()))
+    y, y_box = np.zeros(qp.m), np.zeros(n)
+    for (target, i, sign), mult in zip(kind, lam, strict=True):
+        (y if target == "y" else y_box)[i] += sign * mult
+    res = kkt(qp, x, y, y_box)
+    assert max(res.values()) <= TOL["qp_reference_kkt"], res
+    return x, y, y_box
+
+
+def _complementarity(v, lo, hi, mult, cap):
+    """Largest ``|multiplier| x gap`` to the bound it pushes on.
+
+    The gap is capped at ``cap`` so that round-off dust on a multiplier of an
+    absent (infinite) bound counts as ``dust x cap``, not as inf x dust.
+    """
+    up, down = np.maximum(mult, 0.0), np.maximum(-mult, 0.0)
+    cu = up * np.minimum(np.abs(hi - v), cap)
+    cl = down * np.minimum(np.abs(v - lo), cap)
+    return float(np.max(np.concatenate([cu, cl]), initial=0.0))
+
+
+def kkt(qp: QP, z, y, y_box) -> dict[str, float]:
+    """Relative KKT residuals of ``(z, y, y_box)``: all ~0 iff ``z`` is optimal."""
+    grad = qp.H @ z + qp.q
+    Az = qp.A @ z
+    scale = np.linalg.norm(qp.H, 2) * np.linalg.norm(z) + np.linalg.norm(qp.q) + 1.0
+    bound_scale = 1.0 + np.max(np.abs(np.concatenate([z, Az])))
+    comp = max(
+        _complementarity(Az, qp.l, qp.u, y, bound_scale),
+        _complementarity(z, qp.lb, qp.ub, y_box, bound_scale),
+    )
+    return {
+        "stationarity": float(np.max(np.abs(grad + qp.A.T @ y + y_box)) / scale),
+        "primal": qp.primal_residual(z) / bound_scale,
+        "complementarity": comp / (scale * bound_scale),
+    }
+
+
+def backend_duals(sol, m: int, n: int):
+    """Multipliers from ``extras`` in our convention, or None if the backend gives none."""
+    ex = sol.extras
+    if "y" in ex and "y_box" in ex:
+        return np.asarray(ex["y"]), np.asarray(ex["y_box"])
+    if "y" in ex and np.size(ex["y"]) == m + n:  # osqp: duals of [A; I]
+        y = np.asarray(ex["y"])
+        return y[:m], y[m:]
+    if "y" in ex and np.size(ex["y"]) == m:  # osqp without a box
+        return np.asarray(ex["y"]), np.zeros(n)
+    if "lam_a" in ex and "lam_x" in ex:  # casadi
+        return np.ravel(ex["lam_a"]), np.ravel(ex["lam_x"])
+    return None
+
+
+def active_set_stationarity(qp: QP, z, z_ref) -> float:
+    """Stationarity of ``z`` with least-squares multipliers on the reference active set."""
+    Az_ref = qp.A @ z_ref
+    tol = 1e-7
+    rows = (np.abs(Az_ref - qp.l) <= tol * (1 + np.abs(qp.l))) | (
+        np.abs(Az_ref - qp.u) <= tol * (1 + np.abs(qp.u))
+    )
+    box = (np.abs(z_ref - qp.lb) <= tol * (1 + np.abs(qp.lb))) | (
+        np.abs(z_ref - qp.ub) <= tol * (1 + np.abs(qp.ub))
+    )
+    N = np.vstack([qp.A[rows], np.eye(qp.n)[box]]).T
+    grad = qp.H @ z + qp.q
+    if N.shape[1]:
+        mult = np.linalg.lstsq(N, -grad, rcond=None)[0]
+        grad = grad + N @ mult
+    scale = np.linalg.norm(qp.H, 2) * np.linalg.norm(z) + np.linalg.norm(qp.q) + 1.0
+    return float(np.max(np.abs(grad)) / scale)
+
+
+# --------------------------------------------------------------------------- problems
+
+
+def _pd(rng: np.random.Generator, n: int, shift: float) -> np.ndarray:
+    M = rng.standard_normal((n, n))
+    return M @ M.T / n + shift * np.eye(n)
+
+
+@st.composite
+def unconstrained_problems(draw) -> QP:
+    n = draw(st.integers(1, 10))
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    H = _pd(rng, n, draw(st.floats(0.1, 2.0)))  # cond(H) <= ~50
+    return QP(H, rng.standard_normal(n) * draw(st.floats(0.1, 100.0)))
+
+
+@st.composite
+def constrained_problems(draw) -> QP:
+    """Random strictly feasible problems whose unconstrained minimiser lies outside.
+
+    ``z0`` is feasible with margin; the minimiser is pulled to ``z_far``,
+    far away, so some rows or bounds are active.  A quarter of the bounds is
+    infinite, and one row may be an equality.
+    """
+    n, m = draw(st.integers(2, 8)), draw(st.integers(1, 5))
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    H = _pd(rng, n, 0.5)
+    A = rng.standard_normal((m, n))
+    z0 = rng.uniform(-0.5, 0.5, n)
+    lb, ub = -1.0 - rng.uniform(0, 1, n), 1.0 + rng.uniform(0, 1, n)
+    lb[rng.random(n) < 0.25] = -np.inf
+    ub[rng.random(n) < 0.25] = np.inf
+    l, u = A @ z0 - rng.uniform(0.05, 1, m), A @ z0 + rng.uniform(0.05, 1, m)
+    l[rng.random(m) < 0.25] = -np.inf
+    u[rng.random(m) < 0.25] = np.inf
+    if draw(st.booleans()):
+        l[0] = u[0] = A[0] @ z0
+    z_far = z0 + rng.standard_normal(n) * draw(st.floats(2.0, 20.0))
+    return QP(H, -H @ z_far, A, l, u, lb, ub)
+
+
+def infeasible_problems() -> list[QP]:
+    """``z in [0, 1]^2`` with ``z0 + z1 >= 3``, as an inequality and as an equality."""
+    box = {"lb": [0.0, 0.0], "ub": [1.0, 1.0]}
+    return [
+        QP(np.eye(2), [1.0, -1.0], A=[[1.0, 1.0]], l=[3.0], **box),
+        QP(np.eye(2), [1.0, -1.0], A=[[1.0, 1.0]], l=[3.0], u=[3.0], **box),
+    ]
+
+
+# --------------------------------------------------------------------------- accuracy
+
+
+@backends(ALL)
+@settings(max_examples=30, deadline=None, derandomize=True)
+@given(qp=unconstrained_problems())
+def test_unconstrained_matches_closed_form(name, qp):
+    z_exact = np.linalg.solve(qp.H, -qp.q)
+    sol = build(name, qp).solve()
+    assert sol.status is Status.OPTIMAL, (sol.status, sol.extras.get("reason"))
+    err = np.linalg.norm(sol.z - z_exact) / max(np.linalg.norm(z_exact), 1.0)
+    assert err <= TOL["qp_backend_rel"]
+    assert not sol.constraints_ignored
+
+
+@backends(CONSTRAINED)
+@settings(max_examples=30, deadline=None, derandomize=True)
+@given(qp=constrained_problems())
+def test_constrained_matches_exact_active_set(name, qp):
+    z_ref, _, _ = reference(qp)
+    assume(qp.active_count(z_ref) >= 1)
+    sol = build(name, qp).solve()
+    assert sol.status is Status.OPTIMAL, (sol.status, sol.extras.get("reason"))
+    scale = max(np.linalg.norm(z_ref), 1.0)
+    assert np.linalg.norm(sol.z - z_ref) / scale <= TOL["qp_backend_rel"]
+    assert qp.primal_residual(sol.z) <= TOL["qp_feasibility_abs"]
+    assert sol.primal_residual <= TOL["qp_feasibility_abs"]
+    f_ref = qp.objective(z_ref)
+    assert abs(sol.objective - f_ref) <= TOL["qp_objective_rel"] * max(abs(f_ref), 1.0)
+    duals = backend_duals(sol, qp.m, qp.n)
+    if duals is not None:
+        res = kkt(qp, sol.z, *duals)
+        assert max(res.values()) <= TOL["qp_kkt_rel"], res
+    else:
+        assert active_set_stationarity(qp, sol.z, z_ref) <= TOL["qp_kkt_rel"]
+
+
+@backends(CONSTRAINED)
+def test_backends_agree_on_an_mpc_like_problem(name, rng):
+    """A box-limited, rate-coupled problem (40 variables, many active bounds)."""
+    n = 40
+    D = np.eye(n) - np.eye(n, k=-1)  # first differences: couples neighbours
+    H = D.T @ D + 0.1 * np.eye(n)
+    q = -H @ (5.0 * np.sin(np.linspace(0, 3 * np.pi, n)) + rng.normal(0, 0.1, n))
+    qp = QP(
+        H, q, A=D, l=np.full(n, -0.5), u=np.full(n, 0.5), lb=-np.ones(n) * 3, ub=np.ones(n) * 3
+    )
+    z_ref, _, _ = reference(qp)
+    assert qp.active_count(z_ref) >= 10  # the test is about active constraints
+    sol = build(name, qp).solve()
+    assert sol.status is Status.OPTIMAL, (sol.status, sol.extras.get("reason"))
+    assert np.linalg.norm(sol.z - z_ref) / np.linalg.norm(z_ref) <= TOL["qp_backend_rel"]
+    assert sol.primal_residual <= TOL["qp_feasibility_abs"]
+
+
+# --------------------------------------------------------------------------- statuses
+
+
+@backends(CONSTRAINED)
+@pytest.mark.parametrize("index", [0, 1], ids=["inequality", "equality"])
+def test_infeasible_problem_is_never_found(name, index):
+    qp = infeasible_problems()[index]
+    sol = build(name, qp).solve()
+    assert not sol.found
+    assert np.all(np.isnan(sol.z))
+    if name in DETECTS_INFEASIBILITY:
+        assert sol.status is Status.PRIMAL_INFEASIBLE, (sol.status, sol.extras)
+
+
+def test_analytic_refuses_an_infeasible_problem():
+    with pytest.raises(ValueError, match="cannot honour constraints"):
+        make("analytic", infeasible_problems()[0])
+
+
+def _needs_iterations() -> QP:
+    """Unconstrained minimiser far outside a box: many bounds become active."""
+    n = 12
+    rng = np.random.default_rng(7)
+    H = _pd(rng, n, 0.5)
+    return QP(H, -H @ (10 * rng.standard_normal(n)), lb=-np.ones(n), ub=np.ones(n))
+
+
+MAX_ITER_SETTINGS = {
+    "osqp": {"max_iter": 1, "polishing": False, "check_termination": 1},
+    "daqp": {"iter_limit": 1},
+    "qpsolvers:osqp": {"max_iter": 1, "polishing": False},
+    "qpsolvers:clarabel": {"max_iter": 1},
+}
+
+
+@backends(sorted(MAX_ITER_SETTINGS))
+def test_forced_iteration_limit_gives_max_iterations(name):
+    qp = _needs_iterations()
+    baseline = make(name, qp).solve()
+    assert baseline.found
+    if baseline.iterations:  # qpsolvers reports no count for some solvers
+        assert baseline.iterations > 1
+    sol = make(name, qp, **MAX_ITER_SETTINGS[name]).solve()
+    assert sol.status is Status.MAX_ITERATIONS, (sol.status, sol.extras)
+    assert np.all(np.isnan(sol.z))
+    assert np.isnan(sol.objective)
+
+
+@backends(["qpsolvers:daqp", "qpsolvers:quadprog"])
+def test_unverified_failure_is_numerical_error(name):
+    sol = make(name, infeasible_problems()[0], verify_infeasibility=False).solve()
+    assert sol.status is Status.NUMERICAL_ERROR
+    assert "not checked" in sol.extras["reason"]
+
+
+@backends(["qpsolvers:daqp", "qpsolvers:quadprog", "daqp"])
+def test_infeasibility_claim_carries_its_evidence(name):
+    sol = make(name, infeasible_problems()[1]).solve()
+    assert sol.status is Status.PRIMAL_INFEASIBLE
+    if name == "daqp" and sol.extras["raw_status"] == -1:
+        return  # DAQP's own certificate
+    assert sol.extras["phase1_feasible"] is False
+
+
+@backends(["qpsolvers:osqp", "qpsolvers:daqp"])
+def test_found_but_violating_solution_is_not_optimal(name):
+    qp = _needs_iterations()
+    # Loose solver tolerances against a residual_tol below the violation.
+    loose = {
+        "qpsolvers:osqp": {"eps_abs": 1e-2, "eps_rel": 1e-2, "polishing": False},
+        "qpsolvers:daqp": {"primal_tol": 1e-2},
+    }[name]
+    sol = make(name, qp, residual_tol=1.0, **loose).solve()
+    assert sol.found
+    assert sol.primal_residual > 0  # the premise: a small violation exists
+    sol = make(name, qp, residual_tol=0.5 * sol.primal_residual, **loose).solve()
+    assert sol.status is Status.NUMERICAL_ERROR
+    assert "exceeds residual_tol" in sol.extras["reason"]
+
+
+# --------------------------------------------------------------------------- warm start
+
+
+@backends(CONSTRAINED)
+def test_warm_start_changes_nothing(name, rng):
+    n = 10
+    H = _pd(rng, n, 0.5)
+    A = rng.standard_normal((4, n))
+    qp = QP(H, np.zeros(n), A, -np.ones(4), np.ones(4), -np.ones(n), np.ones(n))
+    warm = build(name, qp)
+    z_prev = None
+    for k in range(5):
+        q = -H @ (3.0 * np.cos(0.4 * k + np.arange(n)))  # shifted targets
+        sol = warm.solve(q=q, warm_start=z_prev)
+        cold = build(name, QP(H, q, A, qp.l, qp.u, qp.lb, qp.ub)).solve()
+        assert sol.status is Status.OPTIMAL
+        assert cold.status is Status.OPTIMAL
+        scale = max(np.linalg.norm(cold.z), 1.0)
+        assert np.linalg.norm(sol.z - cold.z) / scale <= TOL["qp_backend_rel"]
+        z_prev = sol.z
+
+
+def _many_active() -> QP:
+    n = 30
+    rng = np.random.default_rng(11)
+    H = _pd(rng, n, 0.5)
+    return QP(H, -H @ (5 * rng.standard_normal(n)), lb=-np.ones(n), ub=np.ones(n))
+
+
+@backends(["daqp"])
+def test_daqp_hot_start_needs_fewer_iterations(name):
+    qp = _many_active()
+    hot = make(name, qp)
+    first = hot.solve()
+    q2 = qp.q * (1 + 1e-3)
+    second = hot.solve(q=q2)
+    cold = make(name, QP(qp.H, q2, lb=qp.lb, ub=qp.ub)).solve()
+    assert first.found
+    assert second.found
+    assert cold.found
+    assert first.iterations >= 10  # the cold solve builds the working set
+    assert second.iterations < cold.iterations
+    np.testing.assert_allclose(second.z, cold.z, atol=TOL["qp_backend_rel"])
+
+
+@backends(["daqp"])
+def test_daqp_primal_warm_start(name):
+    qp = _many_active()
+    z_ref, _, _ = reference(qp)
+    cold = make(name, qp).solve()
+    warm = make(name, qp, primal_warm_start=True).solve(warm_start=z_ref)
+    assert warm.found
+    assert warm.iterations < cold.iterations
+    np.testing.assert_allclose(warm.z, z_ref, atol=TOL["qp_backend_rel"])
+
+
+@backends(["daqp", "qpsolvers:daqp", "qpsolvers:quadprog", "qpsolvers:clarabel"])
+def test_pattern_of_finite_bounds_can_change(name, rng):
+    """Rows switch between absent, one-sided, two-sided and equality between solves."""
+    n = 5
+    H = _pd(rng, n, 0.5)
+    A = rng.standard_normal((3, n))
+    q = -H @ (4 * rng.standard_normal(n))
+    inf = np.inf
+    patterns = [
+        ([-inf, -inf, -inf], [inf, inf, inf]),
+        ([-inf, -0.5, -inf], [0.5, inf, inf]),
+        ([-0.5, -0.5, 0.2], [0.5, 0.5, 0.2]),
+        ([-inf, -0.5, -inf], [0.5, inf, inf]),
+        ([0.1, 0.1, -inf], [0.1, 0.1, inf]),
+    ]
+    backend = build(name, QP(H, q, A, lb=-2 * np.ones(n), ub=2 * np.ones(n)))
+    for l, u in patterns:
+        z_ref, _, _ = reference(QP(H, q, A, l, u, -2 * np.ones(n), 2 * np.ones(n)))
+        sol = backend.solve(l=l, u=u)
+        assert sol.status is Status.OPTIMAL, (l, u, sol.status)
+        assert np.linalg.norm(sol.z - z_ref) <= TOL["qp_backend_rel"] * max(
+            np.linalg.norm(z_ref), 1.0
+        )
+
+
+# --------------------------------------------------------------------------- daqp details
+
+
+# Source: DAQP include/constants.h (EXIT_* flags).
+@pytest.mark.parametrize(
+    ("flag", "status"),
+    [
+        (1, Status.OPTIMAL),
+        (2, Status.NUMERICAL_ERROR),  # soft optimal: we mark no constraint soft
+        (-1, Status.PRIMAL_INFEASIBLE),
+        (-2, Status.NUMERICAL_ERROR),
+        (-3, Status.DUAL_INFEASIBLE),
+        (-4, Status.MAX_ITERATIONS),
+        (-5, Status.NUMERICAL_ERROR),
+        (-6, Status.NUMERICAL_ERROR),
+        (-7, Status.TIME_LIMIT),
+        (0, Status.NUMERICAL_ERROR),
+        (-42, Status.NUMERICAL_ERROR),
+    ],
+)
+def test_daqp_exit_flags(flag, status):
+    daqp_ = pytest.importorskip("solvers.daqp_")
+    assert daqp_.status_from_daqp(flag) is status
+
+
+@backends(["daqp"])
+def test_daqp_inconsistent_equalities_are_infeasible(name):
+    qp = QP(np.eye(2), [1.0, 1.0], A=[[1.0, 1.0], [1.0, 1.0]], l=[1.0, 2.0], u=[1.0, 2.0])
+    backend = make(name, qp)  # data DAQP rejects must not break construction
+    sol = backend.solve()
+    assert sol.status is Status.PRIMAL_INFEASIBLE
+    assert sol.extras["phase1_feasible"] is False
+    # ... and the workspace recovers once the data are consistent again.
+    sol = backend.solve(l=[1.0, 1.0], u=[1.0, 1.0])
+    assert sol.status is Status.OPTIMAL
+    np.testing.assert_allclose(sol.z, [0.5, 0.5], atol=1e-12)
+
+
+@backends(["daqp"])
+def test_daqp_semidefinite_hessian(name):
+    qp = QP(np.diag([1.0, 0.0]), [1.0, 1.0], lb=[-1.0, -1.0], ub=[1.0, 1.0])
+    sol = make(name, qp).solve()  # DAQP regularises (eps_prox < 0 by default)
+    np.testing.assert_allclose(sol.z, [-1.0, -1.0], atol=1e-6)
+    with pytest.raises(DefinitenessError, match="positive definite for DAQP"):
+        make(name, qp, eps_prox=0.0)
+
+
+@backends(["daqp"])
+@pytest.mark.parametrize(
+    ("setting", "value", "error", "match"),
+    [
+        ("iter_limit", 0, ValueError, "iter_limit must be >= 1, got 0"),
+        ("iter_limit", 2.5, TypeError, "iter_limit must be an integer"),
+        ("primal_tol", -1e-6, ValueError, "primal_tol must be > 0"),
+        ("time_limit", -1.0, ValueError, "time_limit must be >= 0"),
+        ("primal_warm_start", "yes", TypeError, "primal_warm_start must be a bool, got str"),
+        ("verify_infeasibility", 1, TypeError, "verify_infeasibility must be a bool, got int"),
+    ],
+)
+def test_daqp_setting_validation(name, setting, value, error, match):
+    with pytest.raises(error, match=match):
+        make(name, _many_active(), **{setting: value})
+
+
+# --------------------------------------------------------------------------- qpsolvers details
+
+
+@pytest.fixture
+def qps():
+    return pytest.importorskip("solvers.qpsolvers_")
+
+
+def test_check_feasibility_closed_cases(qps):
+    A = np.array([[1.0, 1.0]])
+    box = ([0.0, 0.0], [1.0, 1.0])
+    assert qps.check_feasibility(A, [3.0], [np.inf], *box) is False
+    assert qps.check_feasibility(A, [2.0], [np.inf], *box) is True  # the corner (1, 1)
+    assert qps.check_feasibility(A, [2.0 + 1e-3], [2.0 + 1e-3], *box) is False
+    assert qps.check_feasibility(A, [-np.inf], [np.inf], [-np.inf] * 2, [np.inf] * 2) is True
+
+
+def test_qpsolvers_unknown_variant_lists_installed(qps):
+    with pytest.raises(BackendNotAvailableError, match=r"installed qpsolvers solvers: .+"):
+        make("qpsolvers:no_such_solver", _many_active())
+    with pytest.raises(TypeError, match="variant must be a string, got int"):
+        qps.QpsolversBackend(_many_active(), variant=3)
+
+
+@backends(["qpsolvers:quadprog"])
+def test_quadprog_needs_definite_hessian(name):
+    qp = QP(np.diag([1.0, 0.0]), [1.0, 1.0], lb=[-1.0, -1.0], ub=[1.0, 1.0])
+    with pytest.raises(DefinitenessError, match=r"positive definite for quadprog \(smallest"):
+        make(name, qp)
+
+
+@backends(["qpsolvers:daqp"])
+@pytest.mark.parametrize(
+    ("settings_", "error", "match"),
+    [
+        ({"solver_kwargs": [1]}, TypeError, "solver_kwargs must be a dict, got list"),
+        ({"solver_kwargs": {"primal_tol": 1e-9}}, ValueError, "pass primal_tol directly"),
+        ({"residual_tol": 0.0}, ValueError, "residual_tol must be > 0"),
+        ({"verify_infeasibility": "no"}, TypeError, "verify_infeasibility must be a bool"),
+    ],
+)
+def test_qpsolvers_setting_validation(name, settings_, error, match):
+    with pytest.raises(error, match=match):
+        make(name, _many_active(), **settings_)
+
+
+@backends(["qpsolvers:daqp"])
+def test_qpsolvers_solver_kwargs_reach_the_solver(name):
+    qp = _many_active()
+    assert make(name, qp, solver_kwargs={"cycle_tol": 10}).solve().found
+    # A dual objective bound below any value makes DAQP give up at once: the
+    # free-form setting reached it.  The problem is feasible, so the honest
+    # status is a numerical error, backed by the phase-1 LP.
+    sol = make(name, qp, solver_kwargs={"fval_bound": -1e30}).solve()
+    assert sol.status is Status.NUMERICAL_ERROR
+    assert sol.extras["phase1_feasible"] is True
+    assert "finds feasible" in sol.extras["reason"]
+
+
+# --------------------------------------------------------------------------- registry
+
+
+def test_expected_backends_are_installed():
+    missing = sorted(set(EXPECTED) - set(INSTALLED))
+    if missing:
+        pytest.skip(f"not installed: {', '.join(missing)}")
+    assert INSTALLED[0] == "analytic"
+
+
+def test_available_skips_a_family_that_fails_to_import(monkeypatch):
+    import importlib
+
+    from solvers import registry
+
+    real = importlib.import_module
+
+    def broken(module, *args):
+        if module == "solvers.qpsolvers_":
+            raise ImportError("simulated broken wrapper")
+        return real(module, *args)
+
+    monkeypatch.setattr(registry.importlib, "import_module", broken)
+    names = registry.available()
+    assert not any(n.startswith("qpsolvers:") for n in names)
+    assert "analytic" in names
+
+
+def test_make_unknown_name_lists_installed():
+    with pytest.raises(BackendNotAvailableError, match=r"unknown backend 'nope'.*analytic"):
+        make("nope", _many_active())
+    with pytest.raises(BackendNotAvailableError, match="installed backends: analytic"):
+        make("qpsolvers", _many_active())
+    with pytest.raises(TypeError, match="name must be a string, got int"):
+        make(3, _many_active())
+
+
+@backends(ALL)
+def test_unknown_setting_is_refused_by_name(name):
+    with pytest.raises(TypeError, match=r"unknown setting\(s\) .*: bogus_setting"):
+        make(name, QP(np.eye(2), [1.0, 1.0]), bogus_setting=1)
+
+
+def test_analytic_with_constraints():
+    qp = QP(np.eye(2), [-2.0, 0.5], A=[[1.0, 1.0]], u=[1.0], lb=[-1, -1], ub=[1, 1])
+    with pytest.raises(ValueError, match="on_constraints='ignore' or 'clip'"):
+        make("analytic", qp)
+    with pytest.raises(ValueError, match="on_constraints must be one of raise, ignore, clip"):
+        make("analytic", qp, on_constraints="maybe")
+    ignored = make("analytic", qp, on_constraints="ignore").solve()
+    np.testing.assert_allclose(ignored.z, [2.0, -0.5], atol=1e-14)
+    assert ignored.constraints_ignored
+    clipped = make("analytic", qp, on_constraints="clip").solve()
+    np.testing.assert_allclose(clipped.z, [1.0, -0.5], atol=1e-14)
+    assert clipped.constraints_ignored
+    assert np.all(clipped.z >= qp.lb)
+    assert np.all(clipped.z <= qp.ub)
+    free = make("analytic", QP(np.eye(2), [-2.0, 0.5])).solve()
+    assert not free.constraints_ignored
+
+
+# --------------------------------------------------------------------------- validation
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "error", "match"),
+    [
+        ({"H": [[1.0, 0.0], [0.0, -1.0]]}, DefinitenessError, "positive semidefinite"),
+        ({"H": [[1.0, 2.0], [0.0, 1.0]]}, DefinitenessError, "H must be symmetric"),
+        ({"H": np.ones((2, 3))}, DimensionError, r"H must be a square matrix, got shape \(2, 3\)"),
+        ({"q": [1.0, 2.0, 3.0]}, DimensionError, r"q must have shape \(2,\), got shape \(3,\)"),
+        ({"A": np.ones((1, 3))}, DimensionError, "A must have 2 columns"),
+        ({"A": np.ones((2, 2)), "l": [0.0]}, DimensionError, r"l must have shape \(2,\)"),
+        (
+            {"A": np.ones((2, 2)), "l": [0.0, 2.0], "u": [1.0, 1.0]},
+            ValueError,
+            r"at index 1: l\[1\] = 2 > u\[1\] = 1",
+        ),
+        ({"lb": [0.0, 1.0], "ub": [1.0, 0.0]}, ValueError, r"at index 1: lb\[1\] = 1"),
+        ({"lb": [np.nan, 0.0]}, ValueError, "must not contain NaN"),
+        ({"u": [1.0, 1.0]}, ValueError, "l and u need a constraint matrix A"),
+        ({"q": [np.inf, 0.0]}, ValueError, "q must be finite"),
+    ],
+)
+def test_qp_validation_errors(kwargs, error, match):
+    args = {"H": np.eye(2), **kwargs}
+    with pytest.raises(error, match=match):
+        QP(**args)
+
+
+@backends(["daqp", "qpsolvers:daqp"])
+def test_solve_time_validation(name):
+    backend = make(name, QP(np.eye(2), [1.0, 1.0], A=[[1.0, 0.0]], l=[-1.0], u=[1.0]))
+    with pytest.raises(DimensionError, match=r"q must have shape \(2,\)"):
+        backend.solve(q=[1.0])
+    with pytest.raises(ValueError, match=r"at index 0: l\[0\] = 3 > u\[0\] = 1"):
+        backend.solve(l=[3.0])
+    with pytest.raises(DimensionError, match=r"warm_start must have shape \(2,\)"):
+        backend.solve(warm_start=[0.0])
