@@ -10,13 +10,25 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from scipy.linalg import block_diag, cho_factor, cho_solve
+from scipy.linalg import block_diag
 
-from .exceptions import SolverError
-from .plan import LinearPlanner, _read_only
+import solvers
+from solvers import QP, QPSolution, Status
+from solvers.analytic_ import AnalyticBackend
+from solvers.validation import as_array, as_positive_scalar
+
+from .constraints import InputBox, validate_constraints
+from .exceptions import DefinitenessError, SolverError
+from .plan import LinearPlanner, Plan, _read_only
 from .terminal import terminal_weight
+from .transcription import CondensedTranscription, SparseTranscription, Transcription, _Model
 
-__all__ = ["CondensedMPC"]
+__all__ = ["FALLBACKS", "FORMULATIONS", "CondensedMPC"]
+
+#: Failure policies: what a closed loop gets when the backend's answer is not accepted.
+FALLBACKS = ("raise", "previous", "analytic")
+#: QP transcriptions, see :mod:`formctl.transcription`.
+FORMULATIONS = ("condensed", "sparse")
 
 
 class CondensedMPC(LinearPlanner):
@@ -55,6 +67,35 @@ class CondensedMPC(LinearPlanner):
         (Section 7.1, Ref. [18]); only allowed when ``C`` is the identity.
     C : array_like, shape (q, n), optional
         Output matrix; defaults to ``sysd.C``.
+    solver : str, default "analytic"
+        QP backend name from :func:`solvers.available` (``"analytic"``,
+        ``"osqp"``, ``"daqp"``, ``"qpsolvers:<name>"``, ``"casadi:<plugin>"``,
+        ``"casadi:opti"``).  ``"analytic"`` without constraints is the paper's
+        closed form, one matrix-vector product per step.
+    constraints : sequence, optional
+        :class:`~formctl.constraints.InputBox`,
+        :class:`~formctl.constraints.InputRateBox` and any number of
+        :class:`~formctl.constraints.StateConstraint` (e.g.
+        :func:`~formctl.constraints.tilt_limit`).
+    formulation : {"condensed", "sparse"}, default "condensed"
+        QP transcription (:mod:`formctl.transcription`): condensed (variables
+        ``u~``, dense) or sparse (states kept, dynamics as equality rows; for
+        OSQP with long horizons).
+    solver_settings : dict, optional
+        Passed to the backend (e.g. ``{"eps_abs": 1e-7}`` for OSQP,
+        ``{"on_constraints": "clip"}`` for the analytic backend).
+    fallback : {"raise", "previous", "analytic"}, default "raise"
+        When the backend does not return an accepted solution: raise
+        :class:`~formctl.exceptions.SolverError` with the status; reuse the
+        previous plan shifted one step; or the unconstrained analytic solution
+        clipped to the input box.  ``"previous"`` with no previous plan uses
+        ``"analytic"``.  The plan records the status and the fallback used.
+    accept_inaccurate : bool, default False
+        Accept ``OPTIMAL_INACCURATE`` solutions (still verified).
+    verify_tol : float, default 1e-6
+        An accepted solution must satisfy every hard constraint to this
+        tolerance (relative to ``max(1, |bound|)``); otherwise it is treated as
+        a failure.
 
     Attributes
     ----------
@@ -91,7 +132,21 @@ class CondensedMPC(LinearPlanner):
     """
 
     def __init__(
-        self, sysd: Any, Q: Any, R: Any, horizon: Any, *, P: Any = None, C: Any = None
+        self,
+        sysd: Any,
+        Q: Any,
+        R: Any,
+        horizon: Any,
+        *,
+        P: Any = None,
+        C: Any = None,
+        solver: str = "analytic",
+        constraints: Any = None,
+        formulation: str = "condensed",
+        solver_settings: dict[str, Any] | None = None,
+        fallback: str = "raise",
+        accept_inaccurate: bool = False,
+        verify_tol: float = 1e-6,
     ) -> None:
         super().__init__(sysd, Q, R, horizon, C)
         if P is None:
@@ -103,6 +158,15 @@ class CondensedMPC(LinearPlanner):
             P = terminal_weight(sysd, self.Q, self.R)
         self.P = self._check_terminal(P)
         self._condense()
+        self._setup_backend(
+            solver,
+            constraints,
+            formulation,
+            solver_settings,
+            fallback,
+            accept_inaccurate,
+            verify_tol,
+        )
 
     def _condense(self) -> None:
         C, Q, P, R = self.C, self.Q, self.P, self.R
@@ -114,18 +178,166 @@ class CondensedMPC(LinearPlanner):
         H = 0.5 * (H + H.T)
         F = np.vstack([self.A_pred.T @ Q1B, -Q2.T @ self.B_pred])
         try:
-            factor = cho_factor(H)
-        except np.linalg.LinAlgError as exc:
+            # The closed form of eq. (29) lives in the analytic backend; here it
+            # is composed with F' once, so a solve is one matrix-vector product.
+            analytic = AnalyticBackend(QP(H))
+        except DefinitenessError as exc:
             raise SolverError(
                 "H = B~' Q1 B~ + R~ of Eq. (27) is not numerically positive definite "
                 f"(condition number {np.linalg.cond(H):.3g})"
             ) from exc
-        gain = -cho_solve(factor, F.T)  # -H^-1 F', shape (mN, n + qN)
+        gain = analytic.gain @ F.T  # -H^-1 F', shape (mN, n + qN)
         self.H, self.F = _read_only(H), _read_only(F)
         q = self.n_outputs
         Gr = np.zeros((gain.shape[0], q * (N + 1)))
         Gr[:, q:] = gain[:, n:]  # r_0 does not enter Eq. (27)
         self._set_gains(gain[:, :n], Gr)
+
+    # --- constrained MPC through a QP backend ----------------------------------
+    def _setup_backend(
+        self, solver, constraints, formulation, settings, fallback, accept_inaccurate, verify_tol
+    ) -> None:
+        if not isinstance(solver, str):
+            raise TypeError(f"solver must be a backend name (str), got {type(solver).__name__}")
+        if formulation not in FORMULATIONS:
+            raise ValueError(
+                f"formulation must be one of {', '.join(FORMULATIONS)}, got {formulation!r}"
+            )
+        if fallback not in FALLBACKS:
+            raise ValueError(f"fallback must be one of {', '.join(FALLBACKS)}, got {fallback!r}")
+        if not isinstance(accept_inaccurate, bool):
+            raise TypeError(
+                f"accept_inaccurate must be a bool, got {type(accept_inaccurate).__name__}"
+            )
+        if settings is not None and not isinstance(settings, dict):
+            raise TypeError(f"solver_settings must be a dict, got {type(settings).__name__}")
+        self.constraints = validate_constraints(constraints, self.n_states, self.n_inputs)
+        self.solver, self.formulation, self.fallback = solver, formulation, fallback
+        self.accept_inaccurate = accept_inaccurate
+        self.verify_tol = as_positive_scalar("verify_tol", verify_tol)
+        box = next((c for c in self.constraints if isinstance(c, InputBox)), None)
+        m, N = self.n_inputs, self.horizon
+        self._u_lo = np.tile(box.lower, N) if box is not None else None
+        self._u_hi = np.tile(box.upper, N) if box is not None else None
+        self._last: np.ndarray | None = None
+        self._warm: np.ndarray | None = None
+        self.backend: solvers.Backend | None = None
+        self.transcription: Transcription | None = None
+        if solver == "analytic" and not self.constraints and formulation == "condensed":
+            if settings:
+                # Nothing is solved by the backend here, but its settings are
+                # still checked, so that a typo is not silently ignored.
+                AnalyticBackend(QP(self.H), **settings)
+            return  # the paper's closed form: the gain path of LinearPlanner
+        if solver == "analytic" and formulation == "sparse":
+            raise ValueError(
+                "the sparse formulation keeps the dynamics as equality constraints, which the "
+                "analytic backend cannot honour; use formulation='condensed' or a QP backend"
+            )
+        model = _Model(
+            self.A,
+            self.B,
+            self.C,
+            self.Q,
+            self.R,
+            self.P,
+            N,
+            self.A_pred,
+            self.B_pred,
+            self.H,
+            self.F,
+        )
+        cls = CondensedTranscription if formulation == "condensed" else SparseTranscription
+        self.transcription = cls(model, self.constraints)
+        self.backend = solvers.make(solver, self.transcription.qp, **(settings or {}))
+        self._u_prev = np.zeros(m)
+
+    @property
+    def qp(self) -> QP | None:
+        """The QP the backend solves (``None`` on the closed-form path)."""
+        return None if self.transcription is None else self.transcription.qp
+
+    def solve(self, x0: Any, reference: Any, *, u_prev: Any = None) -> Plan:
+        """Solve the (constrained) tracking problem from ``x0``.
+
+        Parameters
+        ----------
+        x0, reference
+            As in :meth:`formctl.plan.LinearPlanner.solve`.
+        u_prev : array_like, shape (m,), optional
+            Input applied at the previous control period, for
+            :class:`~formctl.constraints.InputRateBox`; default: the first
+            control of the previous plan (zero before the first solve).
+
+        Returns
+        -------
+        Plan
+            With :attr:`~formctl.plan.Plan.status`,
+            :attr:`~formctl.plan.Plan.solution` and
+            :attr:`~formctl.plan.Plan.fallback` recorded.
+
+        Raises
+        ------
+        SolverError
+            If the backend's solution is not accepted and ``fallback="raise"``.
+        """
+        if self.backend is None:
+            return super().solve(x0, reference)
+        x0, r = self._inputs(x0, reference)
+        if u_prev is None:
+            u_prev = self._u_prev
+        else:
+            u_prev = as_array("u_prev", u_prev, shape=(self.n_inputs,))
+        tx = self.transcription
+        q, lo, hi = tx.data(x0, r, u_prev)
+        sol = self.backend.solve(q, lo, hi, warm_start=self._warm)
+        xr = np.concatenate([x0, r.ravel()])
+        if self._accepted(sol):
+            u = np.array(tx.controls(sol.z))
+            self._warm = tx.shifted(sol.z)
+            used = None
+        else:
+            u, used = self._fall_back(xr, sol)
+            self._warm = None
+        self._last = u
+        self._u_prev = u[: self.n_inputs].copy()
+        return Plan(self, xr, u, status=sol.status, solution=sol, fallback=used)
+
+    def _accepted(self, sol: QPSolution) -> bool:
+        ok = sol.status is Status.OPTIMAL or (
+            self.accept_inaccurate and sol.status is Status.OPTIMAL_INACCURATE
+        )
+        if not ok or sol.constraints_ignored:
+            return ok
+        # Verified: finite (the base class guarantees it) and feasible.
+        b = self.backend
+        bounds = np.concatenate([b.l, b.u, b.lb, b.ub])
+        finite = np.abs(bounds[np.isfinite(bounds)])
+        scale = max(1.0, float(finite.max())) if finite.size else 1.0
+        return sol.primal_residual <= self.verify_tol * scale
+
+    def _fall_back(self, xr: np.ndarray, sol: QPSolution) -> tuple[np.ndarray, str]:
+        if self.fallback == "raise":
+            raise SolverError(
+                f"backend {sol.backend!r} returned status {sol.status.value!r} "
+                f"(primal residual {sol.primal_residual:.3g}, {sol.iterations} iterations); "
+                "choose fallback='previous' or 'analytic' to keep a closed loop running"
+            )
+        m = self.n_inputs
+        if self.fallback == "previous" and self._last is not None:
+            u = np.concatenate([self._last[m:], self._last[-m:]])
+            used = "previous"
+        else:
+            u = self._G.dot(xr)
+            used = "analytic"
+        if self._u_lo is not None:
+            u = np.clip(u, self._u_lo, self._u_hi)
+        if not np.all(np.isfinite(u)):
+            raise SolverError(
+                f"backend {sol.backend!r} failed ({sol.status.value!r}) and the {used!r} "
+                "fallback is not finite either"
+            )
+        return u, used
 
     def xbar(self, x0: Any, reference: Any) -> np.ndarray:
         """``x̄ = [x_0; r_1; ...; r_N]`` of Eq. (27), as a column (1-D) vector.

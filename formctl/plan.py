@@ -18,6 +18,7 @@ from typing import Any
 import control as ct
 import numpy as np
 
+from solvers import QPSolution, Status
 from solvers.validation import (
     as_array,
     as_matrix,
@@ -141,14 +142,30 @@ class Plan:
     receding-horizon loop that only applies :attr:`first` pays nothing for them.
     """
 
-    __slots__ = ("_planner", "_states", "_u", "_xr")
+    __slots__ = ("_planner", "_states", "_u", "_xr", "fallback", "solution", "status")
 
-    def __init__(self, planner: LinearPlanner, xr: np.ndarray, u: np.ndarray) -> None:
+    def __init__(
+        self,
+        planner: LinearPlanner,
+        xr: np.ndarray,
+        u: np.ndarray,
+        status: Status = Status.OPTIMAL,
+        solution: QPSolution | None = None,
+        fallback: str | None = None,
+    ) -> None:
         # xr is the planner's private copy of [x0; reference], u the stacked controls.
         self._planner = planner
         self._xr = xr
         self._u = u
         self._states: np.ndarray | None = None
+        #: Status of the QP solve (``OPTIMAL`` for the closed-form solutions).
+        self.status = status
+        #: The backend's :class:`solvers.QPSolution`, ``None`` for closed forms.
+        self.solution = solution
+        #: ``None``, or the fallback that produced :attr:`controls` because the
+        #: backend did not return an accepted solution (``"previous"``,
+        #: ``"analytic"``).
+        self.fallback = fallback
 
     @property
     def controls(self) -> np.ndarray:

@@ -5,6 +5,13 @@ Each tolerance says why it has the value it has.
 
 from __future__ import annotations
 
+import os
+
+# The suite's matrices are small: BLAS threads only contend for the 2 cores
+# (building one MPC took 4-9 ms single-threaded, 0.1-0.2 s threaded).  Must be
+# set before numpy is imported; an explicit setting by the caller wins.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
 import numpy as np
 import pytest
 from hypothesis import settings
@@ -101,6 +108,49 @@ TOL = {
     # KKT residuals of the reference (quadprog, an exact active-set method on
     # problems with cond(H) <= ~50 and n <= 40): round-off only.
     "qp_reference_kkt": 1e-9,
+    # --- plant (tests/test_plant.py) ----------------------------------------
+    # RK4 on motions whose exact solution is a polynomial of degree <= 2 in t
+    # (free fall, a constant moment about one axis): exact up to round-off,
+    # accumulated over <= 300 substeps on values <= ~3e2, measured 1.3e-15
+    # relative; a wrong RK4 weight shows at >= 1e-4.
+    "rk4_exact_rel": 1e-12,
+    # Error ratio of RK4 when the step halves (1 s period, 5 -> 40 substeps,
+    # a tumbling vehicle): 2**4 = 16 asymptotically, measured 15.6-15.9; the
+    # band excludes order 3 (8) and order 5 (32).
+    "rk4_order4_ratio": (14.0, 18.0),
+    # --- constrained MPC (tests/test_transcription.py, test_constrained_mpc.py)
+    # A transcription's objective and rows vs the cost of eq. (17) and E x_k,
+    # u_k - u_{k-1} from a step-by-step simulation, relative to the size of
+    # the terms: sums of O(N n) products of O(1) numbers (||A|| <= 1.2,
+    # N <= 6), so round-off only (measured <= 1.3e-15); a wrong or missing
+    # term shows at O(1).
+    "transcription_rel": 1e-12,
+    # Condensed vs sparse formulation, both solved by an exact active-set
+    # method (DAQP): two different QPs with the same minimiser, each solved to
+    # round-off times its conditioning (measured <= 3.2e-13 on the paper's
+    # follower and 60 random problems); a wrong transcription shows at >= 1e-3.
+    "formulation_rel": 1e-9,
+    # Eq. (29) two ways: the precomputed Cholesky gain -H^-1 F' vs a dense
+    # solve, relative to max |u|; cond(H) = 273 for the follower, so the
+    # difference is ~cond * eps (measured 6e-15).
+    "gain_vs_solve_rel": 1e-12,
+    # --- run metrics (tests/test_metrics.py) ---------------------------------
+    # A statistic of logged samples (median, percentile, max, a degree
+    # conversion, a difference quotient) against the same statistic computed
+    # independently (Python's statistics / math modules): a few rounded
+    # operations on <= 1e4 samples of O(1-1e2), so ~1e-15 relative; 1e-12 still
+    # catches a wrong percentile rule or unit (errors >= 1e-2).
+    "summary_stat_rel": 1e-12,
+    # --- scenario files (tests/test_scenario.py) ------------------------------
+    # Waypoint coordinates written with 4 decimals: each is off by <= 5e-5 m,
+    # so a distance to a fitted centre by <= 5e-5 * sqrt(2) ~ 7.1e-5 m (plus
+    # round-off of the fit, ~1e-13 m).  A misplaced circle waypoint shows at
+    # >= 1e-2 m.
+    "toml_coordinate_abs": 1e-4,
+    # Time on the comprehensive loop (WP15 -> WP32 at its cruise speed) vs the
+    # paper's 60 m / 0.45 m/s climb: within 1 s the leader closes the loop
+    # within 0.45 m of 60 m, inside the issue's +-0.5 m on the climb target.
+    "circle_climb_sync_s": 1.0,
 }
 
 

@@ -1,0 +1,257 @@
+"""Constraints of a quadrotor MPC, as data the QP transcriptions understand.
+
+Three kinds cover what a quadrotor MPC needs (issue 3):
+
+- :class:`InputBox`: ``lower <= u_k <= upper`` for every step of the horizon;
+- :class:`InputRateBox`: ``lower <= u_k - u_{k-1} <= upper``, with ``u_{-1}``
+  the input applied at the previous control period;
+- :class:`StateConstraint`: ``lower <= E x_k <= upper`` on the predicted
+  states ``x_1..x_N``, hard or soft (slack-penalised, so a disturbed state
+  never makes the problem infeasible).
+
+:func:`tilt_limit` and :func:`speed_limit` express the usual limits on the
+normalised horizontal state of eq. (43).  Infinite bounds mean "no bound".
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from solvers.problem import check_bounds
+from solvers.validation import as_array, as_matrix, as_positive_int, as_positive_scalar
+
+from .params import QuadrotorParams
+
+__all__ = [
+    "Constraint",
+    "InputBox",
+    "InputRateBox",
+    "StateConstraint",
+    "speed_limit",
+    "tilt_limit",
+    "validate_constraints",
+]
+
+
+def _bounds(lower: Any, upper: Any, n: int | None) -> tuple[np.ndarray, np.ndarray]:
+    lo = as_array("lower", lower, ndim=1, finite=False)
+    hi = as_array("upper", upper, ndim=1, finite=False)
+    if lo.shape != hi.shape:
+        raise ValueError(
+            f"lower and upper must have the same shape, got {lo.shape} and {hi.shape}"
+        )
+    if n is not None and lo.shape != (n,):
+        raise ValueError(f"lower and upper must have shape ({n},), got {lo.shape}")
+    check_bounds("lower", lo, "upper", hi)
+    lo.setflags(write=False)
+    hi.setflags(write=False)
+    return lo, hi
+
+
+@dataclass(frozen=True, eq=False)
+class InputBox:
+    """``lower <= u_k <= upper`` for ``k = 0..N-1`` [input units].
+
+    Parameters
+    ----------
+    lower, upper : array_like, shape (m,)
+        Bounds per input; ``-inf`` / ``inf`` for none.
+    """
+
+    lower: np.ndarray
+    upper: np.ndarray
+
+    def __post_init__(self) -> None:
+        lo, hi = _bounds(self.lower, self.upper, None)
+        object.__setattr__(self, "lower", lo)
+        object.__setattr__(self, "upper", hi)
+
+    @classmethod
+    def symmetric(cls, limit: Any) -> InputBox:
+        """``-limit <= u_k <= limit`` (``limit`` >= 0, per input)."""
+        lim = as_array("limit", limit, ndim=1, finite=False)
+        if np.any(lim < 0):
+            raise ValueError(f"limit must be >= 0, got {lim.tolist()}")
+        return cls(-lim, lim)
+
+
+@dataclass(frozen=True, eq=False)
+class InputRateBox:
+    """``lower <= u_k - u_{k-1} <= upper`` [input units per control period].
+
+    ``u_{-1}`` is the input applied at the previous control period, passed
+    to the controller's ``solve`` (``u_prev``); zero if never given.
+    """
+
+    lower: np.ndarray
+    upper: np.ndarray
+
+    def __post_init__(self) -> None:
+        lo, hi = _bounds(self.lower, self.upper, None)
+        object.__setattr__(self, "lower", lo)
+        object.__setattr__(self, "upper", hi)
+
+
+@dataclass(frozen=True, eq=False)
+class StateConstraint:
+    """``lower <= E x_k <= upper`` on the predicted states ``x_1..x_N``.
+
+    Parameters
+    ----------
+    matrix : array_like, shape (p, n)
+        ``E``; rows select or combine states.
+    lower, upper : array_like, shape (p,)
+        Bounds; ``-inf`` / ``inf`` for none.
+    soft : bool, default False
+        Replace the hard bound by ``lower - s <= E x_k <= upper + s``,
+        ``s >= 0``, adding ``penalty/2 s^2 + linear_penalty s`` to the cost.
+        A linear penalty larger than the constraint's Lagrange multiplier
+        makes the soft constraint exact whenever the hard one is feasible.
+    penalty : float, default 1e3
+        Quadratic slack weight (> 0).
+    linear_penalty : float, default 1e4
+        Linear slack weight (>= 0).
+    name : str, optional
+        Label used in reports.
+    """
+
+    matrix: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    soft: bool = False
+    penalty: float = 1e3
+    linear_penalty: float = 1e4
+    name: str = "state"
+
+    def __post_init__(self) -> None:
+        E = as_matrix("matrix", self.matrix)
+        lo, hi = _bounds(self.lower, self.upper, E.shape[0])
+        E.setflags(write=False)
+        object.__setattr__(self, "matrix", E)
+        object.__setattr__(self, "lower", lo)
+        object.__setattr__(self, "upper", hi)
+        if not isinstance(self.soft, bool):
+            raise TypeError(f"soft must be a bool, got {type(self.soft).__name__}")
+        object.__setattr__(self, "penalty", as_positive_scalar("penalty", self.penalty))
+        object.__setattr__(
+            self,
+            "linear_penalty",
+            as_positive_scalar("linear_penalty", self.linear_penalty, allow_zero=True),
+        )
+
+    @property
+    def rows(self) -> int:
+        """Number of rows ``p`` of ``E``."""
+        return self.matrix.shape[0]
+
+    @classmethod
+    def box(cls, lower: Any, upper: Any, **kwargs: Any) -> StateConstraint:
+        """``lower <= x_k <= upper`` on every state (``E = I``)."""
+        lo = as_array("lower", lower, ndim=1, finite=False)
+        return cls(np.eye(lo.shape[0]), lo, upper, **kwargs)
+
+
+Constraint = InputBox | InputRateBox | StateConstraint
+
+
+def tilt_limit(
+    max_deg: float = 25.0,
+    params: QuadrotorParams | None = None,
+    *,
+    margin_deg: float = 0.0,
+    soft: bool = False,
+    **kwargs: Any,
+) -> StateConstraint:
+    """``|theta|, |phi| <= max_deg - margin_deg`` on the normalised state of eq. (43).
+
+    With ``th~ = -g theta`` and ``ph~ = g phi`` the bound is
+    ``|th~|, |ph~| <= g * radians(max_deg - margin_deg)`` (linear in the
+    angle, as the model of eq. 44 is).  ``margin_deg`` leaves room for what
+    the linear model does not see on the nonlinear plant.
+
+    Raises
+    ------
+    TypeError
+        If ``params`` is not a :class:`~formctl.params.QuadrotorParams`.
+    ValueError
+        If ``max_deg <= 0``, ``margin_deg < 0`` or ``margin_deg >= max_deg``.
+    """
+    if params is not None and not isinstance(params, QuadrotorParams):
+        raise TypeError(f"params must be a QuadrotorParams, got {type(params).__name__}")
+    p = params or QuadrotorParams()
+    max_deg = as_positive_scalar("max_deg", max_deg)
+    margin_deg = as_positive_scalar("margin_deg", margin_deg, allow_zero=True)
+    if margin_deg >= max_deg:
+        raise ValueError(f"margin_deg must be < max_deg ({max_deg}), got {margin_deg}")
+    bound = p.g * math.radians(max_deg - margin_deg)
+    E = np.zeros((2, 8))
+    E[0, 4] = E[1, 5] = 1.0
+    return StateConstraint(E, [-bound, -bound], [bound, bound], soft=soft, name="tilt", **kwargs)
+
+
+def speed_limit(
+    max_speed: float, *, sides: int = 8, soft: bool = False, **kwargs: Any
+) -> StateConstraint:
+    """Horizontal speed ``||(u, v)|| <= max_speed`` [m/s] as an inscribed polygon.
+
+    The rows ``[cos a_i, sin a_i] . (u, v) <= max_speed cos(pi / sides)``
+    for ``sides`` equally spaced directions describe a regular polygon
+    inscribed in the circle, so every admitted velocity satisfies the limit;
+    the polygon admits at least ``cos(pi/sides)`` of it in every direction.
+    """
+    vmax = as_positive_scalar("max_speed", max_speed)
+    sides = as_positive_int("sides", sides, minimum=3)
+    a = 2 * np.pi * np.arange(sides) / sides
+    E = np.zeros((sides, 8))
+    E[:, 2], E[:, 3] = np.cos(a), np.sin(a)
+    bound = vmax * math.cos(math.pi / sides)
+    return StateConstraint(
+        E, np.full(sides, -np.inf), np.full(sides, bound), soft=soft, name="speed", **kwargs
+    )
+
+
+def validate_constraints(constraints: Any, n: int, m: int) -> tuple[Constraint, ...]:
+    """Check a sequence of constraints against a model with ``n`` states, ``m`` inputs.
+
+    At most one :class:`InputBox` and one :class:`InputRateBox`; any number of
+    :class:`StateConstraint`.
+    """
+    if constraints is None:
+        return ()
+    if isinstance(constraints, (InputBox, InputRateBox, StateConstraint)):
+        constraints = (constraints,)
+    if not isinstance(constraints, Iterable):
+        raise TypeError(
+            f"constraints must be a sequence of InputBox, InputRateBox, StateConstraint, "
+            f"got {type(constraints).__name__}"
+        )
+    out: list[Constraint] = []
+    kinds: set[type] = set()
+    for i, c in enumerate(constraints):
+        if isinstance(c, (InputBox, InputRateBox)):
+            if type(c) in kinds:
+                raise ValueError(f"constraints[{i}]: at most one {type(c).__name__} is allowed")
+            kinds.add(type(c))
+            if c.lower.shape != (m,):
+                raise ValueError(
+                    f"constraints[{i}] ({type(c).__name__}) must bound {m} inputs, "
+                    f"got bounds of shape {c.lower.shape}"
+                )
+        elif isinstance(c, StateConstraint):
+            if c.matrix.shape[1] != n:
+                raise ValueError(
+                    f"constraints[{i}] (StateConstraint {c.name!r}) must act on {n} states, "
+                    f"got a matrix of shape {c.matrix.shape}"
+                )
+        else:
+            raise TypeError(
+                f"constraints[{i}] must be an InputBox, InputRateBox or StateConstraint, "
+                f"got {type(c).__name__}"
+            )
+        out.append(c)
+    return tuple(out)

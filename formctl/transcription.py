@@ -1,0 +1,269 @@
+"""Transcriptions of the constrained tracking MPC into a :class:`solvers.QP`.
+
+Both build the QP **once** (the structure ``H``, ``A`` is constant) and then
+produce, every step, only the data that depends on the initial state, the
+reference and the previous input: ``q``, ``l``, ``u``.
+
+- :class:`CondensedTranscription`: variables ``[u~; s]`` (controls and the
+  slacks of soft constraints); the states are eliminated with the
+  prediction matrices of eq. (23), so ``H`` is the dense Hessian of eq. (27).
+  Small and dense: best for active-set solvers and short horizons.
+- :class:`SparseTranscription`: variables ``[u~; x_1..x_N; s]`` with the
+  dynamics as equality rows.  Larger but sparse and banded: OSQP's cost
+  grows about linearly with the horizon instead of cubically, so it wins
+  for long horizons (see ``benchmarks/bench_solvers.py``).
+
+Rows are ordered: input-rate rows, then for each state constraint its rows
+for ``k = 1..N`` (hard: one set; soft: an upper and a lower set), then, in
+the sparse form, the dynamics rows.  Input boxes are variable bounds.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import block_diag
+
+from solvers import QP
+
+from .constraints import Constraint, InputBox, InputRateBox, StateConstraint
+
+__all__ = ["CondensedTranscription", "SparseTranscription", "Transcription"]
+
+
+@dataclass(frozen=True)
+class _Model:
+    """What a transcription needs to know about the MPC problem."""
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    Q: np.ndarray
+    R: np.ndarray
+    P: np.ndarray
+    N: int
+    A_pred: np.ndarray
+    B_pred: np.ndarray
+    H: np.ndarray
+    F: np.ndarray
+
+
+def _split(constraints: tuple[Constraint, ...]):
+    box = next((c for c in constraints if isinstance(c, InputBox)), None)
+    rate = next((c for c in constraints if isinstance(c, InputRateBox)), None)
+    states = [c for c in constraints if isinstance(c, StateConstraint)]
+    return box, rate, states
+
+
+class Transcription:
+    """Common part: variable layout, input bounds, rate rows and warm starts."""
+
+    #: Number of decision variables that are controls (``m N``).
+    n_controls: int
+
+    def __init__(self, model: _Model, constraints: tuple[Constraint, ...]) -> None:
+        self.model = model
+        n, m = model.B.shape
+        N = model.N
+        self.n, self.m, self.N = n, m, N
+        self.n_controls = m * N
+        self.box, self.rate, self.states = _split(constraints)
+        self.n_slack = sum(c.rows * N for c in self.states if c.soft)
+        self.qp = self._build()
+
+    # --- layout ------------------------------------------------------------
+    @property
+    def n_variables(self) -> int:
+        return self.qp.n
+
+    def _n_state_vars(self) -> int:
+        return 0
+
+    def _slack_offset(self) -> int:
+        return self.n_controls + self._n_state_vars()
+
+    def _variable_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        nz = self._slack_offset() + self.n_slack
+        lb, ub = np.full(nz, -np.inf), np.full(nz, np.inf)
+        if self.box is not None:
+            lb[: self.n_controls] = np.tile(self.box.lower, self.N)
+            ub[: self.n_controls] = np.tile(self.box.upper, self.N)
+        lb[self._slack_offset() :] = 0.0
+        return lb, ub
+
+    def _rate_rows(self, nz: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``u_k - u_{k-1}`` rows; bounds without the ``u_prev`` shift of row block 0."""
+        m, N = self.m, self.N
+        if self.rate is None:
+            return np.zeros((0, nz)), np.zeros(0), np.zeros(0)
+        D = np.zeros((m * N, nz))
+        D[:, : m * N] = np.eye(m * N) - np.eye(m * N, k=-m)
+        return D, np.tile(self.rate.lower, N), np.tile(self.rate.upper, N)
+
+    def _slack_penalties(self) -> tuple[np.ndarray, np.ndarray]:
+        quad, lin = [], []
+        for c in self.states:
+            if c.soft:
+                quad.append(np.full(c.rows * self.N, c.penalty))
+                lin.append(np.full(c.rows * self.N, c.linear_penalty))
+        if not quad:
+            return np.zeros(0), np.zeros(0)
+        return np.concatenate(quad), np.concatenate(lin)
+
+    def _state_rows(
+        self, EX: list[np.ndarray], nz: int
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[tuple[slice, np.ndarray]]]:
+        """Rows for every state constraint, given ``EX[i]``: ``(I (x) E_i)`` times the
+        map from the variables to ``x_1..x_N`` (without the ``x0`` part).
+
+        Returns the rows, their constant bounds, and for each block of rows
+        the slice and the matrix ``M`` such that the bounds shift by
+        ``-M x0`` every step (``M`` = 0 where nothing depends on ``x0``).
+        """
+        rows, lo, hi, shifts = [], [], [], []
+        r0 = 0
+        slack = self._slack_offset()
+        for c, ex in zip(self.states, EX, strict=True):
+            p = c.rows * self.N
+            lower, upper = np.tile(c.lower, self.N), np.tile(c.upper, self.N)
+            if not c.soft:
+                rows.append(ex)
+                lo.append(lower)
+                hi.append(upper)
+                shifts.append((slice(r0, r0 + p), c))
+                r0 += p
+                continue
+            S = np.zeros((p, nz))
+            S[:, slack : slack + p] = np.eye(p)
+            rows += [ex - S, ex + S]
+            lo += [np.full(p, -np.inf), lower]
+            hi += [upper, np.full(p, np.inf)]
+            shifts.append((slice(r0, r0 + p), c))
+            shifts.append((slice(r0 + p, r0 + 2 * p), c))
+            slack += p
+            r0 += 2 * p
+        if not rows:
+            return np.zeros((0, nz)), np.zeros(0), np.zeros(0), []
+        return np.vstack(rows), np.concatenate(lo), np.concatenate(hi), shifts
+
+    # --- per step ----------------------------------------------------------
+    def _build(self) -> QP:
+        raise NotImplementedError
+
+    def data(
+        self, x0: np.ndarray, reference: np.ndarray, u_prev: np.ndarray | None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(q, l, u)`` for state ``x0``, reference ``(N+1, q)`` and previous input."""
+        raise NotImplementedError
+
+    def _shift_rate(self, l: np.ndarray, u: np.ndarray, u_prev: np.ndarray | None) -> None:
+        if self.rate is not None and u_prev is not None:
+            l[: self.m] += u_prev
+            u[: self.m] += u_prev
+
+    def controls(self, z: np.ndarray) -> np.ndarray:
+        """The stacked controls ``u~`` (``m N``) inside a solution ``z``."""
+        return z[: self.n_controls]
+
+    def shifted(self, z: np.ndarray) -> np.ndarray:
+        """Warm start for the next step: every block moved one step earlier,
+        the last one repeated."""
+        out = z.copy()
+        m = self.m
+        out[: self.n_controls - m] = z[m : self.n_controls]
+        ns = self._n_state_vars()
+        if ns:
+            n, s0 = self.n, self.n_controls
+            out[s0 : s0 + ns - n] = z[s0 + n : s0 + ns]
+        return out
+
+
+class CondensedTranscription(Transcription):
+    """Variables ``[u~; s]``; ``H`` of eq. (27) plus the slack penalties."""
+
+    def _build(self) -> QP:
+        mdl = self.model
+        nu = self.n_controls
+        nz = nu + self.n_slack
+        quad, lin = self._slack_penalties()
+        H = block_diag(mdl.H, np.diag(quad)) if self.n_slack else mdl.H
+        self._q_slack = lin
+        lb, ub = self._variable_bounds()
+        D, dlo, dhi = self._rate_rows(nz)
+        EX, self._EA = [], []
+        for c in self.states:
+            EN = np.kron(np.eye(self.N), c.matrix)
+            ex = np.zeros((EN.shape[0], nz))
+            ex[:, :nu] = EN @ mdl.B_pred
+            EX.append(ex)
+        S, slo, shi, shifts = self._state_rows(EX, nz)
+        self._shifts = [(sl, np.kron(np.eye(self.N), c.matrix) @ mdl.A_pred) for sl, c in shifts]
+        self._n_rate = D.shape[0]
+        A = np.vstack([D, S])
+        self._l0, self._u0 = np.concatenate([dlo, slo]), np.concatenate([dhi, shi])
+        self._FT = np.ascontiguousarray(mdl.F.T)
+        return QP(H, np.zeros(nz), A, self._l0, self._u0, lb, ub)
+
+    def data(self, x0, reference, u_prev):
+        xbar = np.concatenate([x0, reference[1:].ravel()])
+        q = self._FT @ xbar
+        if self.n_slack:
+            q = np.concatenate([q, self._q_slack])
+        l, u = self._l0.copy(), self._u0.copy()
+        self._shift_rate(l, u, u_prev)
+        off = self._n_rate
+        for sl, M in self._shifts:
+            shift = M @ x0
+            l[off + sl.start : off + sl.stop] -= shift
+            u[off + sl.start : off + sl.stop] -= shift
+        return q, l, u
+
+
+class SparseTranscription(Transcription):
+    """Variables ``[u~; x_1..x_N; s]`` with the dynamics as equality rows."""
+
+    def _n_state_vars(self) -> int:
+        return self.n * self.N
+
+    def _build(self) -> QP:
+        mdl = self.model
+        n, N = self.n, self.N
+        nu, nx = self.n_controls, n * N
+        nz = nu + nx + self.n_slack
+        CQC, CPC = mdl.C.T @ mdl.Q @ mdl.C, mdl.C.T @ mdl.P @ mdl.C
+        quad, lin = self._slack_penalties()
+        H = block_diag(*([mdl.R] * N), *([CQC] * (N - 1)), CPC, np.diag(quad))
+        self._q_slack = lin
+        # q = [0; -C'Q r_1; ...; -C'P r_N; lin]: a fixed map from the reference.
+        self._Qr = block_diag(*([mdl.C.T @ mdl.Q] * (N - 1)), mdl.C.T @ mdl.P)
+        lb, ub = self._variable_bounds()
+        D, dlo, dhi = self._rate_rows(nz)
+        EX = []
+        for c in self.states:
+            ex = np.zeros((c.rows * N, nz))
+            ex[:, nu : nu + nx] = np.kron(np.eye(N), c.matrix)
+            EX.append(ex)
+        S, slo, shi, _ = self._state_rows(EX, nz)
+        # Dynamics: x_{k+1} - A x_k - B u_k = 0, the first row block = A x0.
+        dyn = np.zeros((nx, nz))
+        dyn[:, nu : nu + nx] = np.eye(nx) - np.kron(np.eye(N, k=-1), mdl.A)
+        dyn[:, :nu] = -np.kron(np.eye(N), mdl.B)
+        self._dyn0 = D.shape[0] + S.shape[0]
+        A = np.vstack([D, S, dyn])
+        self._l0 = np.concatenate([dlo, slo, np.zeros(nx)])
+        self._u0 = np.concatenate([dhi, shi, np.zeros(nx)])
+        self._A = mdl.A
+        return QP(H, np.zeros(nz), A, self._l0, self._u0, lb, ub)
+
+    def data(self, x0, reference, u_prev):
+        nu, nx = self.n_controls, self.n * self.N
+        q = np.zeros(self.qp.n)
+        q[nu : nu + nx] = -(self._Qr @ reference[1:].ravel())
+        q[nu + nx :] = self._q_slack
+        l, u = self._l0.copy(), self._u0.copy()
+        self._shift_rate(l, u, u_prev)
+        Ax0 = self._A @ x0
+        l[self._dyn0 : self._dyn0 + self.n] = Ax0
+        u[self._dyn0 : self._dyn0 + self.n] = Ax0
+        return q, l, u
