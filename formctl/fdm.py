@@ -24,12 +24,13 @@ The paper, Section 5.2.1, eq. (40); Section 5.2.2; Section 6.2 (Figs. 9, 11).
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
-from solvers.validation import as_array, as_positive_scalar
+from solvers.validation import as_array, as_positive_int, as_positive_scalar
 
 from .exceptions import DimensionError
 
@@ -37,6 +38,7 @@ __all__ = [
     "BOUNDARIES",
     "MIN_SAMPLES",
     "derivatives",
+    "differentiation_matrices",
     "horizontal_desired_states",
     "vertical_desired_states",
 ]
@@ -257,6 +259,41 @@ def derivatives(
     return derivative(1), derivative(2), derivative(3)
 
 
+@functools.lru_cache(maxsize=64)
+def _operator(n: int, h: float, boundary: str) -> np.ndarray:
+    """``[I; D1; D2; D3]`` of shape (4 n, n): eq. (40) on ``n`` samples as one matrix.
+
+    Every boundary treatment is linear in the samples, so applying
+    :func:`derivatives` to the identity gives its matrices once; the per-step
+    work is then one product.
+    """
+    d1, d2, d3 = derivatives(np.eye(n), h, boundary=boundary)
+    op = np.vstack((np.eye(n), d1, d2, d3))
+    op.setflags(write=False)
+    return op
+
+
+def differentiation_matrices(
+    n: int, dt: float, *, boundary: str = "cubic"
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Matrices ``D1, D2, D3`` (each ``n x n``) with ``D_m @ f`` = :func:`derivatives` of ``f``.
+
+    Cached per ``(n, dt, boundary)``; read-only.
+
+    Examples
+    --------
+    >>> D1, D2, D3 = differentiation_matrices(8, 0.5)
+    >>> t = 0.5 * np.arange(8)
+    >>> np.allclose(D2 @ t**3, 6 * t)  # exact on cubics with the default boundary
+    True
+    """
+    if boundary not in BOUNDARIES:
+        raise ValueError(f"boundary must be one of {BOUNDARIES}, got {boundary!r}")
+    n = as_positive_int("n", n, minimum=MIN_SAMPLES[boundary])
+    op = _operator(n, as_positive_scalar("dt", dt), boundary)
+    return op[n : 2 * n], op[2 * n : 3 * n], op[3 * n :]
+
+
 def horizontal_desired_states(positions: Any, dt: float, *, boundary: str = "cubic") -> np.ndarray:
     """Normalised desired horizontal states of eq. (43) from desired positions.
 
@@ -308,10 +345,10 @@ def horizontal_desired_states(positions: Any, dt: float, *, boundary: str = "cub
     """
     p = as_array("positions", positions, shape=(None, 2))
     f, h = _checked("positions", p, dt, boundary)
-    derivative = _derivative_fn(f, h, boundary)
-    blocks = (f, derivative(1), derivative(2), derivative(3))
-    # Each block is [x, y]; concatenating keeps the order of eq. (43).
-    return np.concatenate(blocks, axis=1)
+    n = f.shape[0]
+    # Blocks (4, n, 2) of f and its three derivatives, interleaved into the
+    # rows [x, y, dx, dy, ddx, ddy, dddx, dddy] of eq. (43).
+    return (_operator(n, h, boundary) @ f).reshape(4, n, 2).transpose(1, 0, 2).reshape(n, 8)
 
 
 def vertical_desired_states(altitudes: Any, dt: float, *, boundary: str = "cubic") -> np.ndarray:
@@ -349,6 +386,6 @@ def vertical_desired_states(altitudes: Any, dt: float, *, boundary: str = "cubic
     """
     a = as_array("altitudes", altitudes, ndim=1)
     f, h = _checked("altitudes", a, dt, boundary)
-    # Only the first derivative is needed here; skip d2 and d3.
-    w = -_derivative_fn(f, h, boundary)(1)
+    n = f.shape[0]
+    w = -(_operator(n, h, boundary)[n : 2 * n] @ f)
     return np.column_stack((f, w))

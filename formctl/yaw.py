@@ -35,6 +35,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
 
 from solvers.validation import as_array, as_positive_scalar
 
@@ -174,9 +177,7 @@ class YawPI:
         TypeError, NonFiniteError
             If an argument is not a finite real number.
         """
-        psi = float(as_array("psi", psi, shape=()))
-        r = float(as_array("r", r, shape=()))
-        psi_ref = float(as_array("psi_ref", psi_ref, shape=()))
+        psi, r, psi_ref = _scalar("psi", psi), _scalar("r", r), _scalar("psi_ref", psi_ref)
         s = self.settings
         e_angle = _wrap(psi_ref - psi)
         self._z_angle, r_c = _pi(
@@ -187,6 +188,15 @@ class YawPI:
             r_c - r, self._z_rate, s.kp_rate, s.ki_rate, s.dt, s.moment_limit
         )
         return moment
+
+
+def _scalar(name: str, value: Any) -> float:
+    """A finite real number; Python and NumPy floats take the cheap path (every step)."""
+    if type(value) is float or isinstance(value, np.floating):
+        x = float(value)
+        if math.isfinite(x):
+            return x
+    return float(as_array(name, value, shape=()))
 
 
 def _pi(

@@ -44,6 +44,19 @@ def _shape_text(shape: tuple[int | None, ...]) -> str:
     )
 
 
+def _convert(name: str, value: Any) -> np.ndarray:
+    if isinstance(value, (str, bytes)):
+        raise TypeError(f"{name} must be a real numeric array, got {type(value).__name__}")
+    if np.iscomplexobj(value):
+        raise TypeError(f"{name} must be real, got complex values")
+    try:
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(
+            f"{name} must be a real numeric array, got {type(value).__name__}"
+        ) from exc
+
+
 def as_array(
     name: str,
     value: Any,
@@ -76,16 +89,10 @@ def as_array(
     NonFiniteError
         If ``finite`` and the array holds NaN or inf.
     """
-    if isinstance(value, (str, bytes)):
-        raise TypeError(f"{name} must be a real numeric array, got {type(value).__name__}")
-    if np.iscomplexobj(value):
-        raise TypeError(f"{name} must be real, got complex values")
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise TypeError(
-            f"{name} must be a real numeric array, got {type(value).__name__}"
-        ) from exc
+    if type(value) is np.ndarray and value.dtype == np.float64:
+        arr = value  # the common case in a control loop: no conversion at all
+    else:
+        arr = _convert(name, value)
     if shape is not None:
         ndim = len(shape)
     if ndim is not None and arr.ndim != ndim:
@@ -95,7 +102,7 @@ def as_array(
         s is not None and s != a for s, a in zip(shape, arr.shape, strict=True)
     ):
         raise DimensionError(f"{name} must have shape {_shape_text(shape)}, got shape {arr.shape}")
-    if finite and not np.all(np.isfinite(arr)):
+    if finite and not np.isfinite(arr).all():
         raise NonFiniteError(f"{name} must be finite, got NaN or inf entries")
     return arr
 

@@ -17,6 +17,7 @@ from formctl.fdm import (
     BOUNDARIES,
     MIN_SAMPLES,
     derivatives,
+    differentiation_matrices,
     horizontal_desired_states,
     vertical_desired_states,
 )
@@ -213,7 +214,11 @@ def test_vertical_desired_states(boundary):
     np.testing.assert_array_equal(hw[:, 0], alt)
     # eq. (38): h' = -w; exact in the interior for every boundary treatment.
     np.testing.assert_allclose(hw[3:-3, 1], -(4.0 - 0.6 * t[3:-3]), rtol=1e-12)
-    np.testing.assert_array_equal(hw[:, 1], -derivatives(alt, h, boundary=boundary)[0])
+    # The cached operator of differentiation_matrices sums in another order:
+    # equal to derivatives() up to round-off only.
+    np.testing.assert_allclose(
+        hw[:, 1], -derivatives(alt, h, boundary=boundary)[0], rtol=1e-12, atol=1e-12
+    )
 
 
 # --- validation ---------------------------------------------------------------
@@ -276,3 +281,15 @@ def test_rejects_wrong_shapes_and_types():
         vertical_desired_states(np.zeros((8, 1)), 0.1)
     with pytest.raises(TypeError, match="samples must be a real numeric array, got str"):
         derivatives("abcdefgh", 0.1)
+
+
+@pytest.mark.parametrize("boundary", ["cubic", "linear", "one_sided"])
+def test_differentiation_matrices_equal_derivatives(boundary, rng):
+    f = rng.standard_normal((15, 3))
+    D1, D2, D3 = differentiation_matrices(15, 0.1, boundary=boundary)
+    for D, d in zip((D1, D2, D3), derivatives(f, 0.1, boundary=boundary), strict=True):
+        np.testing.assert_allclose(D @ f, d, rtol=1e-10, atol=1e-9)
+    with pytest.raises(ValueError, match="boundary must be one of"):
+        differentiation_matrices(15, 0.1, boundary="quadratic")
+    with pytest.raises(ValueError, match=r"n must be >= 4, got 3"):
+        differentiation_matrices(3, 0.1, boundary="cubic")
