@@ -23,6 +23,7 @@ Consensus and Model Predictive Controls", Sections 3.1, 3.2 and 6.1.
 from __future__ import annotations
 
 import functools
+import math
 from types import ModuleType
 from typing import TYPE_CHECKING, Any, NamedTuple
 
@@ -49,6 +50,7 @@ __all__ = [
     "equilibrium",
     "horizontal",
     "horizontal_state",
+    "inertial_velocity",
     "linearized",
     "mixer",
     "physical_moments",
@@ -762,3 +764,56 @@ def physical_moments(
     d = _derived(_params(params))
     m = _as_batch("mtilde", mtilde, 2) * d.tu_diag
     return m[..., 0], m[..., 1]
+
+
+def _inertial_velocity_one(x: np.ndarray) -> np.ndarray:
+    u, v, w, phi, theta, psi = x[3:9].tolist()
+    sf, cf = math.sin(phi), math.cos(phi)
+    st, ct_ = math.sin(theta), math.cos(theta)
+    sp, cp = math.sin(psi), math.cos(psi)
+    sfst, cfst = sf * st, cf * st
+    return np.array(
+        [
+            ct_ * cp * u + (sfst * cp - cf * sp) * v + (cfst * cp + sf * sp) * w,
+            ct_ * sp * u + (sfst * sp + cf * cp) * v + (cfst * sp - sf * cp) * w,
+            -st * u + sf * ct_ * v + cf * ct_ * w,
+        ]
+    )
+
+
+def inertial_velocity(state12: Any) -> np.ndarray:
+    """Inertial velocity ``[x', y', z']`` of eqs. (7)-(8), ``V_I = R_B2I V_B``.
+
+    Parameters
+    ----------
+    state12 : array_like, shape (12,) or (n, 12)
+        Full states in the order of :data:`STATES`.
+
+    Returns
+    -------
+    numpy.ndarray, shape (3,) or (n, 3)
+        North, east, down velocity [m/s].
+
+    Examples
+    --------
+    >>> s = [0.0] * 3 + [2.0, 0.0, 0.0] + [0.0, 0.0, np.pi / 2] + [0.0] * 3
+    >>> np.round(inertial_velocity(s), 12).tolist()  # body-forward 2 m/s, facing east
+    [0.0, 2.0, 0.0]
+    """
+    x = _as_batch("state12", state12, _N_STATES)
+    if x.ndim == 1:  # one vehicle, every control step: scalar math is ~10x faster
+        return _inertial_velocity_one(x)
+    # Eq. (8) written out: one sin/cos per angle, no 3x3 matrices.
+    s, c = np.sin(x[..., 6:9]), np.cos(x[..., 6:9])
+    sf, st, sp = s[..., 0], s[..., 1], s[..., 2]
+    cf, ct_, cp = c[..., 0], c[..., 1], c[..., 2]
+    u, v, w = x[..., 3], x[..., 4], x[..., 5]
+    sfst, cfst = sf * st, cf * st
+    return np.stack(
+        [
+            ct_ * cp * u + (sfst * cp - cf * sp) * v + (cfst * cp + sf * sp) * w,
+            ct_ * sp * u + (sfst * sp + cf * cp) * v + (cfst * sp - sf * cp) * w,
+            -st * u + sf * ct_ * v + cf * ct_ * w,
+        ],
+        axis=-1,
+    )

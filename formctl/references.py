@@ -25,6 +25,7 @@ import numpy as np
 from solvers.validation import as_array, as_positive_int, as_positive_scalar
 
 from .exceptions import DimensionError
+from .path import Route
 
 __all__ = [
     "DEFAULT_ARRIVAL_RADIUS",
@@ -293,6 +294,11 @@ class WaypointReference:
         Reference law, see above.
     max_lead : float, default :data:`DEFAULT_MAX_LEAD`
         Largest carrot-to-vehicle distance [m] (carrot mode).
+    turn_radius : float, default 0
+        Carrot mode: replace every corner of the route by a circular arc of
+        this radius [m] (:class:`formctl.path.Route`), so the heading turns at
+        ``cruise_speed / turn_radius`` instead of at once; waypoint ``i`` then
+        counts as passed at the arc's midpoint.  0 keeps the paper's polyline.
 
     Raises
     ------
@@ -317,6 +323,7 @@ class WaypointReference:
         arrival_radius: float = DEFAULT_ARRIVAL_RADIUS,
         mode: Literal["carrot", "setpoint"] = "carrot",
         max_lead: float = DEFAULT_MAX_LEAD,
+        turn_radius: float = 0.0,
     ) -> None:
         wp = as_array("waypoints", waypoints, shape=(None, 2)).copy()
         if wp.shape[0] < 1:
@@ -336,6 +343,7 @@ class WaypointReference:
         self.switch_radius = as_positive_scalar("switch_radius", switch_radius)
         self.arrival_radius = as_positive_scalar("arrival_radius", arrival_radius)
         self.max_lead = as_positive_scalar("max_lead", max_lead)
+        self.turn_radius = as_positive_scalar("turn_radius", turn_radius, allow_zero=True)
         if mode not in ("carrot", "setpoint"):
             raise ValueError(f"mode must be 'carrot' or 'setpoint', got {mode!r}")
         self.mode = mode
@@ -439,19 +447,19 @@ class WaypointReference:
         return ref
 
     def _start(self, p: np.ndarray) -> None:
-        """Build the route's constant data once: vertices, leg directions, leg times."""
+        """Build the route's constant data once: the route and each leg's time span."""
         self._started = True
         self._tau = 0.0
-        verts = np.vstack([p, self.waypoints])
-        delta = np.diff(verts, axis=0)
-        length = np.linalg.norm(delta, axis=1)
-        # A start on waypoint 0 makes leg 0 empty: zero direction and zero duration.
-        unit = np.divide(
-            delta, length[:, None], out=np.zeros_like(delta), where=length[:, None] > 0
-        )
-        self._verts = verts[:-1]
-        self._vel = unit * self.speeds[:, None]
-        self._dur = length / self.speeds
+        start = p
+        if np.linalg.norm(self.waypoints[0] - p) < _COINCIDENT:
+            start = None  # a start on waypoint 0 makes leg 0 empty
+        verts = self.waypoints if start is None else np.vstack([start, self.waypoints])
+        self._route = Route(verts, self.turn_radius)
+        # Leg i ends where waypoint i is reached; its span of arc length and time.
+        reach = self._route.vertex_s[-len(self.waypoints) :]
+        s_start = np.concatenate([[0.0], reach[:-1]])
+        self._s0, self._s1 = s_start, reach
+        self._dur = (reach - s_start) / self.speeds
         self._times = np.concatenate([[0.0], np.cumsum(self._dur)])
 
     def _leg(self, tau: np.ndarray) -> np.ndarray:
@@ -462,10 +470,10 @@ class WaypointReference:
     def _path(self, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Position and velocity of the carrot schedule at path times ``tau``."""
         i = self._leg(tau)
-        local = np.minimum(tau - self._times[i], self._dur[i])
-        pos = self._verts[i] + self._vel[i] * local[:, None]
-        vel = np.where((tau < self._times[-1])[:, None], self._vel[i], 0.0)
-        return pos, vel
+        s = np.minimum(self._s0[i] + self.speeds[i] * (tau - self._times[i]), self._s1[i])
+        pos, tangent = self._route.evaluate(s)
+        moving = (tau < self._times[-1])[:, None]
+        return pos, np.where(moving, tangent * self.speeds[i][:, None], 0.0)
 
     def _at(self, tau: float) -> np.ndarray:
         return self._path(np.array([tau]))[0][0]
@@ -480,23 +488,25 @@ class WaypointReference:
         stalls it, which a plain ``|carrot - p| <= max_lead`` test would do: an
         MPC asked for the carrot's position *and* the cruise velocity settles
         a fixed distance ahead of a waiting carrot, and with that distance
-        above ``max_lead`` both would wait for ever.
+        above ``max_lead`` both would wait for ever.  Where the full step
+        would leave the disc, the carrot stops where it crosses it (bisection;
+        the route may be curved).
         """
         t0, t1 = self._tau, min(self._tau + self.dt, float(self._times[-1]))
-        lead = max(self.max_lead, float(np.linalg.norm(self._at(t0) - p)))
-        if t1 <= t0 or np.linalg.norm(self._at(t1) - p) <= lead:
+        ends = self._path(np.array([t0, t1]))[0] - p
+        d0, d1 = math.hypot(*ends[0]), math.hypot(*ends[1])
+        lead = max(self.max_lead, d0)
+        if t1 <= t0 or d1 <= lead:
             self._tau = t1
             return
-        # The distance to p along a straight piece is convex in time, so the carrot
-        # leaves the disc at the larger root of a quadratic.
-        for i in range(int(self._leg(np.array([t0]))[0]), int(self._leg(np.array([t1]))[0]) + 1):
-            a, b = max(t0, float(self._times[i])), min(float(self._times[i + 1]), t1)
-            if b > a and np.linalg.norm(self._at(b) - p) > lead:
-                w, v = self._at(a) - p, self._vel[i]
-                vv, wv, c = v @ v, w @ v, min(w @ w - lead * lead, 0.0)
-                self._tau = a + (-wv + math.sqrt(max(wv * wv - vv * c, 0.0))) / vv
-                return
-        self._tau = t1
+        lo, hi = t0, t1
+        for _ in range(30):  # dt / 2^30: far below any length scale that matters
+            mid = 0.5 * (lo + hi)
+            if np.linalg.norm(self._at(mid) - p) <= lead:
+                lo = mid
+            else:
+                hi = mid
+        self._tau = lo
 
     def _sync_carrot_passes(self) -> None:
         """Record the waypoints (all but the last) the carrot has reached."""

@@ -1,0 +1,176 @@
+"""The leader's formation strategy: Fig. 3, Section 5.1.
+
+Each control period the leader
+
+1. tracks its waypoints horizontally with the condensed MPC of eq. (29) on
+   the normalised model of eq. (44), and its altitude / climb-rate command
+   (Table 3) vertically with the LQT of eq. (19) on the model of eq. (38);
+2. turns its predicted horizontal trajectory and the formation pattern into
+   each follower's desired formation trajectory (eqs. 30-36), and its
+   predicted altitude into the followers' desired altitude (Section 5.1.2);
+3. holds its yaw with the dual-loop PI (Section 6.2).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from .formation import FormationPattern, HeadingTracker, desired_positions
+from .models import inertial_velocity, physical_moments
+from .params import QuadrotorParams
+from .plan import Plan
+from .references import AltitudeCommand, VerticalReference, WaypointReference
+from .strategy import ControllerSettings
+
+__all__ = ["FORMATION_MODES", "LeaderOutput", "LeaderStrategy"]
+
+#: How the leader orients the formation over the horizon.
+FORMATION_MODES = ("paper", "improved")
+
+
+@dataclass(frozen=True)
+class LeaderOutput:
+    """What one leader step produces.
+
+    Attributes
+    ----------
+    controls : (4,) ``[T_total, M_phi, M_theta, M_psi]`` [N, N m]
+    formation : (N_F, N+1, 2) each follower's desired ``[x, y]`` over the horizon [m]
+    altitude : (N+1,) the followers' desired altitude over the horizon [m]
+    horizontal, vertical : the MPC and LQT plans
+    active_waypoint : index of the active waypoint; ``done`` once the last one is reached
+    solve_time : wall time of the horizontal MPC solve [s]
+    """
+
+    controls: np.ndarray
+    formation: np.ndarray
+    altitude: np.ndarray
+    horizontal: Plan
+    vertical: Plan
+    active_waypoint: int
+    done: bool
+    solve_time: float = float("nan")
+
+
+class LeaderStrategy:
+    """The leader of Fig. 3: waypoint MPC, altitude LQT, formation trajectories.
+
+    Parameters
+    ----------
+    waypoints : WaypointReference
+        Horizontal reference (Section 6.2); its horizon and ``dt`` must be the
+        controller's.
+    pattern : FormationPattern
+        Slots ``(rho_par, rho_perp)`` of the followers.
+    params : QuadrotorParams, optional
+        The leader's parameters (Table 4 by default).
+    settings : ControllerSettings, optional
+        Default: :meth:`ControllerSettings.leader` (eqs. 45-46).
+    altitude_events : mapping of int to AltitudeCommand, optional
+        Vertical command that takes effect when waypoint ``i`` is passed
+        (Section 7.2: "climb ... at Waypoint #5").
+    initial_command : AltitudeCommand, optional
+        Command before any event (default case I: hold the altitude).
+    default_climb_rate : float, default 1.0
+        Table 3 case II rate [m/s] (not in the paper).
+    formation_mode : {"paper", "improved"}, default "improved"
+        ``"paper"``: the heading of eq. (33) from the leader's *current*
+        velocity orients the pattern over the whole horizon, as the paper
+        does.  ``"improved"``: each predicted point uses the heading of the
+        leader's *predicted* velocity at that point, so through a turn the
+        slots rotate along the horizon as the leader will, and the followers'
+        MPCs see the turn coming.
+    min_speed : float, default 0.5
+        Below this horizontal speed [m/s] the heading is held.
+    """
+
+    def __init__(
+        self,
+        waypoints: WaypointReference,
+        pattern: FormationPattern,
+        params: QuadrotorParams | None = None,
+        settings: ControllerSettings | None = None,
+        *,
+        altitude_events: Mapping[int, AltitudeCommand] | None = None,
+        initial_command: AltitudeCommand | None = None,
+        default_climb_rate: float = 1.0,
+        formation_mode: str = "improved",
+        min_speed: float = 0.5,
+        initial_heading: float = 0.0,
+    ) -> None:
+        if not isinstance(waypoints, WaypointReference):
+            raise TypeError(
+                f"waypoints must be a WaypointReference, got {type(waypoints).__name__}"
+            )
+        if not isinstance(pattern, FormationPattern):
+            raise TypeError(f"pattern must be a FormationPattern, got {type(pattern).__name__}")
+        if formation_mode not in FORMATION_MODES:
+            raise ValueError(
+                f"formation_mode must be one of {FORMATION_MODES}, got {formation_mode!r}"
+            )
+        self.params = params or QuadrotorParams()
+        self.settings = settings or ControllerSettings.leader()
+        if waypoints.horizon != self.settings.horizon:
+            raise ValueError(
+                f"waypoints.horizon ({waypoints.horizon}) must equal the controller horizon "
+                f"({self.settings.horizon})"
+            )
+        self.waypoints, self.pattern, self.formation_mode = waypoints, pattern, formation_mode
+        events = dict(altitude_events or {})
+        for i, cmd in events.items():
+            if not isinstance(cmd, AltitudeCommand):
+                raise TypeError(
+                    f"altitude_events[{i}] must be an AltitudeCommand, got {type(cmd).__name__}"
+                )
+        self.altitude_events = events
+        self.command = initial_command or AltitudeCommand()
+        self.mpc = self.settings.build_mpc(self.params)
+        self.lqt = self.settings.build_lqt(self.params)
+        self.yaw = self.settings.build_yaw()
+        self.vertical_reference = VerticalReference(
+            self.settings.horizon, self.settings.dt, default_rate=default_climb_rate
+        )
+        self.heading = HeadingTracker(min_speed=min_speed, initial=initial_heading)
+
+    def step(self, state: np.ndarray) -> LeaderOutput:
+        """One control period from the leader's measured 12-state."""
+        p, s = self.params, self.settings
+        xh, xv = s.measure(state, p)
+        ref_h = self.waypoints.step(state[:2])
+        # An event tied to a waypoint takes effect when the waypoint is passed.
+        for i in self.waypoints.newly_passed:
+            if i in self.altitude_events:
+                self.command = self.altitude_events[i]
+        t0 = time.perf_counter()
+        plan_h = self.mpc.solve(xh, ref_h)
+        solve_time = time.perf_counter() - t0
+        ref_v = self.vertical_reference.reference(float(xv[0]), self.command)
+        plan_v = self.lqt.solve(xv, ref_v)
+        m_theta, m_phi = physical_moments(plan_h.first, p)
+        thrust = s.thrust(state, p, float(plan_v.first[0]))
+        m_psi = self.yaw.step(float(state[8]), float(state[11]))
+        controls = np.array([thrust, float(m_phi), float(m_theta), m_psi])
+
+        predicted = plan_h.states
+        velocity = inertial_velocity(state)[:2]
+        current = self.heading.update(velocity)
+        if self.formation_mode == "paper":
+            headings = current
+        else:
+            headings = self.heading.predict(predicted[:, 2:4])
+            headings[0] = current
+        formation = desired_positions(predicted[:, :2], headings, self.pattern)
+        return LeaderOutput(
+            controls=controls,
+            formation=formation,
+            altitude=plan_v.states[:, 0].copy(),
+            horizontal=plan_h,
+            vertical=plan_v,
+            active_waypoint=self.waypoints.active,
+            done=self.waypoints.done,
+            solve_time=solve_time,
+        )

@@ -1,0 +1,142 @@
+"""A planar route through waypoints, with optional circular fillets at the corners.
+
+The leader's carrot (:class:`formctl.references.WaypointReference`) moves
+along this route.  With ``turn_radius = 0`` the route is the polyline of the
+paper (Section 6.2); with ``turn_radius = R > 0`` every corner is replaced by
+the circular arc of radius ``R`` tangent to both legs, so the route's heading
+turns at ``v / R`` instead of instantly.  A formation turns rigidly with its
+leader (eqs. 30-36), so the heading rate is what sets the followers' extra
+acceleration in a turn: a slot at distance ``rho`` from the arc's centre needs
+``(v/R)^2 rho``.  An arc that would not fit between two corners is shrunk to
+fit (its tangent points at most half-way along each leg).
+
+The route is parameterised by arc length ``s`` [m]; waypoint ``i`` is
+*reached* at the arc's midpoint, the route's closest point to it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from solvers.validation import as_array, as_positive_scalar
+
+__all__ = ["Route"]
+
+_STRAIGHT = 1e-9  # turn angle [rad] below which a corner needs no arc
+_MIN_RADIUS = 1e-6  # fillet radius [m] below which a corner stays sharp
+
+
+class Route:
+    """Polyline ``vertices[0] -> vertices[1] -> ...`` with fillets of radius ``turn_radius``.
+
+    Parameters
+    ----------
+    vertices : array_like, shape (K, 2)
+        Route start followed by the waypoints [m]; consecutive vertices
+        must differ.  A single vertex is a route of length 0.
+    turn_radius : float, default 0
+        Fillet radius [m] at every interior vertex (0: sharp corners).
+
+    Attributes
+    ----------
+    length : float
+        Total arc length [m].
+    vertex_s : numpy.ndarray, shape (K,)
+        Arc length at which each vertex is reached (0 for the start, the
+        arc midpoint for a filleted corner, the end for the last vertex).
+
+    Examples
+    --------
+    >>> r = Route([[0.0, 0.0], [10.0, 0.0], [10.0, 10.0]], turn_radius=2.0)
+    >>> round(r.length, 6)  # two 8 m legs and a quarter circle of radius 2
+    19.141593
+    >>> pos, tangent = r.evaluate(np.array([r.vertex_s[1]]))
+    >>> np.round(pos, 6).tolist(), np.round(tangent, 6).tolist()
+    ([[9.414214, 0.585786]], [[0.707107, 0.707107]])
+    """
+
+    def __init__(self, vertices, turn_radius: float = 0.0) -> None:
+        v = as_array("vertices", vertices, shape=(None, 2))
+        if v.shape[0] < 1:
+            raise ValueError("vertices must hold at least one point, got none")
+        R = as_positive_scalar("turn_radius", turn_radius, allow_zero=True)
+        delta = np.diff(v, axis=0)
+        legs = np.linalg.norm(delta, axis=1)
+        if np.any(legs <= 0):
+            i = int(np.argmax(legs <= 0))
+            raise ValueError(f"vertices {i} and {i + 1} coincide")
+        unit = delta / legs[:, None]
+        k = v.shape[0]
+        # Tangent distance of each interior corner, shrunk to half the shorter leg.
+        trim = np.zeros(k)
+        for i in range(1, k - 1):
+            a, b = unit[i - 1], unit[i]
+            turn = float(np.arctan2(a[0] * b[1] - a[1] * b[0], a @ b))  # signed angle a -> b
+            if R == 0 or abs(turn) < _STRAIGHT:
+                continue
+            d = min(R * np.tan(abs(turn) / 2), 0.5 * legs[i - 1], 0.5 * legs[i])
+            # A (near) U-turn or a (near) zero radius leaves no room for an arc.
+            if d / np.tan(abs(turn) / 2) > _MIN_RADIUS:
+                trim[i] = d
+        # Segments: line, then arc, alternating; kinds 0 = line, 1 = arc.
+        seg_kind, seg_len, seg_data = [], [], []
+        vertex_s = np.zeros(k)
+        s = 0.0
+        for i in range(k - 1):
+            start = v[i] + unit[i] * trim[i]
+            line = legs[i] - trim[i] - trim[i + 1]
+            seg_kind.append(0)
+            seg_len.append(line)
+            seg_data.append((start, unit[i]))
+            s += line
+            if i + 1 < k - 1 and trim[i + 1] > 0:
+                a, b = unit[i], unit[i + 1]
+                turn = float(np.arctan2(a[0] * b[1] - a[1] * b[0], a @ b))
+                radius = trim[i + 1] / np.tan(abs(turn) / 2)
+                sign = np.sign(turn)
+                t_in = v[i + 1] - a * trim[i + 1]
+                centre = t_in + sign * radius * np.array([-a[1], a[0]])
+                arc = radius * abs(turn)
+                seg_kind.append(1)
+                seg_len.append(arc)
+                seg_data.append((centre, t_in - centre, sign / radius, a))
+                vertex_s[i + 1] = s + arc / 2
+                s += arc
+            else:
+                vertex_s[i + 1] = s
+        self.vertices = v
+        self.turn_radius = R
+        self.length = float(s)
+        self.vertex_s = vertex_s
+        if not seg_kind:  # one vertex: a zero-length line that stays there
+            seg_kind, seg_len, seg_data = [0], [0.0], [(v[0], np.zeros(2))]
+        # Per-segment parameters as arrays, so evaluate() needs no loop:
+        # lines use (origin, direction); arcs (centre, start radius, curvature,
+        # start tangent).
+        n_seg = len(seg_kind)
+        self._is_arc = np.array(seg_kind, dtype=bool)
+        self._start = np.concatenate([[0.0], np.cumsum(seg_len)[:-1]])
+        self._len = np.array(seg_len)
+        self._origin = np.zeros((n_seg, 2))
+        self._dir = np.zeros((n_seg, 2))
+        self._r0 = np.zeros((n_seg, 2))
+        self._curv = np.zeros(n_seg)
+        for j, data in enumerate(seg_data):
+            if seg_kind[j]:
+                self._origin[j], self._r0[j], self._curv[j], self._dir[j] = data
+            else:
+                self._origin[j], self._dir[j] = data
+
+    def evaluate(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Positions (M, 2) and unit tangents (M, 2) at arc lengths ``s`` (clipped)."""
+        s = np.clip(np.asarray(s, dtype=float), 0.0, self.length)
+        j = np.clip(np.searchsorted(self._start, s, side="right") - 1, 0, len(self._len) - 1)
+        local = np.minimum(s - self._start[j], self._len[j])
+        d, r0 = self._dir[j], self._r0[j]
+        ang = self._curv[j] * local  # signed rotation from an arc's start (0 on lines)
+        c, sn = np.cos(ang)[:, None], np.sin(ang)[:, None]
+        tan = c * d + sn * np.column_stack((-d[:, 1], d[:, 0]))
+        arc = self._origin[j] + c * r0 + sn * np.column_stack((-r0[:, 1], r0[:, 0]))
+        line = self._origin[j] + d * local[:, None]
+        pos = np.where(self._is_arc[j][:, None], arc, line)
+        return pos, tan

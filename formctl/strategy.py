@@ -1,0 +1,184 @@
+"""Settings shared by the leader and follower strategies.
+
+A strategy owns a horizontal MPC (the condensed QP of eqs. 21-29, solved by
+any :mod:`solvers` backend), a vertical LQT (eq. 19) and a yaw PI; these
+settings say how they are built.  Defaults are the paper's where it gives
+them (weights of eqs. 45-49, 0.1 s); the horizon, which the paper does not
+give, defaults to 20 steps (2 s).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from solvers.validation import as_array, as_positive_int, as_positive_scalar
+
+from . import paper
+from .constraints import validate_constraints
+from .discretization import discretize
+from .lqt import LQT
+from .measurement import VELOCITY_FRAMES, controller_states
+from .models import horizontal, vertical
+from .mpc import FALLBACKS, FORMULATIONS, CondensedMPC
+from .params import QuadrotorParams
+from .yaw import YawPI, YawPISettings
+
+__all__ = ["DEFAULT_HORIZON", "ControllerSettings"]
+
+#: The paper gives no horizon; 20 steps = 2 s at 0.1 s.
+DEFAULT_HORIZON = 20
+
+
+def _diag(name: str, value: Any, n: int) -> tuple[float, ...]:
+    arr = as_array(name, value, shape=(n,))
+    if np.any(arr < 0):
+        raise ValueError(f"{name} must be >= 0 elementwise, got {arr.tolist()}")
+    return tuple(float(v) for v in arr)
+
+
+@dataclass(frozen=True)
+class ControllerSettings:
+    """How one vehicle's horizontal MPC, vertical LQT and yaw PI are built.
+
+    Attributes
+    ----------
+    horizontal_q : tuple of 8 floats
+        Diagonal of Q on the normalised horizontal state (eq. 43).
+    horizontal_r : tuple of 2 floats
+        Diagonal of R on ``[M~theta, M~phi]``; P comes from the DARE (Ref. [18]).
+    vertical_q, vertical_p : tuple of 2 floats
+        Diagonals of Q and P on ``[h, w]`` (eqs. 46, 49).
+    vertical_r : float
+        R on ``dT`` [1/N^2].
+    horizon : int
+        MPC / LQT horizon [steps] (default 20 = 2 s; not in the paper).
+    dt : float
+        Control period [s] (0.1, Section 6.1).
+    solver : str
+        Horizontal-MPC backend (:func:`solvers.available`), default ``"analytic"``.
+    solver_settings : dict
+        Backend settings.
+    constraints : tuple
+        Horizontal-MPC constraints (:mod:`formctl.constraints`).
+    formulation, fallback : str
+        See :class:`formctl.CondensedMPC`.
+    tilt_compensation : bool
+        ``T = (m g + dT) / (cos phi cos theta)`` instead of the paper's
+        ``m g + dT`` (Section 6.2), removing the altitude loss in tilted
+        flight that the paper reports as an oscillation (Section 8).
+    velocity : {"inertial", "body"}
+        Which measured velocities fill the linear models' velocity states
+        (:func:`formctl.measurement.controller_states`).
+    yaw : YawPISettings
+        Gains of the dual-loop yaw PI.
+    """
+
+    horizontal_q: tuple[float, ...]
+    horizontal_r: tuple[float, ...]
+    vertical_q: tuple[float, ...]
+    vertical_r: float
+    vertical_p: tuple[float, ...]
+    horizon: int = DEFAULT_HORIZON
+    dt: float = paper.SAMPLE_TIME
+    solver: str = "analytic"
+    solver_settings: dict[str, Any] = field(default_factory=dict)
+    constraints: tuple = ()
+    formulation: str = "condensed"
+    fallback: str = "raise"
+    tilt_compensation: bool = False
+    velocity: str = "inertial"
+    yaw: YawPISettings = field(default_factory=YawPISettings)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "horizontal_q", _diag("horizontal_q", self.horizontal_q, 8))
+        object.__setattr__(self, "horizontal_r", _diag("horizontal_r", self.horizontal_r, 2))
+        object.__setattr__(self, "vertical_q", _diag("vertical_q", self.vertical_q, 2))
+        object.__setattr__(self, "vertical_p", _diag("vertical_p", self.vertical_p, 2))
+        object.__setattr__(self, "vertical_r", as_positive_scalar("vertical_r", self.vertical_r))
+        if min(self.horizontal_r) <= 0:
+            raise ValueError(f"horizontal_r must be > 0 elementwise, got {self.horizontal_r}")
+        object.__setattr__(self, "horizon", as_positive_int("horizon", self.horizon))
+        object.__setattr__(self, "dt", as_positive_scalar("dt", self.dt))
+        object.__setattr__(self, "constraints", validate_constraints(self.constraints, 8, 2))
+        if self.formulation not in FORMULATIONS:
+            raise ValueError(
+                f"formulation must be one of {FORMULATIONS}, got {self.formulation!r}"
+            )
+        if self.fallback not in FALLBACKS:
+            raise ValueError(f"fallback must be one of {FALLBACKS}, got {self.fallback!r}")
+        if self.velocity not in VELOCITY_FRAMES:
+            raise ValueError(f"velocity must be one of {VELOCITY_FRAMES}, got {self.velocity!r}")
+        if not isinstance(self.yaw, YawPISettings):
+            raise TypeError(f"yaw must be a YawPISettings, got {type(self.yaw).__name__}")
+
+    @classmethod
+    def leader(cls, **kwargs: Any) -> ControllerSettings:
+        """The leader's weights: eq. (45) horizontal, eq. (46) vertical."""
+        base = {
+            "horizontal_q": paper.LEADER_H_Q_DIAG,
+            "horizontal_r": paper.LEADER_H_R_DIAG,
+            "vertical_q": paper.LEADER_V_Q_DIAG,
+            "vertical_r": paper.LEADER_V_R,
+            "vertical_p": paper.LEADER_V_P_DIAG,
+        }
+        return cls(**{**base, **kwargs})
+
+    @classmethod
+    def follower(cls, **kwargs: Any) -> ControllerSettings:
+        """The followers' weights: eq. (48) horizontal, eq. (49) vertical."""
+        base = {
+            "horizontal_q": paper.FOLLOWER_H_Q_DIAG,
+            "horizontal_r": paper.FOLLOWER_H_R_DIAG,
+            "vertical_q": paper.FOLLOWER_V_Q_DIAG,
+            "vertical_r": paper.FOLLOWER_V_R,
+            "vertical_p": paper.FOLLOWER_V_P_DIAG,
+        }
+        return cls(**{**base, **kwargs})
+
+    # --- builders --------------------------------------------------------------
+    def horizontal_model(self, params: QuadrotorParams):
+        """The ZOH-discretised normalised model of eq. (44)."""
+        return discretize(horizontal(params), self.dt)
+
+    def build_mpc(self, params: QuadrotorParams) -> CondensedMPC:
+        """The horizontal MPC (P from the DARE)."""
+        return CondensedMPC(
+            self.horizontal_model(params),
+            np.diag(self.horizontal_q),
+            np.diag(self.horizontal_r),
+            self.horizon,
+            solver=self.solver,
+            constraints=self.constraints,
+            formulation=self.formulation,
+            solver_settings=dict(self.solver_settings),
+            fallback=self.fallback,
+        )
+
+    def build_lqt(self, params: QuadrotorParams) -> LQT:
+        """The vertical LQT of eq. (19) on the model of eq. (38)."""
+        return LQT(
+            discretize(vertical(params), self.dt),
+            np.diag(self.vertical_q),
+            np.array([[self.vertical_r]]),
+            self.horizon,
+            P=np.diag(self.vertical_p),
+        )
+
+    def build_yaw(self) -> YawPI:
+        return YawPI(self.yaw)
+
+    def measure(self, state: np.ndarray, params: QuadrotorParams) -> tuple[np.ndarray, np.ndarray]:
+        """The horizontal and vertical controller states of a measured 12-state."""
+        return controller_states(state, params, self.velocity)
+
+    def thrust(self, state: np.ndarray, params: QuadrotorParams, dT: float) -> float:
+        """``T_total = m g + dT`` (Section 6.2), divided by ``cos phi cos theta``
+        with tilt compensation."""
+        thrust = params.hover_thrust + dT
+        if self.tilt_compensation:
+            # Below 60 deg of combined tilt the correction is capped (factor 2).
+            thrust /= max(np.cos(state[6]) * np.cos(state[7]), 0.5)
+        return thrust

@@ -1,0 +1,91 @@
+"""The filleted route of the leader's carrot."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from formctl.path import Route
+from formctl.references import WaypointReference
+
+
+def test_sharp_route_is_the_polyline():
+    r = Route([[0.0, 0.0], [10.0, 0.0], [10.0, 5.0]])
+    assert r.length == pytest.approx(15.0)
+    np.testing.assert_allclose(r.vertex_s, [0.0, 10.0, 15.0])
+    pos, tan = r.evaluate(np.array([5.0, 12.0, 99.0]))
+    np.testing.assert_allclose(pos, [[5.0, 0.0], [10.0, 2.0], [10.0, 5.0]])
+    np.testing.assert_allclose(tan, [[1.0, 0.0], [0.0, 1.0], [0.0, 1.0]])
+
+
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_fillet_is_the_tangent_circle(sign):
+    # A 90 deg turn (left for +1, right for -1) with radius 3: the arc has
+    # length 3 pi / 2, its centre is 3 m inside the corner on both legs.
+    R = 3.0
+    r = Route([[0.0, 0.0], [10.0, 0.0], [10.0, sign * 10.0]], turn_radius=R)
+    assert r.length == pytest.approx(2 * (10.0 - R) + R * np.pi / 2)
+    centre = np.array([10.0 - R, sign * R])
+    s = np.linspace(10.0 - R, 10.0 - R + R * np.pi / 2, 25)
+    pos, tan = r.evaluate(s)
+    np.testing.assert_allclose(np.linalg.norm(pos - centre, axis=1), R, rtol=1e-12)
+    # Tangent perpendicular to the radius, unit length, continuous at the joints.
+    np.testing.assert_allclose(np.einsum("ij,ij->i", pos - centre, tan), 0.0, atol=1e-12)
+    np.testing.assert_allclose(np.linalg.norm(tan, axis=1), 1.0, rtol=1e-12)
+    np.testing.assert_allclose(tan[0], [1.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(tan[-1], [0.0, sign], atol=1e-12)
+    # The waypoint is reached at the arc midpoint, the route's closest point to it.
+    mid, _ = r.evaluate(np.array([r.vertex_s[1]]))
+    assert np.linalg.norm(mid[0] - [10.0, 0.0]) == pytest.approx(R * (np.sqrt(2) - 1))
+
+
+@given(
+    st.lists(
+        st.tuples(st.floats(-50, 50), st.floats(-50, 50)), min_size=2, max_size=6, unique=True
+    ),
+    st.floats(0.0, 20.0),
+)
+def test_route_is_continuous_with_unit_tangents(points, radius):
+    pts = np.array(points)
+    if np.any(np.linalg.norm(np.diff(pts, axis=0), axis=1) < 1e-3):
+        return
+    r = Route(pts, turn_radius=radius)
+    s = np.linspace(0.0, r.length, 2001)
+    pos, tan = r.evaluate(s)
+    np.testing.assert_allclose(np.linalg.norm(tan, axis=1), 1.0, rtol=1e-9)
+    step = np.linalg.norm(np.diff(pos, axis=0), axis=1)
+    # Arc-length parameterisation: consecutive samples are ds apart (chords <= arcs).
+    assert np.all(step <= np.diff(s) * (1 + 1e-9) + 1e-9)
+    np.testing.assert_allclose(pos[0], pts[0], atol=1e-9)
+    np.testing.assert_allclose(pos[-1], pts[-1], atol=1e-9)
+
+
+def test_fillet_shrinks_to_fit_short_legs():
+    r = Route([[0.0, 0.0], [2.0, 0.0], [2.0, 2.0]], turn_radius=10.0)
+    # The tangent points stop half-way along each 2 m leg: radius 1.
+    assert r.length == pytest.approx(1.0 + 1.0 + np.pi / 2)
+
+
+def test_route_validation():
+    with pytest.raises(ValueError, match="vertices 0 and 1 coincide"):
+        Route([[0.0, 0.0], [0.0, 0.0]])
+    with pytest.raises(ValueError, match=r"turn_radius must be >= 0, got -1.0"):
+        Route([[0.0, 0.0], [1.0, 0.0]], turn_radius=-1.0)
+
+
+def test_carrot_on_a_filleted_route_turns_at_v_over_r():
+    wp = WaypointReference(
+        [[50.0, 0.0], [50.0, 50.0]], 5.0, horizon=20, dt=0.1, turn_radius=10.0, max_lead=50.0
+    )
+    headings = []
+    ref = wp.step([0.0, 0.0])
+    while ref[0, 2:4].any():  # until the carrot stops at the last waypoint
+        headings.append(np.arctan2(ref[0, 3], ref[0, 2]))
+        ref = wp.step(wp.carrot)
+    rate = np.abs(np.diff(np.unwrap(headings))) / 0.1
+    assert rate.max() == pytest.approx(5.0 / 10.0, rel=1e-6)
+    speeds = np.hypot(*ref[:-1, 2:4].T)
+    np.testing.assert_allclose(speeds[speeds > 0], 5.0)
+    assert wp.passed[:1] == (0,)
