@@ -1,0 +1,99 @@
+"""What a simulation run records: the data contract between the closed loop,
+the metrics, the figures and the output files.
+
+One row per control step ``k`` (``t_k = k * control_period``), for every
+vehicle ``v`` (``0`` is the leader, ``1..N_F`` the followers, in the order of
+``vehicle_names``).  SI units, angles in radians, NED positions (``z`` down;
+altitude ``h = -z``).
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+__all__ = ["ExitStatus", "SimulationLog", "SolverStats"]
+
+
+class ExitStatus(enum.Enum):
+    """How a run ended; ``message`` is what a user reads."""
+
+    COMPLETED = (
+        "completed"  #: the leader reached the last waypoint and the hold time passed, or t_final
+    )
+    NON_FINITE = "non_finite"  #: a state or control became NaN or inf
+    RUNAWAY = "runaway"  #: a vehicle exceeded the runaway limits (tilt, speed, distance)
+    SOLVER_FAILURE = "solver_failure"  #: a QP failed with fallback="raise"
+    INTERRUPTED = "interrupted"  #: stopped by the user (KeyboardInterrupt)
+
+    @property
+    def ok(self) -> bool:
+        return self is ExitStatus.COMPLETED
+
+
+@dataclass
+class SolverStats:
+    """Per-solve record of the horizontal QPs of every vehicle."""
+
+    backend: str
+    solve_times_s: list[float] = field(default_factory=list)
+    statuses: list[str] = field(default_factory=list)
+    fallbacks: list[str | None] = field(default_factory=list)
+    iterations: list[int] = field(default_factory=list)
+
+    def record(self, time_s: float, status: str, fallback: str | None, iterations: int) -> None:
+        self.solve_times_s.append(time_s)
+        self.statuses.append(status)
+        self.fallbacks.append(fallback)
+        self.iterations.append(iterations)
+
+
+@dataclass
+class SimulationLog:
+    """Everything a run produced, kept up to the last completed control step.
+
+    Attributes
+    ----------
+    t : (K,) control-step times [s]
+    states : (K, V, 12) ``[x, y, z, u, v, w, phi, theta, psi, p, q, r]`` at ``t_k``
+    controls : (K, V, 4) ``[T_total, M_phi, M_theta, M_psi]`` applied over ``[t_k, t_k+1)``
+    desired : (K, N_F, 3) each follower's desired ``[x_des, y_des, h_des]`` at ``t_k``
+        (first point of the desired formation trajectory the leader sent)
+    offsets : (N_F, 2) formation pattern ``(rho_par, rho_perp)`` [m]
+    waypoints : (W, 2) the leader's waypoints [m]
+    active_waypoint : (K,) index of the leader's active waypoint at ``t_k``
+    vehicle_names : names, leader first
+    exit_status, exit_message : how the run ended
+    solver : backend name of the horizontal MPCs
+    solver_stats : per-solve record
+    scenario : scenario name; ``meta`` free-form run metadata (seed, horizon, mode, ...)
+    wall_time_s : wall-clock duration of the run [s]
+    """
+
+    t: np.ndarray
+    states: np.ndarray
+    controls: np.ndarray
+    desired: np.ndarray
+    offsets: np.ndarray
+    waypoints: np.ndarray
+    active_waypoint: np.ndarray
+    vehicle_names: tuple[str, ...]
+    exit_status: ExitStatus
+    exit_message: str
+    solver: str
+    solver_stats: SolverStats
+    scenario: str
+    control_period: float
+    wall_time_s: float = float("nan")
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def n_followers(self) -> int:
+        return self.states.shape[1] - 1
+
+    @property
+    def sim_time_s(self) -> float:
+        return float(self.t[-1]) if self.t.size else 0.0

@@ -1,0 +1,554 @@
+"""The communication layer of Fig. 1b: what each follower receives, and when.
+
+Every control step ``k`` two kinds of message cross the network (Sections 2
+and 5.2):
+
+* **trajectories**, from the leader to every follower: the desired formation
+  positions over the horizon of the follower itself and of its follower
+  in-neighbours (the "first data set" of Section 5.2), and the desired
+  altitude trajectory, the same for all followers (Section 5.1.2);
+* **states**, from follower ``j`` to follower ``i`` whenever ``i`` receives
+  from ``j`` (``adjacency[i, j] = 1``): ``j``'s normalised horizontal state of
+  eq. (43) and, optionally, its altitude (the "second data set").
+
+The leader receives nothing (Section 2).  A :class:`Channel` decides per
+message ``(sender, receiver, step)`` whether it arrives and after how many
+steps; a receiver holds the newest message it got from each sender, so a lost
+or late message leaves the previous one in place and its age grows.  Node
+numbers are those of :class:`formctl.consensus.Topology`: followers ``0 ..
+N_F - 1`` (the paper's followers 1 .. N_F), leader ``N_F``.
+
+A control step reads::
+
+    net.publish_states(k, followers_xh)  # (N_F, 8), eq. (43)
+    net.send_trajectories(k, horizontal, vertical)  # (N_F, N+1, 2), (N+1,)
+    inbox = net.inbox(i)  # what follower i knows at k
+"""
+
+from __future__ import annotations
+
+import heapq
+import numbers
+from dataclasses import dataclass
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+from formctl.consensus import Topology
+from formctl.exceptions import DimensionError, TopologyError
+from solvers.validation import as_array, as_positive_int, as_positive_scalar
+
+__all__ = [
+    "Channel",
+    "DelayChannel",
+    "IdealChannel",
+    "Inbox",
+    "LossyChannel",
+    "Network",
+]
+
+#: Length of the normalised horizontal state of eq. (43).
+_N_HORIZONTAL = 8
+_TRAJECTORY = 0
+_STATE = 1
+
+
+# --------------------------------------------------------------------------- channels
+@runtime_checkable
+class Channel(Protocol):
+    """Decides the fate of one message.
+
+    ``delay(sender, receiver, step)`` returns the number of control steps
+    after ``step`` at which the message sent at ``step`` is delivered (``0``:
+    at once, readable in the same step) or ``None`` when it is lost.  It is
+    called once per message, in a fixed order (trajectories to followers
+    ``0 .. N_F - 1``; states by receiver then sender, ascending), so a channel
+    drawing from a seeded generator is reproducible.
+    """
+
+    def delay(self, sender: int, receiver: int, step: int) -> int | None:
+        """Steps until delivery, or ``None`` if the message is lost."""
+        ...
+
+
+class IdealChannel:
+    """Every message is delivered at once (the paper's assumption).
+
+    Examples
+    --------
+    >>> IdealChannel().delay(3, 0, 7)
+    0
+    """
+
+    def delay(self, sender: int, receiver: int, step: int) -> int:
+        """Always 0."""
+        return 0
+
+    def __repr__(self) -> str:
+        return "IdealChannel()"
+
+
+class LossyChannel:
+    """Each message is lost independently with probability ``p_loss``, else delivered at once.
+
+    Parameters
+    ----------
+    p_loss : float
+        Loss probability in ``[0, 1]``.
+    rng : numpy.random.Generator
+        Source of the draws (one ``rng.random()`` per message).
+
+    Raises
+    ------
+    TypeError
+        If ``rng`` is not a :class:`numpy.random.Generator` or ``p_loss`` not a number.
+    ValueError
+        If ``p_loss`` is outside ``[0, 1]``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> ch = LossyChannel(1.0, np.random.default_rng(0))
+    >>> ch.delay(3, 0, 0) is None
+    True
+    """
+
+    def __init__(self, p_loss: float, rng: np.random.Generator) -> None:
+        p = as_positive_scalar("p_loss", p_loss, allow_zero=True)
+        if p > 1.0:
+            raise ValueError(f"p_loss must be a probability in [0, 1], got {p}")
+        if not isinstance(rng, np.random.Generator):
+            raise TypeError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
+        self._p = p
+        self._rng = rng
+
+    @property
+    def p_loss(self) -> float:
+        """Loss probability."""
+        return self._p
+
+    def delay(self, sender: int, receiver: int, step: int) -> int | None:
+        """``None`` with probability ``p_loss``, else 0."""
+        return None if self._rng.random() < self._p else 0
+
+    def __repr__(self) -> str:
+        return f"LossyChannel(p_loss={self._p:g}, rng=...)"
+
+
+class DelayChannel:
+    """Every message arrives exactly ``steps`` control steps after it was sent.
+
+    Parameters
+    ----------
+    steps : int
+        Delay ``>= 0`` in control steps.
+
+    Raises
+    ------
+    TypeError, ValueError
+        If ``steps`` is not an integer ``>= 0``.
+
+    Examples
+    --------
+    >>> DelayChannel(2).delay(3, 0, 7)
+    2
+    """
+
+    def __init__(self, steps: int) -> None:
+        self._steps = as_positive_int("steps", steps, minimum=0)
+
+    @property
+    def steps(self) -> int:
+        """Delay in control steps."""
+        return self._steps
+
+    def delay(self, sender: int, receiver: int, step: int) -> int:
+        """Always :attr:`steps`."""
+        return self._steps
+
+    def __repr__(self) -> str:
+        return f"DelayChannel({self._steps})"
+
+
+# --------------------------------------------------------------------------- inbox
+@dataclass(frozen=True, eq=False)
+class Inbox:
+    """What one follower holds after the messages of a step were delivered.
+
+    Attributes
+    ----------
+    follower : int
+        Receiving follower ``i``.
+    step : int
+        The network's current step (the latest step published or sent).
+    nodes : tuple of int
+        ``topology.known_nodes(i)``: ``i`` first, then its follower
+        in-neighbours, the order of every per-node array here and of
+        :class:`formctl.consensus.ConsensusRollout`'s stacked arguments.
+    horizontal : numpy.ndarray or None
+        ``(len(nodes), N+1, 2)`` desired formation positions ``[x, y]`` [m] of
+        ``nodes`` over the horizon (Section 5.1.1), read-only; ``None`` until
+        the first trajectory message arrives.
+    vertical : numpy.ndarray or None
+        ``(N+1,)`` desired altitude ``h`` [m] over the horizon (Section
+        5.1.2), read-only; ``None`` like ``horizontal``.
+    trajectory_step : int or None
+        Step at which the held trajectories were sent.
+    neighbour_states : numpy.ndarray
+        ``(len(nodes) - 1, 8)`` normalised horizontal states (eq. 43) of
+        ``nodes[1:]``, read-only; a row of NaN where nothing was received yet.
+    neighbour_altitudes : numpy.ndarray
+        ``(len(nodes) - 1,)`` altitudes [m] of ``nodes[1:]``, NaN where not
+        received or not published.
+    state_steps : tuple of (int or None)
+        Step at which each held neighbour state was sent, ``None`` if none.
+    """
+
+    follower: int
+    step: int
+    nodes: tuple[int, ...]
+    horizontal: np.ndarray | None
+    vertical: np.ndarray | None
+    trajectory_step: int | None
+    neighbour_states: np.ndarray
+    neighbour_altitudes: np.ndarray
+    state_steps: tuple[int | None, ...]
+
+    @property
+    def trajectory_age(self) -> int | None:
+        """``step - trajectory_step`` (0 when fresh), ``None`` if nothing received."""
+        return None if self.trajectory_step is None else self.step - self.trajectory_step
+
+    @property
+    def state_ages(self) -> tuple[int | None, ...]:
+        """``step - state_steps[k]`` per neighbour, ``None`` where nothing received."""
+        return tuple(None if s is None else self.step - s for s in self.state_steps)
+
+    @property
+    def complete(self) -> bool:
+        """True when the trajectories and every neighbour's state have been received."""
+        return self.trajectory_step is not None and None not in self.state_steps
+
+    def known_states(self, own: Any) -> np.ndarray:
+        """``own`` stacked on :attr:`neighbour_states`: (len(nodes), 8) in :attr:`nodes` order.
+
+        Parameters
+        ----------
+        own : array_like, shape (8,)
+            The follower's own normalised horizontal state (its own sensors,
+            not the network).
+
+        Raises
+        ------
+        DimensionError, NonFiniteError, TypeError
+            If ``own`` is not a finite real array of shape (8,).
+        """
+        x = as_array("own", own, shape=(_N_HORIZONTAL,))
+        return np.vstack([x, self.neighbour_states])
+
+
+# --------------------------------------------------------------------------- network
+class Network:
+    """Carries the leader's trajectories and the followers' states over a :class:`Topology`.
+
+    Parameters
+    ----------
+    topology : formctl.consensus.Topology
+        Who receives from whom.  Every follower must receive from the leader:
+        the desired formation trajectories come only from the leader (Section 2).
+    channel : Channel, optional
+        Fate of each message; default :class:`IdealChannel`.
+
+    Raises
+    ------
+    TypeError
+        If ``topology`` is not a Topology or ``channel`` has no ``delay`` method.
+    TopologyError
+        If a follower does not receive from the leader.
+
+    Notes
+    -----
+    Messages hold references to one read-only copy of what was published at
+    a step, so a step costs two small copies whatever the number of links.
+    A receiver keeps, per sender, the message sent last among those it got
+    (a late message never replaces a newer one).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> net = Network(Topology.paper())
+    >>> net.publish_states(0, np.arange(24.0).reshape(3, 8))
+    >>> net.send_trajectories(0, np.zeros((3, 11, 2)), np.full(11, 5.0))
+    >>> box = net.inbox(1)
+    >>> box.nodes, box.horizontal.shape, box.neighbour_states[:, 0].tolist()
+    ((1, 0), (2, 11, 2), [0.0])
+    >>> box.trajectory_age, box.state_ages
+    (0, (0,))
+    """
+
+    def __init__(self, topology: Topology, channel: Channel | None = None) -> None:
+        if not isinstance(topology, Topology):
+            raise TypeError(f"topology must be a Topology, got {type(topology).__name__}")
+        if channel is None:
+            channel = IdealChannel()
+        if not isinstance(channel, Channel):
+            raise TypeError(
+                "channel must have a method delay(sender, receiver, step) -> int | None, "
+                f"got {type(channel).__name__}"
+            )
+        n_f, leader = topology.n_followers, topology.leader
+        deaf = [i for i in range(n_f) if leader not in topology.in_neighbours(i)]
+        if deaf:
+            raise TopologyError(
+                f"every follower must receive from the leader (node {leader}), which alone "
+                f"sends the desired formation trajectories (Section 2); followers {deaf} do not"
+            )
+        self._topology = topology
+        self._channel = channel
+        self._ideal = type(channel) is IdealChannel
+        self._n_f = n_f
+        self._nodes = tuple(topology.known_nodes(i) for i in range(n_f))
+        self._node_index = tuple(np.array(nodes) for nodes in self._nodes)
+        self._edges = tuple((i, j) for i in range(n_f) for j in self._nodes[i][1:])
+        self._step = -1
+        # Held messages: (sent step, payload) per receiver / per (receiver, sender) link.
+        self._trajectories: list[tuple[int, tuple[np.ndarray, np.ndarray]] | None] = [None] * n_f
+        # Held states: per receiver, one (sent step, payload) slot per follower in-neighbour.
+        self._links: list[list[tuple[int, tuple[np.ndarray, np.ndarray | None]] | None]] = [
+            [None] * (len(nodes) - 1) for nodes in self._nodes
+        ]
+        self._slot = {(i, j): k for i in range(n_f) for k, j in enumerate(self._nodes[i][1:])}
+        self._neighbour_index = tuple(np.array(nodes[1:], dtype=int) for nodes in self._nodes)
+        self._no_altitudes = tuple(np.full(len(nodes) - 1, np.nan) for nodes in self._nodes)
+        for nan in self._no_altitudes:
+            nan.setflags(write=False)
+        self._pending: list[tuple[int, int, int, int, int, int, Any]] = []
+        self._sequence = 0
+        self._sent = self._lost = self._delivered = 0
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def topology(self) -> Topology:
+        """The communication graph."""
+        return self._topology
+
+    @property
+    def channel(self) -> Channel:
+        """The channel deciding each message's fate."""
+        return self._channel
+
+    @property
+    def step(self) -> int:
+        """Latest step published or sent, -1 before the first."""
+        return self._step
+
+    @property
+    def messages_sent(self) -> int:
+        """Messages handed to the channel so far."""
+        return self._sent
+
+    @property
+    def messages_lost(self) -> int:
+        """Messages the channel dropped."""
+        return self._lost
+
+    @property
+    def messages_delivered(self) -> int:
+        """Messages delivered (the rest of the sent and not lost are in flight)."""
+        return self._delivered
+
+    # ------------------------------------------------------------------ sending
+    def publish_states(self, step: int, states: Any, altitudes: Any = None) -> None:
+        """Each follower sends its state to the followers that receive from it.
+
+        Parameters
+        ----------
+        step : int
+            Control step ``k >= 0``, not smaller than any step seen before.
+        states : array_like, shape (N_F, 8)
+            Normalised horizontal states of eq. (43), follower ``j`` in row ``j``.
+            Carried as they are (non-finite values included: judging them is
+            the plant's job, :meth:`sims.plant.Plant.check`).
+        altitudes : array_like, shape (N_F,), optional
+            Altitudes ``h = -z`` [m].
+
+        Raises
+        ------
+        TypeError, ValueError
+            If ``step`` is not an integer ``>= 0`` or goes back in time.
+        DimensionError, TypeError
+            If ``states`` or ``altitudes`` has the wrong shape or is not numeric.
+        """
+        step = self._advance(step)
+        s = _frozen_copy("states", states, (self._n_f, _N_HORIZONTAL))
+        a = None if altitudes is None else _frozen_copy("altitudes", altitudes, (self._n_f,))
+        payload = (s, a)
+        for receiver, sender in self._edges:
+            self._send(_STATE, sender, receiver, step, payload)
+
+    def send_trajectories(self, step: int, horizontal: Any, vertical: Any) -> None:
+        """The leader sends every follower its trajectories and those of its neighbours.
+
+        Parameters
+        ----------
+        step : int
+            Control step ``k >= 0``, not smaller than any step seen before.
+        horizontal : array_like, shape (N_F, N+1, 2)
+            Desired formation positions ``[x, y]`` [m] of every follower over
+            the horizon (Section 5.1.1, eqs. 30-36); follower ``i`` receives
+            the rows of ``topology.known_nodes(i)``.
+        vertical : array_like, shape (N+1,)
+            Desired altitude trajectory [m] (Section 5.1.2), the same for all.
+
+        Raises
+        ------
+        TypeError, ValueError
+            If ``step`` is not an integer ``>= 0`` or goes back in time.
+        DimensionError, TypeError
+            If the arrays have the wrong shapes or are not numeric.
+        """
+        step = self._advance(step)
+        h = _frozen_copy("horizontal", horizontal, None)
+        if h.ndim != 3 or h.shape[0] != self._n_f or h.shape[2] != 2 or h.shape[1] < 1:
+            raise DimensionError(
+                f"horizontal must have shape ({self._n_f}, N+1, 2), got shape {h.shape}"
+            )
+        payload = (h, _frozen_copy("vertical", vertical, (h.shape[1],)))
+        leader = self._topology.leader
+        for receiver in range(self._n_f):
+            self._send(_TRAJECTORY, leader, receiver, step, payload)
+
+    def _advance(self, step: Any) -> int:
+        k = step if type(step) is int and step >= 0 else as_positive_int("step", step, minimum=0)
+        if k < self._step:
+            raise ValueError(f"step must not go back in time: got {k} after step {self._step}")
+        self._step = k
+        return k
+
+    def _send(self, kind: int, sender: int, receiver: int, step: int, payload: Any) -> None:
+        self._sent += 1
+        if self._ideal:
+            self._deliver(kind, sender, receiver, step, payload)
+            return
+        delay = self._channel.delay(sender, receiver, step)
+        if delay is None:
+            self._lost += 1
+            return
+        if isinstance(delay, bool) or not isinstance(delay, numbers.Integral) or delay < 0:
+            raise ValueError(
+                f"channel.delay({sender}, {receiver}, {step}) must return None or an "
+                f"integer >= 0, got {delay!r}"
+            )
+        if delay == 0:
+            self._deliver(kind, sender, receiver, step, payload)
+        else:
+            heapq.heappush(
+                self._pending,
+                (step + int(delay), self._sequence, kind, sender, receiver, step, payload),
+            )
+            self._sequence += 1
+
+    def _deliver(self, kind: int, sender: int, receiver: int, sent: int, payload: Any) -> None:
+        self._delivered += 1
+        if kind == _TRAJECTORY:
+            held = self._trajectories[receiver]
+            if held is None or sent >= held[0]:
+                self._trajectories[receiver] = (sent, payload)
+        else:
+            links = self._links[receiver]
+            k = self._slot[receiver, sender]
+            held = links[k]
+            if held is None or sent >= held[0]:
+                links[k] = (sent, payload)
+
+    # ------------------------------------------------------------------ receiving
+    def inbox(self, follower: int) -> Inbox:
+        """What ``follower`` holds at the current step.
+
+        Call it after the step's :meth:`publish_states` and
+        :meth:`send_trajectories`: messages due at the current step are
+        delivered first.
+
+        Raises
+        ------
+        TypeError, ValueError
+            If ``follower`` is not an integer in ``0 .. N_F - 1``.
+        """
+        if type(follower) is not int and (
+            isinstance(follower, bool) or not isinstance(follower, numbers.Integral)
+        ):
+            raise TypeError(f"follower must be an integer, got {type(follower).__name__}")
+        if not 0 <= follower < self._n_f:
+            raise ValueError(
+                f"follower must be a follower index in 0..{self._n_f - 1}, got {follower}"
+            )
+        i = int(follower)
+        pending = self._pending
+        while pending and pending[0][0] <= self._step:
+            _, _, kind, sender, receiver, sent, payload = heapq.heappop(pending)
+            self._deliver(kind, sender, receiver, sent, payload)
+
+        nodes = self._nodes[i]
+        held = self._trajectories[i]
+        if held is None:
+            horizontal = vertical = trajectory_step = None
+        else:
+            trajectory_step, (h_all, vertical) = held
+            horizontal = h_all[self._node_index[i]]
+            horizontal.setflags(write=False)
+        states, altitudes, steps = self._neighbour_data(i)
+        return Inbox(
+            follower=i,
+            step=self._step,
+            nodes=nodes,
+            horizontal=horizontal,
+            vertical=vertical,
+            trajectory_step=trajectory_step,
+            neighbour_states=states,
+            neighbour_altitudes=altitudes,
+            state_steps=steps,
+        )
+
+    def _neighbour_data(self, i: int) -> tuple[np.ndarray, np.ndarray, tuple[int | None, ...]]:
+        links = self._links[i]
+        index = self._neighbour_index[i]
+        first = links[0] if links else None
+        if first is not None and all(link is not None and link[1] is first[1] for link in links):
+            # Every neighbour's newest state comes from one publication (always so on
+            # an ideal channel): two gathers instead of a loop.
+            sent, (s_all, a_all) = first
+            states = s_all[index]
+            altitudes = self._no_altitudes[i] if a_all is None else a_all[index]
+            steps: tuple[int | None, ...] = (sent,) * len(index)
+        else:
+            states = np.full((len(index), _N_HORIZONTAL), np.nan)
+            altitudes = np.full(len(index), np.nan)
+            held: list[int | None] = []
+            for k, (j, link) in enumerate(zip(index, links, strict=True)):
+                if link is None:
+                    held.append(None)
+                    continue
+                sent, (s_all, a_all) = link
+                held.append(sent)
+                states[k] = s_all[j]
+                if a_all is not None:
+                    altitudes[k] = a_all[j]
+            steps = tuple(held)
+        states.setflags(write=False)
+        altitudes.setflags(write=False)
+        return states, altitudes, steps
+
+    def __repr__(self) -> str:
+        return f"Network({self._topology!r}, channel={self._channel!r})"
+
+
+def _frozen_copy(name: str, value: Any, shape: tuple[int, ...] | None) -> np.ndarray:
+    """A read-only float copy of ``value``, of exactly ``shape`` unless ``None``."""
+    if type(value) is np.ndarray and value.dtype == np.float64:
+        arr = value.copy()  # the per-step case: skip the generic conversion
+    else:
+        arr = np.array(as_array(name, value, finite=False), dtype=float, copy=True)
+    if shape is not None and arr.shape != shape:
+        raise DimensionError(f"{name} must have shape {shape}, got shape {arr.shape}")
+    arr.setflags(write=False)
+    return arr

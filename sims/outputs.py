@@ -1,0 +1,225 @@
+"""The output folder of a run: ``metrics.json``, ``timeseries.csv``, figures and ``summary.md``.
+
+``timeseries.csv`` has one row per vehicle per control step, ordered by step
+then vehicle (leader first), with the columns of :data:`CSV_COLUMNS`: SI
+units, angles in radians, NED positions (``z`` down), ``T_total`` [N] and the
+moments [N m] applied over ``[t_k, t_k+1)``, and for followers the first point
+``[x_des, y_des, h_des]`` of the desired formation trajectory the leader sent
+(empty for the leader).  Numbers are written with Python's shortest
+round-trip representation, so reading the file gives back the logged floats
+exactly.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from formctl.models import CONTROLS, STATES
+
+from .figures import _out_dir, make_figures
+from .log import SimulationLog
+from .metrics import check_log, compute_metrics
+
+__all__ = ["CSV_COLUMNS", "summary_markdown", "write_outputs", "write_timeseries"]
+
+#: Columns of ``timeseries.csv``, in order.
+CSV_COLUMNS = ("t", "vehicle", *STATES, *CONTROLS, "x_des", "y_des", "h_des")
+
+_FIGURE_TITLES = {
+    "fig13_trajectories_3d": "3D trajectories (Fig. 13)",
+    "fig14_top_view": "Top view with the formation (Fig. 14)",
+    "fig15_altitude_climb_rate": "Altitude and climb rate (Fig. 15)",
+    "fig16_roll": "Roll (Fig. 16)",
+    "fig17_pitch": "Pitch (Fig. 17)",
+    "fig18_yaw": "Yaw (Fig. 18)",
+    "fig19_altitude_zoom": "Altitude and climb rate, zoom (Fig. 19)",
+    "fig20_attitude_zoom_start": "Pitch and roll from the start (Fig. 20)",
+    "fig21_attitude_zoom_end": "Pitch and roll around the last turn (Fig. 21)",
+    "fig22_circle_zoom": "Attitude during the circle (Fig. 22)",
+    "formation_error": "Formation error over time",
+}
+
+
+def _csv_field(text: str) -> str:
+    """``text`` as one CSV field (RFC 4180 quoting), safe inside a %-format."""
+    if any(c in text for c in ',"\n\r'):
+        text = '"' + text.replace('"', '""') + '"'
+    return text.replace("%", "%%")
+
+
+def write_timeseries(log: SimulationLog, path: str | Path) -> Path:
+    """Write ``timeseries.csv`` (see the module docstring) to ``path``.
+
+    Rows are %-formatted from Python floats in one pass per vehicle and written
+    with one call, so a 4000-step, 4-vehicle log takes a fraction of a second.
+
+    Parameters
+    ----------
+    log : SimulationLog
+        The run.
+    path : str or pathlib.Path
+        The file to write (overwritten).
+
+    Returns
+    -------
+    pathlib.Path
+
+    Raises
+    ------
+    TypeError, DimensionError
+        If ``log`` is not a consistent :class:`~sims.log.SimulationLog`.
+    """
+    log = check_log(log)
+    t = np.asarray(log.t, dtype=float)[:, None]
+    states = np.asarray(log.states, dtype=float)
+    controls = np.asarray(log.controls, dtype=float)
+    desired = np.asarray(log.desired, dtype=float)
+    numeric = len(STATES) + len(CONTROLS)
+    per_vehicle = []
+    for v, name in enumerate(log.vehicle_names):
+        block = [t, states[:, v], controls[:, v]]
+        tail = ",,,"
+        if v > 0:
+            block.append(desired[:, v - 1])
+            tail = ",%r,%r,%r"
+        fmt = "%r," + _csv_field(str(name)) + ",%r" * numeric + tail
+        # tolist() gives Python floats, whose %r is the shortest exact repr.
+        per_vehicle.append([fmt % tuple(row) for row in np.hstack(block).tolist()])
+    rows = [row for step in zip(*per_vehicle, strict=True) for row in step]
+    out = Path(path)
+    out.write_text(",".join(CSV_COLUMNS) + "\n" + "".join(r + "\n" for r in rows))
+    return out
+
+
+#: Shown in the summary for a value that is undefined for the run (JSON null).
+_NA = "n/a"
+
+
+def _n(x: Any, spec: str = ".2f") -> str:
+    return _NA if x is None else format(x, spec)
+
+
+def summary_markdown(metrics: dict[str, Any], figures: list[Path] | None = None) -> str:
+    """A short human summary of a run, as Markdown.
+
+    Parameters
+    ----------
+    metrics : dict
+        Output of :func:`sims.metrics.compute_metrics`.
+    figures : list of pathlib.Path, optional
+        Figure files, linked by their name (relative to the summary's folder).
+
+    Returns
+    -------
+    str
+    """
+    m = metrics
+    ss = m["solver_stats"]
+    sep_at = m.get("min_separation_at") or {}
+    lines = [
+        f"# Run summary: {m['scenario']}",
+        "",
+        f"- exit status: **{m['exit_status']}**: {m['exit_message']}",
+        f"- solver: {m['solver']}; simulated {_n(m['sim_time_s'], '.1f')} s in "
+        f"{_n(m['wall_time_s'], '.2f')} s wall (real-time factor "
+        f"{_n(m['real_time_factor'], '.1f')})",
+        f"- minimum separation: {_n(m['min_separation_m'])} m"
+        + (f" ({' / '.join(sep_at['vehicles'])} at {sep_at['t_s']:.1f} s)" if sep_at else ""),
+        f"- QP solves: {ss['n_solves']}, median {_n(ss['median_us'], '.1f')} us, "
+        f"p90 {_n(ss['p90_us'], '.1f')} us, max {_n(ss['max_us'], '.1f')} us; "
+        f"fallbacks {ss['fallbacks']['count']}",
+        "",
+        "| vehicle | max abs roll [deg] | max abs pitch [deg] | max abs yaw [deg] "
+        "| formation RMS / max [m] | straight RMS / max [m] | turn max [m] "
+        "| altitude error RMS / max [m] |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for name, v in m["vehicles"].items():
+        f, a = v.get("formation_error_m"), v.get("altitude_error_m")
+        form = f"{_n(f['rms'])} / {_n(f['max'])}" if f else _NA
+        straight = f"{_n(f['rms_straight'])} / {_n(f['max_straight'])}" if f else _NA
+        turn = _n(f["max_turn"]) if f else _NA
+        alt = f"{_n(a['rms'], '.3f')} / {_n(a['max'], '.3f')}" if a else _NA
+        lines.append(
+            f"| {name} | {_n(v['max_abs_roll_deg'])} | {_n(v['max_abs_pitch_deg'])} "
+            f"| {_n(v['max_abs_yaw_deg'])} | {form} | {straight} | {turn} | {alt} |"
+        )
+    climbs = m.get("leader_climb") or []
+    if climbs:
+        lines += [
+            "",
+            "Leader climbs and descents:",
+            "",
+            "| start [s] | end [s] | cruise rate [m/s] | start alt [m] | final alt [m] |",
+            "|---|---|---|---|---|",
+        ]
+        lines += [
+            f"| {c['start_s']:.1f} | {c['end_s']:.1f} | {c['cruise_rate']:.2f} "
+            f"| {c['start_alt']:.2f} | {c['final_alt']:.2f} |"
+            for c in climbs
+        ]
+    lines += ["", "Definitions: `docs/metrics.md`. Data: `metrics.json`, `timeseries.csv`.", ""]
+    if figures:
+        lines += ["## Figures", ""]
+        lines += [f"- [{_FIGURE_TITLES.get(p.stem, p.stem)}]({p.name})" for p in figures]
+    else:
+        lines.append("No figures were written.")
+    return "\n".join(lines) + "\n"
+
+
+def write_outputs(
+    log: SimulationLog,
+    out_dir: str | Path,
+    *,
+    figures: bool = True,
+    metrics: dict[str, Any] | None = None,
+) -> dict[str, Path]:
+    """Write the output folder of a run.
+
+    Parameters
+    ----------
+    log : SimulationLog
+        The run (an early-exit log is written as far as it goes).
+    out_dir : str or pathlib.Path
+        Folder, created if missing; existing files of the same names are replaced.
+    figures : bool, default True
+        Also write the PNG figures (:func:`sims.figures.make_figures`).
+    metrics : dict, optional
+        Metrics already computed by :func:`sims.metrics.compute_metrics`
+        (computed here with the defaults if omitted).
+
+    Returns
+    -------
+    dict
+        ``"metrics"``, ``"timeseries"``, ``"summary"`` and one entry per figure
+        (its file stem) -> path.
+
+    Raises
+    ------
+    TypeError, DimensionError
+        If ``log`` is not a consistent :class:`~sims.log.SimulationLog`,
+        ``out_dir`` is not a path, ``figures`` is not a bool or ``metrics`` is
+        not a dict.
+    NotADirectoryError
+        If ``out_dir`` exists and is not a folder.
+    """
+    log = check_log(log)
+    if not isinstance(figures, bool):
+        raise TypeError(f"figures must be a bool, got {type(figures).__name__}")
+    if metrics is None:
+        metrics = compute_metrics(log)
+    elif not isinstance(metrics, dict):
+        raise TypeError(f"metrics must be a dict or None, got {type(metrics).__name__}")
+    out = _out_dir(out_dir)
+    paths = {"metrics": out / "metrics.json"}
+    paths["metrics"].write_text(json.dumps(metrics, indent=2, allow_nan=False) + "\n")
+    paths["timeseries"] = write_timeseries(log, out / "timeseries.csv")
+    pngs = make_figures(log, out) if figures else []
+    paths.update({p.stem: p for p in pngs})
+    paths["summary"] = out / "summary.md"
+    paths["summary"].write_text(summary_markdown(metrics, pngs))
+    return paths

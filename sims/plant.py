@@ -1,0 +1,512 @@
+"""The plant: every vehicle's nonlinear 6DOF EOM, integrated over one control period.
+
+The controllers update every ``control_period`` (0.1 s, Section 6.1); between
+updates the controls are held (zero-order hold) and the EOM of eqs. (3)-(11)
+(:mod:`formctl.models`) are integrated with the classical fixed-step
+Runge-Kutta method (RK4).  The paper integrates with Simulink's 6DOF block
+(Section 6.2, Fig. 7); its solver settings are not given.
+
+Two backends compute the same arithmetic:
+
+``"casadi"`` (default)
+    One CasADi ``SX`` function of a whole control period (the RK4 substeps
+    unrolled, controls constant), mapped over the vehicles and evaluated
+    through a bound buffer: one call per control step, about 50 us for four
+    vehicles at 10 substeps, no Python loop and no array conversions.
+``"numpy"``
+    The plain RK4 loop on :func:`formctl.models._derivatives_unchecked`
+    (about 1-2 ms per control step), kept as the reference.
+
+:meth:`Plant.check` flags non-finite and runaway states after each step with
+a :class:`sims.log.ExitStatus` and a message a user can read.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from formctl.exceptions import DimensionError
+from formctl.models import CONTROLS, STATES, _derivatives_unchecked, casadi_dynamics, mixer
+from formctl.params import QuadrotorParams
+from sims.log import ExitStatus
+from solvers.validation import as_positive_int, as_positive_scalar
+
+if TYPE_CHECKING:
+    import casadi
+
+__all__ = ["BACKENDS", "Plant", "RunawayLimits"]
+
+#: Names accepted by :class:`Plant`'s ``backend``.
+BACKENDS = ("casadi", "numpy")
+
+_N_STATES = len(STATES)
+_N_CONTROLS = len(CONTROLS)
+# Indices into the 12-state, see formctl.models.STATES.
+_POSITION = slice(0, 3)
+_VELOCITY = slice(3, 6)
+_TILT = slice(6, 8)  # phi, theta; psi is free to wind up
+_RATES = slice(9, 12)
+# control_period / integration_step may be off an integer by round-off only
+# (0.1 / 0.01 = 10.000000000000002).
+_RATIO_RTOL = 1e-9
+
+
+@dataclass(frozen=True)
+class RunawayLimits:
+    """Bounds past which a vehicle is declared lost (:attr:`ExitStatus.RUNAWAY`).
+
+    None of them is in the paper; they only have to lie far outside any flight
+    the controllers are meant to fly (Section 7: ``|phi|, |theta| <= 25 deg``,
+    cruise speeds of a few m/s, a maneuver a few hundred metres wide) and
+    inside the range where the model still means something (eq. 9 is singular
+    at ``theta = 90 deg``).
+
+    Attributes
+    ----------
+    max_tilt_deg : float
+        Largest ``|phi|`` and ``|theta|`` [deg], in ``(0, 90)``.  Default 80.
+    max_speed : float
+        Largest speed ``||(u, v, w)||`` [m/s] (the body velocity has the
+        inertial speed's norm).  Default 50.
+    max_distance : float
+        Largest distance ``||(x, y, z)||`` from the origin of frame I [m].
+        Default 10 km.
+    max_rate : float
+        Largest body angular speed ``||(p, q, r)||`` [rad/s].  Default 10
+        (573 deg/s, several times what a hover-linearised attitude loop
+        commands).
+
+    Raises
+    ------
+    TypeError
+        If a field is not a real number.
+    ValueError
+        If a field is not positive, or ``max_tilt_deg >= 90``.
+    NonFiniteError
+        If a field is NaN or inf.
+
+    Examples
+    --------
+    >>> RunawayLimits(max_tilt_deg=60.0).max_speed
+    50.0
+    """
+
+    max_tilt_deg: float = 80.0
+    max_speed: float = 50.0
+    max_distance: float = 10_000.0
+    max_rate: float = 10.0
+
+    def __post_init__(self) -> None:
+        for name in ("max_tilt_deg", "max_speed", "max_distance", "max_rate"):
+            object.__setattr__(self, name, as_positive_scalar(name, getattr(self, name)))
+        if self.max_tilt_deg >= 90.0:
+            raise ValueError(
+                "max_tilt_deg must be < 90 (eq. (9) is singular at theta = 90 deg), "
+                f"got {self.max_tilt_deg}"
+            )
+
+
+_DEFAULT_LIMITS = RunawayLimits()
+
+
+class Plant:
+    """All vehicles' 6DOF dynamics over one control period, controls held (ZOH).
+
+    Parameters
+    ----------
+    params : QuadrotorParams, optional
+        Vehicle parameters, the same for every vehicle; default Table 4.
+    n_vehicles : int, default 4
+        Number of vehicles ``V`` (leader first).
+    integration_step : float, default 0.01
+        RK4 step [s]; ``control_period`` must be an integer multiple of it.
+    control_period : float, default 0.1
+        Time the controls are held [s] (Section 6.1).
+    rotor_limits : (t_min, t_max), optional
+        Rotor thrust range [N], ``0 <= t_min < t_max``.  When given, the
+        controls are mapped to rotor thrusts (inverse of eq. 12), clipped and
+        mapped back before integration (as
+        :func:`formctl.models.saturate_controls`); a vehicle with no rotor
+        out of range keeps its controls bit for bit.  Default: no saturation
+        (the paper gives no rotor limit).
+    backend : {"casadi", "numpy"}, default "casadi"
+        See the module docstring.
+    limits : RunawayLimits, optional
+        Bounds of :meth:`check`; default :class:`RunawayLimits()`.
+    vehicle_names : sequence of str, optional
+        Names used in :meth:`check`'s messages, leader first; default
+        ``("leader", "follower 1", ...)``.
+
+    Raises
+    ------
+    TypeError
+        If ``params`` or ``limits`` has the wrong type, or a number is not a
+        number.
+    ValueError
+        If ``control_period`` is not an integer multiple of
+        ``integration_step``, ``rotor_limits`` is not ``0 <= t_min < t_max``
+        with ``4 t_max >= m g``, ``backend`` is unknown, or
+        ``vehicle_names`` does not name every vehicle.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> plant = Plant(n_vehicles=2)
+    >>> x = np.zeros((2, 12))
+    >>> u = np.tile([plant.params.hover_thrust, 0.0, 0.0, 0.0], (2, 1))
+    >>> bool(np.all(plant.step(x, u) == 0.0))  # hover stays put
+    True
+    >>> plant.check(x, u)
+    (None, '')
+    """
+
+    def __init__(
+        self,
+        params: QuadrotorParams | None = None,
+        n_vehicles: int = 4,
+        *,
+        integration_step: float = 0.01,
+        control_period: float = 0.1,
+        rotor_limits: tuple[float, float] | None = None,
+        backend: str = "casadi",
+        limits: RunawayLimits = _DEFAULT_LIMITS,
+        vehicle_names: Sequence[str] | None = None,
+    ) -> None:
+        if params is None:
+            params = QuadrotorParams()
+        if not isinstance(params, QuadrotorParams):
+            raise TypeError(
+                f"params must be a QuadrotorParams or None, got {type(params).__name__}"
+            )
+        if not isinstance(limits, RunawayLimits):
+            raise TypeError(f"limits must be a RunawayLimits, got {type(limits).__name__}")
+        self._params = params
+        self._limits = limits
+        self._n = as_positive_int("n_vehicles", n_vehicles)
+        self._period, self._substeps = _substeps(control_period, integration_step)
+        self._h = self._period / self._substeps
+        self._rotor_limits = _rotor_limits(rotor_limits, params)
+        self._names = _vehicle_names(vehicle_names, self._n)
+        if backend not in BACKENDS:
+            raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+        self._backend = backend
+
+        self._mixer = mixer(params)
+        self._mixer_inv = np.linalg.inv(self._mixer)
+        self._safe = _safe_bounds(limits)
+        self._applied = np.full((self._n, _N_CONTROLS), np.nan)
+        if backend == "casadi":
+            # Bound once: CasADi reads and writes these arrays in place. A C-ordered
+            # (V, 12) block is the column-major 12 x V matrix the mapped function wants.
+            self._x_in = np.zeros((self._n, _N_STATES))
+            self._u_in = np.zeros((self._n, _N_CONTROLS))
+            self._x_out = np.zeros((self._n, _N_STATES))
+            function = _period_function(params, self._h, self._substeps, self._n)
+            self._buffer, self._evaluate = function.buffer()
+            self._buffer.set_arg(0, memoryview(self._x_in))
+            self._buffer.set_arg(1, memoryview(self._u_in))
+            self._buffer.set_res(0, memoryview(self._x_out))
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def params(self) -> QuadrotorParams:
+        """Vehicle parameters."""
+        return self._params
+
+    @property
+    def n_vehicles(self) -> int:
+        """Number of vehicles ``V``."""
+        return self._n
+
+    @property
+    def control_period(self) -> float:
+        """Time the controls are held [s]."""
+        return self._period
+
+    @property
+    def integration_step(self) -> float:
+        """RK4 step actually used, ``control_period / substeps`` [s]."""
+        return self._h
+
+    @property
+    def substeps(self) -> int:
+        """RK4 steps per control period."""
+        return self._substeps
+
+    @property
+    def backend(self) -> str:
+        """``"casadi"`` or ``"numpy"``."""
+        return self._backend
+
+    @property
+    def rotor_limits(self) -> tuple[float, float] | None:
+        """``(t_min, t_max)`` [N], or ``None`` without saturation."""
+        return self._rotor_limits
+
+    @property
+    def limits(self) -> RunawayLimits:
+        """Bounds of :meth:`check`."""
+        return self._limits
+
+    @property
+    def vehicle_names(self) -> tuple[str, ...]:
+        """Names used in messages, leader first."""
+        return self._names
+
+    @property
+    def applied_controls(self) -> np.ndarray:
+        """Controls integrated by the last :meth:`step`, (V, 4), after saturation.
+
+        A new array per step (safe to keep); NaN before the first step.
+        """
+        return self._applied
+
+    # ------------------------------------------------------------------ stepping
+    def step(self, states: Any, controls: Any) -> np.ndarray:
+        """Advance every vehicle by one control period with the controls held.
+
+        Parameters
+        ----------
+        states : array_like, shape (V, 12)
+            States at ``t_k``, order of :data:`formctl.models.STATES`.
+        controls : array_like, shape (V, 4)
+            Commanded ``[T_total, M_phi, M_theta, M_psi]`` over ``[t_k, t_k+1)``
+            [N, N m]; ``T_total = m g + dT`` (Section 6.2).  Saturated
+            through the mixer when ``rotor_limits`` is set; the result is
+            :attr:`applied_controls`.
+
+        Returns
+        -------
+        numpy.ndarray, shape (V, 12)
+            States at ``t_k + control_period``; a new array.
+
+        Raises
+        ------
+        DimensionError
+            If ``states`` or ``controls`` does not have the shape above.
+        TypeError
+            If they are not real numeric arrays.
+
+        Notes
+        -----
+        Non-finite entries are not refused: they propagate, and
+        :meth:`check` turns them into :attr:`ExitStatus.NON_FINITE` with
+        the vehicle and the quantity named, so the run keeps its log.
+        """
+        x = _as_block("states", states, (self._n, _N_STATES))
+        u = self._saturate(_as_block("controls", controls, (self._n, _N_CONTROLS)))
+        self._applied = u
+        if self._backend == "casadi":
+            self._x_in[...] = x
+            self._u_in[...] = u
+            self._evaluate()
+            return self._x_out.copy()
+        return self._rk4_numpy(x, u)
+
+    def _saturate(self, u: np.ndarray) -> np.ndarray:
+        if self._rotor_limits is None:
+            return u.copy()
+        t_min, t_max = self._rotor_limits
+        thrusts = u @ self._mixer_inv.T
+        clipped = (thrusts < t_min) | (thrusts > t_max)
+        out = u.copy()
+        rows = clipped.any(axis=1)
+        if rows.any():
+            out[rows] = np.clip(thrusts[rows], t_min, t_max) @ self._mixer.T
+        return out
+
+    def _rk4_numpy(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        f, p, h = _derivatives_unchecked, self._params, self._h
+        # Same operation order as the CasADi graph, so the backends agree to round-off.
+        for _ in range(self._substeps):
+            k1 = f(x, u, p)
+            k2 = f(x + h / 2 * k1, u, p)
+            k3 = f(x + h / 2 * k2, u, p)
+            k4 = f(x + h * k3, u, p)
+            x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        return x
+
+    # ------------------------------------------------------------------ runaway detection
+    def check(self, states: Any, controls: Any) -> tuple[ExitStatus | None, str]:
+        """Classify states and controls after a step: fine, non-finite or runaway.
+
+        Checked in this order, the first hit is reported (lowest vehicle index
+        first): non-finite controls, non-finite states, tilt ``|phi|`` or
+        ``|theta|`` > ``max_tilt_deg``, speed > ``max_speed``, distance from
+        the origin > ``max_distance``, body angular speed > ``max_rate``.
+
+        Parameters
+        ----------
+        states : array_like, shape (V, 12)
+        controls : array_like, shape (V, 4)
+            Typically :attr:`applied_controls` of the step that produced ``states``.
+
+        Returns
+        -------
+        (status, message) : (ExitStatus or None, str)
+            ``(None, "")`` when every vehicle is within the limits, else
+            :attr:`ExitStatus.NON_FINITE` or :attr:`ExitStatus.RUNAWAY` and
+            a message naming the vehicle, the quantity, its value and the limit.
+
+        Raises
+        ------
+        DimensionError, TypeError
+            If ``states`` or ``controls`` has the wrong shape or is not numeric.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> plant = Plant(n_vehicles=2, backend="numpy")
+        >>> x = np.zeros((2, 12))
+        >>> x[1, 6] = np.radians(85.0)
+        >>> status, message = plant.check(x, np.zeros((2, 4)))
+        >>> status.value, message
+        ('runaway', 'follower 1 tilted past 80 deg: phi = 85 deg')
+        """
+        x = _as_block("states", states, (self._n, _N_STATES))
+        u = _as_block("controls", controls, (self._n, _N_CONTROLS))
+        # Per-component bounds inside the norm limits: one comparison settles the
+        # usual case; NaN fails it too and falls through to the exact checks.
+        if (np.abs(x) <= self._safe).all() and np.isfinite(u).all():
+            return None, ""
+        return self._diagnose(x, u)
+
+    def _diagnose(self, x: np.ndarray, u: np.ndarray) -> tuple[ExitStatus | None, str]:
+        for name, block, labels in (("controls", u, CONTROLS), ("state", x, STATES)):
+            bad = ~np.isfinite(block)
+            if bad.any():
+                v, c = np.argwhere(bad)[0]
+                return ExitStatus.NON_FINITE, (
+                    f"{self._names[v]} {name} not finite: {labels[c]} = {block[v, c]}"
+                )
+        lim = self._limits
+        tilt = np.degrees(np.abs(x[:, _TILT]))
+        over = tilt > lim.max_tilt_deg
+        if over.any():
+            v, c = np.argwhere(over)[0]
+            angle = STATES[6 + c]
+            return ExitStatus.RUNAWAY, (
+                f"{self._names[v]} tilted past {lim.max_tilt_deg:g} deg: "
+                f"{angle} = {np.degrees(x[v, 6 + c]):.3g} deg"
+            )
+        norms = (
+            ("speed", _VELOCITY, lim.max_speed, "m/s", "max_speed"),
+            ("distance from the origin", _POSITION, lim.max_distance, "m", "max_distance"),
+            ("body angular speed", _RATES, lim.max_rate, "rad/s", "max_rate"),
+        )
+        for label, part, bound, unit, field in norms:
+            size = np.linalg.norm(x[:, part], axis=1)
+            if (size > bound).any():
+                v = int(np.argmax(size > bound))
+                return ExitStatus.RUNAWAY, (
+                    f"{self._names[v]} {label} {size[v]:.2f} {unit} exceeds "
+                    f"{field} = {bound:g} {unit}"
+                )
+        return None, ""
+
+    def __repr__(self) -> str:
+        return (
+            f"Plant(n_vehicles={self._n}, integration_step={self._h:g}, "
+            f"control_period={self._period:g}, rotor_limits={self._rotor_limits}, "
+            f"backend={self._backend!r})"
+        )
+
+
+# --------------------------------------------------------------------------- helpers
+def _as_block(name: str, value: Any, shape: tuple[int, int]) -> np.ndarray:
+    """A float array of exactly ``shape``; finiteness is :meth:`Plant.check`'s job."""
+    if isinstance(value, (str, bytes)) or np.iscomplexobj(value):
+        raise TypeError(f"{name} must be a real numeric array, got {type(value).__name__}")
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(
+            f"{name} must be a real numeric array, got {type(value).__name__}"
+        ) from exc
+    if arr.shape != shape:
+        raise DimensionError(f"{name} must have shape {shape}, got shape {arr.shape}")
+    return arr
+
+
+def _substeps(control_period: Any, integration_step: Any) -> tuple[float, int]:
+    period = as_positive_scalar("control_period", control_period)
+    h = as_positive_scalar("integration_step", integration_step)
+    ratio = period / h
+    n = round(ratio)
+    if n < 1 or abs(ratio - n) > _RATIO_RTOL * ratio:
+        raise ValueError(
+            "control_period must be an integer multiple of integration_step, got "
+            f"control_period = {period:g} s and integration_step = {h:g} s (ratio {ratio:.6g})"
+        )
+    return period, n
+
+
+def _rotor_limits(value: Any, params: QuadrotorParams) -> tuple[float, float] | None:
+    if value is None:
+        return None
+    if isinstance(value, (str, bytes)) or not isinstance(value, Sequence) or len(value) != 2:
+        raise ValueError(f"rotor_limits must be a pair (t_min, t_max) in N, got {value!r}")
+    t_min = as_positive_scalar("rotor_limits t_min", value[0], allow_zero=True)
+    t_max = as_positive_scalar("rotor_limits t_max", value[1])
+    if t_max <= t_min:
+        raise ValueError(f"rotor_limits t_max must be > t_min = {t_min:g} N, got {t_max:g} N")
+    if 4 * t_max < params.hover_thrust:
+        raise ValueError(
+            f"rotor_limits t_max = {t_max:g} N cannot hold hover: 4 t_max = {4 * t_max:g} N "
+            f"< m g = {params.hover_thrust:g} N"
+        )
+    return t_min, t_max
+
+
+def _vehicle_names(names: Sequence[str] | None, n: int) -> tuple[str, ...]:
+    if names is None:
+        return ("leader", *(f"follower {i}" for i in range(1, n)))
+    if isinstance(names, str) or not all(isinstance(s, str) for s in names):
+        raise TypeError(f"vehicle_names must be a sequence of str, got {names!r}")
+    out = tuple(names)
+    if len(out) != n:
+        raise ValueError(f"vehicle_names must name all {n} vehicles, got {len(out)} names")
+    return out
+
+
+def _safe_bounds(lim: RunawayLimits) -> np.ndarray:
+    """Per-component bounds that imply every limit of :meth:`Plant.check`."""
+    safe = np.full(_N_STATES, np.finfo(float).max)  # psi: any finite value
+    root3 = math.sqrt(3.0)
+    safe[_POSITION] = lim.max_distance / root3
+    safe[_VELOCITY] = lim.max_speed / root3
+    safe[_TILT] = math.radians(lim.max_tilt_deg)
+    safe[_RATES] = lim.max_rate / root3
+    safe.setflags(write=False)
+    return safe
+
+
+@functools.lru_cache(maxsize=16)
+def _period_function(
+    params: QuadrotorParams, h: float, substeps: int, n_vehicles: int
+) -> casadi.Function:
+    """``(X[12 x V], U[4 x V]) -> X(t + substeps h)``: RK4 unrolled, controls constant.
+
+    Cached: building costs ~20 ms (a graph of ~360 operations per substep).
+    """
+    import casadi as ca  # lazy: `import sims` stays free of CasADi
+
+    f = casadi_dynamics(params)
+    x0 = ca.SX.sym("x", _N_STATES)
+    u = ca.SX.sym("u", _N_CONTROLS)
+    x = x0
+    for _ in range(substeps):
+        k1 = f(x, u)
+        k2 = f(x + h / 2 * k1, u)
+        k3 = f(x + h / 2 * k2, u)
+        k4 = f(x + h * k3, u)
+        x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    # cse merges the repeated subexpressions (sin/cos of the same angles) of the unrolled graph.
+    period = ca.Function("plant_period", [x0, u], [ca.cse(x)], ["x", "u"], ["x_next"])
+    return period.map(n_vehicles)

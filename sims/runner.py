@@ -1,0 +1,284 @@
+"""The closed loop: a scenario's leader, followers, network and plant, step by step.
+
+One control period ``k`` reads like the paper's block diagrams (Figs. 3, 5, 6):
+
+1. the followers publish their (measured) normalised states on the network;
+2. the leader steps (Fig. 3): its controls, and the desired formation
+   trajectories it sends over the network;
+3. each follower reads its inbox and steps (Fig. 5);
+4. the plant integrates all vehicles over the period (ZOH controls, RK4);
+5. the run ends on a non-finite or runaway state, a solver failure (with
+   ``fallback="raise"``), the scenario's duration, or ``hold_time`` after the
+   leader reached its last waypoint.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import solvers
+from formctl.exceptions import SolverError
+from formctl.follower import FollowerStrategy
+from formctl.leader import LeaderStrategy
+from formctl.params import QuadrotorParams
+from formctl.references import WaypointReference
+from formctl.strategy import ControllerSettings as StrategySettings
+
+from .log import ExitStatus, SimulationLog, SolverStats
+from .network import Network
+from .plant import Plant
+from .scenario import DEFAULT_TURN_RADIUS, Scenario, load_scenario
+
+__all__ = ["SimulationResult", "build", "simulate"]
+
+#: ``progress(k, k_max)`` is called every this many control steps.
+PROGRESS_EVERY = 50
+
+
+@dataclass
+class SimulationResult:
+    """A finished run: the log, its metrics, and where its files went (if written)."""
+
+    log: SimulationLog
+    metrics: dict[str, Any]
+    files: dict[str, Path] | None = None
+
+    def write(self, out_dir: str | Path, *, figures: bool = True) -> dict[str, Path]:
+        """Write ``metrics.json``, ``timeseries.csv``, figures and ``summary.md``."""
+        from .outputs import write_outputs
+
+        self.files = write_outputs(self.log, out_dir, figures=figures, metrics=self.metrics)
+        return self.files
+
+
+@dataclass
+class Vehicles:
+    """The blocks a scenario wires together."""
+
+    scenario: Scenario
+    params: QuadrotorParams
+    leader: LeaderStrategy
+    followers: list[FollowerStrategy]
+    network: Network
+    plant: Plant
+
+
+def _strategy_settings(scenario: Scenario, which: str) -> StrategySettings:
+    c = scenario.controller
+    side = scenario.leader if which == "leader" else scenario.followers
+    return StrategySettings(
+        horizontal_q=side.horizontal_q,
+        horizontal_r=side.horizontal_r,
+        vertical_q=side.vertical_q,
+        vertical_r=side.vertical_r,
+        vertical_p=side.vertical_p,
+        horizon=c.horizon,
+        dt=scenario.timing.control_period,
+        solver=c.solver,
+        solver_settings=dict(c.solver_settings),
+        constraints=c.constraints(),
+        formulation=c.formulation,
+        fallback=c.fallback,
+        tilt_compensation=c.tilt_compensation,
+        velocity=c.velocity,
+    )
+
+
+def build(scenario: Scenario, params: QuadrotorParams | None = None) -> Vehicles:
+    """Build every block of ``scenario`` (the MPCs' QPs are set up here, once)."""
+    if scenario.controller.solver not in solvers.available():
+        raise solvers.BackendNotAvailableError(
+            f"scenario {scenario.name!r} asks for solver {scenario.controller.solver!r}, "
+            f"which is not installed; installed backends: {', '.join(solvers.available())}"
+        )
+    p = params or QuadrotorParams()
+    c, lead = scenario.controller, scenario.leader
+    turn_radius = lead.turn_radius
+    if turn_radius is None:
+        turn_radius = 0.0 if c.formation_mode == "paper" else DEFAULT_TURN_RADIUS
+    route = WaypointReference(
+        scenario.waypoint_array(),
+        scenario.leg_speeds(),
+        c.horizon,
+        scenario.timing.control_period,
+        switch_radius=lead.switch_radius,
+        arrival_radius=lead.arrival_radius,
+        mode=lead.reference_mode,
+        max_lead=lead.max_lead,
+        turn_radius=turn_radius,
+    )
+    topology = scenario.network()
+    leader = LeaderStrategy(
+        route,
+        scenario.formation_pattern(),
+        p,
+        _strategy_settings(scenario, "leader"),
+        altitude_events=scenario.altitude_events(),
+        default_climb_rate=lead.default_climb_rate,
+        formation_mode=c.formation_mode,
+        initial_heading=lead.psi,
+    )
+    fsettings = _strategy_settings(scenario, "followers")
+    followers = [
+        FollowerStrategy(
+            i,
+            topology,
+            p,
+            fsettings,
+            gains=scenario.consensus_gains(),
+            fdm_boundary=c.fdm_boundary,
+        )
+        for i in range(scenario.n_followers)
+    ]
+    plant = Plant(
+        p,
+        scenario.n_followers + 1,
+        integration_step=scenario.timing.integration_step,
+        control_period=scenario.timing.control_period,
+        vehicle_names=scenario.vehicle_names,
+    )
+    return Vehicles(scenario, p, leader, followers, Network(topology), plant)
+
+
+def simulate(
+    scenario: Scenario | str | Path,
+    *,
+    solver: str | None = None,
+    horizon: int | None = None,
+    formation_mode: str | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    params: QuadrotorParams | None = None,
+) -> SimulationResult:
+    """Run a scenario (name, path or :class:`Scenario`) and compute its metrics.
+
+    ``solver``, ``horizon`` and ``formation_mode`` override the scenario's
+    ``[controller]`` keys.
+    """
+    from .metrics import compute_metrics
+
+    if not isinstance(scenario, Scenario):
+        scenario = load_scenario(scenario)
+    overrides = {
+        k: v
+        for k, v in (("solver", solver), ("horizon", horizon), ("formation_mode", formation_mode))
+        if v is not None
+    }
+    if overrides:
+        scenario = scenario.with_overrides(controller=overrides)
+    vehicles = build(scenario, params)
+    log = run(vehicles, progress=progress)
+    metrics = compute_metrics(log, initial_heading=scenario.leader.psi)
+    return SimulationResult(log, metrics)
+
+
+def run(
+    vehicles: Vehicles, *, progress: Callable[[int, int], None] | None = None
+) -> SimulationLog:
+    """Fly the closed loop until it ends; everything up to the end is logged."""
+    sc, plant, net = vehicles.scenario, vehicles.plant, vehicles.network
+    leader, followers = vehicles.leader, vehicles.followers
+    dt = sc.timing.control_period
+    n_f = len(followers)
+    V = n_f + 1
+    k_max = round(sc.duration / dt)
+    states = np.empty((k_max, V, 12))
+    controls = np.empty((k_max, V, 4))
+    desired = np.full((k_max, n_f, 3), np.nan)
+    active = np.zeros(k_max, dtype=int)
+    stats = SolverStats(sc.controller.solver)
+    x = sc.initial_states()
+    u = np.empty((V, 4))
+    status, message = ExitStatus.COMPLETED, f"reached t = {sc.duration:g} s (duration)"
+    hold_until: float | None = None
+    wall0 = time.perf_counter()
+    k = 0
+    try:
+        for k in range(k_max):
+            t = k * dt
+            states[k] = x
+            xh_f, xv_f = followers[0].settings.measure(x[1:], vehicles.params)
+            net.publish_states(k, xh_f, xv_f[:, 0])
+            lo = leader.step(x[0])
+            u[0] = lo.controls
+            _record(stats, lo.horizontal, lo.solve_time)
+            net.send_trajectories(k, lo.formation, lo.altitude)
+            active[k] = lo.active_waypoint
+            for i, follower in enumerate(followers):
+                inbox = net.inbox(i)
+                fo = follower.step(
+                    x[i + 1], inbox.horizontal, inbox.vertical, inbox.neighbour_states
+                )
+                u[i + 1] = fo.controls
+                _record(stats, fo.horizontal, fo.solve_time)
+                desired[k, i, :2] = lo.formation[i, 0]
+                desired[k, i, 2] = lo.altitude[0]
+            controls[k] = u
+            bad, why = plant.check(x, u)
+            if bad is not None:
+                status, message = bad, f"t = {t:.1f} s: {why}"
+                k += 1
+                break
+            x = plant.step(x, u)
+            controls[k] = plant.applied_controls
+            bad, why = plant.check(x, u)
+            if bad is not None:
+                status, message = bad, f"t = {t + dt:.1f} s: {why}"
+                k += 1
+                break
+            if lo.done and hold_until is None:
+                hold_until = t + sc.hold_time
+            if hold_until is not None and t >= hold_until:
+                status = ExitStatus.COMPLETED
+                message = f"leader reached the last waypoint; held {sc.hold_time:g} s"
+                k += 1
+                break
+            if progress is not None and k % PROGRESS_EVERY == 0:
+                progress(k, k_max)
+        else:
+            k = k_max
+    except SolverError as exc:
+        status, message = ExitStatus.SOLVER_FAILURE, f"t = {k * dt:.1f} s: {exc}"
+    except KeyboardInterrupt:
+        status, message = ExitStatus.INTERRUPTED, f"t = {k * dt:.1f} s: interrupted by the user"
+    wall = time.perf_counter() - wall0
+    if progress is not None:
+        progress(k, k_max)
+    return SimulationLog(
+        t=np.arange(k) * dt,
+        states=states[:k].copy(),
+        controls=controls[:k].copy(),
+        desired=desired[:k].copy(),
+        offsets=np.array(leader.pattern.offsets),
+        waypoints=sc.waypoint_array(),
+        active_waypoint=active[:k].copy(),
+        vehicle_names=tuple(sc.vehicle_names),
+        exit_status=status,
+        exit_message=message,
+        solver=sc.controller.solver,
+        solver_stats=stats,
+        scenario=sc.name,
+        control_period=dt,
+        wall_time_s=wall,
+        meta={
+            "seed": sc.seed,
+            "horizon": sc.controller.horizon,
+            "formation_mode": sc.controller.formation_mode,
+            "turn_radius_m": leader.waypoints.turn_radius,
+            "velocity": sc.controller.velocity,
+            "tilt_compensation": sc.controller.tilt_compensation,
+        },
+    )
+
+
+def _record(stats: SolverStats, plan: Any, solve_time: float) -> None:
+    sol = plan.solution
+    if sol is None:  # the closed form: timed around the call
+        stats.record(solve_time, plan.status.value, None, 0)
+    else:
+        stats.record(sol.solve_time, sol.status.value, plan.fallback, sol.iterations)
