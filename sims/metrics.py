@@ -477,6 +477,17 @@ def min_separation(states: Any) -> tuple[float, int, int, int]:
     return float(d[k, p]), int(k), int(i[p]), int(j[p])
 
 
+#: Samples within this fraction of a segment's peak rate count as "at cruise".
+CRUISE_FRACTION = 0.8
+
+
+def _cruise_rate(rate: np.ndarray, direction: int) -> float:
+    """Median rate over the samples within 20% of the peak (in the segment's direction)."""
+    signed = rate * direction
+    at_cruise = signed >= CRUISE_FRACTION * signed.max()
+    return float(np.median(rate[at_cruise]))
+
+
 def climb_segments(
     t: Any, leader_states: Any, rule: ClimbRule | None = None
 ) -> list[dict[str, Any]]:
@@ -498,8 +509,10 @@ def climb_segments(
         ``direction`` (``"climb"`` / ``"descent"``), ``start_alt``,
         ``final_alt`` [m] (altitude at ``start_s`` and ``end_s``),
         ``mean_rate`` = ``(final_alt - start_alt) / (end_s - start_s)``,
-        ``cruise_rate`` (median of the unsmoothed climb rate over the segment:
-        the commanded rate when the segment is mostly at it), ``peak_rate``
+        ``cruise_rate`` (median of the unsmoothed climb rate over the samples
+        within 20% of the segment's peak rate: the rate held on the ramp,
+        without the acceleration at the start and the exponential approach to
+        the target at the end), ``peak_rate``
         (the largest unsmoothed rate in the segment's direction) [m/s], and
         ``settled_alt`` [m], the mean altitude over ``settle_s`` after the
         segment (before the next one starts; ``None`` if no sample).
@@ -557,7 +570,7 @@ def climb_segments(
                 "start_alt": float(h[a]),
                 "final_alt": float(h[b]),
                 "mean_rate": float((h[b] - h[a]) / (tt[b] - tt[a])),
-                "cruise_rate": float(np.median(seg)),
+                "cruise_rate": _cruise_rate(seg, direction),
                 "peak_rate": float(seg.max() if direction > 0 else seg.min()),
                 "settled_alt": float(h[after].mean()) if after.any() else None,
             }

@@ -247,8 +247,8 @@ def run(
     except KeyboardInterrupt:
         status, message = ExitStatus.INTERRUPTED, f"t = {k * dt:.1f} s: interrupted by the user"
     wall = time.perf_counter() - wall0
-    if progress is not None:
-        progress(k, k_max)
+    if progress is not None:  # the run is over: show it whole, however it ended
+        progress(k, k)
     return SimulationLog(
         t=np.arange(k) * dt,
         states=states[:k].copy(),

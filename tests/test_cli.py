@@ -40,3 +40,27 @@ def test_python_dash_m_formctl_runs():
     )
     assert res.returncode == 0, res.stderr
     assert "7 of 7 paper checks hold" in res.stdout
+
+
+def test_simulate_command_writes_the_folder_and_a_summary(tmp_path, capsys):
+    out = tmp_path / "hover"
+    assert main(["simulate", "--scenario", "hover", "--out", str(out), "--no-figures"]) == 0
+    printed = capsys.readouterr().out
+    assert "scenario hover" in printed
+    assert "exit completed" in printed
+    for name in ("metrics.json", "timeseries.csv", "summary.md"):
+        assert (out / name).is_file()
+
+
+def test_simulate_command_rejects_an_unknown_scenario(capsys):
+    assert main(["simulate", "--scenario", "nosuch", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("formctl: error:")
+    assert "nosuch" in err
+
+
+def test_list_commands(capsys):
+    assert main(["scenarios"]) == 0
+    assert "comprehensive" in capsys.readouterr().out
+    assert main(["solvers"]) == 0
+    assert "analytic" in capsys.readouterr().out
