@@ -25,6 +25,7 @@ The paper, Section 5.2.1, eq. (40); Section 5.2.2; Section 6.2 (Figs. 9, 11).
 from __future__ import annotations
 
 import functools
+import math
 from collections.abc import Callable
 from typing import Any
 
@@ -147,11 +148,16 @@ def _one_sided(f: np.ndarray, order: int, h: float) -> np.ndarray:
     return out
 
 
-def _checked(name: str, samples: Any, dt: Any, boundary: str) -> tuple[np.ndarray, float]:
+def _checked(
+    name: str, samples: Any, dt: Any, boundary: str, *, converted: bool = False
+) -> tuple[np.ndarray, float]:
+    """Validated ``(samples, dt)``; ``converted``: ``samples`` already passed ``as_array``."""
     if boundary not in BOUNDARIES:
         raise ValueError(f"boundary must be one of {BOUNDARIES}, got {boundary!r}")
-    f = as_array(name, samples)
-    h = as_positive_scalar("dt", dt)
+    f = samples if converted else as_array(name, samples)
+    # The followers call this every control step with a float dt: the same
+    # check as as_positive_scalar, without its generic conversion.
+    h = dt if type(dt) is float and 0.0 < dt < math.inf else as_positive_scalar("dt", dt)
     need = MIN_SAMPLES[boundary]
     if f.ndim == 0 or f.shape[0] < need:
         got = "a scalar" if f.ndim == 0 else f"{f.shape[0]} samples"
@@ -344,7 +350,7 @@ def horizontal_desired_states(positions: Any, dt: float, *, boundary: str = "cub
     [0.8, 0.08, 2.0, 0.4, 0.0, 1.0, 0.0, 0.0]
     """
     p = as_array("positions", positions, shape=(None, 2))
-    f, h = _checked("positions", p, dt, boundary)
+    f, h = _checked("positions", p, dt, boundary, converted=True)
     n = f.shape[0]
     # Blocks (4, n, 2) of f and its three derivatives, interleaved into the
     # rows [x, y, dx, dy, ddx, ddy, dddx, dddy] of eq. (43).
@@ -385,7 +391,7 @@ def vertical_desired_states(altitudes: Any, dt: float, *, boundary: str = "cubic
     [-4.0, -4.0, -4.0, -4.0, -4.0]
     """
     a = as_array("altitudes", altitudes, ndim=1)
-    f, h = _checked("altitudes", a, dt, boundary)
+    f, h = _checked("altitudes", a, dt, boundary, converted=True)
     n = f.shape[0]
     w = -(_operator(n, h, boundary)[n : 2 * n] @ f)
     return np.column_stack((f, w))

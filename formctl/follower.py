@@ -24,7 +24,7 @@ from . import fdm
 from .consensus import ConsensusGains, ConsensusRollout, Topology
 from .models import physical_moments
 from .params import QuadrotorParams
-from .plan import Plan
+from .plan import LinearPlanner, Plan
 from .strategy import ControllerSettings
 
 __all__ = ["FollowerOutput", "FollowerStrategy"]
@@ -41,6 +41,8 @@ class FollowerOutput:
     desired : (N+1, 8) the follower's own complete desired trajectory (FDM)
     horizontal, vertical : the MPC and LQT plans
     solve_time : wall time of the horizontal MPC solve [s]
+    analytic : (2,) or None, the unconstrained closed-form first control of
+        eq. (29) at the same state and flight path (``record_analytic``)
     """
 
     controls: np.ndarray
@@ -49,6 +51,7 @@ class FollowerOutput:
     horizontal: Plan
     vertical: Plan
     solve_time: float = float("nan")
+    analytic: np.ndarray | None = None
 
 
 class FollowerStrategy:
@@ -68,6 +71,10 @@ class FollowerStrategy:
         Eq. (47) by default.
     fdm_boundary : str, default "cubic"
         Boundary treatment of eq. (40) (:func:`formctl.fdm.derivatives`).
+    record_analytic : bool, default False
+        Also return the closed-form first control of eq. (29) at the same
+        state and flight path (:attr:`FollowerOutput.analytic`): one extra
+        matrix-vector product per step, outside the timed solve.
     """
 
     def __init__(
@@ -79,11 +86,17 @@ class FollowerStrategy:
         *,
         gains: ConsensusGains | None = None,
         fdm_boundary: str = "cubic",
+        record_analytic: bool = False,
     ) -> None:
         if not isinstance(topology, Topology):
             raise TypeError(f"topology must be a Topology, got {type(topology).__name__}")
         if fdm_boundary not in fdm.BOUNDARIES:
             raise ValueError(f"fdm_boundary must be one of {fdm.BOUNDARIES}, got {fdm_boundary!r}")
+        if not isinstance(record_analytic, bool):
+            raise TypeError(
+                f"record_analytic must be a bool, got {type(record_analytic).__name__}"
+            )
+        self.record_analytic = record_analytic
         self.params = params or QuadrotorParams()
         self.settings = settings or ControllerSettings.follower()
         self.index = index
@@ -140,6 +153,13 @@ class FollowerStrategy:
         t0 = time.perf_counter()
         plan_h = self.mpc.solve(xh, path)
         solve_time = time.perf_counter() - t0
+        analytic = None
+        if self.record_analytic:
+            # Without a QP backend the plan already is the closed form.
+            closed = (
+                plan_h if self.mpc.backend is None else LinearPlanner.solve(self.mpc, xh, path)
+            )
+            analytic = closed.first.copy()
         ref_v = fdm.vertical_desired_states(altitude, dt, boundary=boundary)
         plan_v = self.lqt.solve(xv, ref_v)
         m_theta, m_phi = physical_moments(plan_h.first, p)
@@ -152,4 +172,5 @@ class FollowerStrategy:
             horizontal=plan_h,
             vertical=plan_v,
             solve_time=solve_time,
+            analytic=analytic,
         )

@@ -116,6 +116,14 @@ class HeadingTracker:
     below ``min_speed`` the last valid heading is kept; this keeps the
     formation from spinning about a hovering leader.
 
+    A leader that brakes onto its last waypoint may overshoot it and come
+    back slowly: its velocity then points backwards and the formation would
+    turn round with it, sending the followers across each other's paths.
+    With ``reversal_speed`` set, once the leader has flown at that speed, a
+    heading more than 90 deg away from the held one is accepted only at a
+    speed of at least ``reversal_speed`` (before that, the held heading is the
+    initial guess and any direction of motion may replace it).
+
     Parameters
     ----------
     min_speed : float, default 0.1
@@ -123,6 +131,9 @@ class HeadingTracker:
     initial : float, default 0.0
         Heading [rad] reported until the leader first moves faster than
         ``min_speed`` (0 = the formation faces north).
+    reversal_speed : float, optional
+        Speed [m/s] needed to turn the heading by more than 90 deg at once;
+        ``None`` (default) accepts any heading above ``min_speed``.
 
     Raises
     ------
@@ -137,12 +148,41 @@ class HeadingTracker:
     1.5708
     >>> round(t.update([0.0, 0.0]), 4)  # stopped: heading held
     1.5708
+    >>> g = HeadingTracker(reversal_speed=2.0, initial=0.0)
+    >>> g.update([3.0, 0.0])  # flying north at 3 m/s
+    0.0
+    >>> g.update([-0.5, 0.0])  # backing up slowly: the formation keeps facing north
+    0.0
     """
 
-    def __init__(self, min_speed: float = 0.1, initial: float = 0.0) -> None:
+    def __init__(
+        self, min_speed: float = 0.1, initial: float = 0.0, reversal_speed: float | None = None
+    ) -> None:
         self.min_speed = as_positive_scalar("min_speed", min_speed)
         self._initial = float(as_array("initial", initial, shape=()))
         self._heading = self._initial
+        self.reversal_speed = (
+            None
+            if reversal_speed is None
+            else as_positive_scalar("reversal_speed", reversal_speed)
+        )
+        self._armed = False
+
+    def _accept(self, held: float, armed: bool, vx: float, vy: float) -> tuple[float, bool]:
+        """The next ``(heading, armed)``; the reversal guard is armed by real speed."""
+        speed = math.hypot(vx, vy)
+        if speed < self.min_speed:
+            return held, armed
+        new = math.atan2(vy, vx)
+        if self.reversal_speed is None:
+            return new, armed
+        if speed >= self.reversal_speed:
+            return new, True
+        # Slow: keep the held heading if the new one is more than 90 deg away
+        # (cos < 0), once a heading was set at speed (not the initial guess).
+        if armed and math.cos(new - held) < 0.0:
+            return held, armed
+        return new, armed
 
     @property
     def heading(self) -> float:
@@ -158,8 +198,9 @@ class HeadingTracker:
             If ``velocity`` is not a finite array of shape (2,).
         """
         v = as_array("velocity", velocity, shape=(2,))
-        if math.hypot(v[0], v[1]) >= self.min_speed:
-            self._heading = math.atan2(v[1], v[0])
+        self._heading, self._armed = self._accept(
+            self._heading, self._armed, float(v[0]), float(v[1])
+        )
         return self._heading
 
     def predict(self, velocities: Any) -> np.ndarray:
@@ -180,6 +221,14 @@ class HeadingTracker:
             Headings [rad], ready for :func:`desired_positions`.
         """
         v = as_array("velocities", velocities, shape=(None, 2))
+        if self.reversal_speed is not None:
+            # The guard depends on the held heading: follow it point by point.
+            out = np.empty(v.shape[0])
+            held, armed = self._heading, self._armed
+            for k, (vx, vy) in enumerate(v.tolist()):
+                held, armed = self._accept(held, armed, vx, vy)
+                out[k] = held
+            return out
         raw = np.arctan2(v[:, 1], v[:, 0])
         fast = np.hypot(v[:, 0], v[:, 1]) >= self.min_speed
         # Forward-fill: index of the last fast point at or before each point.
@@ -188,6 +237,7 @@ class HeadingTracker:
 
     def reset(self, heading: float | None = None) -> None:
         """Forget the history; restart from ``heading`` [rad] or the initial heading."""
+        self._armed = False
         if heading is None:
             self._heading = self._initial
         else:

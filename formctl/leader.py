@@ -22,7 +22,7 @@ import numpy as np
 from .formation import FormationPattern, HeadingTracker, desired_positions
 from .models import inertial_velocity, physical_moments
 from .params import QuadrotorParams
-from .plan import Plan
+from .plan import LinearPlanner, Plan
 from .references import AltitudeCommand, VerticalReference, WaypointReference
 from .strategy import ControllerSettings
 
@@ -44,6 +44,9 @@ class LeaderOutput:
     horizontal, vertical : the MPC and LQT plans
     active_waypoint : index of the active waypoint; ``done`` once the last one is reached
     solve_time : wall time of the horizontal MPC solve [s]
+    analytic : (2,) or None, the unconstrained closed-form first control of
+        eq. (29) at the same state and reference (``record_analytic``), for
+        comparing a constrained backend with the paper's solution
     """
 
     controls: np.ndarray
@@ -54,6 +57,7 @@ class LeaderOutput:
     active_waypoint: int
     done: bool
     solve_time: float = float("nan")
+    analytic: np.ndarray | None = None
 
 
 class LeaderStrategy:
@@ -86,6 +90,10 @@ class LeaderStrategy:
         MPCs see the turn coming.
     min_speed : float, default 0.5
         Below this horizontal speed [m/s] the heading is held.
+    record_analytic : bool, default False
+        Also return the closed-form first control of eq. (29) at the same
+        state and reference (:attr:`LeaderOutput.analytic`): one extra
+        matrix-vector product per step, outside the timed solve.
     """
 
     def __init__(
@@ -101,6 +109,8 @@ class LeaderStrategy:
         formation_mode: str = "improved",
         min_speed: float = 0.5,
         initial_heading: float = 0.0,
+        reversal_speed: float | None = 2.0,
+        record_analytic: bool = False,
     ) -> None:
         if not isinstance(waypoints, WaypointReference):
             raise TypeError(
@@ -112,6 +122,11 @@ class LeaderStrategy:
             raise ValueError(
                 f"formation_mode must be one of {FORMATION_MODES}, got {formation_mode!r}"
             )
+        if not isinstance(record_analytic, bool):
+            raise TypeError(
+                f"record_analytic must be a bool, got {type(record_analytic).__name__}"
+            )
+        self.record_analytic = record_analytic
         self.params = params or QuadrotorParams()
         self.settings = settings or ControllerSettings.leader()
         if waypoints.horizon != self.settings.horizon:
@@ -134,7 +149,9 @@ class LeaderStrategy:
         self.vertical_reference = VerticalReference(
             self.settings.horizon, self.settings.dt, default_rate=default_climb_rate
         )
-        self.heading = HeadingTracker(min_speed=min_speed, initial=initial_heading)
+        self.heading = HeadingTracker(
+            min_speed=min_speed, initial=initial_heading, reversal_speed=reversal_speed
+        )
 
     def step(self, state: np.ndarray) -> LeaderOutput:
         """One control period from the leader's measured 12-state."""
@@ -148,6 +165,13 @@ class LeaderStrategy:
         t0 = time.perf_counter()
         plan_h = self.mpc.solve(xh, ref_h)
         solve_time = time.perf_counter() - t0
+        analytic = None
+        if self.record_analytic:
+            # Without a QP backend the plan already is the closed form.
+            closed = (
+                plan_h if self.mpc.backend is None else LinearPlanner.solve(self.mpc, xh, ref_h)
+            )
+            analytic = closed.first.copy()
         ref_v = self.vertical_reference.reference(float(xv[0]), self.command)
         plan_v = self.lqt.solve(xv, ref_v)
         m_theta, m_phi = physical_moments(plan_h.first, p)
@@ -173,4 +197,5 @@ class LeaderStrategy:
             active_waypoint=self.waypoints.active,
             done=self.waypoints.done,
             solve_time=solve_time,
+            analytic=analytic,
         )

@@ -22,7 +22,7 @@ import numpy as np
 from solvers.validation import as_array
 
 from .exceptions import DimensionError
-from .models import inertial_velocity
+from .models import _inertial_velocity_one, inertial_velocity
 from .params import QuadrotorParams
 
 _DEFAULT = QuadrotorParams()
@@ -77,7 +77,9 @@ def controller_states(
     xv = np.empty((*x.shape[:-1], 2))
     xv[..., 0] = -x[..., 2]
     if velocity == "inertial":
-        v = inertial_velocity(x)
+        # x is validated above; a single state goes straight to the scalar kernel
+        # (every vehicle, every control step) instead of being validated again.
+        v = _inertial_velocity_one(x) if x.ndim == 1 else inertial_velocity(x)
         xh[..., 2:4] = v[..., :2]
         xv[..., 1] = v[..., 2]
     else:

@@ -126,17 +126,40 @@ class Route:
                 self._origin[j], self._r0[j], self._curv[j], self._dir[j] = data
             else:
                 self._origin[j], self._dir[j] = data
+        # evaluate() runs every control step on a handful of points, where each
+        # NumPy call costs more than its arithmetic: one gather from this table
+        # replaces eight, and the quarter-turned vectors are stored, not rebuilt.
+        self._table = np.column_stack(
+            (
+                self._start,
+                self._len,
+                self._curv,
+                self._is_arc,
+                self._origin,
+                self._dir,
+                -self._dir[:, 1],
+                self._dir[:, 0],
+                self._r0,
+                -self._r0[:, 1],
+                self._r0[:, 0],
+            )
+        )
+        self._last_segment = n_seg - 1
 
     def evaluate(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Positions (M, 2) and unit tangents (M, 2) at arc lengths ``s`` (clipped)."""
-        s = np.clip(np.asarray(s, dtype=float), 0.0, self.length)
-        j = np.clip(np.searchsorted(self._start, s, side="right") - 1, 0, len(self._len) - 1)
-        local = np.minimum(s - self._start[j], self._len[j])
-        d, r0 = self._dir[j], self._r0[j]
-        ang = self._curv[j] * local  # signed rotation from an arc's start (0 on lines)
+        # np.minimum/np.maximum rather than np.clip: the same values, without
+        # np.clip's per-call Python overhead (it dominates on 21 points).
+        s = np.minimum(np.maximum(np.asarray(s, dtype=float), 0.0), self.length)
+        j = np.searchsorted(self._start, s, side="right") - 1
+        j = np.minimum(np.maximum(j, 0), self._last_segment)
+        seg = self._table[j]
+        local = np.minimum(s - seg[:, 0], seg[:, 1])
+        ang = seg[:, 2] * local  # signed rotation from an arc's start (0 on lines)
         c, sn = np.cos(ang)[:, None], np.sin(ang)[:, None]
-        tan = c * d + sn * np.column_stack((-d[:, 1], d[:, 0]))
-        arc = self._origin[j] + c * r0 + sn * np.column_stack((-r0[:, 1], r0[:, 0]))
-        line = self._origin[j] + d * local[:, None]
-        pos = np.where(self._is_arc[j][:, None], arc, line)
+        origin, d = seg[:, 4:6], seg[:, 6:8]
+        tan = c * d + sn * seg[:, 8:10]
+        arc = origin + c * seg[:, 10:12] + sn * seg[:, 12:14]
+        line = origin + d * local[:, None]
+        pos = np.where(seg[:, 3:4] != 0.0, arc, line)
         return pos, tan

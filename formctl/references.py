@@ -465,7 +465,8 @@ class WaypointReference:
     def _leg(self, tau: np.ndarray) -> np.ndarray:
         """Index of the leg the path time ``tau`` [s] is on (exact corners: the next leg)."""
         idx = np.searchsorted(self._times, tau, side="right") - 1
-        return np.clip(idx, 0, len(self._dur) - 1)
+        # np.minimum/np.maximum: np.clip's per-call overhead, every control step, for nothing.
+        return np.minimum(np.maximum(idx, 0), len(self._dur) - 1)
 
     def _path(self, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Position and velocity of the carrot schedule at path times ``tau``."""

@@ -66,6 +66,9 @@ __all__ = [
 #: centimetre-per-second velocity noise of a hovering vehicle and well below
 #: the cruise speeds (2-5 m/s).
 HEADING_MIN_SPEED = 0.5
+#: A heading more than 90 deg from the held one needs this speed [m/s]; the
+#: default of :class:`formctl.leader.LeaderStrategy`.
+HEADING_REVERSAL_SPEED = 2.0
 
 #: Time tolerance [s] when a window edge falls on a sample: far below any
 #: control period, far above the round-off of ``k * dt``.
@@ -281,7 +284,10 @@ def leader_headings(
 
     ``atan2(y_dot, x_dot)`` of the inertial velocity (Eq. (8)); below
     ``min_speed`` the last heading is held (:class:`formctl.formation.HeadingTracker`),
-    ``initial`` until the leader first moves faster.
+    ``initial`` until the leader first moves faster, and a turn of more than
+    90 deg at once needs :data:`HEADING_REVERSAL_SPEED` (the leader strategy's
+    rule, so a leader drifting back onto its last waypoint does not mirror the
+    slots).
 
     Parameters
     ----------
@@ -305,7 +311,11 @@ def leader_headings(
         If ``min_speed`` or ``initial`` is invalid.
     """
     s = as_array("leader_states", leader_states, shape=(None, 12))
-    tracker = HeadingTracker(min_speed=min_speed, initial=initial)
+    # The same rule as the leader strategy's: held when slow, and not turned
+    # round by a slow backward drift (the leader overshooting its last waypoint).
+    tracker = HeadingTracker(
+        min_speed=min_speed, initial=initial, reversal_speed=HEADING_REVERSAL_SPEED
+    )
     return tracker.predict(inertial_velocities(s)[:, :2])
 
 

@@ -315,3 +315,20 @@ def test_tracker_validation():
         t.predict([1.0, 2.0])
     with pytest.raises(NonFiniteError, match="heading must be finite"):
         t.reset(heading=math.nan)
+
+
+def test_reversal_guard_keeps_the_formation_from_turning_round():
+    # Flying north at 4 m/s, braking past the waypoint and drifting back at
+    # 0.8 m/s: the slots keep facing north; a real turn round at speed is accepted.
+    t = HeadingTracker(min_speed=0.5, reversal_speed=2.0)
+    assert t.update([4.0, 0.0]) == 0.0
+    assert t.update([-0.8, 0.0]) == 0.0
+    np.testing.assert_array_equal(t.predict([[-0.8, 0.1], [-1.5, 0.0]]), [0.0, 0.0])
+    assert t.update([-3.0, 0.0]) == pytest.approx(math.pi)
+    # A slow turn of less than 90 deg is still followed.
+    assert t.update([-1.0, 1.0]) == pytest.approx(3 * math.pi / 4)
+    # Before any fast motion the initial heading is only a guess: any direction replaces it.
+    fresh = HeadingTracker(min_speed=0.5, reversal_speed=2.0, initial=0.0)
+    assert fresh.update([-1.0, 0.0]) == pytest.approx(math.pi)
+    with pytest.raises(ValueError, match=r"reversal_speed must be > 0"):
+        HeadingTracker(reversal_speed=0.0)
