@@ -1,0 +1,344 @@
+"""Wall time of a whole closed-loop run, phase by phase (run by hand, not a test).
+
+    python benchmarks/bench_sim.py                 # comprehensive, 3 repeats
+    python benchmarks/bench_sim.py --profile       # + where the loop's time goes
+    python benchmarks/bench_sim.py --repeat 1 --no-osqp --scenario turn
+
+Two configurations of the scenario (default: the comprehensive maneuver of
+Section 7.2, ~337 s simulated, 4 vehicles, 3370 control steps):
+
+``analytic``
+    The defaults: the closed form of Eq. (29) for every horizontal MPC.
+``osqp + tilt box``
+    OSQP with the hard tilt limit ``|phi|, |theta| <= 25 deg`` on the
+    predicted states (``controller.tilt_limit_deg = 25``), a constrained QP
+    at every step for every vehicle.
+
+Each is timed in four phases: ``build`` (:func:`sims.runner.build`: the MPCs'
+condensed matrices, DARE terminal weights, the plant's CasADi function),
+``loop`` (:func:`sims.runner.run`), ``metrics``
+(:func:`sims.metrics.compute_metrics`) and ``outputs``
+(:meth:`sims.runner.SimulationResult.write`: JSON, CSV, 11 PNGs, summary).
+The real-time factor is simulated time over loop wall time.  Issue 4's target:
+the analytic run within 3 s of wall time on the project's 2-core machine.
+
+With ``--profile`` one extra loop of the analytic configuration (or of
+``--profile-config``) runs under :mod:`cProfile`; the report lists the top
+functions by cumulative and by own time, then the loop's time split by
+block of the diagram (leader; followers: FDM, consensus, MPC, LQT, yaw;
+network; plant; logging), each block's time taken from the profile's
+caller-callee edges so that, e.g., the MPC time of the leader and of the
+followers is told apart.  cProfile adds a roughly constant cost per Python
+call, so the profiled loop is slower than the timed one and the split
+overstates Python-heavy blocks a little; read it as proportions.
+"""
+
+from __future__ import annotations
+
+import os
+
+# As the CLI does (sims/cli.py): the matrices are small, so BLAS threads only
+# contend for the 2 cores (the analytic loop takes ~40 % longer threaded).  Set
+# before numpy is imported; an explicit setting by the caller wins.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import argparse
+import cProfile
+import io
+import pstats
+import statistics
+import sys
+import tempfile
+import time
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import solvers
+from sims.metrics import compute_metrics
+from sims.runner import SimulationResult, build, run
+from sims.scenario import Scenario, load_scenario
+
+#: Issue 4: the analytic comprehensive run within this wall time [s].
+TARGET_S = 3.0
+#: Configurations: name -> ``[controller]`` overrides.
+CONFIGS: dict[str, dict[str, Any]] = {
+    "analytic": {},
+    "osqp + tilt box": {"solver": "osqp", "tilt_limit_deg": 25.0},
+}
+_REPO = Path(__file__).resolve().parents[1]
+
+
+@dataclass(frozen=True)
+class Timing:
+    """Wall time [s] of each phase of one run."""
+
+    build: float
+    loop: float
+    loop_cpu: float
+    metrics: float
+    outputs: float
+    sim_time: float
+    exit_status: str
+
+    @property
+    def total(self) -> float:
+        return self.build + self.loop + self.metrics + self.outputs
+
+
+@contextmanager
+def quiet_c_stdout() -> Iterator[None]:
+    """Send file descriptor 1 to /dev/null (C libraries print past ``sys.stdout``).
+
+    OSQP 1.x prints "Polishing not needed - no active set detected at optimal
+    point" on every solve without an active constraint, whatever ``verbose``
+    says (osqp/osqp#785); thousands of lines would bury the report and time
+    the terminal instead of the solver.
+    """
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        with open(os.devnull, "wb") as null:
+            os.dup2(null.fileno(), 1)
+        yield
+    finally:
+        sys.stdout.flush()
+        os.dup2(saved, 1)
+        os.close(saved)
+
+
+def configured(scenario: Scenario, overrides: dict[str, Any]) -> Scenario:
+    return scenario.with_overrides(controller=overrides) if overrides else scenario
+
+
+def time_once(scenario: Scenario, out_dir: Path) -> Timing:
+    """Build, fly, measure and write one run, timing each phase."""
+    t0 = time.perf_counter()
+    vehicles = build(scenario)
+    t1, c1 = time.perf_counter(), time.process_time()
+    with quiet_c_stdout():
+        log = run(vehicles)
+    t2, c2 = time.perf_counter(), time.process_time()
+    metrics = compute_metrics(log, initial_heading=scenario.leader.psi)
+    t3 = time.perf_counter()
+    SimulationResult(log, metrics).write(out_dir)
+    t4 = time.perf_counter()
+    return Timing(
+        t1 - t0, t2 - t1, c2 - c1, t3 - t2, t4 - t3, log.sim_time_s, log.exit_status.value
+    )
+
+
+def summary_timing(runs: Sequence[Timing], stat: Any = min) -> Timing:
+    """Phase-wise ``stat`` over the runs (each phase on its own)."""
+    out = {k: stat([getattr(r, k) for r in runs]) for k in Timing.__annotations__}
+    out["exit_status"] = "/".join(sorted({r.exit_status for r in runs}))
+    return Timing(**out)
+
+
+def report_timings(results: dict[str, list[Timing]]) -> None:
+    header = (
+        f"{'configuration':<16} {'stat':<6} {'build':>6} {'loop':>6} {'loop cpu':>8} "
+        f"{'metrics':>7} {'outputs':>7} {'total':>6} {'sim':>6} {'RTF loop':>8} "
+        f"{'RTF total':>9}  exit"
+    )
+    print(header)
+    print("-" * len(header))
+    for name, runs in results.items():
+        for label, stat in (("best", min), ("median", statistics.median)):
+            t = summary_timing(runs, stat)
+            print(
+                f"{name if label == 'best' else '':<16} {label:<6} {t.build:6.3f} {t.loop:6.3f} "
+                f"{t.loop_cpu:8.3f} {t.metrics:7.3f} {t.outputs:7.3f} {t.total:6.3f} "
+                f"{t.sim_time:6.1f} {t.sim_time / t.loop:8.0f} {t.sim_time / t.total:9.0f}  "
+                f"{t.exit_status}"
+            )
+        if len(runs) > 1:
+            loops = ", ".join(f"{r.loop:.3f}" for r in runs)
+            print(f"{'':<16} loop of each run: {loops} s")
+    print(
+        "\nwall times in s over the runs; 'loop cpu' is the process's CPU time in the loop;"
+        "\nRTF = simulated time / wall time.  Other processes only ever add time, so the"
+        "\nbest run is the estimate of the code's cost (as timeit recommends); a median far"
+        "\nabove it, or a wall time far above the CPU time, means the machine was busy."
+    )
+    if "analytic" in results:
+        t = summary_timing(results["analytic"])
+        run_s = t.build + t.loop
+        verdict = "met" if run_s <= TARGET_S else "NOT met"
+        print(
+            f"analytic run (build + loop, best): {run_s:.2f} s; issue 4 target <= "
+            f"{TARGET_S:g} s: {verdict}"
+        )
+
+
+# --------------------------------------------------------------------------- profile
+Func = tuple[str, int, str]
+#: (file suffix, function name) of a profiled function.
+Key = tuple[str, str]
+
+_RUN: Key = ("sims/runner.py", "run")
+_LEADER: Key = ("formctl/leader.py", "step")
+_FOLLOWER: Key = ("formctl/follower.py", "step")
+#: Blocks under a strategy's step method: label -> callees (edges from the step).
+_STRATEGY_BLOCKS: dict[str, tuple[Key, ...]] = {
+    "FDM, Eq. (40)": (
+        ("formctl/fdm.py", "horizontal_desired_states"),
+        ("formctl/fdm.py", "vertical_desired_states"),
+    ),
+    "consensus, Eq. (15)": (("formctl/consensus.py", "flight_path"),),
+    "waypoint reference": (("formctl/references.py", "step"),),
+    "altitude reference": (("formctl/references.py", "reference"),),
+    "formation, Eqs. (30)-(36)": (
+        ("formctl/formation.py", "desired_positions"),
+        ("formctl/formation.py", "update"),
+        ("formctl/formation.py", "predict"),
+        ("formctl/models.py", "inertial_velocity"),
+    ),
+    "MPC, Eq. (29)": (("formctl/mpc.py", "solve"),),
+    # LQT.solve is inherited from formctl/plan.py; CondensedMPC's own call of it is
+    # counted under the MPC because only edges from the step method are summed.
+    "LQT, Eq. (19)": (("formctl/plan.py", "solve"), ("formctl/lqt.py", "solve")),
+    "yaw PI": (("formctl/yaw.py", "step"),),
+    "measurement, Eq. (43)": (("formctl/strategy.py", "measure"),),
+    "thrust and moments": (
+        ("formctl/strategy.py", "thrust"),
+        ("formctl/models.py", "physical_moments"),
+    ),
+}
+#: Blocks called by the runner's loop, other than the strategies.
+_LOOP_BLOCKS: dict[str, tuple[Key, ...]] = {
+    "network": (
+        ("sims/network.py", "publish_states"),
+        ("sims/network.py", "send_trajectories"),
+        ("sims/network.py", "inbox"),
+    ),
+    "measure published states": (("formctl/strategy.py", "measure"),),
+    "plant (RK4, checks)": (("sims/plant.py", "step"), ("sims/plant.py", "check")),
+    "logging (solver stats)": (("sims/runner.py", "_record"),),
+}
+
+
+def _matches(func: Func, key: Key) -> bool:
+    return func[0].replace("\\", "/").endswith(key[0]) and func[2] == key[1]
+
+
+def _edge_time(stats: dict, callees: Sequence[Key], caller: Key) -> float:
+    """Cumulative time [s] of ``callees`` when called directly from ``caller``."""
+    total = 0.0
+    for func, (*_, callers) in stats.items():
+        if any(_matches(func, k) for k in callees):
+            total += sum(edge[3] for c, edge in callers.items() if _matches(c, caller))
+    return total
+
+
+def _own_time(stats: dict, key: Key) -> float:
+    return sum(v[2] for f, v in stats.items() if _matches(f, key))
+
+
+def _cumulative(stats: dict, key: Key) -> float:
+    return sum(v[3] for f, v in stats.items() if _matches(f, key))
+
+
+def _rows(stats: dict, caller: Key, blocks: dict[str, tuple[Key, ...]]) -> list[tuple]:
+    rows = [(label, _edge_time(stats, keys, caller)) for label, keys in blocks.items()]
+    return [(label, t) for label, t in rows if t > 0.0]
+
+
+def profile_split(stats: dict) -> list[tuple[int, str, float]]:
+    """``(indent, label, seconds)`` rows of the loop's time by block of the diagram."""
+    loop = _cumulative(stats, _RUN)
+    out: list[tuple[int, str, float]] = [(0, "loop (sims.runner.run)", loop)]
+    for label, key in (("leader (Fig. 3)", _LEADER), ("followers (Fig. 5)", _FOLLOWER)):
+        total = _edge_time(stats, [key], _RUN)
+        out.append((1, label, total))
+        parts = _rows(stats, key, _STRATEGY_BLOCKS)
+        out += [(2, part, t) for part, t in parts]
+        out.append((2, "rest of step (own time, outputs)", total - sum(t for _, t in parts)))
+    loop_parts = _rows(stats, _RUN, _LOOP_BLOCKS)
+    out += [(1, label, t) for label, t in loop_parts]
+    blocks = sum(t for indent, _, t in out if indent == 1)
+    own = _own_time(stats, _RUN)
+    out.append((1, "logging (runner's own time: loop, log arrays)", own))
+    out.append((1, "rest", loop - blocks - own))
+    return out
+
+
+def short_path(name: str) -> str:
+    try:
+        return str(Path(name).resolve().relative_to(_REPO))
+    except ValueError:
+        return name.replace(str(Path(sys.prefix)), "<venv>")
+
+
+def run_profile(scenario: Scenario, top: int) -> None:
+    vehicles = build(scenario)
+    profiler = cProfile.Profile()
+    with quiet_c_stdout():
+        t0 = time.perf_counter()
+        profiler.enable()
+        run(vehicles)
+        profiler.disable()
+        wall = time.perf_counter() - t0
+    stats = pstats.Stats(profiler)
+    raw = stats.stats  # type: ignore[attr-defined]
+    print(f"\nprofiled loop: {wall:.2f} s wall under cProfile (see the module docstring)\n")
+    for order, title in (("cumulative", "cumulative"), ("tottime", "own (self)")):
+        buffer = io.StringIO()
+        pstats.Stats(profiler, stream=buffer).sort_stats(order).print_stats(top)
+        lines = buffer.getvalue().splitlines()
+        start = next(i for i, line in enumerate(lines) if line.lstrip().startswith("ncalls"))
+        print(f"top {top} functions by {title} time:")
+        for line in lines[start:]:
+            if line.strip():
+                head, _, where = line.rpartition(" ")
+                path, colon, rest = where.partition(":")
+                print(f"{head} {short_path(path) + colon + rest if colon else where}")
+        print()
+    loop = _cumulative(raw, _RUN)
+    print("the loop by block of the diagram (cumulative time, share of the loop):")
+    for indent, label, seconds in profile_split(raw):
+        share = 100.0 * seconds / loop if loop else float("nan")
+        print(f"{'  ' * indent}{label:<{52 - 2 * indent}} {seconds:7.3f} s {share:6.1f} %")
+
+
+# --------------------------------------------------------------------------- main
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scenario", default="comprehensive", help="name or TOML path")
+    parser.add_argument("--repeat", type=int, default=3, help="timed runs per configuration")
+    parser.add_argument("--no-osqp", action="store_true", help="only the analytic backend")
+    parser.add_argument("--profile", action="store_true", help="profile one analytic loop")
+    parser.add_argument(
+        "--profile-config", choices=tuple(CONFIGS), default="analytic", help="what to profile"
+    )
+    parser.add_argument("--top", type=int, default=25, help="functions listed per profile")
+    args = parser.parse_args(argv)
+    if args.repeat < 1:
+        parser.error(f"--repeat must be >= 1, got {args.repeat}")
+
+    base = load_scenario(args.scenario)
+    names = [n for n in CONFIGS if not (args.no_osqp and n != "analytic")]
+    missing = [n for n in names if CONFIGS[n].get("solver", "analytic") not in solvers.available()]
+    for name in missing:
+        print(f"skipping {name!r}: backend not installed")
+    names = [n for n in names if n not in missing]
+    print(
+        f"scenario {base.name!r}, {args.repeat} run(s) per configuration, "
+        f"OPENBLAS_NUM_THREADS={os.environ.get('OPENBLAS_NUM_THREADS')}, "
+        f"{os.cpu_count()} CPUs\n"
+    )
+    results: dict[str, list[Timing]] = {}
+    with tempfile.TemporaryDirectory(prefix="bench_sim_") as tmp:
+        for name in names:
+            scenario = configured(base, CONFIGS[name])
+            results[name] = [time_once(scenario, Path(tmp) / name) for _ in range(args.repeat)]
+    report_timings(results)
+    if args.profile:
+        run_profile(configured(base, CONFIGS[args.profile_config]), args.top)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
