@@ -2,6 +2,8 @@
 
 formctl simulate [--scenario NAME|FILE] [--solver NAME] [--horizon N]
                  [--formation-mode paper|improved] [--out DIR] [--no-figures]
+formctl compare [--scenario NAME|FILE] [--solvers a,b,c] [--out DIR]
+                [--margin DEG] [--soft] [--quiet]
 formctl scenarios          # list the shipped scenarios
 formctl solvers            # list the installed QP backends
 formctl check              # recompute the paper's reproducible numbers
@@ -133,6 +135,57 @@ def _simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def compare_summary_lines(report: Any) -> list[str]:
+    """The one-screen summary printed at the end of ``formctl compare``."""
+    lines = [
+        f"scenario {report.scenario.name}  tilt limit {report.tilt_limit_deg:g} deg "
+        f"(MPC bound {report.tilt_limit_deg - report.margin_deg:g} deg"
+        f"{', soft' if report.soft else ''})",
+        "",
+        f"{'backend':<22}{'exit':<15}{'max tilt':>9}{'form. max':>10}{'median':>10}"
+        f"{'p90':>10}{'max':>10}{'max |du|':>10}",
+        f"{'':<22}{'':<15}{'[deg]':>9}{'[m]':>10}{'[us]':>10}{'[us]':>10}{'[us]':>10}"
+        f"{'[m/s^4]':>10}",
+    ]
+    for r in report.runs:
+        n = r.numbers
+        lines.append(
+            f"{r.backend:<22}{n['exit_status']:<15}{_fmt(n['max_tilt_deg']):>9}"
+            f"{_fmt(n['formation_max_m']):>10}{_fmt(n['median_us'], 1):>10}"
+            f"{_fmt(n['p90_us'], 1):>10}{_fmt(n['max_us'], 1):>10}"
+            f"{r.difference.max_abs:>10.3g}"
+        )
+    for s in report.skipped:
+        lines.append(f"{s.backend:<22}skipped: {s.reason}")
+    lines += ["", report.outcome, "", f"report: {report.files['report_html']}"]
+    lines.append(f"        {report.files['report_md']} (runs in {report.out_dir / 'runs'}/)")
+    return lines
+
+
+def _compare(args: argparse.Namespace) -> int:
+    from .compare import DEFAULT_BACKENDS, compare
+
+    backends = DEFAULT_BACKENDS
+    if args.solvers is not None:
+        backends = tuple(b.strip() for b in args.solvers.split(",") if b.strip())
+    out = Path(args.out) if args.out else Path("runs") / f"compare-{Path(args.scenario).stem}"
+
+    def progress(line: str) -> None:
+        print(line, file=sys.stderr, flush=True)
+
+    margin = {} if args.margin is None else {"margin_deg": args.margin}
+    report = compare(
+        args.scenario,
+        list(backends),
+        out_dir=out,
+        soft=args.soft,
+        progress=None if args.quiet else progress,
+        **margin,
+    )
+    print("\n".join(compare_summary_lines(report)))
+    return 0 if all(r.completed for r in report.runs) else 1
+
+
 def _scenarios(_: argparse.Namespace) -> int:
     from .scenario import available_scenarios, load_scenario
 
@@ -164,6 +217,27 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     sim.add_argument("--quiet", action="store_true", help="no progress bar")
     sim.set_defaults(func=_simulate)
+    comp = sub.add_parser(
+        "compare", help="fly one scenario once per QP backend and write a comparison report"
+    )
+    comp.add_argument(
+        "--scenario", default="aggressive", help="shipped scenario name or TOML file path"
+    )
+    comp.add_argument(
+        "--solvers",
+        help="comma-separated backends (default: analytic,osqp,daqp,qpsolvers:quadprog,"
+        "casadi:qpoases; see `formctl solvers`)",
+    )
+    comp.add_argument("--out", help="report folder (default: runs/compare-<scenario>)")
+    comp.add_argument(
+        "--margin",
+        type=float,
+        default=None,
+        help="tilt margin [deg] taken off the 25 deg limit in the MPC (default 1.0)",
+    )
+    comp.add_argument("--soft", action="store_true", help="slack-penalised tilt constraint")
+    comp.add_argument("--quiet", action="store_true", help="no progress lines")
+    comp.set_defaults(func=_compare)
     scen = sub.add_parser("scenarios", help="list the shipped scenarios")
     scen.set_defaults(func=_scenarios)
     solv = sub.add_parser("solvers", help="list the installed QP backends")

@@ -71,6 +71,15 @@ class SimulationLog:
     solver_stats : per-solve record
     scenario : scenario name; ``meta`` free-form run metadata (seed, horizon, mode, ...)
     wall_time_s : wall-clock duration of the run [s]
+    moments : (K, V, 2) or None
+        First control ``[M~theta, M~phi]`` (normalised moments of eq. (43))
+        each horizontal MPC returned; recorded with ``record_analytic``
+    analytic_moments : (K, V, 2) or None
+        The unconstrained closed form of eq. (29) at the same state and
+        reference (what the paper's analytic MPC would have applied there)
+    active_constraints : (K, V) int or None
+        Constraint rows and bounds active at each QP solution (0 without a
+        QP backend)
     """
 
     t: np.ndarray
@@ -89,6 +98,9 @@ class SimulationLog:
     control_period: float
     wall_time_s: float = float("nan")
     meta: dict[str, Any] = field(default_factory=dict)
+    moments: np.ndarray | None = None
+    analytic_moments: np.ndarray | None = None
+    active_constraints: np.ndarray | None = None
 
     @property
     def n_followers(self) -> int:

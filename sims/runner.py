@@ -90,8 +90,18 @@ def _strategy_settings(scenario: Scenario, which: str) -> StrategySettings:
     )
 
 
-def build(scenario: Scenario, params: QuadrotorParams | None = None) -> Vehicles:
-    """Build every block of ``scenario`` (the MPCs' QPs are set up here, once)."""
+def build(
+    scenario: Scenario,
+    params: QuadrotorParams | None = None,
+    *,
+    record_analytic: bool = False,
+) -> Vehicles:
+    """Build every block of ``scenario`` (the MPCs' QPs are set up here, once).
+
+    With ``record_analytic`` every strategy also returns the closed-form first
+    control of eq. (29) at its own state and reference, and :func:`run` logs
+    it beside the applied one (``SimulationLog.analytic_moments``).
+    """
     if scenario.controller.solver not in solvers.available():
         raise solvers.BackendNotAvailableError(
             f"scenario {scenario.name!r} asks for solver {scenario.controller.solver!r}, "
@@ -123,6 +133,7 @@ def build(scenario: Scenario, params: QuadrotorParams | None = None) -> Vehicles
         default_climb_rate=lead.default_climb_rate,
         formation_mode=c.formation_mode,
         initial_heading=lead.psi,
+        record_analytic=record_analytic,
     )
     fsettings = _strategy_settings(scenario, "followers")
     followers = [
@@ -133,6 +144,7 @@ def build(scenario: Scenario, params: QuadrotorParams | None = None) -> Vehicles
             fsettings,
             gains=scenario.consensus_gains(),
             fdm_boundary=c.fdm_boundary,
+            record_analytic=record_analytic,
         )
         for i in range(scenario.n_followers)
     ]
@@ -154,11 +166,12 @@ def simulate(
     formation_mode: str | None = None,
     progress: Callable[[int, int], None] | None = None,
     params: QuadrotorParams | None = None,
+    record_analytic: bool = False,
 ) -> SimulationResult:
     """Run a scenario (name, path or :class:`Scenario`) and compute its metrics.
 
     ``solver``, ``horizon`` and ``formation_mode`` override the scenario's
-    ``[controller]`` keys.
+    ``[controller]`` keys; ``record_analytic`` see :func:`build`.
     """
     from .metrics import compute_metrics
 
@@ -171,7 +184,7 @@ def simulate(
     }
     if overrides:
         scenario = scenario.with_overrides(controller=overrides)
-    vehicles = build(scenario, params)
+    vehicles = build(scenario, params, record_analytic=record_analytic)
     log = run(vehicles, progress=progress)
     metrics = compute_metrics(log, initial_heading=scenario.leader.psi)
     return SimulationResult(log, metrics)
@@ -191,6 +204,8 @@ def run(
     controls = np.empty((k_max, V, 4))
     desired = np.full((k_max, n_f, 3), np.nan)
     active = np.zeros(k_max, dtype=int)
+    recording = leader.record_analytic and all(f.record_analytic for f in followers)
+    shadow = _Shadow(k_max, V) if recording else None
     stats = SolverStats(sc.controller.solver)
     x = sc.initial_states()
     u = np.empty((V, 4))
@@ -207,6 +222,8 @@ def run(
             lo = leader.step(x[0])
             u[0] = lo.controls
             _record(stats, lo.horizontal, lo.solve_time)
+            if shadow is not None:
+                shadow.record(k, 0, lo.horizontal, lo.analytic)
             net.send_trajectories(k, lo.formation, lo.altitude)
             active[k] = lo.active_waypoint
             for i, follower in enumerate(followers):
@@ -216,6 +233,8 @@ def run(
                 )
                 u[i + 1] = fo.controls
                 _record(stats, fo.horizontal, fo.solve_time)
+                if shadow is not None:
+                    shadow.record(k, i + 1, fo.horizontal, fo.analytic)
                 desired[k, i, :2] = lo.formation[i, 0]
                 desired[k, i, 2] = lo.altitude[0]
             controls[k] = u
@@ -273,7 +292,30 @@ def run(
             "velocity": sc.controller.velocity,
             "tilt_compensation": sc.controller.tilt_compensation,
         },
+        **({} if shadow is None else shadow.fields(k)),
     )
+
+
+class _Shadow:
+    """Per step and vehicle: the MPC's first control, the closed form's, active rows."""
+
+    def __init__(self, k_max: int, n_vehicles: int) -> None:
+        self.moments = np.full((k_max, n_vehicles, 2), np.nan)
+        self.analytic = np.full((k_max, n_vehicles, 2), np.nan)
+        self.active = np.zeros((k_max, n_vehicles), dtype=int)
+
+    def record(self, k: int, v: int, plan: Any, analytic: np.ndarray) -> None:
+        self.moments[k, v] = plan.first
+        self.analytic[k, v] = analytic
+        if plan.solution is not None:
+            self.active[k, v] = plan.solution.active_constraints
+
+    def fields(self, k: int) -> dict[str, np.ndarray]:
+        return {
+            "moments": self.moments[:k].copy(),
+            "analytic_moments": self.analytic[:k].copy(),
+            "active_constraints": self.active[:k].copy(),
+        }
 
 
 def _record(stats: SolverStats, plan: Any, solve_time: float) -> None:
