@@ -1,29 +1,53 @@
 """Per-solve time of every installed QP backend in a 100-step closed loop (run by hand).
 
     python benchmarks/bench_solvers.py [--steps 100] [--formulation condensed|sparse]
+    python benchmarks/bench_solvers.py --scaling [--horizons 10 20 40 80]
 
 The follower's horizontal MPC of eq. (48) at horizon 20 (40 decision
 variables), from rest toward a point 50 m away, in closed loop on its own
 ZOH model, once unconstrained and once with the tilt box of
 ``formctl.constraints.tilt_limit()`` active.  Every backend warm-starts from
 its previous solution shifted one step.  Reported per backend: median / p90 /
-max of the wrapper's solve time (``QPSolution.solve_time``), the largest
-deviation of the first control from an exact active-set solution (DAQP on
-the same QP), and the status counts.  Next to them: raw OSQP (the same QP,
-settings and warm start, no wrapper) and a plain NumPy matrix-vector product
-of the gain's size.
+max of ``backend.solve`` (``QPSolution.solve_time``: validation, solver,
+residual and active-set check), the median of the whole
+``CondensedMPC.solve`` (plus the transcription's data, the controller's own
+verification and the plan), the largest deviation of the first control from
+an exact active-set solution (quadprog's Goldfarb-Idnani method on the same
+QP, independent of DAQP), relative to ``max(1, |u0|)``, and the status counts.
+
+Next to them:
+
+- raw OSQP: the same QP, settings and warm start (primal: the shifted
+  solution, dual: the previous one), set up with the first step's data as the
+  backend does, driven through OSQP's public API with no wrapper.  Wrapper
+  and raw solver are run interleaved on the same data, step by step, and the
+  loop is repeated; the overhead is the median per-step difference over the
+  median raw time (each the smallest of the repeats, the least disturbed by
+  other load);
+- plain NumPy matrix-vector products ``M @ v`` of the sizes the analytic paths
+  compute, timed the same way, interleaved with them: the MPC's gain
+  ``(m N) x (n + q N)`` (the paper's closed form inside ``CondensedMPC``) and
+  ``-H^-1``, ``(m N) x (m N)`` (``AnalyticBackend.solve``).
 
 Targets (issue 3): the wrapper adds at most 30% over raw OSQP; the analytic
 backend is within 3x of the plain product; the fastest exact constrained
 backend (first control within 1e-6 of the exact one) takes at most 100 us
 median per solve.
+
+``--scaling`` prints, with the tilt box active, the median ``backend.solve``
+time of OSQP on the condensed and the sparse formulation (and DAQP on the
+condensed one) for several horizons, to show where sparse starts to win.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import os
+import sys
 import time
 from collections import Counter
+from collections.abc import Iterator
 
 import numpy as np
 import scipy.sparse as sp
@@ -32,136 +56,286 @@ import solvers
 from formctl import CondensedMPC, discretize, paper
 from formctl.constraints import tilt_limit
 from formctl.models import horizontal
+from solvers import QP
+from solvers.analytic_ import AnalyticBackend
 
 HORIZON = 20
 TARGET = np.array([50.0, 0, 0, 0, 0, 0, 0, 0])
+EXACT = "qpsolvers:quadprog"
+#: Repeats of the interleaved wrapper-vs-raw OSQP loop.
+OSQP_REPEATS = 5
+
+
+@contextlib.contextmanager
+def quiet_c_stdout() -> Iterator[None]:
+    """Send file descriptor 1 to the null device (OSQP 1.x prints "Polishing not
+    needed" from C on every solve without an active set, verbosity off or not)."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    null = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(null, 1)
+    try:
+        yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+        os.close(null)
+
+
+def model():
+    sysd = discretize(horizontal(), paper.SAMPLE_TIME)
+    Q, R = paper.follower_horizontal_weights()
+    return sysd, Q, R
+
+
+def reference(horizon: int) -> np.ndarray:
+    return np.tile(TARGET, (horizon + 1, 1))
 
 
 def closed_loop(mpc: CondensedMPC, steps: int, exact: CondensedMPC | None):
-    """Run the loop; return solve times [s], first-control errors, status counts."""
+    """Run the loop; backend.solve times, whole-solve times [s], du0 error, statuses."""
     x = np.zeros(8)
-    ref = np.tile(TARGET, (HORIZON + 1, 1))
-    times, errors, statuses = [], [], Counter()
+    ref = reference(mpc.horizon)
+    solve_t, whole_t, errors, statuses = [], [], [], Counter()
     for _ in range(steps):
         t0 = time.perf_counter()
         plan = mpc.solve(x, ref)
-        elapsed = time.perf_counter() - t0
+        whole_t.append(time.perf_counter() - t0)
         sol = plan.solution
-        times.append(sol.solve_time if sol is not None else elapsed)
+        solve_t.append(sol.solve_time if sol is not None else whole_t[-1])
         statuses[plan.status.value if plan.fallback is None else f"fallback:{plan.fallback}"] += 1
         if exact is not None:
             u_exact = exact.solve(x, ref).first
-            errors.append(float(np.abs(plan.first - u_exact).max()))
+            scale = max(1.0, float(np.linalg.norm(u_exact)))
+            errors.append(float(np.linalg.norm(plan.first - u_exact)) / scale)
         x = mpc.A @ x + mpc.B @ plan.first
-    return np.array(times), (max(errors) if errors else float("nan")), statuses
+    return np.array(solve_t), np.array(whole_t), (max(errors) if errors else np.nan), statuses
 
 
-def raw_osqp(mpc: CondensedMPC, steps: int, settings: dict) -> np.ndarray:
-    """The same QP solved by OSQP directly: the wrapper's reference cost."""
+def osqp_overhead(make_mpc, steps: int) -> tuple[float, float, float]:
+    """Wrapper vs raw OSQP, interleaved on the same data [s].
+
+    Returns the medians of ``backend.solve`` and of the raw solve, and the
+    median of their per-step difference (the same QP with the same number of
+    iterations each step: pairing removes the spread of the iteration counts
+    over the loop), each the smallest over the repeats.
+    """
     import osqp
 
-    tx = mpc.transcription
-    qp = tx.qp
-    blocks = [sp.csc_matrix(qp.A)]
-    if qp.has_box:
-        blocks.append(sp.identity(qp.n, format="csc"))
-    A = sp.vstack(blocks, format="csc")
+    best_w, best_r, best_d = np.inf, np.inf, np.inf
+    for _ in range(OSQP_REPEATS):
+        mpc = make_mpc()
+        backend, tx = mpc.backend, mpc.transcription
+        qp = tx.qp
+        settings = {k: v for k, v in backend.settings.items() if v is not None}
+        blocks = [sp.csc_matrix(qp.A)] + ([sp.identity(qp.n, format="csc")] if qp.has_box else [])
+        A = sp.vstack(blocks, format="csc")
+        P = sp.triu(sp.csc_matrix(qp.H), format="csc")
+        has_rows = A.shape[0] > 0
+        raw, z_raw, y_raw, z_w = None, None, None, None
+        x, ref, u_prev = np.zeros(8), reference(mpc.horizon), np.zeros(2)
+        t_w, t_r = [], []
+        for _ in range(steps):
+            q, l, u = tx.data(x, ref, u_prev)
+            lo, hi = (
+                (np.concatenate([l, qp.lb]), np.concatenate([u, qp.ub])) if qp.has_box else (l, u)
+            )
+            t0 = time.perf_counter()
+            if raw is None:
+                raw = osqp.OSQP()
+                raw.setup(P, q, A, lo, hi, **settings)
+            elif has_rows:
+                raw.update(q=q, l=lo, u=hi)
+            else:
+                raw.update(q=q)
+            if z_raw is not None:
+                raw.warm_start(x=tx.shifted(z_raw), y=y_raw)
+            res = raw.solve(raise_error=False)
+            t_r.append(time.perf_counter() - t0)
+            z_raw, y_raw = res.x, res.y
+            sol = backend.solve(q, l, u, warm_start=None if z_w is None else tx.shifted(z_w))
+            t_w.append(sol.solve_time)
+            if sol.iterations != res.info.iter:
+                raise RuntimeError("wrapper and raw OSQP diverged: not the same solve")
+            z_w = sol.z
+            u_prev = z_w[:2]
+            x = mpc.A @ x + mpc.B @ u_prev
+        best_w, best_r = min(best_w, np.median(t_w)), min(best_r, np.median(t_r))
+        best_d = min(best_d, np.median(np.subtract(t_w, t_r)))
+    return best_w, best_r, best_d
 
-    def bounds(l, u):
-        return (np.concatenate([l, qp.lb]), np.concatenate([u, qp.ub])) if qp.has_box else (l, u)
 
-    solver = osqp.OSQP()
-    l0, u0 = bounds(qp.l, qp.u)
-    solver.setup(sp.triu(sp.csc_matrix(qp.H), format="csc"), qp.q, A, l0, u0, **settings)
-    x = np.zeros(8)
-    ref = np.tile(TARGET, (HORIZON + 1, 1))
-    times, warm = [], None
-    for _ in range(steps):
-        q, l, u = tx.data(x, ref, np.zeros(2))
-        lo, hi = bounds(l, u)
-        t0 = time.perf_counter()
-        solver.update(q=q, l=lo, u=hi)
-        if warm is not None:
-            solver.warm_start(x=warm)
-        res = solver.solve()
-        times.append(time.perf_counter() - t0)
-        warm = tx.shifted(res.x)
-        x = mpc.A @ x + mpc.B @ res.x[:2]
-    return np.array(times)
+def analytic_against_products(mpc: CondensedMPC, steps: int) -> dict[str, float]:
+    """Median times [s] of the analytic paths and of plain products of their sizes.
 
-
-def plain_product(mpc: CondensedMPC, repeats: int = 20000) -> float:
-    G = np.array(mpc._G)
-    v = np.random.default_rng(0).standard_normal(G.shape[1])
-    t0 = time.perf_counter()
-    for _ in range(repeats):
-        G @ v
-    return (time.perf_counter() - t0) / repeats
+    Interleaved step by step on the closed loop's data and repeated, the
+    smallest median of the repeats kept (as for OSQP): ``closed_form`` is the
+    whole ``CondensedMPC.solve`` (the paper's Eq. (29) gain path), ``gain`` a
+    product ``G @ v`` of its size; ``backend`` is ``AnalyticBackend.solve(q)``
+    on the condensed Hessian, ``inverse`` a product of its ``-H^-1``.
+    """
+    rng = np.random.default_rng(0)
+    G = rng.standard_normal(mpc._G.shape)
+    Hinv = rng.standard_normal(mpc.H.shape)
+    backend = AnalyticBackend(QP(mpc.H))
+    best = dict.fromkeys(("closed_form", "gain", "backend", "inverse"), np.inf)
+    for _ in range(OSQP_REPEATS):
+        times = {key: [] for key in best}
+        x, ref = np.zeros(8), reference(mpc.horizon)
+        for _ in range(steps):
+            xr = np.concatenate([x, ref.ravel()])[: G.shape[1]]
+            t0 = time.perf_counter()
+            plan = mpc.solve(x, ref)
+            t1 = time.perf_counter()
+            G @ xr
+            t2 = time.perf_counter()
+            q = mpc.gradient(x, ref)
+            t3 = time.perf_counter()
+            backend.solve(q=q)
+            t4 = time.perf_counter()
+            Hinv @ q
+            t5 = time.perf_counter()
+            for key, dt in zip(best, (t1 - t0, t2 - t1, t4 - t3, t5 - t4), strict=True):
+                times[key].append(dt)
+            x = mpc.A @ x + mpc.B @ plan.first
+        for key in best:
+            best[key] = min(best[key], float(np.median(times[key])))
+    return best
 
 
 def us(t: float) -> str:
     return f"{t * 1e6:9.1f}"
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=100)
-    parser.add_argument("--formulation", default="condensed", choices=("condensed", "sparse"))
-    args = parser.parse_args()
-    sysd = discretize(horizontal(), paper.SAMPLE_TIME)
-    Q, R = paper.follower_horizontal_weights()
-    base = CondensedMPC(sysd, Q, R, HORIZON)
-    product = plain_product(base)
+def benchmark(steps: int, formulation: str) -> None:
+    sysd, Q, R = model()
     print(
         f"follower horizontal MPC, horizon {HORIZON} ({2 * HORIZON} variables), "
-        f"{args.steps}-step closed loop, formulation {args.formulation}"
+        f"{steps}-step closed loop, formulation {formulation}; exact reference: {EXACT}\n"
     )
-    print(f"plain numpy product {base._G.shape[0]}x{base._G.shape[1]}: {product * 1e6:.2f} us\n")
     for label, constraints in (("unconstrained", None), ("tilt box active", [tilt_limit()])):
-        exact = CondensedMPC(sysd, Q, R, HORIZON, solver="daqp", constraints=constraints)
-        print(f"== {label} ==")
-        print(
+        exact = CondensedMPC(sysd, Q, R, HORIZON, solver=EXACT, constraints=constraints)
+        lines = [
+            f"== {label} ==",
             f"{'backend':<22}{'median us':>10}{'p90 us':>10}{'max us':>10}"
-            f"{'max|du0|':>11}  statuses"
-        )
+            f"{'mpc.solve':>10}{'max du0':>10}  statuses",
+        ]
         for name in solvers.available():
             if name == "analytic" and constraints is not None:
-                print(f"{name:<22}  (cannot honour constraints)")
+                lines.append(f"{name:<22}  (cannot honour constraints)")
+                continue
+            if name == "analytic" and formulation == "sparse":
+                lines.append(f"{name:<22}  (closed form: condensed only)")
                 continue
             # IPOPT takes milliseconds per solve: a shorter loop is enough.
-            steps = min(args.steps, 20) if name == "casadi:opti" else args.steps
-            try:
-                mpc = CondensedMPC(
+            n_steps = min(steps, 20) if name == "casadi:opti" else steps
+
+            def make(name=name, constraints=constraints):
+                return CondensedMPC(
                     sysd,
                     Q,
                     R,
                     HORIZON,
                     solver=name,
                     constraints=constraints,
-                    formulation=args.formulation,
+                    formulation=formulation,
                     fallback="analytic",
                 )
+
+            try:
+                mpc = make()
             except (ValueError, solvers.BackendNotAvailableError) as exc:
-                print(f"{name:<22}  skipped: {exc}")
+                lines.append(f"{name:<22}  skipped: {exc}")
                 continue
-            t, err, st = closed_loop(mpc, steps, exact)
-            print(
+            with quiet_c_stdout():
+                t, whole, err, st = closed_loop(mpc, n_steps, exact)
+            lines.append(
                 f"{name:<22}{us(np.median(t))}{us(np.percentile(t, 90))}{us(t.max())}"
-                f"{err:11.2e}  {dict(st)}"
+                f"{us(np.median(whole)):>10}{err:10.1e}  {dict(st)}"
             )
             if name == "analytic":
-                ratio = np.median(t) / product
-                print(f"{'':<22}analytic / plain product = {ratio:.2f} (target <= 3)")
-            if name == "osqp":
-                settings = {k: v for k, v in mpc.backend.settings.items() if v is not None}
-                raw = raw_osqp(mpc, steps, settings)
-                over = np.median(t) / np.median(raw) - 1
-                print(
-                    f"{'raw OSQP (no wrapper)':<22}{us(np.median(raw))}"
-                    f"{us(np.percentile(raw, 90))}{us(raw.max())}   wrapper overhead "
-                    f"{over * 100:+.0f}% (target <= +30%)"
+                with quiet_c_stdout():
+                    t_a = analytic_against_products(mpc, n_steps)
+                lines.append(
+                    f"{'  interleaved:':<22}CondensedMPC.solve {t_a['closed_form'] * 1e6:.2f} us "
+                    f"= {t_a['closed_form'] / t_a['gain']:.2f}x the product G @ v of its gain "
+                    f"{mpc._G.shape[0]}x{mpc._G.shape[1]} ({t_a['gain'] * 1e6:.2f} us; "
+                    "target <= 3)"
                 )
-        print()
+                lines.append(
+                    f"{'':<22}AnalyticBackend.solve {t_a['backend'] * 1e6:.2f} us = "
+                    f"{t_a['backend'] / t_a['inverse']:.1f}x its -H^-1 product "
+                    f"{mpc.H.shape[0]}x{mpc.H.shape[0]} ({t_a['inverse'] * 1e6:.2f} us): "
+                    "validation, objective, QPSolution"
+                )
+            if name == "osqp":
+                with quiet_c_stdout():
+                    wrapped, raw, extra = osqp_overhead(make, n_steps)
+                lines.append(
+                    f"{'  interleaved: wrapper':<22}{us(wrapped)}   raw OSQP "
+                    f"{us(raw).strip()} us (ratio {(wrapped / raw - 1) * 100:+.0f}%); paired per "
+                    f"step the wrapper adds {extra * 1e6:.1f} us = {extra / raw * 100:+.0f}% of "
+                    "raw (target <= +30%)"
+                )
+        print("\n".join(lines) + "\n", flush=True)
+
+
+def scaling(horizons: list[int], steps: int) -> None:
+    """OSQP condensed vs sparse (and DAQP condensed) against the horizon, tilt box active."""
+    sysd, Q, R = model()
+    print(
+        f"tilt box active, {steps}-step closed loop; setup = construction + first solve; "
+        "medians over the loop"
+    )
+    print(
+        f"{'horizon':>7}{'variables':>10}  {'backend':<16}{'setup ms':>10}"
+        f"{'solve us':>10}{'mpc.solve us':>14}{'iterations':>12}"
+    )
+    cases = (("osqp", "condensed"), ("osqp", "sparse"), ("daqp", "condensed"))
+    for N in horizons:
+        for name, formulation in cases:
+            x, ref, times, whole, iters = np.zeros(8), reference(N), [], [], []
+            with quiet_c_stdout():
+                t0 = time.perf_counter()
+                mpc = CondensedMPC(
+                    sysd,
+                    Q,
+                    R,
+                    N,
+                    solver=name,
+                    constraints=[tilt_limit()],
+                    formulation=formulation,
+                    fallback="analytic",
+                )
+                for k in range(steps):
+                    t1 = time.perf_counter()
+                    plan = mpc.solve(x, ref)
+                    whole.append(time.perf_counter() - t1)
+                    if k == 0:
+                        setup = time.perf_counter() - t0
+                    times.append(plan.solution.solve_time)
+                    iters.append(plan.solution.iterations)
+                    x = mpc.A @ x + mpc.B @ plan.first
+            nz = mpc.qp.n
+            print(
+                f"{N:>7}{nz:>10}  {name + ' ' + formulation[:4]:<16}{setup * 1e3:>10.1f}"
+                f"{np.median(times) * 1e6:>10.0f}{np.median(whole) * 1e6:>14.0f}"
+                f"{np.median(iters):>12.0f}",
+                flush=True,
+            )
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=100)
+    parser.add_argument("--formulation", default="condensed", choices=("condensed", "sparse"))
+    parser.add_argument("--scaling", action="store_true", help="time vs horizon table")
+    parser.add_argument("--horizons", type=int, nargs="+", default=[10, 20, 40, 80])
+    args = parser.parse_args()
+    if args.scaling:
+        scaling(args.horizons, args.steps)
+    else:
+        benchmark(args.steps, args.formulation)
 
 
 if __name__ == "__main__":

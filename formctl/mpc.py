@@ -79,8 +79,16 @@ class CondensedMPC(LinearPlanner):
         :func:`~formctl.constraints.tilt_limit`).
     formulation : {"condensed", "sparse"}, default "condensed"
         QP transcription (:mod:`formctl.transcription`): condensed (variables
-        ``u~``, dense) or sparse (states kept, dynamics as equality rows; for
-        OSQP with long horizons).
+        ``u~``, dense) or sparse (states kept, dynamics as equality rows).
+        Measured on the paper's follower with the tilt box active
+        (``benchmarks/bench_solvers.py --scaling``, horizons 10-320), the
+        condensed QP is faster for OSQP at every horizon: from N = 80 on an
+        OSQP iteration on the sparse QP is cheaper (2x at 80, 6x at 320), but
+        OSQP needs 5-20x more of them there.  Choose sparse when the dense
+        condensed matrices become too large to form or factor (memory grows
+        as N^2, the setup as N^3) or for a backend that exploits the band
+        structure; an active-set method on the condensed QP (``"daqp"``) is
+        the fastest exact choice at every horizon measured.
     solver_settings : dict, optional
         Passed to the backend (e.g. ``{"eps_abs": 1e-7}`` for OSQP,
         ``{"on_constraints": "clip"}`` for the analytic backend).
@@ -92,10 +100,11 @@ class CondensedMPC(LinearPlanner):
         ``"analytic"``.  The plan records the status and the fallback used.
     accept_inaccurate : bool, default False
         Accept ``OPTIMAL_INACCURATE`` solutions (still verified).
-    verify_tol : float, default 1e-6
-        An accepted solution must satisfy every hard constraint to this
-        tolerance (relative to ``max(1, |bound|)``); otherwise it is treated as
-        a failure.
+    verify_tol : float, default 1e-5
+        An accepted solution must satisfy every hard constraint row and bound
+        of the QP to this tolerance, relative to that bound:
+        ``violation_i <= verify_tol * max(1, |bound_i|)``; otherwise it is
+        treated as a failure.
 
     Attributes
     ----------
@@ -146,7 +155,7 @@ class CondensedMPC(LinearPlanner):
         solver_settings: dict[str, Any] | None = None,
         fallback: str = "raise",
         accept_inaccurate: bool = False,
-        verify_tol: float = 1e-6,
+        verify_tol: float = 1e-5,
     ) -> None:
         super().__init__(sysd, Q, R, horizon, C)
         if P is None:
@@ -249,8 +258,14 @@ class CondensedMPC(LinearPlanner):
         )
         cls = CondensedTranscription if formulation == "condensed" else SparseTranscription
         self.transcription = cls(model, self.constraints)
-        self.backend = solvers.make(solver, self.transcription.qp, **(settings or {}))
+        qp = self.transcription.qp
+        self.backend = solvers.make(solver, qp, **(settings or {}))
         self._u_prev = np.zeros(m)
+        # For _accepted: the rows through the QP's own matrix (CSR for the
+        # sparse formulation), and the box only where it is finite.
+        self._verify_A = qp.A_operator if qp.m else None
+        bounded = np.isfinite(qp.lb) | np.isfinite(qp.ub)
+        self._verify_box = (qp.lb, qp.ub) if bounded.any() else None
 
     @property
     def qp(self) -> QP | None:
@@ -292,7 +307,7 @@ class CondensedMPC(LinearPlanner):
         q, lo, hi = tx.data(x0, r, u_prev)
         sol = self.backend.solve(q, lo, hi, warm_start=self._warm)
         xr = np.concatenate([x0, r.ravel()])
-        if self._accepted(sol):
+        if self._accepted(sol, lo, hi):
             u = np.array(tx.controls(sol.z))
             self._warm = tx.shifted(sol.z)
             used = None
@@ -303,18 +318,25 @@ class CondensedMPC(LinearPlanner):
         self._u_prev = u[: self.n_inputs].copy()
         return Plan(self, xr, u, status=sol.status, solution=sol, fallback=used)
 
-    def _accepted(self, sol: QPSolution) -> bool:
+    def _accepted(self, sol: QPSolution, lo: np.ndarray, hi: np.ndarray) -> bool:
+        """Status accepted, and ``z`` satisfies every hard row and bound, each relative
+        to its own bound: ``violation_i <= verify_tol * max(1, |bound_i|)``.
+
+        Checked here on the data this controller produced (``lo``, ``hi``
+        from the transcription, the QP's box), not on what the backend
+        reports about itself.
+        """
         ok = sol.status is Status.OPTIMAL or (
             self.accept_inaccurate and sol.status is Status.OPTIMAL_INACCURATE
         )
         if not ok or sol.constraints_ignored:
             return ok
-        # Verified: finite (the base class guarantees it) and feasible.
-        b = self.backend
-        bounds = np.concatenate([b.l, b.u, b.lb, b.ub])
-        finite = np.abs(bounds[np.isfinite(bounds)])
-        scale = max(1.0, float(finite.max())) if finite.size else 1.0
-        return sol.primal_residual <= self.verify_tol * scale
+        z, tol = sol.z, self.verify_tol
+        if np.count_nonzero(np.isfinite(z)) != z.size:
+            return False
+        if self._verify_box is not None and not _within(z, *self._verify_box, tol):
+            return False
+        return self._verify_A is None or _within(self._verify_A.dot(z), lo, hi, tol)
 
     def _fall_back(self, xr: np.ndarray, sol: QPSolution) -> tuple[np.ndarray, str]:
         if self.fallback == "raise":
@@ -367,3 +389,21 @@ class CondensedMPC(LinearPlanner):
         Same arguments and errors as :meth:`xbar`; returns shape ``(m N,)``.
         """
         return self.F.T @ self.xbar(x0, reference)
+
+
+def _within(v: np.ndarray, lo: np.ndarray, hi: np.ndarray, tol: float) -> bool:
+    """``lo - v <= tol max(1, |lo|)`` and ``v - hi <= tol max(1, |hi|)`` elementwise.
+
+    The common case costs three vector operations: when no entry is off by
+    more than ``tol`` (the smallest tolerance any bound gets) all pass, and
+    only entries beyond it are judged against their own bound.  An entry can
+    violate one side only (``lo <= hi``); infinite bounds never fail.
+    """
+    below, above = lo - v, v - hi
+    worst = np.maximum(below, above)
+    over = worst > tol
+    if not np.count_nonzero(over):
+        return True
+    bad = np.flatnonzero(over)
+    bound = np.where(below[bad] >= above[bad], lo[bad], hi[bad])
+    return bool((worst[bad] <= tol * np.maximum(1.0, np.abs(bound))).all())

@@ -9,9 +9,12 @@ reference and the previous input: ``q``, ``l``, ``u``.
   prediction matrices of eq. (23), so ``H`` is the dense Hessian of eq. (27).
   Small and dense: best for active-set solvers and short horizons.
 - :class:`SparseTranscription`: variables ``[u~; x_1..x_N; s]`` with the
-  dynamics as equality rows.  Larger but sparse and banded: OSQP's cost
-  grows about linearly with the horizon instead of cubically, so it wins
-  for long horizons (see ``benchmarks/bench_solvers.py``).
+  dynamics as equality rows.  Larger but sparse and banded: its matrices
+  grow linearly with the horizon instead of quadratically.  Measured here
+  (``python benchmarks/bench_solvers.py --scaling``), OSQP per iteration is
+  2-6x cheaper on it from N = 80 but needs 5-20x more iterations, so the
+  condensed form is faster at every horizon up to 320; the sparse form is for
+  horizons whose dense condensed matrices are too big to build or factor.
 
 Rows are ordered: input-rate rows, then for each state constraint its rows
 for ``k = 1..N`` (hard: one set; soft: an upper and a lower set), then, in

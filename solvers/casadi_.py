@@ -36,6 +36,8 @@ import numpy as np
 import scipy.sparse as sp
 
 from .backend import Backend
+from .feasibility import check_feasibility
+from .kkt import kkt_problem
 from .problem import QP
 from .solution import Status
 from .validation import as_positive_int, as_positive_scalar
@@ -268,36 +270,17 @@ def _stress_probe(
 ) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray], np.ndarray]:
     """A 10-variable QP built from its KKT conditions, so its solution is known.
 
-    Random ``H`` (PD), ``A`` (10 rows) and ``z*``; three rows and two bounds
-    are made active with multipliers of magnitude 0.5-2 (with ``equality``,
-    the first active row is an equality ``l = u``), the others get slack
-    0.1-1, and ``q = -H z* - A'y - y_box``.  CasADi's qrqp cycles on the
-    inequality version (and on 19 of 30 such problems), its ipqp stalls on
-    the equality version (and on 52 of 80 random problems with an equality
-    row); every listed plugin solved all of those.
+    :func:`solvers.kkt.kkt_problem` with seed 0: three rows and two bounds
+    active (with ``equality``, the first active row is an equality), ``H``
+    with eigenvalues >= 0.1.  CasADi's qrqp cycles on the inequality version
+    (and on 19 of 30 such problems), its ipqp stalls on the equality version
+    (and on 52 of 80 random problems with an equality row); every listed
+    plugin solved all of those.
     """
-    rng = np.random.default_rng(0)
-    n = m = 10
-    M = rng.standard_normal((n, n))
-    H = M @ M.T / n + 0.1 * np.eye(n)
-    A = rng.standard_normal((m, n))
-    z = rng.uniform(-1.0, 1.0, n)
-    Az = A @ z
-    l, u = Az - rng.uniform(0.1, 1.0, m), Az + rng.uniform(0.1, 1.0, m)
-    y, y_box = np.zeros(m), np.zeros(n)
-    for k, i in enumerate(rng.choice(m, 3, replace=False)):
-        upper = rng.random() < 0.5
-        (u if upper else l)[i] = Az[i]
-        y[i] = rng.uniform(0.5, 2.0) * (1.0 if upper else -1.0)
-        if equality and k == 0:
-            l[i] = u[i] = Az[i]
-    lb, ub = z - rng.uniform(0.1, 1.0, n), z + rng.uniform(0.1, 1.0, n)
-    for j in rng.choice(n, 2, replace=False):
-        upper = rng.random() < 0.5
-        (ub if upper else lb)[j] = z[j]
-        y_box[j] = rng.uniform(0.5, 2.0) * (1.0 if upper else -1.0)
-    data = {"g": -H @ z - A.T @ y - y_box, "lba": l, "uba": u, "lbx": lb, "ubx": ub}
-    return H, A, data, z
+    known = kkt_problem(np.random.default_rng(0), 10, 10, 3, 2, equality=equality, shift=0.1)
+    qp = known.qp
+    data = {"g": qp.q, "lba": qp.l, "uba": qp.u, "lbx": qp.lb, "ubx": qp.ub}
+    return qp.H, qp.A, data, known.z
 
 
 @contextlib.contextmanager
@@ -426,39 +409,6 @@ def _probe(plugin: str) -> bool:
     return True
 
 
-def _phase1_feasible(
-    problem: QP, l: np.ndarray, u: np.ndarray, lb: np.ndarray, ub: np.ndarray
-) -> bool | None:
-    """Whether ``l <= A z <= u, lb <= z <= ub`` has a point, by a phase-1 LP.
-
-    A zero-objective LP solved by HiGHS (:func:`scipy.optimize.linprog`,
-    feasibility tolerance 1e-7), run only after a failed solve, to back an
-    infeasibility claim with evidence or to contradict one.  True: HiGHS
-    found a point; False: it proved there is none; None: it did not conclude.
-    """
-    from scipy.optimize import linprog
-
-    A = problem.A
-    eq = l == u
-    up, lo = np.isfinite(u) & ~eq, np.isfinite(l) & ~eq
-    A_ub = np.vstack([A[up], -A[lo]])
-    b_ub = np.concatenate([u[up], -l[lo]])
-    bounds = [
-        (lo_i if np.isfinite(lo_i) else None, hi_i if np.isfinite(hi_i) else None)
-        for lo_i, hi_i in zip(lb, ub, strict=True)
-    ]
-    res = linprog(
-        np.zeros(problem.n),
-        A_ub=A_ub if A_ub.shape[0] else None,
-        b_ub=b_ub if A_ub.shape[0] else None,
-        A_eq=A[eq] if eq.any() else None,
-        b_eq=u[eq] if eq.any() else None,
-        bounds=bounds,
-        method="highs",
-    )
-    return {0: True, 2: False}.get(res.status)
-
-
 class CasadiBackend(Backend):
     """CasADi backend ``casadi:<variant>``: a ``conic`` plugin, or ``"opti"``.
 
@@ -511,10 +461,17 @@ class CasadiBackend(Backend):
     -----
     ``iterations`` is -1 when the plugin does not report a count (osqp,
     proxqp, piqp, daqp, ipqp).  ``extras`` holds ``raw_status``,
-    ``unified_return_status``, ``z_raw`` (the solver's own ``x``, also on
-    failure), on success ``lam_x``/``lam_a`` (CasADi's sign convention:
-    positive at an active upper bound), and ``solver_output`` when CasADi
-    wrote text (banners, warnings) that ``print=False`` kept off the screen.
+    ``unified_return_status``, ``success`` (CasADi's verdict), ``z_raw`` (the
+    solver's own ``x``, also on failure), on success ``lam_x``/``lam_a``
+    (CasADi's sign convention: positive at an active upper bound), and
+    ``solver_output`` when CasADi wrote text (banners, warnings) that
+    ``print=False`` kept off the screen.
+
+    Statuses come from the plugin's ``return_status``.  A text that claims
+    a solution while CasADi's ``success`` is False is NUMERICAL_ERROR; an
+    inaccurate solution (OSQP's "solved inaccurate", for which CasADi's
+    ``success`` is always False) is OPTIMAL_INACCURATE with a ``reason``,
+    for the caller to verify or refuse.
 
     Examples
     --------
@@ -569,7 +526,7 @@ class CasadiBackend(Backend):
             return status
         if not self.settings["verify_infeasibility"]:
             return status
-        feasible = _phase1_feasible(self.problem, self.l, self.u, self.lb, self.ub)
+        feasible = check_feasibility(self.problem.A, self.l, self.u, self.lb, self.ub)
         extras["phase1_feasible"] = feasible
         if feasible is False:
             if status is not Status.PRIMAL_INFEASIBLE:
@@ -716,15 +673,30 @@ class CasadiConicBackend(CasadiBackend):
         stats = self._buffer.stats()
         raw = stats.get("return_status")
         status = self._spec.statuses.get(raw, Status.NUMERICAL_ERROR)
-        if status.found and not stats.get("success", False):
-            status = Status.NUMERICAL_ERROR
+        success = bool(stats.get("success", False))
         z = self._out["x"].copy()
         extras: dict[str, Any] = {
             "raw_status": raw,
             "unified_return_status": stats.get("unified_return_status"),
             "return_code": self._buffer.ret(),
+            "success": success,
             "z_raw": z,
         }
+        if status is Status.OPTIMAL and not success:
+            # The plugin's text says solved, CasADi's verdict says not: the
+            # contradiction is not resolved in favour of the solution.
+            status = Status.NUMERICAL_ERROR
+            extras["reason"] = f"{self.name} returned {raw!r}, but CasADi reports success=False"
+        elif status is Status.OPTIMAL_INACCURATE:
+            # CasADi's success flag is False here by definition (it means
+            # "solved to the requested tolerance"); the status says exactly
+            # that, and the caller verifies the solution before using it.
+            extras["reason"] = (
+                f"{self.name} returned {raw!r}: converged to the plugin's relaxed "
+                "tolerance only, not the requested one"
+            )
+        elif status is Status.NUMERICAL_ERROR:
+            extras["reason"] = f"{self.name} returned {raw!r}, not a recognised outcome"
         if output.getvalue():
             extras["solver_output"] = output.getvalue()
         iterations = int(stats.get("iter_count", -1))
@@ -737,8 +709,6 @@ class CasadiConicBackend(CasadiBackend):
             m = self.problem.m
             extras.update(lam_x=inp["lam_x0"].copy(), lam_a=inp["lam_a0"][:m].copy())
             return z, status, iterations, extras
-        if status is Status.NUMERICAL_ERROR:
-            extras["reason"] = f"{self.name} returned {raw!r}, not a recognised outcome"
         status = self._verify(status, extras)
         inp["lam_x0"].fill(0.0)
         inp["lam_a0"].fill(0.0)

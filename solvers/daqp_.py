@@ -27,6 +27,7 @@ import numpy as np
 
 from .backend import Backend
 from .exceptions import DefinitenessError, SolverError
+from .feasibility import check_feasibility
 from .solution import Status
 from .validation import as_positive_int, as_positive_scalar
 
@@ -119,7 +120,7 @@ class DaqpBackend(Backend):
         DAQP's own ``infeasible`` flag is a certificate and is reported as
         ``PRIMAL_INFEASIBLE``.  Its other failures (cycling, inconsistent
         equality rows, ...) say nothing about feasibility; for those a phase-1
-        LP (:func:`solvers.qpsolvers_.check_feasibility`) decides:
+        LP (:func:`solvers.feasibility.check_feasibility`) decides:
         ``PRIMAL_INFEASIBLE`` if it proves the constraints infeasible,
         ``NUMERICAL_ERROR`` otherwise.  Costs nothing on successful solves.
 
@@ -247,8 +248,6 @@ class DaqpBackend(Backend):
         return x, status, iterations, extras
 
     def _verify(self, extras: dict) -> Status:
-        from .qpsolvers_ import check_feasibility
-
         feasible = check_feasibility(self._A, self.l, self.u, self.lb, self.ub)
         extras["phase1_feasible"] = feasible
         if feasible is False:

@@ -2,26 +2,45 @@
 
 from __future__ import annotations
 
+import contextlib
+import functools
+import io
 from typing import Any, ClassVar
 
 import numpy as np
+import osqp
 import scipy.sparse as sp
 
 from .backend import Backend
-from .exceptions import SolverError
 from .solution import Status
+
+
+class _Discard(io.TextIOBase):
+    """A text sink that keeps nothing (cheaper than opening the null device)."""
+
+    def write(self, text: str) -> int:
+        return len(text)
+
+
+_QUIET = _Discard()
 
 __all__ = ["OSQPBackend", "status_from_osqp"]
 
-# Our defaults differ from OSQP's (eps 1e-3, no polish): closed-loop MPC needs
-# the first control to ~1e-6, which OSQP reaches only with tight tolerances
-# and polishing (the polished solution is exact on the detected active set).
+# Our defaults differ from OSQP's (eps 1e-3, no polish, max_iter 4000):
+# closed-loop MPC needs the first control to ~1e-6, which OSQP reaches only
+# with tight tolerances and polishing (the polished solution is exact on the
+# detected active set).  At eps 1e-6 a cold start of the paper's follower
+# problem with the tilt box active (rest -> 50 m, horizon 20) takes up to
+# 1850 iterations condensed and 11500 (tilt + rate box) to 18475 (tilt +
+# input box) sparse; max_iter 50000 leaves a 2.7x margin over the hardest.
+# Warm-started closed-loop steps need tens (median ~40): a real-time loop
+# bounds the time with time_limit, not with max_iter.
 _DEFAULTS: dict[str, Any] = {
     "eps_abs": 1e-6,
     "eps_rel": 1e-6,
     "eps_prim_inf": 1e-6,
     "eps_dual_inf": 1e-6,
-    "max_iter": 10000,
+    "max_iter": 50000,
     "polishing": True,
     "time_limit": None,
     "warm_starting": True,
@@ -34,12 +53,10 @@ _DEFAULTS: dict[str, Any] = {
 }
 
 
-def status_from_osqp(status_val: int) -> Status:
-    """Map an OSQP ``info.status_val`` to :class:`Status`."""
-    import osqp
-
+@functools.cache
+def _status_table() -> dict[int, Status]:
     S = osqp.SolverStatus
-    table = {
+    return {
         S.OSQP_SOLVED: Status.OPTIMAL,
         S.OSQP_SOLVED_INACCURATE: Status.OPTIMAL_INACCURATE,
         S.OSQP_PRIMAL_INFEASIBLE: Status.PRIMAL_INFEASIBLE,
@@ -49,7 +66,49 @@ def status_from_osqp(status_val: int) -> Status:
         S.OSQP_MAX_ITER_REACHED: Status.MAX_ITERATIONS,
         S.OSQP_TIME_LIMIT_REACHED: Status.TIME_LIMIT,
     }
-    return table.get(status_val, Status.NUMERICAL_ERROR)
+
+
+def status_from_osqp(status_val: int) -> Status:
+    """Map an OSQP ``info.status_val`` to :class:`Status` (unknown: ``NUMERICAL_ERROR``).
+
+    Examples
+    --------
+    >>> status_from_osqp(osqp.SolverStatus.OSQP_SOLVED_INACCURATE)
+    <Status.OPTIMAL_INACCURATE: 'optimal_inaccurate'>
+    >>> status_from_osqp(-99)
+    <Status.NUMERICAL_ERROR: 'numerical_error'>
+    """
+    return _status_table().get(status_val, Status.NUMERICAL_ERROR)
+
+
+def _accepts(settings: dict[str, Any]) -> osqp.OSQPException | None:
+    """Set OSQP up on a one-variable QP with ``settings``; the error, if any."""
+    one = sp.csc_matrix(np.ones((1, 1)))
+    try:
+        osqp.OSQP().setup(one, np.zeros(1), one, -np.ones(1), np.ones(1), **settings)
+    except osqp.OSQPException as exc:
+        return exc
+    return None
+
+
+def _check_settings(settings: dict[str, Any]) -> None:
+    """Let OSQP validate ``settings`` now, naming the ones it refuses.
+
+    The real setup waits for the first solve (see :class:`OSQPBackend`), but
+    a bad setting is a construction error.  OSQP prints its reason ("ERROR
+    in validate_settings: ...") on the standard output; the culprits are
+    found by trying each setting alone.
+    """
+    failure = _accepts(settings)
+    if failure is None:
+        return
+    quiet = {"verbose": False}
+    bad = [k for k in settings if _accepts({**quiet, k: settings[k]}) is not None]
+    named = ", ".join(f"{k} = {settings[k]!r}" for k in bad) or "the combination given"
+    raise ValueError(
+        f"OSQP rejected the setting(s) {named} (error code {failure}; OSQP printed the "
+        "reason); see https://osqp.org/docs/interfaces/solver_settings.html"
+    )
 
 
 class OSQPBackend(Backend):
@@ -61,64 +120,101 @@ class OSQPBackend(Backend):
     A ``warm_start`` passed to :meth:`solve` sets the primal start (the dual
     start is the previous dual solution); otherwise OSQP starts from its
     previous iterate.
+
+    OSQP is set up on the **first** :meth:`solve`, with that call's data, and
+    only updated (``update(q=, l=, u=)``) afterwards.  The setup computes the
+    problem scaling, including the cost scaling from ``q``; an MPC's QP is
+    built with a placeholder ``q`` (zero), and scaling for it instead of a
+    real step's ``q`` cost 3-4x the iterations and failed polishing on the
+    sparse follower problem.  The settings are still validated at
+    construction.
+
+    Raises
+    ------
+    ValueError
+        If OSQP rejects the settings (the message quotes OSQP's reason).
     """
 
     name: ClassVar[str] = "osqp"
     default_settings: ClassVar[dict[str, Any]] = _DEFAULTS
 
     def _setup(self) -> None:
-        import osqp
-
         p = self.problem
         self._box = p.has_box
         blocks = [sp.csc_matrix(p.A)]
         if self._box:
             blocks.append(sp.identity(p.n, format="csc"))
-        A = sp.vstack(blocks, format="csc") if blocks else sp.csc_matrix((0, p.n))
-        settings = {k: v for k, v in self.settings.items() if v is not None}
-        self._solver = osqp.OSQP()
-        try:
-            self._solver.setup(
-                sp.triu(sp.csc_matrix(p.H), format="csc"),
-                self.q,
-                A,
-                self._lower(),
-                self._upper(),
-                **settings,
-            )
-        except osqp.OSQPException as exc:
-            raise SolverError(
-                f"OSQP setup failed (error code {exc}); check the settings {settings}"
-            ) from exc
+        self._P = sp.triu(sp.csc_matrix(p.H), format="csc")
+        self._A_osqp = sp.vstack(blocks, format="csc")
+        self._osqp_settings = {k: v for k, v in self.settings.items() if v is not None}
+        _check_settings(self._osqp_settings)
+        # OSQP's bounds are the base class's stacked buffers (or their row
+        # part): views, never rebuilt.
+        rows = p.m + (p.n if self._box else 0)
+        self._l_osqp, self._u_osqp = self._lo[:rows], self._hi[:rows]
+        self._has_rows = rows > 0
+        self._solver: osqp.OSQP | None = None
+        self._bounds_dirty = False
         self._y: np.ndarray | None = None
 
-    def _lower(self) -> np.ndarray:
-        return np.concatenate([self.l, self.lb]) if self._box else self.l
-
-    def _upper(self) -> np.ndarray:
-        return np.concatenate([self.u, self.ub]) if self._box else self.u
-
-    def _solve(self, warm_start: np.ndarray | None) -> tuple[np.ndarray, Status, int, dict]:
-        if not self._box and (np.isfinite(self.lb).any() or np.isfinite(self.ub).any()):
+    def _bounds_changed(self, rows: bool, box: bool) -> None:
+        super()._bounds_changed(rows, box)
+        if box and not self._box and self._box_bounded:
+            # Back to the only box this workspace can honour, so that a later
+            # solve cannot ignore the refused bounds silently.
+            self.lb.fill(-np.inf)
+            self.ub.fill(np.inf)
+            self._box_bounded = False
             raise ValueError(
                 "this OSQP backend was built without variable bounds (the problem's lb/ub "
                 "were infinite); build it from a QP with the bounds to update them"
             )
-        # OSQP clips infinities to its own OSQP_INFTY internally.
-        self._solver.update(q=self.q, l=self._lower(), u=self._upper())
+        self._bounds_dirty = self._has_rows
+
+    def _start(self) -> tuple[osqp.OSQP | None, dict]:
+        """The setup of the first solve, with the current data."""
+        solver = osqp.OSQP()
+        try:
+            solver.setup(
+                self._P, self.q, self._A_osqp, self._l_osqp, self._u_osqp, **self._osqp_settings
+            )
+        except osqp.OSQPException as exc:
+            # Settings were validated at construction; this is about the data.
+            # Not kept: the next solve tries the setup again.
+            return None, {"raw_status": "setup failed", "reason": f"OSQP setup failed ({exc})"}
+        self._bounds_dirty = False
+        return solver, {}
+
+    def _solve(self, warm_start: np.ndarray | None) -> tuple[np.ndarray, Status, int, dict]:
+        solver = self._solver
+        if solver is None:
+            solver, extras = self._start()
+            if solver is None:
+                return np.full(self._n, np.nan), Status.NUMERICAL_ERROR, 0, extras
+            self._solver = solver
+        elif self._bounds_dirty:
+            # OSQP clips infinities to its own OSQP_INFTY internally.
+            solver.update(q=self.q, l=self._l_osqp, u=self._u_osqp)
+            self._bounds_dirty = False
+        else:
+            solver.update(q=self.q)
         if warm_start is not None:
-            self._solver.warm_start(x=warm_start, y=self._y)
-        res = self._solver.solve(raise_error=False)
-        status = status_from_osqp(res.info.status_val)
+            solver.warm_start(x=warm_start, y=self._y)
+        # OSQP 1.x prints "Polishing not needed ..." through Python's stdout on
+        # every solve without an active set, whatever `verbose` says.
+        with contextlib.redirect_stdout(_QUIET):
+            res = solver.solve(raise_error=False)
+        info = res.info
+        status = _status_table().get(info.status_val, Status.NUMERICAL_ERROR)
         extras = {
-            "raw_status": res.info.status,
-            "status_polish": res.info.status_polish,
-            "osqp_solve_time": res.info.solve_time,
-            "osqp_run_time": res.info.run_time,
-            "dual_residual": res.info.dual_res,
+            "raw_status": info.status,
+            "status_polish": info.status_polish,
+            "osqp_solve_time": info.solve_time,
+            "osqp_run_time": info.run_time,
+            "dual_residual": info.dual_res,
             "y": res.y,
             "z_raw": res.x,
         }
         if status.found:
             self._y = res.y
-        return res.x, status, res.info.iter, extras
+        return res.x, status, info.iter, extras

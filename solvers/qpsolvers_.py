@@ -17,7 +17,7 @@ qpsolvers reports only ``Solution.found``; the solver-specific exit flags it
 keeps in ``extras`` differ per solver and are missing for some (daqp,
 quadprog).  This module maps what exists and, where nothing tells
 "infeasible" from "failed", certifies infeasibility with a phase-1 LP
-(:func:`check_feasibility`) before saying so.
+(:func:`solvers.feasibility.check_feasibility`) before saying so.
 
 References
 ----------
@@ -35,6 +35,7 @@ import scipy.sparse as sp
 
 from .backend import Backend
 from .exceptions import DefinitenessError
+from .feasibility import check_feasibility
 from .problem import QP
 from .registry import BackendNotAvailableError
 from .solution import Status
@@ -43,7 +44,7 @@ from .validation import as_positive_scalar
 if TYPE_CHECKING:
     import qpsolvers
 
-__all__ = ["QpsolversBackend", "check_feasibility", "installed_solvers"]
+__all__ = ["QpsolversBackend", "installed_solvers"]
 
 #: Settings every variant accepts (see :class:`QpsolversBackend`).
 _COMMON: dict[str, Any] = {
@@ -70,7 +71,7 @@ _SOLVER_DEFAULTS: dict[str, dict[str, Any]] = {
         "eps_rel": 1e-6,
         "eps_prim_inf": 1e-6,
         "eps_dual_inf": 1e-6,
-        "max_iter": 10000,
+        "max_iter": 50000,  # as solvers.osqp_: every call is a cold start here
         "polishing": True,
         "time_limit": None,
     },
@@ -108,54 +109,6 @@ def installed_solvers() -> list[str]:
     return sorted(qpsolvers.available_solvers)
 
 
-def check_feasibility(
-    A: np.ndarray, l: np.ndarray, u: np.ndarray, lb: np.ndarray, ub: np.ndarray
-) -> bool | None:
-    """Whether ``{z : l <= A z <= u, lb <= z <= ub}`` is non-empty (phase-1 LP).
-
-    Solves the LP ``min 0`` over the constraints with HiGHS
-    (:func:`scipy.optimize.linprog`); it runs only after a solver failed, to
-    tell an infeasible problem from a failed solve.
-
-    Returns
-    -------
-    bool or None
-        True if HiGHS finds a feasible point, False if it proves the
-        constraints infeasible, None if the LP itself did not conclude.
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> A = np.array([[1.0, 1.0]])
-    >>> check_feasibility(A, [3.0], [np.inf], [0.0, 0.0], [1.0, 1.0])
-    False
-    >>> check_feasibility(A, [1.5], [np.inf], [0.0, 0.0], [1.0, 1.0])
-    True
-    """
-    from scipy.optimize import linprog
-
-    A = np.asarray(A, dtype=float)
-    l, u = np.asarray(l, dtype=float), np.asarray(u, dtype=float)
-    eq = l == u
-    up, lo = np.isfinite(u) & ~eq, np.isfinite(l) & ~eq
-    A_ub = np.vstack([A[up], -A[lo]])
-    b_ub = np.concatenate([u[up], -l[lo]])
-    bounds = [
-        (None if np.isneginf(a) else a, None if np.isposinf(b) else b)
-        for a, b in zip(lb, ub, strict=True)
-    ]
-    res = linprog(
-        np.zeros(A.shape[1]),
-        A_ub=A_ub if A_ub.size else None,
-        b_ub=b_ub if b_ub.size else None,
-        A_eq=A[eq] if eq.any() else None,
-        b_eq=u[eq] if eq.any() else None,
-        bounds=bounds,
-        method="highs",
-    )
-    return {0: True, 2: False}.get(res.status)
-
-
 class QpsolversBackend(Backend):
     """One qpsolvers solver, ``variant``, on the problem mapped as above.
 
@@ -185,7 +138,8 @@ class QpsolversBackend(Backend):
         When the solver fails without a status that says why (daqp and
         quadprog through qpsolvers never give one; clarabel's
         ``NumericalError``, ``InsufficientProgress``, ... say nothing about
-        feasibility), run the phase-1 LP of :func:`check_feasibility`:
+        feasibility), run the phase-1 LP of
+        :func:`solvers.feasibility.check_feasibility`:
         ``PRIMAL_INFEASIBLE`` if the constraints are proved infeasible,
         ``NUMERICAL_ERROR`` otherwise.  Off: ``NUMERICAL_ERROR``.  Costs
         nothing on successful solves.
@@ -235,8 +189,8 @@ class QpsolversBackend(Backend):
             )
         import qpsolvers
 
-        # qpsolvers is imported here, not at module level, so that
-        # check_feasibility (used by other backends) does not need it.
+        # Imported on use, like in installed_solvers: importing this module
+        # (e.g. for its docs) does not load qpsolvers and its solvers.
         self._qpsolvers = qpsolvers
         self.variant = variant
         # Instance attributes shadow the class ones: name and accepted

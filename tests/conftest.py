@@ -108,6 +108,11 @@ TOL = {
     # KKT residuals of the reference (quadprog, an exact active-set method on
     # problems with cond(H) <= ~50 and n <= 40): round-off only.
     "qp_reference_kkt": 1e-9,
+    # The largest constraint violation of one z computed twice, by the
+    # backends' shared check and by QP.primal_residual: the same subtractions,
+    # only the product A z may sum in another order (entries O(1-10), n <= 12),
+    # so a few ulp of 10; a wrong row or sign shows at >= 1e-3.
+    "residual_two_ways_abs": 1e-12,
     # --- plant (tests/test_plant.py) ----------------------------------------
     # RK4 on motions whose exact solution is a polynomial of degree <= 2 in t
     # (free fall, a constant moment about one axis): exact up to round-off,
@@ -151,6 +156,33 @@ TOL = {
     # paper's 60 m / 0.45 m/s climb: within 1 s the leader closes the loop
     # within 0.45 m of 60 m, inside the issue's +-0.5 m on the climb target.
     "circle_climb_sync_s": 1.0,
+    # --- closed loop (tests/test_runner.py) -----------------------------------
+    # Straight scenario, followers starting 3.6 m off their slots: the error at
+    # the last step [m].  The converged closed loop leaves ~1 cm (the leader
+    # has stopped); 0.2 m is a tenth of the 5 m slot spacing, far below a
+    # follower that never converged (>= 3 m).
+    "straight_converged_abs": 0.2,
+    # ... and the largest error over the last 5 s (the leader braking onto the
+    # end point) as a fraction of the initial one: measured 0.03; a loop that
+    # only halves the error, or regrows it, fails.
+    "straight_decay_ratio": 0.1,
+    # The same closed loop with OSQP instead of the closed form, no
+    # constraints: each control channel's largest difference relative to its
+    # largest value.  OSQP stops at eps_abs = eps_rel = 1e-6 (solvers/osqp_.py)
+    # so each plan is off by ~1e-6 and the stable closed loop does not
+    # amplify it (measured 1.6e-6 over the 30 s run); a different QP (a wrong
+    # weight or reference) shows at >= 1e-2.
+    "closed_loop_backend_rel": 1e-5,
+    # --- solver comparison (tests/test_compare.py) ----------------------------
+    # A QP backend's first control against the closed form of eq. (29) at the
+    # same state and reference, on steps where no constraint is active, relative
+    # to the largest closed-form control: then both are the unconstrained
+    # minimiser, so DAQP (exact active set) agrees to round-off times cond(H)
+    # ~3e2 (measured 1.1e-13); a wrong reference or gain shows at O(1).
+    "shadow_inactive_rel": 1e-9,
+    # Issue 5's acceptance: a constrained backend holds the 25 deg limit on the
+    # nonlinear plant within 0.5 deg (the linearisation of the tilt bound).
+    "tilt_linearisation_deg": 0.5,
 }
 
 

@@ -88,23 +88,13 @@ TIGHT: dict[str, dict] = {
 #: for our own code, so that a fix shows up as XPASS and the entry is removed;
 #: not strict for a third-party solver whose behaviour may change with its version.
 KNOWN_FAILURES = {
-    ("osqp", "sparse", "tilt+rate"): (
-        "solvers.osqp_ sets OSQP up with the QP's initial q (zero in the transcription), "
-        "so OSQP's cost scaling is computed for q = 0: 3-4x the iterations, polishing "
-        "fails, and at eps 1e-9 it stops OPTIMAL_INACCURATE after 200000 iterations "
-        "(raw OSQP set up with the real q, eps 1e-6: solved and polished to 4e-12 in 10475 "
-        "iterations)",
-        True,
-    ),
-    **{
-        ("casadi:highs", "sparse", scenario): (
-            "HiGHS 1.13.1's QP solver stops with 'QP solver claims optimality, but with "
-            "primal infeasibilities' (9.6e-5 on a dynamics row) -> model status 'Solve "
-            "error'; the backend reports it honestly as NUMERICAL_ERROR",
-            False,
-        )
-        for scenario in ("tilt+box", "tilt+rate")
-    },
+    ("casadi:highs", "sparse", scenario): (
+        "HiGHS 1.13.1's QP solver stops with 'QP solver claims optimality, but with "
+        "primal infeasibilities' (9.6e-5 on a dynamics row) -> model status 'Solve "
+        "error'; the backend reports it honestly as NUMERICAL_ERROR",
+        False,
+    )
+    for scenario in ("tilt+box", "tilt+rate")
 }
 
 
@@ -421,6 +411,20 @@ def test_active_constraints_every_backend(name, formulation, scenario):
     assert dual <= TOL["qp_kkt_rel"]
 
 
+@pytest.mark.parametrize("scenario", sorted(ACTIVE))
+@needs("osqp")
+@needs(EXACT)
+def test_osqp_defaults_solve_the_cold_start(scenario):
+    """The default max_iter is enough for the hardest problem here: a cold start of the
+    sparse formulation (up to 18475 iterations at OSQP's default-for-us eps 1e-6)."""
+    mpc = follower("osqp", ACTIVE[scenario], "sparse")
+    plan = mpc.solve(X0, GOAL)
+    assert plan.status is Status.OPTIMAL, plan.solution.extras["raw_status"]
+    assert plan.solution.extras["status_polish"] == 1  # polished: exact on its active set
+    assert plan.solution.iterations < mpc.backend.settings["max_iter"]
+    assert rel(plan.first, exact(scenario, "condensed")[1].first) <= TOL["qp_backend_rel"]
+
+
 # --------------------------------------------------------------------------- infeasible
 
 #: Pitched far beyond the limit (th~_0 = 10, i.e. 58 deg) and not rotating back:
@@ -614,6 +618,104 @@ def test_unverified_solution_is_not_applied():
     assert plan.solution.primal_residual > 1e-3
     assert plan.fallback == "analytic"
     assert np.array_equal(plan.controls, analytic_plan(tuple(X0), 50.0).controls)
+
+
+def _two_rows_mpc(fallback: str = "analytic") -> CondensedMPC:
+    """One step of ``x+ = x + u`` in 2-D with |x_1[0]| <= 0.01 and |x_1[1]| <= 1e6.
+
+    From ``x0 = 0`` the QP variable is ``z = u_0 = x_1``, so a scripted ``z``
+    sets both rows' values directly: a small bound next to a huge one.
+    """
+    sysd = ct.ss(np.eye(2), np.eye(2), np.eye(2), np.zeros((2, 2)), dt=DT)
+    rows = StateConstraint(np.eye(2), [-0.01, -1e6], [0.01, 1e6], name="two scales")
+    return CondensedMPC(
+        sysd,
+        np.eye(2),
+        np.eye(2),
+        1,
+        P=np.eye(2),
+        solver="osqp",
+        constraints=[rows],
+        fallback=fallback,
+        verify_tol=1e-6,  # explicit: the cases below are written for it
+    )
+
+
+@needs("osqp")
+@pytest.mark.parametrize(
+    ("z", "accepted"),
+    [
+        # 1e-5 over the 0.01 bound: 10x verify_tol * max(1, 0.01) = 1e-6.  A
+        # tolerance scaled by the largest bound (1e6) would have let it pass.
+        ([0.01 + 1e-5, 0.0], False),
+        ([0.01 + 0.5e-6, 0.0], True),  # within 1e-6 absolute (max(1, 0.01) = 1)
+        ([0.0, 1e6 + 0.5], True),  # within 1e-6 * 1e6 of the huge bound
+        ([0.0, 1e6 + 2.0], False),
+        ([0.0, -1e6 - 2.0], False),  # the lower side too
+        ([-0.01 - 1e-5, 0.0], False),
+    ],
+)
+def test_verification_is_relative_to_each_bound(z, accepted):
+    mpc = _two_rows_mpc()
+    mpc.backend = Scripted(mpc.qp, np.array(z), Status.OPTIMAL)
+    plan = mpc.solve(np.zeros(2), np.zeros((2, 2)))
+    violation = max(np.max(np.abs(z) - np.array([0.01, 1e6])), 0.0)
+    assert plan.solution.primal_residual == pytest.approx(violation, rel=TOL["closed_form_rel"])
+    if accepted:
+        assert plan.fallback is None
+        assert np.array_equal(plan.first, z)
+    else:
+        assert plan.fallback == "analytic"
+        # The analytic fallback: the unconstrained optimum from rest is u = 0.
+        assert np.array_equal(plan.first, [0.0, 0.0])
+
+
+@settings(max_examples=200, deadline=None, derandomize=True)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    size=st.integers(1, 12),
+    log_scale=st.floats(-3.0, 7.0),
+    tol=st.sampled_from([1e-9, 1e-6, 1e-3]),
+)
+def test_within_is_the_per_bound_rule(seed, size, log_scale, tol):
+    """The fast path of the check against the rule written out elementwise."""
+    from formctl.mpc import _within
+
+    rng = np.random.default_rng(seed)
+    centre = rng.standard_normal(size) * 10**log_scale
+    width = rng.uniform(0.0, 1.0, size) * 10**log_scale
+    lo, hi = centre - width, centre + width
+    lo[rng.random(size) < 0.2] = -np.inf
+    hi[rng.random(size) < 0.2] = np.inf
+    # Values on, just inside and just outside the bounds, at the scale of tol.
+    side = np.where(rng.random(size) < 0.5, lo, hi)
+    side = np.where(np.isfinite(side), side, centre)
+    nudge = rng.choice([-3.0, -1.0, -0.5, 0.0, 0.5, 1.0, 3.0], size) * tol
+    v = side + nudge * np.maximum(1.0, np.abs(side))
+    rule = (lo - v <= tol * np.maximum(1.0, np.abs(lo))) & (
+        v - hi <= tol * np.maximum(1.0, np.abs(hi))
+    )
+    assert _within(v, lo, hi, tol) == bool(rule.all())
+
+
+@needs("osqp")
+def test_verification_checks_the_input_box_per_bound():
+    sysd = ct.ss(np.eye(2), np.eye(2), np.eye(2), np.zeros((2, 2)), dt=DT)
+    box = InputBox([-0.01, -1e6], [0.01, 1e6])
+    mpc = CondensedMPC(
+        sysd,
+        np.eye(2),
+        np.eye(2),
+        1,
+        P=np.eye(2),
+        solver="osqp",
+        constraints=[box],
+        fallback="analytic",
+        verify_tol=1e-6,
+    )
+    for z, fallback in (([0.01 + 1e-5, 0.0], "analytic"), ([0.0, 1e6 + 0.5], None)):
+        mpc.backend = Scripted(mpc.qp, np.array(z), Status.OPTIMAL)
+        assert mpc.solve(np.zeros(2), np.zeros((2, 2))).fallback == fallback
 
 
 @pytest.mark.parametrize("accept", [True, False])

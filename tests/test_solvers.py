@@ -15,7 +15,9 @@ from conftest import TOL
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from solvers.exceptions import DefinitenessError, DimensionError
+from solvers.exceptions import DefinitenessError, DimensionError, NonFiniteError
+from solvers.feasibility import check_feasibility
+from solvers.kkt import kkt_problem
 from solvers.problem import QP
 from solvers.registry import BackendNotAvailableError, available, make
 from solvers.solution import Status
@@ -375,6 +377,158 @@ def test_found_but_violating_solution_is_not_optimal(name):
     assert "exceeds residual_tol" in sol.extras["reason"]
 
 
+@backends(CONSTRAINED)
+@pytest.mark.parametrize("seed", [0, 1])
+def test_active_count_and_residual_of_a_known_solution(name, seed):
+    """The common fields against a QP whose active set is known by construction.
+
+    Two rows and two bounds are active at z*; every other bound has a slack
+    >= 0.1 and two rows are absent (infinite), so the count is exactly 4.
+    """
+    known = kkt_problem(np.random.default_rng(seed), 8, 6, 2, 2)
+    qp = known.qp
+    l, u = qp.l.copy(), qp.u.copy()
+    free = [i for i in range(qp.m) if known.y[i] == 0][:2]
+    l[free], u[free] = -np.inf, np.inf
+    qp = QP(qp.H, qp.q, qp.A, l, u, qp.lb, qp.ub)
+    sol = build(name, qp).solve()
+    assert sol.status is Status.OPTIMAL, (sol.status, sol.extras.get("reason"))
+    assert np.linalg.norm(sol.z - known.z) <= TOL["qp_backend_rel"] * max(
+        np.linalg.norm(known.z), 1.0
+    )
+    assert sol.active_constraints == 4
+    assert sol.active_constraints == qp.active_count(sol.z)
+    assert abs(sol.primal_residual - qp.primal_residual(sol.z)) <= TOL["residual_two_ways_abs"]
+    assert abs(sol.objective - qp.objective(known.z)) <= TOL["qp_objective_rel"] * max(
+        abs(qp.objective(known.z)), 1.0
+    )
+
+
+@backends(["osqp", "daqp"])
+def test_infinite_bounds_are_never_active(name):
+    qp = QP(np.eye(3), [1.0, -2.0, 0.5], A=np.ones((2, 3)), lb=np.full(3, -np.inf))
+    sol = make(name, qp).solve()
+    assert sol.status is Status.OPTIMAL
+    assert sol.active_constraints == 0
+    assert sol.primal_residual == 0.0
+
+
+@backends(["osqp", "daqp"])
+def test_rows_of_a_problem_without_rows(name):
+    """Empty l and u are accepted (and ignored); anything else is a shape error."""
+    backend = make(name, QP(np.eye(2), [1.0, -1.0], lb=[-0.5, -0.5], ub=[0.5, 0.5]))
+    sol = backend.solve(q=[1.0, -1.0], l=np.zeros(0), u=np.zeros(0))
+    assert sol.status is Status.OPTIMAL
+    with pytest.raises(DimensionError, match=r"l must have shape \(0,\), got shape \(1,\)"):
+        backend.solve(l=[1.0])
+    with pytest.raises(DimensionError, match=r"u must have shape \(0,\), got shape \(2,\)"):
+        backend.solve(u=[1.0, 2.0])
+
+
+@backends(["osqp", "daqp", "qpsolvers:quadprog"])
+def test_refused_update_leaves_the_data_unchanged(name):
+    qp = QP(np.eye(2), [1.0, -1.0], A=[[1.0, 1.0]], l=[-1.0], u=[0.5], lb=[-1, -1], ub=[1, 1])
+    backend = build(name, qp)
+    before = backend.solve()
+    with pytest.raises(ValueError, match=r"at index 0: l\[0\] = 3 > u\[0\] = 0.5"):
+        backend.solve(q=[5.0, 5.0], l=[3.0])
+    with pytest.raises(ValueError, match="lb and ub must not contain NaN"):
+        backend.solve(lb=[np.nan, 0.0])
+    assert np.array_equal(backend.q, qp.q)
+    assert np.array_equal(backend.l, qp.l)
+    assert np.array_equal(backend.lb, qp.lb)
+    after = backend.solve()  # the same QP again, from this backend's warm state
+    assert np.linalg.norm(after.z - before.z) <= TOL["qp_backend_rel"] * max(
+        np.linalg.norm(before.z), 1.0
+    )
+
+
+# --------------------------------------------------------------------------- osqp details
+
+
+@backends(["osqp"])
+def test_osqp_is_set_up_with_the_first_solves_data(name, rng):
+    """A placeholder q at construction changes nothing: OSQP scales for the real one."""
+    known = kkt_problem(rng, 12, 8, 3, 2)
+    qp = known.qp
+    placeholder = QP(qp.H, np.zeros(qp.n), qp.A, qp.l, qp.u, qp.lb, qp.ub)
+    late = make(name, placeholder)
+    first = late.solve(q=qp.q)
+    direct = make(name, qp).solve()
+    assert first.status is Status.OPTIMAL
+    assert np.array_equal(first.z, direct.z)
+    assert first.iterations == direct.iterations
+    # Set up once: later solves update the same workspace.
+    workspace = late._solver
+    again = late.solve(q=qp.q * 1.01)
+    assert late._solver is workspace
+    assert again.status is Status.OPTIMAL
+
+
+@backends(["osqp"])
+@pytest.mark.parametrize(
+    ("setting", "value", "match"),
+    [
+        ("eps_abs", -1.0, r"eps_abs = -1\.0 \(error code"),
+        ("max_iter", 0, r"max_iter = 0 \(error code"),
+        ("rho", -0.1, r"rho = -0\.1 \(error code"),
+    ],
+)
+def test_osqp_rejects_bad_settings_at_construction(name, setting, value, match):
+    with pytest.raises(ValueError, match=rf"OSQP rejected the setting\(s\) {match}"):
+        make(name, _needs_iterations(), **{setting: value})
+
+
+@backends(["osqp"])
+def test_osqp_refuses_bounds_it_was_built_without(name):
+    backend = build(name, QP(np.eye(2), [1.0, -1.0]))
+    with pytest.raises(ValueError, match="built without variable bounds"):
+        backend.solve(lb=[0.0, 0.0])
+    # The refused bounds are not kept: the problem stays unbounded, z = -q.
+    assert np.all(np.isneginf(backend.lb))
+    z = backend.solve().z
+    assert np.linalg.norm(z - [-1.0, 1.0]) <= TOL["qp_backend_rel"] * np.sqrt(2)
+
+
+# --------------------------------------------------------------------------- kkt problems
+
+
+@settings(max_examples=30, deadline=None, derandomize=True)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    n=st.integers(1, 12),
+    m=st.integers(0, 12),
+    equality=st.booleans(),
+)
+def test_kkt_problem_satisfies_its_kkt_conditions(seed, n, m, equality):
+    rng = np.random.default_rng(seed)
+    rows, box = int(rng.integers(0, m + 1)), int(rng.integers(0, n + 1))
+    known = kkt_problem(rng, n, m, rows, box, equality=equality and rows > 0)
+    qp = known.qp
+    res = kkt(qp, known.z, known.y, known.y_box)
+    assert max(res.values()) <= TOL["qp_reference_kkt"], res
+    assert qp.active_count(known.z) == rows + box
+    assert np.count_nonzero(qp.l == qp.u) == (1 if equality and rows else 0)
+    # The exact active-set reference finds the same minimiser.
+    z_ref, _, _ = reference(qp)
+    assert np.linalg.norm(z_ref - known.z) <= TOL["qp_reference_kkt"] * max(
+        np.linalg.norm(known.z), 1.0
+    )
+
+
+@pytest.mark.parametrize(
+    ("args", "kwargs", "match"),
+    [
+        ((3, 2, 3, 0), {}, "rows must be between 0 and m = 2, got 3"),
+        ((3, 2, 1, 4), {}, "box must be between 0 and n = 3, got 4"),
+        ((3, 2, 1, 1), {"shift": 0.0}, "shift must be > 0"),
+    ],
+)
+def test_kkt_problem_validation(args, kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        kkt_problem(np.random.default_rng(0), *args, **kwargs)
+
+
 # --------------------------------------------------------------------------- warm start
 
 
@@ -528,13 +682,37 @@ def qps():
     return pytest.importorskip("solvers.qpsolvers_")
 
 
-def test_check_feasibility_closed_cases(qps):
-    A = np.array([[1.0, 1.0]])
-    box = ([0.0, 0.0], [1.0, 1.0])
-    assert qps.check_feasibility(A, [3.0], [np.inf], *box) is False
-    assert qps.check_feasibility(A, [2.0], [np.inf], *box) is True  # the corner (1, 1)
-    assert qps.check_feasibility(A, [2.0 + 1e-3], [2.0 + 1e-3], *box) is False
-    assert qps.check_feasibility(A, [-np.inf], [np.inf], [-np.inf] * 2, [np.inf] * 2) is True
+@pytest.mark.parametrize(
+    ("problem", "expected"),
+    [
+        (QP(np.eye(2)), True),  # nothing to satisfy
+        (QP(np.eye(2), A=[[1.0, 1.0]], l=[2.0], lb=[0, 0], ub=[1, 1]), True),  # the corner
+        (QP(np.eye(2), A=[[1.0, 1.0]], l=[3.0], lb=[0, 0], ub=[1, 1]), False),
+        (QP(np.eye(2), A=[[1.0, 1.0]], l=[2.001], u=[2.001], lb=[0, 0], ub=[1, 1]), False),
+        (QP(np.eye(2), A=[[1.0, 1.0]], l=[0.4], ub=[0.2, 0.2]), True),  # on the edge
+        (QP(np.eye(2), A=[[1.0, 1.0]], l=[0.41], ub=[0.2, 0.2]), False),
+        (QP(np.eye(2), A=[[1.0, 0.0], [1.0, 0.0]], l=[1.0, 2.0], u=[1.0, 2.0]), False),
+        (QP(np.eye(2), A=[[1.0, 0.0], [0.0, 1.0]], l=[1.0, 2.0], u=[1.0, 2.0]), True),
+        (QP(np.eye(2), A=[[1.0, 0.0]], l=[np.inf], u=[np.inf]), False),  # z0 >= inf
+        (QP(np.eye(2), lb=[-np.inf, -np.inf], ub=[np.inf, -np.inf]), False),  # z1 <= -inf
+    ],
+    ids=[
+        "free",
+        "corner",
+        "rows_vs_box",
+        "equality_vs_box",
+        "edge",
+        "just_outside",
+        "equalities_clash",
+        "equalities_agree",
+        "lower_bound_inf",
+        "upper_bound_minus_inf",
+    ],
+)
+def test_phase1_lp_closed_cases(problem, expected):
+    """The one phase-1 LP every backend uses, on cases decided by inspection."""
+    p = problem
+    assert check_feasibility(p.A, p.l, p.u, p.lb, p.ub) is expected
 
 
 def test_qpsolvers_unknown_variant_lists_installed(qps):
@@ -678,3 +856,10 @@ def test_solve_time_validation(name):
         backend.solve(l=[3.0])
     with pytest.raises(DimensionError, match=r"warm_start must have shape \(2,\)"):
         backend.solve(warm_start=[0.0])
+    for bad in (np.nan, np.inf, -np.inf):
+        with pytest.raises(NonFiniteError, match="q must be finite, got NaN or inf"):
+            backend.solve(q=np.array([bad, 1.0]))
+        with pytest.raises(NonFiniteError, match="warm_start must be finite"):
+            backend.solve(warm_start=np.array([0.0, bad]))
+    with pytest.raises(ValueError, match="l and u must not contain NaN"):
+        backend.solve(u=np.array([np.nan]))

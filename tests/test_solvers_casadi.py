@@ -2,9 +2,10 @@
 
 References are independent of the code under test: closed forms
 (``z = -H^{-1} q``, an equality-constrained KKT solve), problems built from
-their KKT conditions (so the solution and multipliers are known exactly),
-and a phase-1 LP.  The backend-generic contract (all of ``solvers.available()``
-against quadprog) is in ``tests/test_solvers.py``.
+their KKT conditions (:func:`solvers.kkt.kkt_problem`: the solution and
+multipliers are known exactly), and a phase-1 LP.  The backend-generic
+contract (all of ``solvers.available()`` against quadprog) is in
+``tests/test_solvers.py``.
 """
 
 from __future__ import annotations
@@ -27,10 +28,11 @@ from solvers.casadi_ import (
     CasadiBackend,
     CasadiConicBackend,
     CasadiOptiBackend,
-    _phase1_feasible,
     installed_plugins,
 )
 from solvers.exceptions import DimensionError
+from solvers.feasibility import check_feasibility
+from solvers.kkt import kkt_problem
 from solvers.problem import QP
 from solvers.registry import BackendNotAvailableError, available, make
 from solvers.solution import Status
@@ -58,48 +60,6 @@ backends = pytest.mark.parametrize("name", BACKENDS)
 def _pd(rng: np.random.Generator, n: int, shift: float) -> np.ndarray:
     M = rng.standard_normal((n, n))
     return M @ M.T / n + shift * np.eye(n)  # cond <= ~(shift + 4) / shift
-
-
-@dataclasses.dataclass
-class Known:
-    """A QP with its exact solution ``z`` and multipliers (CasADi's signs)."""
-
-    qp: QP
-    z: np.ndarray
-    y: np.ndarray
-    y_box: np.ndarray
-
-
-def kkt_problem(
-    rng: np.random.Generator, n: int, m: int, rows: int, box: int, equality: bool = False
-) -> Known:
-    """A QP whose solution is ``z*`` by construction of its KKT conditions.
-
-    ``rows`` rows and ``box`` bounds are active with multipliers of size
-    0.5-2 (positive at an upper bound), the rest have slack 0.1-1, and
-    ``q = -H z* - A'y - y_box``; with ``equality`` the first active row is
-    an equality.  ``H`` is positive definite, so ``z*`` is the unique
-    minimiser and the multipliers are unique under strict complementarity.
-    """
-    H = _pd(rng, n, 0.2)
-    A = rng.standard_normal((m, n))
-    z = rng.uniform(-1.0, 1.0, n)
-    Az = A @ z
-    l, u = Az - rng.uniform(0.1, 1.0, m), Az + rng.uniform(0.1, 1.0, m)
-    lb, ub = z - rng.uniform(0.1, 1.0, n), z + rng.uniform(0.1, 1.0, n)
-    y, y_box = np.zeros(m), np.zeros(n)
-    for k, i in enumerate(rng.choice(m, rows, replace=False)):
-        upper = rng.random() < 0.5
-        (u if upper else l)[i] = Az[i]
-        y[i] = rng.uniform(0.5, 2.0) * (1.0 if upper else -1.0)
-        if equality and k == 0:
-            l[i] = u[i] = Az[i]
-    for j in rng.choice(n, box, replace=False):
-        upper = rng.random() < 0.5
-        (ub if upper else lb)[j] = z[j]
-        y_box[j] = rng.uniform(0.5, 2.0) * (1.0 if upper else -1.0)
-    q = -H @ z - A.T @ y - y_box
-    return Known(QP(H, q, A, l, u, lb, ub), z, y, y_box)
 
 
 def rel_err(z: np.ndarray, z_ref: np.ndarray) -> float:
@@ -198,7 +158,7 @@ def test_unconstrained_matches_closed_form(name, n, seed, scale, with_inf):
     assert rel_err(sol.z, np.linalg.solve(H, -q)) <= TOL["qp_backend_rel"]
 
 
-CASES = {
+CASES = {  # (n, m, active rows, active bounds, equality)
     "small": (6, 4, 2, 1, False),
     "equality": (10, 10, 3, 2, True),
     "horizon20": (40, 80, 10, 8, False),
@@ -209,7 +169,8 @@ CASES = {
 @backends
 @pytest.mark.parametrize("case", CASES)
 def test_constrained_matches_kkt_solution(name, case, rng):
-    known = kkt_problem(rng, *CASES[case])
+    *shape, equality = CASES[case]
+    known = kkt_problem(rng, *shape, equality=equality)
     sol = CasadiBackend(known.qp, variant=name).solve()
     assert sol.status is Status.OPTIMAL, (sol.status, sol.extras.get("reason"))
     assert rel_err(sol.z, known.z) <= TOL["qp_backend_rel"]
@@ -281,6 +242,57 @@ def test_unrecognised_status_is_numerical_error(verify):
     assert np.all(np.isnan(sol.z))
     assert "'solved', not a recognised outcome" in sol.extras["reason"]
     assert sol.extras["raw_status"] == "solved"
+
+
+def _slow_osqp_problem() -> QP:
+    """Six variables, four two-sided rows and a box; OSQP needs ~100 iterations."""
+    rng = np.random.default_rng(3)
+    H = _pd(rng, 6, 0.2)
+    A = rng.standard_normal((4, 6))
+    q = -H @ (3 * rng.standard_normal(6))
+    return QP(H, q, A, -np.ones(4), np.ones(4), -np.ones(6), np.ones(6))
+
+
+def test_solved_inaccurate_is_optimal_inaccurate():
+    """OSQP's "solved inaccurate" is a solution to its relaxed tolerance, not an error.
+
+    OSQP checks termination every iteration here and, at ``max_iter``, reports
+    "solved inaccurate" when the residuals meet 10x its tolerances (measured:
+    for ``max_iter`` 88-98; 99 iterations solve it).  CasADi's ``success`` is
+    False for it by definition; the status must still carry the solution.
+    """
+    qp = _slow_osqp_problem()
+    eps = 1e-4
+    osqp_opts = {"max_iter": 90, "eps_abs": eps, "eps_rel": eps, "check_termination": 1}
+    sol = CasadiBackend(
+        qp, variant="osqp", options={"osqp": {**osqp_opts, "polishing": False}}
+    ).solve()
+    assert sol.extras["raw_status"] == "solved inaccurate"  # the premise
+    assert sol.extras["success"] is False
+    assert sol.status is Status.OPTIMAL_INACCURATE
+    assert sol.found
+    assert np.all(np.isfinite(sol.z))
+    assert "relaxed tolerance" in sol.extras["reason"]
+    # OSQP's relaxed primal test: violation <= 10 (eps_abs + eps_rel max|[Az; z]|).
+    scale = max(np.max(np.abs(qp.A @ sol.z)), np.max(np.abs(sol.z)))
+    assert sol.primal_residual <= 10 * eps * (1.0 + scale)
+    # Approximate, not exact: off by about the relaxed tolerance (measured 3.6e-5;
+    # cond(H) ~ 20, so 10 eps leaves room).
+    exact = CasadiBackend(qp, variant="qpoases").solve()
+    assert 0 < rel_err(sol.z, exact.z) <= 10 * eps
+
+
+def test_claimed_solution_without_casadi_success_is_numerical_error():
+    backend = CasadiBackend(_slow_osqp_problem(), variant="osqp", max_iter=1)
+    # A status table that reads OSQP's iteration limit as a solution: CasADi's
+    # success=False contradicts it, and the contradiction is not trusted.
+    _spec_with(backend, {"maximum iterations reached": Status.OPTIMAL})
+    sol = backend.solve()
+    assert sol.status is Status.NUMERICAL_ERROR
+    assert np.all(np.isnan(sol.z))
+    assert sol.extras["reason"] == (
+        "casadi:osqp returned 'maximum iterations reached', but CasADi reports success=False"
+    )
 
 
 @backends
@@ -356,7 +368,7 @@ def test_qpoases_starts_cold_after_a_failure(rng):
     backend.solve()
     # Pin z far outside the rows (both sides finite): no point is left.
     pinned = known.z + 10.0
-    assert _phase1_feasible(known.qp, known.qp.l, known.qp.u, pinned, pinned) is False
+    assert check_feasibility(known.qp.A, known.qp.l, known.qp.u, pinned, pinned) is False
     failed = backend.solve(lb=pinned, ub=pinned)
     assert failed.status is Status.PRIMAL_INFEASIBLE
     again = backend.solve(lb=known.qp.lb, ub=known.qp.ub)
@@ -423,25 +435,6 @@ def test_opti_needs_the_box_it_is_asked_to_update():
     backend = CasadiBackend(QP(np.eye(2), [1.0, 1.0]), variant="opti")
     with pytest.raises(ValueError, match="built without variable bounds"):
         backend.solve(lb=[0.0, 0.0])
-
-
-# --------------------------------------------------------------------------- phase-1 LP
-
-
-@pytest.mark.parametrize(
-    ("problem", "expected"),
-    [
-        (QP(np.eye(2)), True),  # nothing to satisfy
-        (QP(np.eye(2), A=[[1.0, 1.0]], l=[0.4], ub=[0.2, 0.2]), True),  # on the edge
-        (QP(np.eye(2), A=[[1.0, 1.0]], l=[0.41], ub=[0.2, 0.2]), False),
-        (QP(np.eye(2), A=[[1.0, 0.0], [1.0, 0.0]], l=[1.0, 2.0], u=[1.0, 2.0]), False),
-        (QP(np.eye(2), A=[[1.0, 0.0], [0.0, 1.0]], l=[1.0, 2.0], u=[1.0, 2.0]), True),
-    ],
-    ids=["free", "edge", "rows_vs_box", "equalities_clash", "equalities_agree"],
-)
-def test_phase1_lp_closed_cases(problem, expected):
-    p = problem
-    assert _phase1_feasible(p, p.l, p.u, p.lb, p.ub) is expected
 
 
 # --------------------------------------------------------------------------- validation
