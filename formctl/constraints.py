@@ -54,14 +54,8 @@ def _bounds(lower: Any, upper: Any, n: int | None) -> tuple[np.ndarray, np.ndarr
 
 
 @dataclass(frozen=True, eq=False)
-class InputBox:
-    """``lower <= u_k <= upper`` for ``k = 0..N-1`` [input units].
-
-    Parameters
-    ----------
-    lower, upper : array_like, shape (m,)
-        Bounds per input; ``-inf`` / ``inf`` for none.
-    """
+class _Box:
+    """Elementwise bounds on the inputs, validated and read-only."""
 
     lower: np.ndarray
     upper: np.ndarray
@@ -70,6 +64,17 @@ class InputBox:
         lo, hi = _bounds(self.lower, self.upper, None)
         object.__setattr__(self, "lower", lo)
         object.__setattr__(self, "upper", hi)
+
+
+@dataclass(frozen=True, eq=False)
+class InputBox(_Box):
+    """``lower <= u_k <= upper`` for ``k = 0..N-1`` [input units].
+
+    Parameters
+    ----------
+    lower, upper : array_like, shape (m,)
+        Bounds per input; ``-inf`` / ``inf`` for none.
+    """
 
     @classmethod
     def symmetric(cls, limit: Any) -> InputBox:
@@ -81,20 +86,12 @@ class InputBox:
 
 
 @dataclass(frozen=True, eq=False)
-class InputRateBox:
+class InputRateBox(_Box):
     """``lower <= u_k - u_{k-1} <= upper`` [input units per control period].
 
     ``u_{-1}`` is the input applied at the previous control period, passed
     to the controller's ``solve`` (``u_prev``); zero if never given.
     """
-
-    lower: np.ndarray
-    upper: np.ndarray
-
-    def __post_init__(self) -> None:
-        lo, hi = _bounds(self.lower, self.upper, None)
-        object.__setattr__(self, "lower", lo)
-        object.__setattr__(self, "upper", hi)
 
 
 @dataclass(frozen=True, eq=False)

@@ -82,6 +82,19 @@ def _nested(key: str) -> Callable[..., dict[str, Any]]:
 
 
 _S = Status
+# CasADi's own QRQP and its interior-point sibling take the same options.
+_QRQP_FAMILY = _Plugin(
+    quiet={"print_iter": False, "print_header": False, "print_info": False},
+    loud={"print_iter": True, "print_header": True, "print_info": True},
+    defaults={},
+    tol=lambda t: {"constr_viol_tol": t, "dual_inf_tol": t},
+    max_iter=lambda k: {"max_iter": k},
+    statuses={
+        "success": _S.OPTIMAL,
+        "Maximum number of iterations reached": _S.MAX_ITERATIONS,
+    },
+)
+
 _PLUGINS: dict[str, _Plugin] = {
     "osqp": _Plugin(
         quiet=_nested("osqp")(verbose=False),
@@ -205,28 +218,8 @@ _PLUGINS: dict[str, _Plugin] = {
             "Time limit reached": _S.TIME_LIMIT,
         },
     ),
-    "qrqp": _Plugin(
-        quiet={"print_iter": False, "print_header": False, "print_info": False},
-        loud={"print_iter": True, "print_header": True, "print_info": True},
-        defaults={},
-        tol=lambda t: {"constr_viol_tol": t, "dual_inf_tol": t},
-        max_iter=lambda k: {"max_iter": k},
-        statuses={
-            "success": _S.OPTIMAL,
-            "Maximum number of iterations reached": _S.MAX_ITERATIONS,
-        },
-    ),
-    "ipqp": _Plugin(
-        quiet={"print_iter": False, "print_header": False, "print_info": False},
-        loud={"print_iter": True, "print_header": True, "print_info": True},
-        defaults={},
-        tol=lambda t: {"constr_viol_tol": t, "dual_inf_tol": t},
-        max_iter=lambda k: {"max_iter": k},
-        statuses={
-            "success": _S.OPTIMAL,
-            "Maximum number of iterations reached": _S.MAX_ITERATIONS,
-        },
-    ),
+    "qrqp": _QRQP_FAMILY,
+    "ipqp": _QRQP_FAMILY,
 }
 
 #: IPOPT's return_status -> Status.  IPOPT's "local infeasibility" is a
