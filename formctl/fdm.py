@@ -314,9 +314,10 @@ def horizontal_desired_states(positions: Any, dt: float, *, boundary: str = "cub
 
     Parameters
     ----------
-    positions : array_like, shape (N+1, 2)
+    positions : array_like, shape (N+1, 2) or (m, N+1, 2)
         Desired ``[x, y]`` [m] at ``t_k = k dt``, as sent by the leader
-        (Section 5.1.1).
+        (Section 5.1.1); or ``m`` such trajectories, differentiated in one
+        product.
     dt : float
         Sample interval [s], > 0 (0.1 s in the paper, Section 6.1).
     boundary : {"cubic", "linear", "one_sided"}, default "cubic"
@@ -324,7 +325,7 @@ def horizontal_desired_states(positions: Any, dt: float, *, boundary: str = "cub
 
     Returns
     -------
-    numpy.ndarray, shape (N+1, 8)
+    numpy.ndarray, shape (N+1, 8) or (m, N+1, 8)
         ``[x, y, u, v, th~, ph~, q~, p~]`` in [m, m, m/s, m/s, m/s^2, m/s^2,
         m/s^3, m/s^3].
 
@@ -349,7 +350,15 @@ def horizontal_desired_states(positions: Any, dt: float, *, boundary: str = "cub
     >>> xd[4].round(12).tolist()
     [0.8, 0.08, 2.0, 0.4, 0.0, 1.0, 0.0, 0.0]
     """
-    p = as_array("positions", positions, shape=(None, 2))
+    p = as_array("positions", positions)
+    if p.ndim == 3 and p.shape[2] == 2:  # several trajectories at once: one product
+        m, n = p.shape[0], p.shape[1]
+        f, h = _checked(
+            "positions", p.transpose(1, 0, 2).reshape(n, 2 * m), dt, boundary, converted=True
+        )
+        out = (_operator(n, h, boundary) @ f).reshape(4, n, m, 2)
+        return out.transpose(2, 1, 0, 3).reshape(m, n, 8)
+    p = as_array("positions", p, shape=(None, 2))
     f, h = _checked("positions", p, dt, boundary, converted=True)
     n = f.shape[0]
     # Blocks (4, n, 2) of f and its three derivatives, interleaved into the

@@ -143,10 +143,8 @@ class FollowerStrategy:
         p, s = self.params, self.settings
         xh, xv = s.measure(state, p)
         dt, boundary = s.dt, self.fdm_boundary
-        for row in range(len(self.known)):
-            self._desired[row] = fdm.horizontal_desired_states(
-                formation[row], dt, boundary=boundary
-            )
+        # All known nodes' trajectories through eq. (40) in one product.
+        self._desired[:] = fdm.horizontal_desired_states(formation, dt, boundary=boundary)
         self._states[0] = xh
         self._states[1:] = neighbour_states
         path = self.rollout.flight_path(self.index, self._states, self._desired)

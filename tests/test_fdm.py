@@ -293,3 +293,12 @@ def test_differentiation_matrices_equal_derivatives(boundary, rng):
         differentiation_matrices(15, 0.1, boundary="quadratic")
     with pytest.raises(ValueError, match=r"n must be >= 4, got 3"):
         differentiation_matrices(3, 0.1, boundary="cubic")
+
+
+def test_batched_desired_states_equal_one_by_one(rng):
+    batch = rng.standard_normal((3, 21, 2))
+    together = horizontal_desired_states(batch, 0.1)
+    for i in range(3):
+        np.testing.assert_allclose(
+            together[i], horizontal_desired_states(batch[i], 0.1), rtol=1e-12, atol=1e-12
+        )
