@@ -16,6 +16,7 @@ The paper, Section 2 (Fig. 1b), Section 4.1 (eq. 15), Section 5.2.1
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -32,6 +33,7 @@ __all__ = [
     "ConsensusGains",
     "ConsensusRollout",
     "Topology",
+    "UnstableRolloutWarning",
     "closed_loop_matrix",
     "spectral_radius",
 ]
@@ -39,6 +41,10 @@ __all__ = [
 #: States and inputs of the normalised horizontal model, eqs. (43)-(44).
 N_STATES = 8
 N_INPUTS = 2
+
+
+class UnstableRolloutWarning(UserWarning):
+    """A follower's consensus rollout (eq. 15 on the discrete model) is unstable."""
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:
@@ -491,6 +497,27 @@ class ConsensusRollout:
         self._N = as_positive_int("horizon", horizon)
         prepared = _check_nodes(topology, followers, "followers")
         self._plans = {i: self._plan(i) for i in prepared}
+        self._warn_if_unstable()
+
+    def _warn_if_unstable(self) -> None:
+        # An unstable rollout still gives a (diverging) flight path over a short
+        # horizon, and a user sweeping gains may want exactly that, so warn
+        # rather than refuse.
+        for i, plan in self._plans.items():
+            rho = float(np.max(np.abs(np.linalg.eigvals(plan.M))))
+            if rho >= 1.0:
+                warnings.warn(
+                    f"the consensus rollout of follower {i} is unstable: spectral radius "
+                    f"{rho:.4f} >= 1 (gains {self._gains.beta}, known nodes "
+                    f"{plan.nodes}); its flight path diverges over the horizon",
+                    UnstableRolloutWarning,
+                    stacklevel=3,
+                )
+
+    def spectral_radius(self, i: int) -> float:
+        """Spectral radius of follower ``i``'s one-step rollout matrix (stable below 1)."""
+        plan = self._plans[_node_index("i", i, self._topology.n_followers - 1)]
+        return float(np.max(np.abs(np.linalg.eigvals(plan.M))))
 
     def _plan(self, i: int) -> _Plan:
         nodes = self._topology.known_nodes(i)

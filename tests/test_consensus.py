@@ -321,6 +321,8 @@ def test_flight_path_matches_step_by_step_eq_15(sysd, name, rng):
         np.testing.assert_allclose(paths, want, atol=TOL["consensus_loop_rel"] * scale)
 
 
+# Random gains are often unstable; the test is about the map, not stability.
+@pytest.mark.filterwarnings("ignore::formctl.consensus.UnstableRolloutWarning")
 @given(
     beta=st.lists(st.floats(0.0, 80.0), min_size=4, max_size=4),
     horizon=st.integers(1, 12),
@@ -463,3 +465,17 @@ def test_rollout_rejects(sysd):
         roll.flight_path(1, {1: np.zeros(8)}, good_d)
     with pytest.raises(DimensionError, match=r"desired\[0\] must have shape \(6, 8\)"):
         roll.flight_path(1, good_s, {1: np.zeros((6, 8)), 0: np.zeros((6, 7))})
+
+
+def test_unstable_rollout_warns_and_reports_its_spectral_radius():
+    from formctl.consensus import UnstableRolloutWarning
+
+    sysd = discretize(horizontal(), 0.1)
+    stable = ConsensusRollout(Topology.paper(), sysd, ConsensusGains(), 10)
+    # Fig. 1b with eq. 47's gains: every known-node subsystem below 1 (0.975...).
+    assert all(stable.spectral_radius(i) < 1.0 for i in range(3))
+    with pytest.warns(UnstableRolloutWarning, match=r"follower \d is unstable: spectral radius"):
+        bad = ConsensusRollout(
+            Topology.paper(), sysd, ConsensusGains((26.0, 60.0, 120.0, 10.0)), 10
+        )
+    assert bad.spectral_radius(0) >= 1.0
