@@ -50,9 +50,19 @@ class ProgressBar:
         self.stream = stream or sys.stderr
         self.width = width
         self.t0 = time.perf_counter()
+        self.interactive = bool(getattr(self.stream, "isatty", lambda: False)())
+        self._last_decile = -1
 
     def __call__(self, k: int, k_max: int) -> None:
         frac = min(k / k_max, 1.0) if k_max else 1.0
+        if not self.interactive:  # a log file: one line per 10 %, no carriage returns
+            decile = int(frac * 10)
+            if decile <= self._last_decile:
+                return
+            self._last_decile = decile
+            self.stream.write(f"{frac * 100:5.1f}%  step {k}/{k_max}\n")
+            self.stream.flush()
+            return
         filled = round(frac * self.width)
         bar = "#" * filled + "-" * (self.width - filled)
         elapsed = time.perf_counter() - self.t0
@@ -60,8 +70,9 @@ class ProgressBar:
         self.stream.flush()
 
     def close(self) -> None:
-        self.stream.write("\n")
-        self.stream.flush()
+        if self.interactive:
+            self.stream.write("\n")
+            self.stream.flush()
 
 
 def _fmt(value: Any, digits: int = 2) -> str:

@@ -64,3 +64,19 @@ def test_list_commands(capsys):
     assert "comprehensive" in capsys.readouterr().out
     assert main(["solvers"]) == 0
     assert "analytic" in capsys.readouterr().out
+
+
+def test_progress_bar_writes_plain_lines_to_a_file():
+    import io
+
+    from sims.cli import ProgressBar
+
+    stream = io.StringIO()
+    bar = ProgressBar(stream)
+    for k in range(0, 101, 5):
+        bar(k, 100)
+    bar.close()
+    lines = stream.getvalue().splitlines()
+    assert "\r" not in stream.getvalue()
+    assert len(lines) == 11  # 0 %, 10 %, ..., 100 %
+    assert lines[-1].strip().startswith("100.0%")
