@@ -76,10 +76,6 @@ class Transcription:
         self.qp = self._build()
 
     # --- layout ------------------------------------------------------------
-    @property
-    def n_variables(self) -> int:
-        return self.qp.n
-
     def _n_state_vars(self) -> int:
         return 0
 
