@@ -16,9 +16,11 @@ import numpy as np
 import pytest
 from hypothesis import settings
 
-settings.register_profile("ci", max_examples=60, deadline=None)
-settings.register_profile("dev", max_examples=30, deadline=None)
-settings.load_profile("ci")
+# CI (CI=true) replays the same examples every run, so a submission never fails
+# on a draw that no one can reproduce; locally every run explores new ones.
+settings.register_profile("ci", max_examples=60, deadline=None, derandomize=True)
+settings.register_profile("dev", max_examples=60, deadline=None)
+settings.load_profile("ci" if os.environ.get("CI") else "dev")
 
 #: Tolerances, name -> value.  Keep every tolerance of the suite here.
 TOL = {
