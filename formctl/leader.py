@@ -180,7 +180,9 @@ class LeaderStrategy:
         controls = np.array([thrust, float(m_phi), float(m_theta), m_psi])
 
         predicted = plan_h.states
-        velocity = inertial_velocity(state)[:2]
+        # Eq. (34): the inertial velocity of eq. (8); the measurement already has it
+        # unless the models are fed body velocities.
+        velocity = xh[2:4] if s.velocity == "inertial" else inertial_velocity(state)[:2]
         current = self.heading.update(velocity)
         if self.formation_mode == "paper":
             headings = current
