@@ -231,7 +231,8 @@ class Backend:
         np.abs(v, out=other)
         other += 1.0
         other *= ACTIVE_TOL
-        return max(violation, 0.0), int(np.count_nonzero(gap <= other))
+        # max(0.0, .) so that a feasible point reports 0.0, not -0.0.
+        return max(0.0, violation), int(np.count_nonzero(gap <= other))
 
     def _finish(
         self,
