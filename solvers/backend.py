@@ -7,17 +7,13 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from .problem import QP, check_bounds
+from .problem import ACTIVE_TOL, QP, check_bounds
 from .solution import QPSolution, Status
 from .validation import as_array
 
 __all__ = ["ACTIVE_TOL", "Backend"]
 
 _FLOAT = np.dtype(np.float64)
-
-#: A row or bound counts as active within this tolerance, relative to
-#: ``1 + |value|`` (the value of the row or variable at the solution).
-ACTIVE_TOL = 1e-7
 
 
 def _finite(v: np.ndarray) -> bool:

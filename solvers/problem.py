@@ -23,7 +23,10 @@ import scipy.sparse as sp
 from .exceptions import DimensionError
 from .validation import as_array, as_matrix, as_psd
 
-__all__ = ["QP", "check_bounds", "product_operator"]
+#: A row or bound counts as active within ``ACTIVE_TOL * (1 + |value|)`` of it.
+ACTIVE_TOL = 1e-7
+
+__all__ = ["ACTIVE_TOL", "QP", "check_bounds", "product_operator"]
 
 # Measured here: a dense product costs ~0.5 us plus 1-2 ns per entry, a CSR
 # one ~3-5 us of call overhead plus a few ns per nonzero.  CSR pays off only
@@ -179,6 +182,15 @@ class QP:
         q = self.q if q is None else q
         return float(0.5 * z @ self.H @ z + q @ z)
 
+    def _data(self, l, u, lb, ub):
+        """The given bounds, or this problem's where ``None``."""
+        return (
+            self.l if l is None else l,
+            self.u if u is None else u,
+            self.lb if lb is None else lb,
+            self.ub if ub is None else ub,
+        )
+
     def primal_residual(
         self,
         z: np.ndarray,
@@ -188,10 +200,7 @@ class QP:
         ub: np.ndarray | None = None,
     ) -> float:
         """Largest constraint violation (inf-norm) of ``z``; 0 when feasible."""
-        l = self.l if l is None else l
-        u = self.u if u is None else u
-        lb = self.lb if lb is None else lb
-        ub = self.ub if ub is None else ub
+        l, u, lb, ub = self._data(l, u, lb, ub)
         viol = 0.0
         if self.m:
             Az = self.A @ z
@@ -208,13 +217,13 @@ class QP:
         u: np.ndarray | None = None,
         lb: np.ndarray | None = None,
         ub: np.ndarray | None = None,
-        tol: float = 1e-7,
+        tol: float = ACTIVE_TOL,
     ) -> int:
-        """Number of rows and bounds active (within ``tol``, relative) at ``z``."""
-        l = self.l if l is None else l
-        u = self.u if u is None else u
-        lb = self.lb if lb is None else lb
-        ub = self.ub if ub is None else ub
+        """Rows and bounds active at ``z``: within ``tol * (1 + |value|)`` of a finite bound.
+
+        The same rule as the backends' own count (:meth:`solvers.Backend.solve`).
+        """
+        l, u, lb, ub = self._data(l, u, lb, ub)
         count = 0
         if self.m:
             Az = self.A @ z
@@ -224,8 +233,7 @@ class QP:
 
 
 def _active(v: np.ndarray, lo: np.ndarray, hi: np.ndarray, tol: float) -> int:
-    scale_lo = tol * np.maximum(1.0, np.abs(lo))
-    scale_hi = tol * np.maximum(1.0, np.abs(hi))
-    at_lo = np.isfinite(lo) & (v - lo <= scale_lo)
-    at_hi = np.isfinite(hi) & (hi - v <= scale_hi)
+    scale = tol * (1.0 + np.abs(v))
+    at_lo = np.isfinite(lo) & (v - lo <= scale)
+    at_hi = np.isfinite(hi) & (hi - v <= scale)
     return int(np.count_nonzero(at_lo | at_hi))

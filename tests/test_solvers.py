@@ -863,3 +863,15 @@ def test_solve_time_validation(name):
             backend.solve(warm_start=np.array([0.0, bad]))
     with pytest.raises(ValueError, match="l and u must not contain NaN"):
         backend.solve(u=np.array([np.nan]))
+
+
+def test_active_count_is_the_same_rule_two_ways(rng):
+    # The backend's fused count and QP.active_count must agree (one definition).
+    n = 6
+    H = np.eye(n)
+    A = rng.standard_normal((4, n))
+    qp = QP(H, rng.standard_normal(n) * 5, A, -np.ones(4), np.ones(4), -0.3 * np.ones(n), None)
+    sol = make("daqp", qp).solve()
+    assert sol.found
+    assert sol.active_constraints == qp.active_count(sol.z)
+    assert sol.active_constraints >= 1
