@@ -532,16 +532,20 @@ class ConsensusRollout:
         for k in range(N):
             R[k + 1] = R[k] @ M
         RG = R[:N] @ G
-        # Columns of the desired map are time-major, [t, node, state].
-        Psi = np.zeros((N + 1, ns, N, width))
+        # Built time-major, [t, node, state]; stored node-major over all N + 1
+        # samples, [node, t, state], so the per-step input is desired.reshape(-1)
+        # as given (no transpose, no copy); d(N) gets zero weight.
+        n = len(nodes)
+        Psi = np.zeros((N + 1, ns, N + 1, width))
         for k in range(1, N + 1):
             Psi[k, :, :k] = RG[k - 1 :: -1].transpose(1, 0, 2)
+        Psi = Psi.reshape((N + 1) * ns, N + 1, n, ns).transpose(0, 2, 1, 3)
         return _Plan(
             nodes=nodes,
             M=_readonly(M),
             G=_readonly(G),
             Phi=_readonly(R.reshape((N + 1) * ns, width)),
-            Psi=_readonly(Psi.reshape((N + 1) * ns, N * width)),
+            Psi=_readonly(np.ascontiguousarray(Psi).reshape((N + 1) * ns, n * (N + 1) * ns)),
         )
 
     @property
@@ -579,7 +583,7 @@ class ConsensusRollout:
         return self._topology.known_nodes(i)
 
     def _inputs(self, i: Any, states: Any, desired: Any) -> tuple[_Plan, np.ndarray, np.ndarray]:
-        """The plan of ``i``, ``S(0)`` (8 n,) and ``D(0..N-1)`` time-major (N, 8 n)."""
+        """The plan of ``i``, ``S(0)`` (8 n,) and the desired trajectories (n, N+1, 8)."""
         i = _node_index("i", i, self._topology.n_followers - 1)
         if i not in self._plans:
             raise ValueError(f"i must be one of the prepared followers {self.followers}, got {i}")
@@ -587,7 +591,7 @@ class ConsensusRollout:
         n, N = len(plan.nodes), self._N
         s = _stack("states", states, plan.nodes, (N_STATES,))
         d = _stack("desired", desired, plan.nodes, (N + 1, N_STATES))
-        return plan, s.reshape(n * N_STATES), d[:, :N].transpose(1, 0, 2).reshape(N, -1)
+        return plan, s.reshape(n * N_STATES), d
 
     def flight_path(self, i: int, states: Any, desired: Any) -> np.ndarray:
         """Flight path of follower ``i`` over the horizon, the MPC reference of Fig. 11.
@@ -628,6 +632,8 @@ class ConsensusRollout:
         Arguments and errors as :meth:`flight_path`.
         """
         plan, s, d = self._inputs(i, states, desired)
+        # Time-major D(0..N-1), (N, 8 n), for the stacked recursion.
+        d = d[:, : self._N].transpose(1, 0, 2).reshape(self._N, -1)
         drive = d @ plan.G.T
         S = np.empty((self._N + 1, s.size))
         S[0] = s

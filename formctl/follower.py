@@ -123,6 +123,8 @@ class FollowerStrategy:
         formation: np.ndarray,
         altitude: np.ndarray,
         neighbour_states: np.ndarray,
+        *,
+        measured: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> FollowerOutput:
         """One control period.
 
@@ -139,9 +141,13 @@ class FollowerStrategy:
         neighbour_states : (n - 1, 8)
             Normalised horizontal states (eq. 43) of the follower in-neighbours,
             in the same order.
+        measured : (xh (8,), xv (2,)), optional
+            This follower's controller states of ``state``
+            (:meth:`ControllerSettings.measure`), when the caller has already
+            computed them (e.g. to publish them on the network).
         """
         p, s = self.params, self.settings
-        xh, xv = s.measure(state, p)
+        xh, xv = s.measure(state, p) if measured is None else measured
         dt, boundary = s.dt, self.fdm_boundary
         # All known nodes' trajectories through eq. (40) in one product.
         self._desired[:] = fdm.horizontal_desired_states(formation, dt, boundary=boundary)

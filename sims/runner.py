@@ -229,7 +229,11 @@ def run(
             for i, follower in enumerate(followers):
                 inbox = net.inbox(i)
                 fo = follower.step(
-                    x[i + 1], inbox.horizontal, inbox.vertical, inbox.neighbour_states
+                    x[i + 1],
+                    inbox.horizontal,
+                    inbox.vertical,
+                    inbox.neighbour_states,
+                    measured=(xh_f[i], xv_f[i]),  # measured once, also published above
                 )
                 u[i + 1] = fo.controls
                 _record(stats, fo.horizontal, fo.solve_time)
