@@ -21,7 +21,7 @@ from .constraints import InputBox, validate_constraints
 from .exceptions import DefinitenessError, SolverError
 from .plan import LinearPlanner, Plan, _read_only
 from .terminal import terminal_weight
-from .transcription import CondensedTranscription, SparseTranscription, Transcription, _Model
+from .transcription import CondensedTranscription, SparseTranscription, Transcription
 
 __all__ = ["FALLBACKS", "FORMULATIONS", "CondensedMPC"]
 
@@ -243,21 +243,8 @@ class CondensedMPC(LinearPlanner):
                 "the sparse formulation keeps the dynamics as equality constraints, which the "
                 "analytic backend cannot honour; use formulation='condensed' or a QP backend"
             )
-        model = _Model(
-            self.A,
-            self.B,
-            self.C,
-            self.Q,
-            self.R,
-            self.P,
-            N,
-            self.A_pred,
-            self.B_pred,
-            self.H,
-            self.F,
-        )
         cls = CondensedTranscription if formulation == "condensed" else SparseTranscription
-        self.transcription = cls(model, self.constraints)
+        self.transcription = cls(self, self.constraints)
         qp = self.transcription.qp
         self.backend = solvers.make(solver, qp, **(settings or {}))
         self._u_prev = np.zeros(m)

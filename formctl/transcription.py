@@ -23,7 +23,7 @@ the sparse form, the dynamics rows.  Input boxes are variable bounds.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.linalg import block_diag
@@ -32,24 +32,10 @@ from solvers import QP
 
 from .constraints import Constraint, InputBox, InputRateBox, StateConstraint
 
+if TYPE_CHECKING:
+    from .mpc import CondensedMPC
+
 __all__ = ["CondensedTranscription", "SparseTranscription", "Transcription"]
-
-
-@dataclass(frozen=True)
-class _Model:
-    """What a transcription needs to know about the MPC problem."""
-
-    A: np.ndarray
-    B: np.ndarray
-    C: np.ndarray
-    Q: np.ndarray
-    R: np.ndarray
-    P: np.ndarray
-    N: int
-    A_pred: np.ndarray
-    B_pred: np.ndarray
-    H: np.ndarray
-    F: np.ndarray
 
 
 def _split(constraints: tuple[Constraint, ...]):
@@ -65,10 +51,12 @@ class Transcription:
     #: Number of decision variables that are controls (``m N``).
     n_controls: int
 
-    def __init__(self, model: _Model, constraints: tuple[Constraint, ...]) -> None:
-        self.model = model
-        n, m = model.B.shape
-        N = model.N
+    def __init__(self, mpc: CondensedMPC, constraints: tuple[Constraint, ...]) -> None:
+        # The MPC already holds everything a transcription needs (model,
+        # weights, prediction matrices, H and F): read it, do not copy it.
+        self.model = mpc
+        n, m = mpc.B.shape
+        N = mpc.horizon
         self.n, self.m, self.N = n, m, N
         self.n_controls = m * N
         self.box, self.rate, self.states = _split(constraints)
