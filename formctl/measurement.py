@@ -22,7 +22,7 @@ import numpy as np
 from solvers.validation import as_array
 
 from .exceptions import DimensionError
-from .models import _inertial_velocity_one, inertial_velocity
+from .models import _horizontal_unchecked, _inertial_velocity_one, inertial_velocity
 from .params import QuadrotorParams
 
 _DEFAULT = QuadrotorParams()
@@ -69,11 +69,7 @@ def controller_states(
     x = as_array("state12", state12)
     if x.shape[-1:] != (12,) or x.ndim > 2:
         raise DimensionError(f"state12 must have shape (12,) or (n, 12), got shape {x.shape}")
-    g = (params or _DEFAULT).g
-    xh = np.empty((*x.shape[:-1], 8))
-    xh[..., :2] = x[..., :2]
-    xh[..., 4], xh[..., 5] = -g * x[..., 7], g * x[..., 6]  # th~ = -g theta, ph~ = g phi
-    xh[..., 6], xh[..., 7] = -g * x[..., 10], g * x[..., 9]  # q~ = -g q, p~ = g p
+    xh = _horizontal_unchecked(x, params or _DEFAULT)  # T_s^-1 of eq. (43)
     xv = np.empty((*x.shape[:-1], 2))
     xv[..., 0] = -x[..., 2]
     if velocity == "inertial":
@@ -83,6 +79,5 @@ def controller_states(
         xh[..., 2:4] = v[..., :2]
         xv[..., 1] = v[..., 2]
     else:
-        xh[..., 2:4] = x[..., 3:5]
         xv[..., 1] = x[..., 5]
     return xh, xv

@@ -701,9 +701,13 @@ def horizontal_state(state12: Any, params: QuadrotorParams | None = None) -> np.
     >>> float(horizontal_state(s)[4])  # theta~ = -g theta
     -4.9035
     """
-    d = _derived(_params(params))
     x = _as_batch("state12", state12, _N_STATES)
-    return x[..., _HORIZONTAL_IDX] * d.horizontal_scale
+    return _horizontal_unchecked(x, _params(params))
+
+
+def _horizontal_unchecked(x: np.ndarray, p: QuadrotorParams) -> np.ndarray:
+    """Eq. (43)'s ``T_s^-1`` on validated 12-states (the one place it is written)."""
+    return x[..., _HORIZONTAL_IDX] * _derived(p).horizontal_scale
 
 
 def vertical_state(state12: Any) -> np.ndarray:
