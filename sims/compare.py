@@ -34,15 +34,11 @@ Examples
 from __future__ import annotations
 
 import base64
-import ctypes
 import html
 import io
 import math
-import os
 import re
-import sys
-from collections.abc import Callable, Iterator, Mapping, Sequence
-from contextlib import contextmanager, redirect_stdout, suppress
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -889,45 +885,6 @@ def to_html(blocks: Sequence[Block], images: Mapping[str, bytes]) -> str:
 
 
 # --------------------------------------------------------------------------- running
-@contextmanager
-def _solver_output_silenced() -> Iterator[None]:
-    """Discard what the solvers print on standard output while a closed loop runs.
-
-    OSQP 1.0 prints "Polishing not needed - no active set detected at optimal
-    point" on every solve without an active constraint, whatever ``verbose``
-    says (osqp/osqp#785), through Python's ``sys.stdout``; C-level printers
-    write to file descriptor 1.  Both are silenced, so the progress lines (on
-    ``sys.stderr``) and the summary stay readable.
-    """
-    with open(os.devnull, "w") as sink, redirect_stdout(sink), _fd1_silenced():
-        yield
-
-
-@contextmanager
-def _fd1_silenced() -> Iterator[None]:
-    try:
-        sys.__stdout__.flush()  # type: ignore[union-attr]
-        saved = os.dup(1)
-    except (OSError, ValueError, AttributeError):  # no usable fd 1: nothing to silence
-        yield
-        return
-    devnull = os.open(os.devnull, os.O_WRONLY)
-    os.dup2(devnull, 1)
-    try:
-        yield
-    finally:
-        _flush_c_stdio()
-        os.dup2(saved, 1)
-        os.close(saved)
-        os.close(devnull)
-
-
-def _flush_c_stdio() -> None:
-    # C's stdout buffer must be emptied into /dev/null before fd 1 is restored.
-    with suppress(OSError, AttributeError, TypeError):
-        ctypes.CDLL(None).fflush(None)
-
-
 def _slug(name: str, taken: set[str]) -> str:
     base = re.sub(r"[^A-Za-z0-9_.-]+", "-", name).strip("-") or "backend"
     slug, i = base, 2
@@ -1143,8 +1100,9 @@ def _one(
         return SkippedBackend(name, f"scenario overrides rejected: {exc}")
     folder = report.out_dir / "runs" / _slug(name, taken)
     try:
-        with _solver_output_silenced():
-            return _fly(flown, name, folder, report.tilt_limit_deg, params)
+        # The backends keep their solvers quiet themselves (solvers/osqp_.py,
+        # solvers/casadi_.py), so nothing is silenced here.
+        return _fly(flown, name, folder, report.tilt_limit_deg, params)
     except (SolverError, ValueError, TypeError, ImportError, RuntimeError, ArithmeticError) as exc:
         # build() refusing a backend/constraint pair, or a backend raising
         # mid-run: reported, so one broken backend does not hide the others.
