@@ -50,8 +50,7 @@ import statistics
 import sys
 import tempfile
 import time
-from collections.abc import Iterator, Sequence
-from contextlib import contextmanager
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -88,27 +87,6 @@ class Timing:
         return self.build + self.loop + self.metrics + self.outputs
 
 
-@contextmanager
-def quiet_c_stdout() -> Iterator[None]:
-    """Send file descriptor 1 to /dev/null (C libraries print past ``sys.stdout``).
-
-    OSQP 1.x prints "Polishing not needed - no active set detected at optimal
-    point" on every solve without an active constraint, whatever ``verbose``
-    says (osqp/osqp#785); thousands of lines would bury the report and time
-    the terminal instead of the solver.
-    """
-    sys.stdout.flush()
-    saved = os.dup(1)
-    try:
-        with open(os.devnull, "wb") as null:
-            os.dup2(null.fileno(), 1)
-        yield
-    finally:
-        sys.stdout.flush()
-        os.dup2(saved, 1)
-        os.close(saved)
-
-
 def configured(scenario: Scenario, overrides: dict[str, Any]) -> Scenario:
     return scenario.with_overrides(controller=overrides) if overrides else scenario
 
@@ -118,8 +96,7 @@ def time_once(scenario: Scenario, out_dir: Path) -> Timing:
     t0 = time.perf_counter()
     vehicles = build(scenario)
     t1, c1 = time.perf_counter(), time.process_time()
-    with quiet_c_stdout():
-        log = run(vehicles)
+    log = run(vehicles)
     t2, c2 = time.perf_counter(), time.process_time()
     metrics = compute_metrics(log, initial_heading=scenario.leader.psi)
     t3 = time.perf_counter()
@@ -275,12 +252,11 @@ def short_path(name: str) -> str:
 def run_profile(scenario: Scenario, top: int) -> None:
     vehicles = build(scenario)
     profiler = cProfile.Profile()
-    with quiet_c_stdout():
-        t0 = time.perf_counter()
-        profiler.enable()
-        run(vehicles)
-        profiler.disable()
-        wall = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    profiler.enable()
+    run(vehicles)
+    profiler.disable()
+    wall = time.perf_counter() - t0
     stats = pstats.Stats(profiler)
     raw = stats.stats  # type: ignore[attr-defined]
     print(f"\nprofiled loop: {wall:.2f} s wall under cProfile (see the module docstring)\n")

@@ -247,15 +247,13 @@ def benchmark(steps: int, formulation: str) -> None:
             except (ValueError, solvers.BackendNotAvailableError) as exc:
                 lines.append(f"{name:<22}  skipped: {exc}")
                 continue
-            with quiet_c_stdout():
-                t, whole, err, st = closed_loop(mpc, n_steps, exact)
+            t, whole, err, st = closed_loop(mpc, n_steps, exact)
             lines.append(
                 f"{name:<22}{us(np.median(t))}{us(np.percentile(t, 90))}{us(t.max())}"
                 f"{us(np.median(whole)):>10}{err:10.1e}  {dict(st)}"
             )
             if name == "analytic":
-                with quiet_c_stdout():
-                    t_a = analytic_against_products(mpc, n_steps)
+                t_a = analytic_against_products(mpc, n_steps)
                 lines.append(
                     f"{'  interleaved:':<22}CondensedMPC.solve {t_a['closed_form'] * 1e6:.2f} us "
                     f"= {t_a['closed_form'] / t_a['gain']:.2f}x the product G @ v of its gain "
@@ -269,7 +267,7 @@ def benchmark(steps: int, formulation: str) -> None:
                     "validation, objective, QPSolution"
                 )
             if name == "osqp":
-                with quiet_c_stdout():
+                with quiet_c_stdout():  # raw OSQP, outside the backend, prints
                     wrapped, raw, extra = osqp_overhead(make, n_steps)
                 lines.append(
                     f"{'  interleaved: wrapper':<22}{us(wrapped)}   raw OSQP "
@@ -295,27 +293,26 @@ def scaling(horizons: list[int], steps: int) -> None:
     for N in horizons:
         for name, formulation in cases:
             x, ref, times, whole, iters = np.zeros(8), reference(N), [], [], []
-            with quiet_c_stdout():
-                t0 = time.perf_counter()
-                mpc = CondensedMPC(
-                    sysd,
-                    Q,
-                    R,
-                    N,
-                    solver=name,
-                    constraints=[tilt_limit()],
-                    formulation=formulation,
-                    fallback="analytic",
-                )
-                for k in range(steps):
-                    t1 = time.perf_counter()
-                    plan = mpc.solve(x, ref)
-                    whole.append(time.perf_counter() - t1)
-                    if k == 0:
-                        setup = time.perf_counter() - t0
-                    times.append(plan.solution.solve_time)
-                    iters.append(plan.solution.iterations)
-                    x = mpc.A @ x + mpc.B @ plan.first
+            t0 = time.perf_counter()
+            mpc = CondensedMPC(
+                sysd,
+                Q,
+                R,
+                N,
+                solver=name,
+                constraints=[tilt_limit()],
+                formulation=formulation,
+                fallback="analytic",
+            )
+            for k in range(steps):
+                t1 = time.perf_counter()
+                plan = mpc.solve(x, ref)
+                whole.append(time.perf_counter() - t1)
+                if k == 0:
+                    setup = time.perf_counter() - t0
+                times.append(plan.solution.solve_time)
+                iters.append(plan.solution.iterations)
+                x = mpc.A @ x + mpc.B @ plan.first
             nz = mpc.qp.n
             print(
                 f"{N:>7}{nz:>10}  {name + ' ' + formulation[:4]:<16}{setup * 1e3:>10.1f}"
