@@ -16,6 +16,7 @@ The paper, Section 2 (Fig. 1b), Section 4.1 (eq. 15), Section 5.2.1
 
 from __future__ import annotations
 
+import functools
 import warnings
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
@@ -30,17 +31,30 @@ from . import paper
 from .exceptions import TopologyError
 
 __all__ = [
+    "GAIN_SCALINGS",
     "ConsensusGains",
     "ConsensusRollout",
     "Topology",
     "UnstableRolloutWarning",
     "closed_loop_matrix",
+    "coupling_matrix",
+    "coupling_radius",
+    "rollout_radii",
+    "rollout_stable",
     "spectral_radius",
 ]
 
 #: States and inputs of the normalised horizontal model, eqs. (43)-(44).
 N_STATES = 8
 N_INPUTS = 2
+
+#: How the gains of eq. (15) are weighted per link, see :func:`coupling_matrix`.
+GAIN_SCALINGS = ("paper", "normalised")
+#: Leader-to-neighbour split of ``"normalised"`` on a graph whose follower links
+#: are all two-way: the neighbours share this weight, the leader has the rest.
+SYMMETRIC_COUPLING = 0.5
+#: Fraction of the small-gain radius used on a graph with one-way follower links.
+DIRECTED_COUPLING_MARGIN = 0.9
 
 
 class UnstableRolloutWarning(UserWarning):
@@ -332,6 +346,8 @@ def closed_loop_matrix(
     sysd: Any,
     gains: ConsensusGains,
     nodes: Sequence[int] | None = None,
+    *,
+    scaling: str = "paper",
 ) -> np.ndarray:
     """One-step matrix of the stacked consensus error dynamics, eq. (15).
 
@@ -344,7 +360,7 @@ def closed_loop_matrix(
         e(k+1) = (I \\otimes A - L_S \\otimes B K_c)\\, e(k),
 
     ``e`` stacking the ``e_j`` of ``nodes`` in the given order, ``L_S`` the
-    principal submatrix of the grounded Laplacian on ``nodes`` (the leader's
+    principal submatrix of :func:`coupling_matrix` on ``nodes`` (the leader's
     error and that of every node outside ``nodes`` held at zero, degrees of
     the full network) and ``K_c`` = ``gains.matrix``.
 
@@ -357,6 +373,8 @@ def closed_loop_matrix(
     nodes : sequence of int, optional
         Distinct follower indices, default all followers; e.g.
         ``topology.known_nodes(i)`` for follower ``i``'s own rollout.
+    scaling : {"paper", "normalised"}, default "paper"
+        Link weights, :func:`coupling_matrix`.
 
     Returns
     -------
@@ -394,10 +412,10 @@ def closed_loop_matrix(
     """
     topology = _check_topology(topology)
     A, B = _model_matrices(sysd)
-    K = _check_gains(gains).matrix
+    gains = _check_gains(gains)
     idx = _check_nodes(topology, nodes)
-    L = topology.laplacian[np.ix_(idx, idx)]
-    return np.kron(np.eye(len(idx)), A) - np.kron(L, B @ K)
+    L = coupling_matrix(topology, scaling, sysd=(A, B), gains=gains)[np.ix_(idx, idx)]
+    return np.kron(np.eye(len(idx)), A) - np.kron(L, B @ gains.matrix)
 
 
 def spectral_radius(
@@ -405,10 +423,195 @@ def spectral_radius(
     sysd: Any,
     gains: ConsensusGains,
     nodes: Sequence[int] | None = None,
+    *,
+    scaling: str = "paper",
 ) -> float:
     """Largest eigenvalue modulus of :func:`closed_loop_matrix` (< 1: errors decay)."""
-    M = closed_loop_matrix(topology, sysd, gains, nodes)
+    M = closed_loop_matrix(topology, sysd, gains, nodes, scaling=scaling)
     return float(np.max(np.abs(np.linalg.eigvals(M))))
+
+
+def coupling_radius(sysd: Any, gains: ConsensusGains) -> float:
+    r"""Largest ``r`` for which every ``A - lambda B K_c`` with ``|lambda - 1| < r`` is stable.
+
+    With ``A_0 = A - B K_c`` (one follower hearing only the leader) and
+    ``lambda = 1 + delta``, the rollout of a mode is
+    ``x+ = A_0 x - delta B K_c x``: the loop ``A_0`` closed through the complex
+    scalar ``-delta`` from ``w = K_c x`` back to the input.  By the small-gain
+    theorem (exact for a complex scalar on a SISO loop; the two axes of the
+    normalised model are identical and decoupled) it is stable for every
+    ``|delta| < 1 / ||T||_inf`` with ``T(z) = K_c (z I - A_0)^{-1} B``.
+
+    Parameters
+    ----------
+    sysd : control.StateSpace or (A, B)
+        The discrete normalised model (8 states, 2 inputs).
+    gains : ConsensusGains
+
+    Returns
+    -------
+    float
+        ``1 / ||T||_inf`` (python-control's :func:`control.norm`), or 0 when
+        ``A_0`` itself is not stable (no neighbourhood of ``lambda = 1`` is).
+
+    Examples
+    --------
+    >>> from formctl.discretization import discretize
+    >>> from formctl.models import horizontal
+    >>> round(coupling_radius(discretize(horizontal(), 0.1), ConsensusGains()), 3)
+    0.177
+    """
+    A, B = _model_matrices(sysd)
+    return _coupling_radius(A.tobytes(), B.tobytes(), _check_gains(gains).beta)
+
+
+@functools.lru_cache(maxsize=32)
+def _coupling_radius(a: bytes, b: bytes, beta: tuple[float, ...]) -> float:
+    A = np.frombuffer(a).reshape(N_STATES, N_STATES)
+    B = np.frombuffer(b).reshape(N_STATES, N_INPUTS)
+    K = ConsensusGains(beta).matrix
+    A0 = A - B @ K
+    if np.max(np.abs(np.linalg.eigvals(A0))) >= 1.0:
+        return 0.0
+    # Any positive dt marks the system discrete; the norm does not depend on it.
+    norm = float(ct.norm(ct.ss(A0, B, K, np.zeros((N_INPUTS, N_INPUTS)), True), p="inf"))
+    return 1.0 / norm
+
+
+def coupling_matrix(
+    topology: Topology,
+    scaling: str = "paper",
+    *,
+    sysd: Any = None,
+    gains: ConsensusGains | None = None,
+) -> np.ndarray:
+    r"""The weighted grounded Laplacian ``L_w`` of eq. (15): ``u = -(L_w (x) K_c) e``.
+
+    ``"paper"``
+        Eq. (15) as printed: every link weighs 1, ``L_w = D - A_ff``
+        (:attr:`Topology.laplacian`).  A follower hearing ``d`` nodes has
+        gain ``d beta``, and the rollout is stable only while every
+        eigenvalue of ``L_w`` lies in the stable set of ``A - lambda B K_c``
+        (eq. (47)'s gains at 0.1 s: real ``lambda`` in about (0.27, 4.1), and
+        complex ones within a few degrees of the real axis), which a two-way
+        ring of five followers (eigenvalues up to 4.6) already leaves.
+    ``"normalised"``
+        A follower with follower in-neighbours gives its leader link the
+        weight ``1 - r`` and each of its ``d_i`` follower links ``r / d_i``
+        (its in-degree among followers); a follower that hears only the leader
+        keeps weight 1.  Every row of ``L_w`` then has diagonal 1 and
+        off-diagonal absolute sum ``r`` (followers that hear the leader), so by
+        Gershgorin every eigenvalue of ``L_w``, and of each of its principal
+        submatrices (a follower's rollout), lies in the disc
+        ``|lambda - 1| <= r``.  Where all follower links are two-way, ``L_w``
+        is similar to the symmetric ``I - r D^{-1/2} A_ff D^{-1/2}``: its
+        eigenvalues are real, in ``[1 - r, 1 + r]``, and ``r`` =
+        :data:`SYMMETRIC_COUPLING` (1/2: ``[0.5, 1.5]``, inside eq. (47)'s
+        real stable interval).  Otherwise ``r`` is
+        :data:`DIRECTED_COUPLING_MARGIN` times :func:`coupling_radius` (0.16
+        for eq. (47)), so the disc lies where the small-gain theorem proves
+        stability.  Either way the rollout is stable for every topology of any
+        size in which each follower hears the leader; the decisive check at
+        build time is still :func:`rollout_radii`.
+
+    Parameters
+    ----------
+    topology : Topology
+    scaling : {"paper", "normalised"}, default "paper"
+    sysd : control.StateSpace or (A, B), optional
+        The discrete normalised model; needed by ``"normalised"`` on a graph
+        with one-way follower links.
+    gains : ConsensusGains, optional
+        As ``sysd``.
+
+    Returns
+    -------
+    numpy.ndarray, shape (N_F, N_F)
+        A new array.
+
+    Raises
+    ------
+    ValueError
+        If ``scaling`` is unknown, or ``sysd``/``gains`` are missing where needed.
+
+    References
+    ----------
+    J. A. Fax and R. M. Murray, "Information flow and cooperative control of
+    vehicle formations", IEEE TAC 49(9), 2004 (formation stability from the
+    eigenvalues of the normalised Laplacian).
+
+    Examples
+    --------
+    >>> ring = Topology.from_edges(
+    ...     3, [(i, 3) for i in range(3)] + [(0, 1), (1, 0), (1, 2), (2, 1), (2, 0), (0, 2)]
+    ... )
+    >>> coupling_matrix(ring, "normalised").tolist()[0]
+    [1.0, -0.25, -0.25]
+    """
+    topology = _check_topology(topology)
+    if scaling not in GAIN_SCALINGS:
+        raise ValueError(f"scaling must be one of {GAIN_SCALINGS}, got {scaling!r}")
+    L = np.array(topology.laplacian, dtype=float)
+    if scaling == "paper":
+        return L
+    n_f = topology.n_followers
+    a_ff = topology.adjacency[:n_f, :n_f]
+    if np.array_equal(a_ff, a_ff.T):
+        r = SYMMETRIC_COUPLING
+    else:
+        if sysd is None or gains is None:
+            raise ValueError(
+                "scaling 'normalised' on a topology with one-way follower links needs "
+                "sysd and gains (its coupling radius comes from them)"
+            )
+        r = min(SYMMETRIC_COUPLING, DIRECTED_COUPLING_MARGIN * coupling_radius(sysd, gains))
+    degree = a_ff.sum(axis=1)
+    hears_leader = topology.adjacency[:n_f, n_f] > 0
+    out = np.eye(n_f)
+    for i in range(n_f):
+        if degree[i] == 0:
+            continue
+        share = r if hears_leader[i] else 1.0
+        out[i] -= share * a_ff[i] / degree[i]
+    return out
+
+
+def rollout_radii(
+    topology: Topology,
+    sysd: Any,
+    gains: ConsensusGains,
+    *,
+    scaling: str = "paper",
+    followers: Sequence[int] | None = None,
+) -> dict[int, float]:
+    """Spectral radius of each follower's own rollout (its known nodes), ``{i: rho}``.
+
+    Follower ``i`` rolls eq. (15) out over ``topology.known_nodes(i)`` only
+    (:class:`ConsensusRollout`), so its flight path converges when the
+    principal subsystem on those nodes is stable: ``rho < 1``.
+
+    Examples
+    --------
+    >>> from formctl.discretization import discretize
+    >>> from formctl.models import horizontal
+    >>> radii = rollout_radii(Topology.paper(), discretize(horizontal(), 0.1), ConsensusGains())
+    >>> [round(r, 4) for r in radii.values()]
+    [0.9752, 0.9752, 0.9752]
+    """
+    topology = _check_topology(topology)
+    idx = _check_nodes(topology, followers, "followers")
+    return {
+        i: spectral_radius(topology, sysd, gains, topology.known_nodes(i), scaling=scaling)
+        for i in idx
+    }
+
+
+def rollout_stable(
+    topology: Topology, sysd: Any, gains: ConsensusGains, *, scaling: str = "paper"
+) -> bool:
+    """True when every follower's rollout is stable (:func:`rollout_radii` all < 1)."""
+    radii = rollout_radii(topology, sysd, gains, scaling=scaling)
+    return all(r < 1.0 for r in radii.values())
 
 
 class ConsensusRollout:
@@ -422,7 +625,7 @@ class ConsensusRollout:
     .. math::
 
         s_j(k+1) &= A s_j(k) + B u_j(k), \\\\
-        u_j(k) &= -K_c \\sum_l a_{jl} \\left[(s_j - d_j)(k) - (s_l - d_l)(k)\\right],
+        u_j(k) &= -K_c \\sum_l w_{jl} \\left[(s_j - d_j)(k) - (s_l - d_l)(k)\\right],
 
     ``k = 0 .. N-1``, and returns ``s_i(0..N)``, the reference of its MPC.
 
@@ -440,12 +643,21 @@ class ConsensusRollout:
     followers : sequence of int, optional
         The followers whose rollouts are prepared, default all; a follower's
         own controller needs only its own.
+    scaling : {"paper", "normalised"}, default "paper"
+        Link weights of eq. (15), :func:`coupling_matrix`.
+    on_unstable : {"raise", "warn"}, default "raise"
+        What a prepared follower's unstable rollout (spectral radius >= 1)
+        does: a :class:`TopologyError` that names the follower, its radius and
+        the remedies, or an :class:`UnstableRolloutWarning` (for studies of
+        gains, where a diverging flight path is the object of study).
 
     Raises
     ------
     TypeError, ValueError, DimensionError
         As :func:`closed_loop_matrix`, if ``horizon`` is not an integer >= 1,
         or if ``followers`` are not distinct follower indices.
+    TopologyError
+        With ``on_unstable="raise"``, if a prepared follower's rollout is unstable.
 
     Notes
     -----
@@ -490,29 +702,46 @@ class ConsensusRollout:
         horizon: int,
         *,
         followers: Sequence[int] | None = None,
+        scaling: str = "paper",
+        on_unstable: str = "raise",
     ) -> None:
         self._topology = _check_topology(topology)
         self._A, self._B = (_readonly(m.copy()) for m in _model_matrices(sysd))
         self._gains = _check_gains(gains)
         self._N = as_positive_int("horizon", horizon)
+        if on_unstable not in ("raise", "warn"):
+            raise ValueError(f"on_unstable must be 'raise' or 'warn', got {on_unstable!r}")
+        if scaling not in GAIN_SCALINGS:
+            raise ValueError(f"scaling must be one of {GAIN_SCALINGS}, got {scaling!r}")
+        self._scaling = scaling
+        self._L = _readonly(
+            coupling_matrix(topology, scaling, sysd=(self._A, self._B), gains=self._gains)
+        )
         prepared = _check_nodes(topology, followers, "followers")
         self._plans = {i: self._plan(i) for i in prepared}
-        self._warn_if_unstable()
+        self._check_stability(on_unstable)
 
-    def _warn_if_unstable(self) -> None:
-        # An unstable rollout still gives a (diverging) flight path over a short
-        # horizon, and a user sweeping gains may want exactly that, so warn
-        # rather than refuse.
+    def _check_stability(self, on_unstable: str) -> None:
         for i, plan in self._plans.items():
             rho = float(np.max(np.abs(np.linalg.eigvals(plan.M))))
-            if rho >= 1.0:
-                warnings.warn(
-                    f"the consensus rollout of follower {i} is unstable: spectral radius "
-                    f"{rho:.4f} >= 1 (gains {self._gains.beta}, known nodes "
-                    f"{plan.nodes}); its flight path diverges over the horizon",
-                    UnstableRolloutWarning,
-                    stacklevel=3,
-                )
+            if rho < 1.0:
+                continue
+            what = (
+                f"the consensus rollout of follower {i + 1} (node {i}) is unstable: spectral "
+                f"radius {rho:.4f} >= 1 with gains {self._gains.beta}, gain scaling "
+                f"{self._scaling!r} and known nodes {plan.nodes}; its flight path diverges "
+                "over the horizon"
+            )
+            if on_unstable == "warn":
+                warnings.warn(what, UnstableRolloutWarning, stacklevel=3)
+                continue
+            remedy = (
+                "use gain scaling 'normalised' (followers.gain_scaling), which is stable "
+                "on every topology where each follower hears the leader, or smaller gains"
+                if self._scaling == "paper"
+                else "use smaller gains or a topology in which every follower hears the leader"
+            )
+            raise TopologyError(f"{what}; {remedy}")
 
     def spectral_radius(self, i: int) -> float:
         """Spectral radius of follower ``i``'s one-step rollout matrix (stable below 1)."""
@@ -522,8 +751,8 @@ class ConsensusRollout:
     def _plan(self, i: int) -> _Plan:
         nodes = self._topology.known_nodes(i)
         N, ns = self._N, N_STATES
-        M = closed_loop_matrix(self._topology, (self._A, self._B), self._gains, nodes)
-        L = self._topology.laplacian[np.ix_(nodes, nodes)]
+        L = self._L[np.ix_(nodes, nodes)]
+        M = np.kron(np.eye(len(nodes)), self._A) - np.kron(L, self._B @ self._gains.matrix)
         G = np.kron(L, self._B @ self._gains.matrix)
         width = len(nodes) * ns
         # Stacked: S(k) = M^k S(0) + sum_{t<k} M^(k-1-t) G D(t); node i is rows 0:8.
@@ -562,6 +791,11 @@ class ConsensusRollout:
     def horizon(self) -> int:
         """Number of steps ``N``; paths have ``N + 1`` samples."""
         return self._N
+
+    @property
+    def scaling(self) -> str:
+        """The link weights of eq. (15), :func:`coupling_matrix`."""
+        return self._scaling
 
     @property
     def A(self) -> np.ndarray:

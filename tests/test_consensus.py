@@ -14,7 +14,11 @@ from formctl.consensus import (
     ConsensusGains,
     ConsensusRollout,
     Topology,
+    UnstableRolloutWarning,
     closed_loop_matrix,
+    coupling_matrix,
+    coupling_radius,
+    rollout_radii,
     spectral_radius,
 )
 from formctl.discretization import discretize
@@ -332,7 +336,7 @@ def test_property_flight_path_equals_loop(beta, horizon, seed):
     # Any gains (also unstable ones): the precomputed maps are exact algebra.
     sysd = discretize(horizontal(), DT)
     topo, g = Topology.paper(), ConsensusGains(tuple(beta))
-    roll = ConsensusRollout(topo, sysd, g, horizon, followers=[1])
+    roll = ConsensusRollout(topo, sysd, g, horizon, followers=[1], on_unstable="warn")
     rng = np.random.default_rng(seed)
     states, desired = random_inputs(rng, 2, horizon)
     want = reference_rollout(topo.adjacency, sysd.A, sysd.B, g.beta, (1, 0), states, desired)
@@ -467,15 +471,143 @@ def test_rollout_rejects(sysd):
         roll.flight_path(1, good_s, {1: np.zeros((6, 8)), 0: np.zeros((6, 7))})
 
 
-def test_unstable_rollout_warns_and_reports_its_spectral_radius():
-    from formctl.consensus import UnstableRolloutWarning
-
+def test_unstable_rollout_is_refused_or_warned_and_reports_its_spectral_radius():
     sysd = discretize(horizontal(), 0.1)
     stable = ConsensusRollout(Topology.paper(), sysd, ConsensusGains(), 10)
     # Fig. 1b with eq. 47's gains: every known-node subsystem below 1 (0.975...).
     assert all(stable.spectral_radius(i) < 1.0 for i in range(3))
-    with pytest.warns(UnstableRolloutWarning, match=r"follower \d is unstable: spectral radius"):
-        bad = ConsensusRollout(
-            Topology.paper(), sysd, ConsensusGains((26.0, 60.0, 120.0, 10.0)), 10
-        )
+    doubled = ConsensusGains((26.0, 60.0, 120.0, 10.0))
+    with pytest.raises(
+        TopologyError,
+        match=r"follower 1 \(node 0\) is unstable: spectral radius \d\.\d{4} >= 1 .*"
+        r"use gain scaling 'normalised' \(followers\.gain_scaling\)",
+    ):
+        ConsensusRollout(Topology.paper(), sysd, doubled, 10)
+    with pytest.warns(UnstableRolloutWarning, match=r"follower \d \(node \d\) is unstable"):
+        bad = ConsensusRollout(Topology.paper(), sysd, doubled, 10, on_unstable="warn")
     assert bad.spectral_radius(0) >= 1.0
+    with pytest.raises(ValueError, match="on_unstable must be 'raise' or 'warn'"):
+        ConsensusRollout(Topology.paper(), sysd, ConsensusGains(), 10, on_unstable="ignore")
+    with pytest.raises(ValueError, match=r"scaling must be one of \('paper', 'normalised'\)"):
+        ConsensusRollout(Topology.paper(), sysd, ConsensusGains(), 10, scaling="unit")
+
+
+# --- gain scaling: stability decided before flight ----------------------------------------
+
+
+def graph(kind: str, n: int, rng: np.random.Generator | None = None) -> Topology:
+    """Every follower hears the leader; ``kind`` gives the follower-follower links."""
+    a = np.zeros((n + 1, n + 1))
+    a[:n, n] = 1.0
+    if kind in ("chain", "ring", "one_way_ring"):
+        for i in range(n - 1):
+            a[i + 1, i] = 1.0
+            if kind != "one_way_ring":
+                a[i, i + 1] = 1.0
+        if kind != "chain" and n >= 3:
+            a[0, n - 1] = 1.0
+            if kind == "ring":
+                a[n - 1, 0] = 1.0
+    elif kind == "complete":
+        a[:n, :n] = 1.0 - np.eye(n)
+    elif kind in ("random", "random_directed"):
+        links = rng.random((n, n)) < rng.uniform(0.05, 0.9)
+        if kind == "random":
+            links = np.triu(links, 1)
+            links = links | links.T
+        np.fill_diagonal(links, False)
+        a[:n, :n] = links
+    return Topology(a)
+
+
+def two_way_ring(n: int) -> Topology:
+    return graph("ring", n)
+
+
+def test_two_way_ring_of_five_is_unstable_with_the_papers_weights(sysd):
+    radii = rollout_radii(two_way_ring(5), sysd, ConsensusGains())
+    # Grounded Laplacian 1 + ring Laplacian: eigenvalues up to 1 + (5 + sqrt 5) / 2 = 4.6,
+    # beyond eq. (47)'s stable interval (about 0.27 to 4.1).
+    assert all(r == pytest.approx(1.4325, abs=1e-4) for r in radii.values())
+    with pytest.raises(
+        TopologyError, match=r"follower 1 \(node 0\) is unstable: spectral radius 1\.4325"
+    ):
+        ConsensusRollout(two_way_ring(5), sysd, ConsensusGains(), 20)
+    normalised = rollout_radii(two_way_ring(5), sysd, ConsensusGains(), scaling="normalised")
+    assert max(normalised.values()) < 1.0
+
+
+def test_normalised_rows_are_the_documented_weights(sysd):
+    ring = two_way_ring(4)
+    L = coupling_matrix(ring, "normalised")
+    # Diagonal 1, each of the two follower links 1/2 / 2: the leader keeps the other half.
+    np.testing.assert_allclose(np.diag(L), 1.0)
+    np.testing.assert_allclose(L[0], [1.0, -0.25, 0.0, -0.25])
+    np.testing.assert_allclose(coupling_matrix(Topology.star(3), "normalised"), np.eye(3))
+    np.testing.assert_array_equal(coupling_matrix(ring, "paper"), ring.laplacian)
+    one_way = graph("one_way_ring", 4)
+    r = 0.9 * coupling_radius(sysd, ConsensusGains())
+    Ld = coupling_matrix(one_way, "normalised", sysd=sysd, gains=ConsensusGains())
+    np.testing.assert_allclose(Ld[1], [-r, 1.0, 0.0, 0.0])
+    with pytest.raises(ValueError, match="needs sysd and gains"):
+        coupling_matrix(one_way, "normalised")
+
+
+def test_coupling_radius_is_the_small_gain_radius(sysd):
+    # Every A - lambda B K with |lambda - 1| < r is stable; just outside, some is not.
+    g = ConsensusGains()
+    r = coupling_radius(sysd, g)
+    assert r == pytest.approx(0.1773, abs=1e-4)
+    K = g.matrix
+    circle = 1.0 + np.exp(1j * np.linspace(0.0, 2.0 * np.pi, 721))
+    inside = [
+        np.max(np.abs(np.linalg.eigvals(sysd.A - lam * sysd.B @ K)))
+        for lam in 0.99 * r * (circle - 1) + 1
+    ]
+    outside = [
+        np.max(np.abs(np.linalg.eigvals(sysd.A - lam * sysd.B @ K)))
+        for lam in 1.05 * r * (circle - 1) + 1
+    ]
+    assert max(inside) < 1.0 < max(outside)
+    # Gains whose one-follower loop is unstable have no such neighbourhood.
+    assert coupling_radius(sysd, ConsensusGains((0.0, 0.0, 0.0, 0.0))) == 0.0
+
+
+def _stable_by_eigenvalues(topology: Topology, sysd, scaling: str) -> float:
+    """Spectral radius of the whole network from the eigenvalues of L_w (block Schur form)."""
+    g = ConsensusGains()
+    L = coupling_matrix(topology, scaling, sysd=sysd, gains=g)
+    BK = sysd.B @ g.matrix
+    return max(
+        np.max(np.abs(np.linalg.eigvals(sysd.A - lam * BK))) for lam in np.linalg.eigvals(L)
+    )
+
+
+@pytest.mark.parametrize("kind", ["chain", "ring", "one_way_ring", "complete"])
+@pytest.mark.parametrize("n", [2, 5, 12, 50])
+def test_normalised_is_stable_on_every_family_up_to_fifty(sysd, kind, n):
+    topo = graph(kind, n)
+    assert _stable_by_eigenvalues(topo, sysd, "normalised") < 1.0
+    if n <= 12:  # each follower's own rollout, directly (400 x 400 matrices above that)
+        radii = rollout_radii(topo, sysd, ConsensusGains(), scaling="normalised")
+        assert max(radii.values()) < 1.0
+
+
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 50), directed=st.booleans())
+def test_property_normalised_is_stable_on_random_graphs(seed, n, directed):
+    rng = np.random.default_rng(seed)
+    sysd = discretize(horizontal(), DT)
+    topo = graph("random_directed" if directed else "random", n, rng)
+    assert _stable_by_eigenvalues(topo, sysd, "normalised") < 1.0
+    if n <= 8:
+        radii = rollout_radii(topo, sysd, ConsensusGains(), scaling="normalised")
+        assert max(radii.values()) < 1.0
+
+
+def test_whole_network_radius_equals_the_eigenvalue_route(sysd, rng):
+    # The block-Schur argument the tests above lean on, checked on small graphs.
+    for kind in ("ring", "one_way_ring", "complete", "random_directed"):
+        topo = graph(kind, 6, rng)
+        for scaling in ("paper", "normalised"):
+            direct = spectral_radius(topo, sysd, ConsensusGains(), scaling=scaling)
+            assert direct == pytest.approx(_stable_by_eigenvalues(topo, sysd, scaling), rel=1e-9)
