@@ -24,6 +24,7 @@ from solvers.validation import as_array
 from .exceptions import DimensionError
 from .models import _horizontal_unchecked, _inertial_velocity_one, inertial_velocity
 from .params import QuadrotorParams
+from .yawframe import to_inertial
 
 _DEFAULT = QuadrotorParams()
 
@@ -50,7 +51,10 @@ def controller_states(
     Returns
     -------
     xh : numpy.ndarray, shape (8,) or (n, 8)
-        ``[x, y, u, v, -g theta, g phi, -g q, g p]``.
+        ``[x, y, u, v, -g theta, g phi, -g q, g p]`` with every planar pair in
+        the inertial frame: the body tilt blocks (and, with ``velocity="body"``,
+        the body velocities) are turned by the yaw ``psi``
+        (:mod:`formctl.yawframe`); at ``psi = 0`` this is eq. (43) exactly.
     xv : numpy.ndarray, shape (2,) or (n, 2)
         ``[h, w]`` with ``h = -z``.
 
@@ -72,12 +76,15 @@ def controller_states(
     xh = _horizontal_unchecked(x, params or _DEFAULT)  # T_s^-1 of eq. (43)
     xv = np.empty((*x.shape[:-1], 2))
     xv[..., 0] = -x[..., 2]
+    psi = x[..., 8]
     if velocity == "inertial":
         # x is validated above; a single state goes straight to the scalar kernel
         # (every vehicle, every control step) instead of being validated again.
         v = _inertial_velocity_one(x) if x.ndim == 1 else inertial_velocity(x)
         xh[..., 2:4] = v[..., :2]
         xv[..., 1] = v[..., 2]
+        xh[..., 4:8] = to_inertial(xh[..., 4:8], psi)
     else:
         xv[..., 1] = x[..., 5]
+        xh[..., 2:8] = to_inertial(xh[..., 2:8], psi)
     return xh, xv

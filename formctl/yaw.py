@@ -43,7 +43,16 @@ from solvers.validation import as_array, as_positive_scalar
 
 from . import paper
 
-__all__ = ["YawPI", "YawPISettings", "wrap_angle"]
+__all__ = ["YAW_MODES", "YawPI", "YawPISettings", "YawReference", "wrap_angle"]
+
+#: What the yaw PI holds: the initial yaw (the paper's, Fig. 18) or the course.
+YAW_MODES = ("hold", "course")
+#: Largest rate [rad/s] of the course-following yaw reference (30 deg/s; not in
+#: the paper): a fifth of the outer loop's 2.7 rad/s crossover, so the PI
+#: follows it with a small lag.
+DEFAULT_YAW_RATE = math.radians(30.0)
+#: Speed over ground [m/s] below which the course (and the yaw reference) is held.
+DEFAULT_COURSE_MIN_SPEED = 1.0
 
 
 def wrap_angle(angle: float) -> float:
@@ -212,3 +221,90 @@ def _pi(
         z_new = z
         out = kp * error + ki * z_new
     return z_new, max(-limit, min(limit, out))
+
+
+class YawReference:
+    """The yaw the PI is asked to hold, one value per control period.
+
+    ``mode="hold"``
+        The yaw of the start, held for the whole flight (the paper's, at 0:
+        Fig. 18 shows the yaw "controlled close to zero").
+    ``mode="course"``
+        The vehicle's course over ground ``atan2(v_east, v_north)``, followed
+        at no more than ``max_rate``; below ``min_speed`` the course is
+        undefined and the reference holds.
+
+    The linear horizontal models are used in the yaw frame
+    (:mod:`formctl.yawframe`), so any yaw the PI holds is flown alike.
+
+    Parameters
+    ----------
+    mode : {"hold", "course"}, default "hold"
+    initial : float, optional
+        The reference at the start [rad]; default: the yaw measured at the
+        first :meth:`step`.
+    dt : float, default 0.1
+        Control period [s], > 0.
+    max_rate : float, default 30 deg/s
+        Largest change of the course reference [rad/s], > 0.
+    min_speed : float, default 1.0
+        Speed over ground [m/s] below which the course is held, > 0.
+
+    Raises
+    ------
+    ValueError, TypeError
+        If an argument is out of range or of the wrong type.
+
+    Examples
+    --------
+    >>> ref = YawReference("course", initial=0.0, dt=0.1, max_rate=0.5)
+    >>> round(ref.step(0.0, [0.0, 3.0]), 6)  # flying east: the reference turns toward +90 deg
+    0.05
+    >>> YawReference("hold").step(0.3, [0.0, 3.0])  # holds the first measured yaw
+    0.3
+    """
+
+    def __init__(
+        self,
+        mode: str = "hold",
+        initial: float | None = None,
+        *,
+        dt: float = paper.SAMPLE_TIME,
+        max_rate: float = DEFAULT_YAW_RATE,
+        min_speed: float = DEFAULT_COURSE_MIN_SPEED,
+    ) -> None:
+        if mode not in YAW_MODES:
+            raise ValueError(f"mode must be one of {YAW_MODES}, got {mode!r}")
+        self.mode = mode
+        self.dt = as_positive_scalar("dt", dt)
+        self.max_rate = as_positive_scalar("max_rate", max_rate)
+        self.min_speed = as_positive_scalar("min_speed", min_speed)
+        self._initial = None if initial is None else _scalar("initial", initial)
+        self._ref = self._initial
+
+    @property
+    def reference(self) -> float | None:
+        """The latest reference [rad], or None before the first step without ``initial``."""
+        return self._ref
+
+    def step(self, psi: float, velocity: Any) -> float:
+        """The reference [rad] for this period.
+
+        Parameters
+        ----------
+        psi : float
+            The measured yaw [rad] (latched as the reference at the first step
+            when no ``initial`` was given).
+        velocity : array_like, shape (2,)
+            The inertial horizontal velocity ``[v_north, v_east]`` [m/s].
+        """
+        if self._ref is None:
+            self._ref = _scalar("psi", psi)
+        if self.mode == "hold":
+            return self._ref
+        vn, ve = float(velocity[0]), float(velocity[1])
+        if math.hypot(vn, ve) >= self.min_speed:
+            step = self.max_rate * self.dt
+            turn = _wrap(math.atan2(ve, vn) - self._ref)
+            self._ref = _wrap(self._ref + max(-step, min(step, turn)))
+        return self._ref

@@ -44,8 +44,16 @@ def test_level_flight_pitched_has_no_vertical_speed():
 
 def test_body_frame_is_the_papers_literal_reading(rng):
     X = rng.normal(size=(3, 12))
+    X[:, 8] = 0.0  # eq. (13) holds at psi = 0, where it is the plain T_s^-1 of eq. (43)
     xh, xv = controller_states(X, velocity="body")
     np.testing.assert_array_equal(xh, horizontal_state(X))
     np.testing.assert_array_equal(xv, vertical_state(X))
+    # At another yaw the body pairs are turned into the inertial frame by psi.
+    X[:, 8] = 0.7
+    xh, _ = controller_states(X, velocity="body")
+    c, s = np.cos(0.7), np.sin(0.7)
+    raw = horizontal_state(X)
+    np.testing.assert_allclose(xh[:, 2], c * raw[:, 2] - s * raw[:, 3], atol=1e-12)
+    np.testing.assert_allclose(xh[:, 5], s * raw[:, 4] + c * raw[:, 5], atol=1e-12)
     with pytest.raises(ValueError, match="velocity must be one of"):
         controller_states(X, velocity="wind")

@@ -231,3 +231,41 @@ def test_step_validation():
         pi.step(0.0, "0")
     with pytest.raises(NonFiniteError, match="psi_ref must be finite"):
         pi.step(0.0, 0.0, math.inf)
+
+
+# --- the yaw reference: hold the initial yaw, or follow the course ------------------
+
+
+def test_hold_latches_the_first_measured_yaw_or_the_given_one():
+    from formctl.yaw import YawReference
+
+    ref = YawReference("hold")
+    assert ref.reference is None
+    assert ref.step(-1.2, [0.0, 5.0]) == -1.2
+    assert ref.step(0.4, [5.0, 0.0]) == -1.2  # held, whatever the course
+    assert YawReference("hold", initial=math.pi / 2).step(0.0, [0.0, 0.0]) == math.pi / 2
+
+
+def test_course_turns_toward_the_course_at_the_rate_limit_and_holds_when_slow():
+    from formctl.yaw import YawReference
+
+    ref = YawReference("course", initial=0.0, dt=0.1, max_rate=math.radians(30.0))
+    out = [ref.step(0.0, [0.0, -3.0]) for _ in range(40)]  # flying west
+    steps = np.diff([0.0, *out])
+    np.testing.assert_allclose(steps[:29], -math.radians(3.0), atol=1e-12)  # 30 deg/s
+    assert out[-1] == pytest.approx(-math.pi / 2)
+    assert ref.step(0.0, [0.5, 0.0]) == pytest.approx(-math.pi / 2)  # 0.5 m/s: held
+    # Through +-180 deg the short way round.
+    ref = YawReference("course", initial=math.radians(170.0), dt=0.1, max_rate=1.0)
+    assert math.degrees(ref.step(0.0, [-3.0, -0.5])) == pytest.approx(
+        170.0 + math.degrees(0.1), abs=1e-9
+    )
+
+
+def test_yaw_reference_validation():
+    from formctl.yaw import YawReference
+
+    with pytest.raises(ValueError, match=r"mode must be one of \('hold', 'course'\), got 'north'"):
+        YawReference("north")
+    with pytest.raises(ValueError, match=r"max_rate must be > 0"):
+        YawReference("course", max_rate=0.0)

@@ -1,0 +1,93 @@
+r"""The yaw frame: where the linear horizontal models of eqs. (13), (44) hold.
+
+Eq. (13) was linearised at hover with ``psi = 0``: pitch accelerates the
+vehicle north, roll east.  At any other yaw pitch accelerates it along its
+nose and roll to its right, so the models hold in the *yaw frame*, the
+inertial frame turned by ``psi`` about the vertical:
+
+.. math::
+
+    \begin{bmatrix} f \\ r \end{bmatrix} = R(\psi)^T \begin{bmatrix} n \\ e
+    \end{bmatrix}, \qquad R(\psi) = \begin{bmatrix} \cos\psi & -\sin\psi \\
+    \sin\psi & \cos\psi \end{bmatrix},
+
+``f`` forward, ``r`` to the right.  Every block of the normalised horizontal
+state of eq. (43) is such a planar vector: ``[x, y]``, ``[u, v]``,
+``[th~, ph~]`` (the tilt's acceleration, ``-g theta`` forward and ``g phi``
+right) and ``[q~, p~]`` (its rate).
+
+The controllers keep everything in the inertial frame (the leader's route, the
+formation of eqs. 30-36, the consensus of eq. 15 between vehicles that face
+different ways) and cross into the yaw frame at two boundaries, both here:
+
+* **measurement** (:func:`formctl.measurement.controller_states`): the body
+  tilt blocks ``[th~, ph~]``, ``[q~, p~]`` (and body velocities with
+  ``velocity="body"``) are turned into the inertial frame by ``R(psi)``;
+* **MPC** (:class:`formctl.strategy.YawFrameMPC` in the strategies): the
+  state and reference are turned into the yaw frame by ``R(psi)^T``, the plan
+  back by ``R(psi)``; the plan's inputs ``[M~theta, M~phi]`` are body moments
+  already, so the command needs no rotation, and the MPC's tilt box bounds the
+  body pitch and roll exactly at every yaw.
+
+At ``psi = 0`` both are the identity, which is the paper's case (Fig. 18).
+The yaw rate is neglected over a horizon (the frame is frozen at the
+current yaw), as eq. (13) neglects it.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+__all__ = ["to_inertial", "to_yaw_frame"]
+
+
+def _rotate(x: np.ndarray, psi: Any, sign: float) -> np.ndarray:
+    """Each planar pair of the last axis of ``x`` turned by ``sign * psi``."""
+    c = np.cos(psi)
+    s = sign * np.sin(psi)
+    if np.ndim(psi):
+        c, s = c[..., None], s[..., None]
+    even, odd = x[..., 0::2], x[..., 1::2]
+    out = np.empty(np.broadcast_shapes(x.shape, (*np.shape(psi), x.shape[-1])))
+    out[..., 0::2] = c * even - s * odd
+    out[..., 1::2] = s * even + c * odd
+    return out
+
+
+def to_yaw_frame(x: Any, psi: Any) -> np.ndarray:
+    """Planar pairs ``[north, east]`` of the last axis of ``x`` into the yaw frame ``[f, r]``.
+
+    Parameters
+    ----------
+    x : array_like, shape (..., 2k)
+        Consecutive pairs of inertial components, e.g. a normalised horizontal
+        state (8,) or a reference (N+1, 8).
+    psi : float or array_like
+        Yaw [rad]; an array broadcasts against the leading axes of ``x``.
+
+    Returns
+    -------
+    numpy.ndarray
+        A new array, ``R(psi)^T`` applied to every pair.
+
+    Examples
+    --------
+    >>> import math
+    >>> to_yaw_frame([0.0, 2.0], math.pi / 2).round(12).tolist()  # east is ahead when facing east
+    [2.0, 0.0]
+    """
+    return _rotate(np.asarray(x, dtype=float), psi, -1.0)
+
+
+def to_inertial(x: Any, psi: Any) -> np.ndarray:
+    """The inverse of :func:`to_yaw_frame`: pairs ``[f, r]`` to ``[north, east]``.
+
+    Examples
+    --------
+    >>> import math
+    >>> to_inertial([2.0, 0.0], math.pi / 2).round(12).tolist()  # ahead, facing east: east
+    [0.0, 2.0]
+    """
+    return _rotate(np.asarray(x, dtype=float), psi, 1.0)
