@@ -8,14 +8,16 @@ The public API gathers the building blocks of the paper (see
 - :func:`terminal_weight` (DARE, Ref. [18]), :class:`LQT` (eq. 19),
   :class:`CondensedMPC` (eqs. 21-29)
 - :mod:`formctl.fdm` (eq. 40), :mod:`formctl.consensus` (eqs. 15, 41-42)
-- :mod:`formctl.formation` (eqs. 30-36), :mod:`formctl.references`
-  (Table 3, eq. 39, waypoints), :class:`YawPI`
+- :mod:`formctl.formation` (eqs. 30-36) and :mod:`formctl.heading` (the
+  formation's bounded-rate heading, eqs. 33-34), :mod:`formctl.references`
+  (Table 3, eq. 39, waypoints), :class:`YawPI` and :class:`YawReference`,
+  :mod:`formctl.yawframe` (where the linear models hold)
 
 ``import formctl`` stays light: CasADi is imported only when a CasADi
 function or backend is asked for.
 """
 
-from . import consensus, fdm, formation, models, paper, references
+from . import consensus, fdm, formation, heading, models, paper, references, yawframe
 from .consensus import ConsensusGains, ConsensusRollout, Topology
 from .discretization import discretize
 from .exceptions import (
@@ -25,14 +27,15 @@ from .exceptions import (
     SolverError,
     TopologyError,
 )
-from .formation import FormationPattern, HeadingTracker
+from .formation import FormationPattern
+from .heading import FormationHeading, HeadingTracker
 from .lqt import LQT
 from .mpc import CondensedMPC
 from .params import QuadrotorParams
 from .plan import Plan
 from .references import AltitudeCommand, VerticalReference, WaypointReference
 from .terminal import terminal_weight
-from .yaw import YawPI, YawPISettings
+from .yaw import YawPI, YawPISettings, YawReference
 
 __all__ = [
     "LQT",
@@ -42,6 +45,7 @@ __all__ = [
     "ConsensusRollout",
     "DefinitenessError",
     "DimensionError",
+    "FormationHeading",
     "FormationPattern",
     "HeadingTracker",
     "NonFiniteError",
@@ -54,13 +58,16 @@ __all__ = [
     "WaypointReference",
     "YawPI",
     "YawPISettings",
+    "YawReference",
     "consensus",
     "discretize",
     "fdm",
     "formation",
+    "heading",
     "models",
     "paper",
     "references",
     "terminal_weight",
+    "yawframe",
 ]
 __version__ = "0.1.0.dev0"

@@ -15,17 +15,16 @@ Each control period follower ``i``
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 
 import numpy as np
 
 from . import fdm
-from .consensus import ConsensusGains, ConsensusRollout, Topology
-from .models import physical_moments
+from .consensus import GAIN_SCALINGS, ConsensusGains, ConsensusRollout, Topology
+from .models import inertial_velocity, physical_moments
 from .params import QuadrotorParams
-from .plan import LinearPlanner, Plan
-from .strategy import ControllerSettings
+from .plan import Plan
+from .strategy import ControllerSettings, solve_horizontal
 
 __all__ = ["FollowerOutput", "FollowerStrategy"]
 
@@ -71,6 +70,13 @@ class FollowerStrategy:
         Eq. (47) by default.
     fdm_boundary : str, default "cubic"
         Boundary treatment of eq. (40) (:func:`formctl.fdm.derivatives`).
+    gain_scaling : {"paper", "normalised"}, default "paper"
+        Link weights of eq. (15) (:func:`formctl.consensus.coupling_matrix`).
+        The rollout's stability is checked here: an unstable one raises
+        :class:`formctl.TopologyError` naming the follower and its radius.
+    initial_yaw : float, optional
+        The yaw reference at the start [rad] (default: the yaw measured at the
+        first step); see ``settings.yaw_mode``.
     record_analytic : bool, default False
         Also return the closed-form first control of eq. (29) at the same
         state and flight path (:attr:`FollowerOutput.analytic`): one extra
@@ -86,10 +92,14 @@ class FollowerStrategy:
         *,
         gains: ConsensusGains | None = None,
         fdm_boundary: str = "cubic",
+        gain_scaling: str = "paper",
+        initial_yaw: float | None = None,
         record_analytic: bool = False,
     ) -> None:
         if not isinstance(topology, Topology):
             raise TypeError(f"topology must be a Topology, got {type(topology).__name__}")
+        if gain_scaling not in GAIN_SCALINGS:
+            raise ValueError(f"gain_scaling must be one of {GAIN_SCALINGS}, got {gain_scaling!r}")
         if fdm_boundary not in fdm.BOUNDARIES:
             raise ValueError(f"fdm_boundary must be one of {fdm.BOUNDARIES}, got {fdm_boundary!r}")
         if not isinstance(record_analytic, bool):
@@ -109,10 +119,12 @@ class FollowerStrategy:
             gains or ConsensusGains(),
             self.settings.horizon,
             followers=[index],
+            scaling=gain_scaling,
         )
         self.mpc = self.settings.build_mpc(self.params)
         self.lqt = self.settings.build_lqt(self.params)
         self.yaw = self.settings.build_yaw()
+        self.yaw_reference = self.settings.build_yaw_reference(initial_yaw)
         n = len(self.known)
         self._states = np.zeros((n, 8))
         self._desired = np.zeros((n, self.settings.horizon + 1, 8))
@@ -154,27 +166,21 @@ class FollowerStrategy:
         self._states[0] = xh
         self._states[1:] = neighbour_states
         path = self.rollout.flight_path(self.index, self._states, self._desired)
-        t0 = time.perf_counter()
-        plan_h = self.mpc.solve(xh, path)
-        solve_time = time.perf_counter() - t0
-        analytic = None
-        if self.record_analytic:
-            # Without a QP backend the plan already is the closed form.
-            closed = (
-                plan_h if self.mpc.backend is None else LinearPlanner.solve(self.mpc, xh, path)
-            )
-            analytic = closed.first.copy()
+        psi = float(state[8])
+        hs = solve_horizontal(self.mpc, xh, path, psi, analytic=self.record_analytic)
         ref_v = fdm.vertical_desired_states(altitude, dt, boundary=boundary)
         plan_v = self.lqt.solve(xv, ref_v)
-        m_theta, m_phi = physical_moments(plan_h.first, p)
+        m_theta, m_phi = physical_moments(hs.plan.first, p)
         thrust = s.thrust(state, p, float(plan_v.first[0]))
-        m_psi = self.yaw.step(float(state[8]), float(state[11]))
+        velocity = xh[2:4] if s.velocity == "inertial" else inertial_velocity(state)[:2]
+        psi_ref = self.yaw_reference.step(psi, velocity)
+        m_psi = self.yaw.step(psi, float(state[11]), psi_ref)
         return FollowerOutput(
             controls=np.array([thrust, float(m_phi), float(m_theta), m_psi]),
             flight_path=path,
             desired=self._desired[0].copy(),
-            horizontal=plan_h,
+            horizontal=hs.plan,
             vertical=plan_v,
-            solve_time=solve_time,
-            analytic=analytic,
+            solve_time=hs.solve_time,
+            analytic=hs.analytic,
         )

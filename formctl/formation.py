@@ -22,7 +22,6 @@ Conventions (NED, ``x`` north, ``y`` east):
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -31,6 +30,7 @@ import numpy as np
 from solvers.validation import as_array, as_positive_int, as_positive_scalar
 
 from .exceptions import DimensionError
+from .heading import HeadingTracker, heading, headings
 
 __all__ = [
     "FormationPattern",
@@ -44,204 +44,6 @@ __all__ = [
 #: Two slots closer than this [m] are the same point.  Far below any physical
 #: spacing and far above round-off of offsets of order 1-100 m.
 COINCIDENCE_TOL = 1e-6
-
-
-def heading(vx: float, vy: float) -> float:
-    """Heading ``theta_VL`` of a horizontal velocity, Eqs. (33)-(34) with the sign kept.
-
-    Parameters
-    ----------
-    vx, vy : float
-        North and east components of the leader's inertial velocity [m/s]
-        (``x_dot``, ``y_dot`` of Eq. (8)).
-
-    Returns
-    -------
-    float
-        ``atan2(vy, vx)`` [rad] in ``(-pi, pi]``, measured from north toward
-        east.  At zero speed the heading is undefined and 0 is returned; use
-        :class:`HeadingTracker` to hold the last valid heading instead.
-
-    Raises
-    ------
-    TypeError, NonFiniteError
-        If ``vx`` or ``vy`` is not a finite real number.
-
-    Examples
-    --------
-    >>> import math
-    >>> round(math.degrees(heading(0.0, -2.0)), 6)  # flying west
-    -90.0
-    """
-    x = float(as_array("vx", vx, shape=()))
-    y = float(as_array("vy", vy, shape=()))
-    return math.atan2(y, x)
-
-
-def headings(velocities: Any) -> np.ndarray:
-    """Vectorised :func:`heading` over an array of velocities ``(..., 2)``.
-
-    Parameters
-    ----------
-    velocities : array_like, shape (..., 2)
-        ``[v_north, v_east]`` rows [m/s].
-
-    Returns
-    -------
-    numpy.ndarray, shape (...)
-        Headings [rad] in ``(-pi, pi]`` (0 where the speed is exactly 0).
-
-    Raises
-    ------
-    DimensionError
-        If the last axis does not have length 2.
-    NonFiniteError
-        If an entry is NaN or inf.
-    """
-    v = _velocity_array("velocities", velocities)
-    return np.arctan2(v[..., 1], v[..., 0])
-
-
-def _velocity_array(name: str, value: Any) -> np.ndarray:
-    v = as_array(name, value)
-    if v.ndim < 1 or v.shape[-1] != 2:
-        raise DimensionError(f"{name} must have shape (..., 2), got shape {v.shape}")
-    return v
-
-
-class HeadingTracker:
-    """The leader's heading, held while the leader is (nearly) at rest.
-
-    ``theta_VL`` of Eq. (33) is undefined at zero speed and noisy near it, so
-    below ``min_speed`` the last valid heading is kept; this keeps the
-    formation from spinning about a hovering leader.
-
-    A leader that brakes onto its last waypoint may overshoot it and come
-    back slowly: its velocity then points backwards and the formation would
-    turn round with it, sending the followers across each other's paths.
-    With ``reversal_speed`` set, once the leader has flown at that speed, a
-    heading more than 90 deg away from the held one is accepted only at a
-    speed of at least ``reversal_speed`` (before that, the held heading is the
-    initial guess and any direction of motion may replace it).
-
-    Parameters
-    ----------
-    min_speed : float, default 0.1
-        Horizontal speed [m/s] below which the heading is held, > 0.
-    initial : float, default 0.0
-        Heading [rad] reported until the leader first moves faster than
-        ``min_speed`` (0 = the formation faces north).
-    reversal_speed : float, optional
-        Speed [m/s] needed to turn the heading by more than 90 deg at once;
-        ``None`` (default) accepts any heading above ``min_speed``.
-
-    Raises
-    ------
-    ValueError, TypeError
-        If ``min_speed`` is not a finite positive number or ``initial`` is not
-        a finite real number.
-
-    Examples
-    --------
-    >>> t = HeadingTracker()
-    >>> round(t.update([0.0, 1.0]), 4)  # flying east
-    1.5708
-    >>> round(t.update([0.0, 0.0]), 4)  # stopped: heading held
-    1.5708
-    >>> g = HeadingTracker(reversal_speed=2.0, initial=0.0)
-    >>> g.update([3.0, 0.0])  # flying north at 3 m/s
-    0.0
-    >>> g.update([-0.5, 0.0])  # backing up slowly: the formation keeps facing north
-    0.0
-    """
-
-    def __init__(
-        self, min_speed: float = 0.1, initial: float = 0.0, reversal_speed: float | None = None
-    ) -> None:
-        self.min_speed = as_positive_scalar("min_speed", min_speed)
-        self._initial = float(as_array("initial", initial, shape=()))
-        self._heading = self._initial
-        self.reversal_speed = (
-            None
-            if reversal_speed is None
-            else as_positive_scalar("reversal_speed", reversal_speed)
-        )
-        self._armed = False
-
-    def _accept(self, held: float, armed: bool, vx: float, vy: float) -> tuple[float, bool]:
-        """The next ``(heading, armed)``; the reversal guard is armed by real speed."""
-        speed = math.hypot(vx, vy)
-        if speed < self.min_speed:
-            return held, armed
-        new = math.atan2(vy, vx)
-        if self.reversal_speed is None:
-            return new, armed
-        if speed >= self.reversal_speed:
-            return new, True
-        # Slow: keep the held heading if the new one is more than 90 deg away
-        # (cos < 0), once a heading was set at speed (not the initial guess).
-        if armed and math.cos(new - held) < 0.0:
-            return held, armed
-        return new, armed
-
-    @property
-    def heading(self) -> float:
-        """The current heading [rad]."""
-        return self._heading
-
-    def update(self, velocity: Any) -> float:
-        """Heading [rad] for the current velocity ``[v_north, v_east]`` [m/s].
-
-        Raises
-        ------
-        DimensionError, NonFiniteError
-            If ``velocity`` is not a finite array of shape (2,).
-        """
-        v = as_array("velocity", velocity, shape=(2,))
-        self._heading, self._armed = self._accept(
-            self._heading, self._armed, float(v[0]), float(v[1])
-        )
-        return self._heading
-
-    def predict(self, velocities: Any) -> np.ndarray:
-        """Headings along a predicted velocity sequence, without changing the state.
-
-        Each slow point (speed below ``min_speed``) takes the heading of the
-        last fast point before it, or the current heading if there is none,
-        exactly as repeated :meth:`update` calls would.
-
-        Parameters
-        ----------
-        velocities : array_like, shape (M, 2)
-            Predicted ``[v_north, v_east]`` [m/s], e.g. of the leader's MPC.
-
-        Returns
-        -------
-        numpy.ndarray, shape (M,)
-            Headings [rad], ready for :func:`desired_positions`.
-        """
-        v = as_array("velocities", velocities, shape=(None, 2))
-        if self.reversal_speed is not None:
-            # The guard depends on the held heading: follow it point by point.
-            out = np.empty(v.shape[0])
-            held, armed = self._heading, self._armed
-            for k, (vx, vy) in enumerate(v.tolist()):
-                held, armed = self._accept(held, armed, vx, vy)
-                out[k] = held
-            return out
-        raw = np.arctan2(v[:, 1], v[:, 0])
-        fast = np.hypot(v[:, 0], v[:, 1]) >= self.min_speed
-        # Forward-fill: index of the last fast point at or before each point.
-        last = np.maximum.accumulate(np.where(fast, np.arange(len(raw)), -1))
-        return np.where(last >= 0, raw[np.maximum(last, 0)], self._heading)
-
-    def reset(self, heading: float | None = None) -> None:
-        """Forget the history; restart from ``heading`` [rad] or the initial heading."""
-        self._armed = False
-        if heading is None:
-            self._heading = self._initial
-        else:
-            self._heading = float(as_array("heading", heading, shape=()))
 
 
 @dataclass(frozen=True, eq=False)
@@ -319,6 +121,11 @@ class FormationPattern:
     def n_followers(self) -> int:
         """Number of followers ``N_F``."""
         return self.offsets.shape[0]
+
+    @property
+    def radius(self) -> float:
+        """Distance [m] of the farthest slot from the leader (``rho_max``)."""
+        return float(np.max(np.hypot(self.offsets[:, 0], self.offsets[:, 1])))
 
     @property
     def min_separation(self) -> float:
@@ -482,8 +289,8 @@ def desired_positions(
     leader_positions : array_like, shape (N+1, 2)
         The leader's current and predicted ``[x, y]`` [m] (NED), k = 0..N.
     headings : float or array_like, shape (N+1,)
-        ``theta_VL`` [rad] at each point (see :func:`headings`,
-        :meth:`HeadingTracker.predict`), or one heading for all points.
+        The formation's heading [rad] at each point (see
+        :class:`formctl.heading.FormationHeading`), or one heading for all points.
     pattern : FormationPattern
         The followers' slots.
 

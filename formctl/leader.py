@@ -9,22 +9,28 @@ Each control period the leader
    each follower's desired formation trajectory (eqs. 30-36), and its
    predicted altitude into the followers' desired altitude (Section 5.1.2);
 3. holds its yaw with the dual-loop PI (Section 6.2).
+
+The formation's heading (eqs. 33-34) is a state that follows the leader's
+course at a bounded rate (:class:`formctl.heading.FormationHeading`), so a
+start facing away from the first leg, a sharp corner or a reversal is flown
+as a turn of the whole formation.  The horizontal MPC works in the yaw frame
+(:mod:`formctl.yawframe`), so any yaw is flown alike.
 """
 
 from __future__ import annotations
 
-import time
 from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
 
-from .formation import FormationPattern, HeadingTracker, desired_positions
+from .formation import FormationPattern, desired_positions
+from .heading import DEFAULT_MIN_SPEED, DEFAULT_TURN_ACCEL, FormationHeading
 from .models import inertial_velocity, physical_moments
 from .params import QuadrotorParams
-from .plan import LinearPlanner, Plan
+from .plan import Plan
 from .references import AltitudeCommand, VerticalReference, WaypointReference
-from .strategy import ControllerSettings
+from .strategy import ControllerSettings, solve_horizontal
 
 __all__ = ["FORMATION_MODES", "LeaderOutput", "LeaderStrategy"]
 
@@ -41,8 +47,9 @@ class LeaderOutput:
     controls : (4,) ``[T_total, M_phi, M_theta, M_psi]`` [N, N m]
     formation : (N_F, N+1, 2) each follower's desired ``[x, y]`` over the horizon [m]
     altitude : (N+1,) the followers' desired altitude over the horizon [m]
-    horizontal, vertical : the MPC and LQT plans
+    horizontal, vertical : the MPC and LQT plans (the horizontal one in the yaw frame)
     active_waypoint : index of the active waypoint; ``done`` once the last one is reached
+    formation_heading : the formation's heading ``psi_F`` [rad] at this step
     solve_time : wall time of the horizontal MPC solve [s]
     analytic : (2,) or None, the unconstrained closed-form first control of
         eq. (29) at the same state and reference (``record_analytic``), for
@@ -56,6 +63,7 @@ class LeaderOutput:
     vertical: Plan
     active_waypoint: int
     done: bool
+    formation_heading: float = 0.0
     solve_time: float = float("nan")
     analytic: np.ndarray | None = None
 
@@ -82,14 +90,24 @@ class LeaderStrategy:
     default_climb_rate : float, default 1.0
         Table 3 case II rate [m/s] (not in the paper).
     formation_mode : {"paper", "improved"}, default "improved"
-        ``"paper"``: the heading of eq. (33) from the leader's *current*
-        velocity orients the pattern over the whole horizon, as the paper
-        does.  ``"improved"``: each predicted point uses the heading of the
-        leader's *predicted* velocity at that point, so through a turn the
-        slots rotate along the horizon as the leader will, and the followers'
-        MPCs see the turn coming.
+        ``"paper"``: the formation heading follows the heading of eq. (33) of
+        the leader's *current* velocity and orients the pattern over the whole
+        horizon, as the paper does.  ``"improved"``: it follows the headings
+        of the leader's *predicted* velocities along the horizon, so through a
+        turn the slots rotate along the horizon as the leader will, and the
+        followers' MPCs see the turn coming.  In both the heading turns at a
+        bounded rate (:class:`formctl.heading.FormationHeading`).
     min_speed : float, default 0.5
-        Below this horizontal speed [m/s] the heading is held.
+        Below this horizontal speed [m/s] (the leader's, or its reference's)
+        the formation heading's target is held.
+    initial_heading : float, default 0.0
+        The formation's heading at the start [rad] (a scenario's ``leader.psi``).
+    turn_accel : float, default :data:`formctl.heading.DEFAULT_TURN_ACCEL`
+        Acceleration [m/s^2] the formation's rotation may ask of its farthest
+        slot; sets the heading's largest rate and angular acceleration.
+    initial_yaw : float, optional
+        The yaw reference at the start [rad] (default: the yaw measured at the
+        first step); see ``settings.yaw_mode``.
     record_analytic : bool, default False
         Also return the closed-form first control of eq. (29) at the same
         state and reference (:attr:`LeaderOutput.analytic`): one extra
@@ -107,9 +125,10 @@ class LeaderStrategy:
         initial_command: AltitudeCommand | None = None,
         default_climb_rate: float = 1.0,
         formation_mode: str = "improved",
-        min_speed: float = 0.5,
+        min_speed: float = DEFAULT_MIN_SPEED,
         initial_heading: float = 0.0,
-        reversal_speed: float | None = 2.0,
+        turn_accel: float = DEFAULT_TURN_ACCEL,
+        initial_yaw: float | None = None,
         record_analytic: bool = False,
     ) -> None:
         if not isinstance(waypoints, WaypointReference):
@@ -149,55 +168,55 @@ class LeaderStrategy:
         self.vertical_reference = VerticalReference(
             self.settings.horizon, self.settings.dt, default_rate=default_climb_rate
         )
-        self.heading = HeadingTracker(
-            min_speed=min_speed, initial=initial_heading, reversal_speed=reversal_speed
+        self.heading = FormationHeading(
+            pattern.radius,
+            self.settings.dt,
+            initial=initial_heading,
+            turn_accel=turn_accel,
+            min_speed=min_speed,
         )
+        self.yaw_reference = self.settings.build_yaw_reference(initial_yaw)
 
     def step(self, state: np.ndarray) -> LeaderOutput:
         """One control period from the leader's measured 12-state."""
         p, s = self.params, self.settings
+        psi = float(state[8])
         xh, xv = s.measure(state, p)
         ref_h = self.waypoints.step(state[:2])
         # An event tied to a waypoint takes effect when the waypoint is passed.
         for i in self.waypoints.newly_passed:
             if i in self.altitude_events:
                 self.command = self.altitude_events[i]
-        t0 = time.perf_counter()
-        plan_h = self.mpc.solve(xh, ref_h)
-        solve_time = time.perf_counter() - t0
-        analytic = None
-        if self.record_analytic:
-            # Without a QP backend the plan already is the closed form.
-            closed = (
-                plan_h if self.mpc.backend is None else LinearPlanner.solve(self.mpc, xh, ref_h)
-            )
-            analytic = closed.first.copy()
+        hs = solve_horizontal(self.mpc, xh, ref_h, psi, analytic=self.record_analytic)
         ref_v = self.vertical_reference.reference(float(xv[0]), self.command)
         plan_v = self.lqt.solve(xv, ref_v)
-        m_theta, m_phi = physical_moments(plan_h.first, p)
+        m_theta, m_phi = physical_moments(hs.plan.first, p)
         thrust = s.thrust(state, p, float(plan_v.first[0]))
-        m_psi = self.yaw.step(float(state[8]), float(state[11]))
-        controls = np.array([thrust, float(m_phi), float(m_theta), m_psi])
-
-        predicted = plan_h.states
         # Eq. (34): the inertial velocity of eq. (8); the measurement already has it
         # unless the models are fed body velocities.
         velocity = xh[2:4] if s.velocity == "inertial" else inertial_velocity(state)[:2]
-        current = self.heading.update(velocity)
+        psi_ref = self.yaw_reference.step(psi, velocity)
+        m_psi = self.yaw.step(psi, float(state[11]), psi_ref)
+        controls = np.array([thrust, float(m_phi), float(m_theta), m_psi])
+
+        predicted = hs.states
         if self.formation_mode == "paper":
-            headings = current
+            # Eqs. (33)-(36): the current velocity's heading for the whole horizon.
+            headings = self.heading.step(velocity[None, :], ref_h[:1, 2:4])[0]
         else:
-            headings = self.heading.predict(predicted[:, 2:4])
-            headings[0] = current
+            velocities = predicted[:, 2:4].copy()
+            velocities[0] = velocity
+            headings = self.heading.step(velocities, ref_h[:, 2:4])
         formation = desired_positions(predicted[:, :2], headings, self.pattern)
         return LeaderOutput(
             controls=controls,
             formation=formation,
             altitude=plan_v.states[:, 0].copy(),
-            horizontal=plan_h,
+            horizontal=hs.plan,
             vertical=plan_v,
             active_waypoint=self.waypoints.active,
             done=self.waypoints.done,
-            solve_time=solve_time,
-            analytic=analytic,
+            formation_heading=float(np.atleast_1d(headings)[0]),
+            solve_time=hs.solve_time,
+            analytic=hs.analytic,
         )

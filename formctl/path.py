@@ -44,6 +44,11 @@ class Route:
     vertex_s : numpy.ndarray, shape (K,)
         Arc length at which each vertex is reached (0 for the start, the
         arc midpoint for a filleted corner, the end for the last vertex).
+    corner_turn : numpy.ndarray, shape (K,)
+        Signed turn of the route at each vertex [rad] (0 at both ends;
+        positive to the right, as a heading measured from north to east).
+    corner_arc : numpy.ndarray of bool, shape (K,)
+        Whether an arc rounds the vertex (a sharp corner otherwise).
 
     Examples
     --------
@@ -108,6 +113,13 @@ class Route:
         self.turn_radius = R
         self.length = float(s)
         self.vertex_s = vertex_s
+        # Signed turn at each vertex (0 at the ends) and whether an arc rounds it.
+        turns = np.zeros(k)
+        for i in range(1, k - 1):
+            a, b = unit[i - 1], unit[i]
+            turns[i] = float(np.arctan2(a[0] * b[1] - a[1] * b[0], a @ b))
+        self.corner_turn = turns
+        self.corner_arc = trim > 0
         if not seg_kind:  # one vertex: a zero-length line that stays there
             seg_kind, seg_len, seg_data = [0], [0.0], [(v[0], np.zeros(2))]
         # Per-segment parameters as arrays, so evaluate() needs no loop:

@@ -28,6 +28,7 @@ from .exceptions import DimensionError
 from .path import Route
 
 __all__ = [
+    "DEFAULT_ACCELERATION",
     "DEFAULT_ARRIVAL_RADIUS",
     "DEFAULT_CLIMB_RATE",
     "DEFAULT_MAX_LEAD",
@@ -53,6 +54,18 @@ DEFAULT_ARRIVAL_RADIUS = 0.5
 #: tracked in straight flight with no steady lag, so the limit acts only in
 #: transients: the start from rest, turns, gusts.
 DEFAULT_MAX_LEAD = 5.0
+
+#: Acceleration [m/s^2] of the carrot along the route (not in the paper): it
+#: starts from rest, changes speed between legs, stops at the last waypoint and
+#: at sharp reversals at this rate.  About 6 deg of tilt, so a leader asked for
+#: it keeps most of its tilt for the route's corners; 4 m/s is reached in 4 s
+#: over 8 m.
+DEFAULT_ACCELERATION = 1.0
+#: Sharp (arc-less) corners turning by more than this [rad] are a reversal: the
+#: carrot stops there and sets off again, instead of reversing at full speed.
+_REVERSAL_TURN = math.pi / 2
+#: Arc-length step [m] of the carrot's speed profile.
+_PROFILE_STEP = 0.05
 
 #: Consecutive waypoints closer than this [m] would make a leg of no direction.
 _COINCIDENT = 1e-6
@@ -299,6 +312,14 @@ class WaypointReference:
         this radius [m] (:class:`formctl.path.Route`), so the heading turns at
         ``cruise_speed / turn_radius`` instead of at once; waypoint ``i`` then
         counts as passed at the arc's midpoint.  0 keeps the paper's polyline.
+    acceleration : float or None, default :data:`DEFAULT_ACCELERATION`
+        Carrot mode: the carrot's speed changes at this rate [m/s^2] along the
+        route: it starts from rest, ramps between the legs' speeds, stops at
+        the last waypoint and at sharp corners of more than 90 deg (which the
+        route cannot round), and sets off again.  ``None``: the legs' speeds
+        at once, from the first step to the last waypoint (a leader starting
+        from rest then overshoots the cruise speed to catch up, and overshoots
+        its last waypoint).
 
     Raises
     ------
@@ -307,9 +328,14 @@ class WaypointReference:
 
     Examples
     --------
-    >>> wp = WaypointReference([[10.0, 0.0], [10.0, 10.0]], 2.0, horizon=2, dt=0.5)
-    >>> wp.step([0.0, 0.0])[:, :4].tolist()
+    >>> wp = WaypointReference(
+    ...     [[10.0, 0.0], [10.0, 10.0]], 2.0, horizon=2, dt=0.5, acceleration=None
+    ... )
+    >>> wp.step([0.0, 0.0])[:, :4].tolist()  # at the cruise speed at once
     [[0.0, 0.0, 2.0, 0.0], [1.0, 0.0, 2.0, 0.0], [2.0, 0.0, 2.0, 0.0]]
+    >>> ramp = WaypointReference([[10.0, 0.0], [10.0, 10.0]], 2.0, horizon=2, dt=0.5)
+    >>> ramp.step([0.0, 0.0])[:, 2].round(3).tolist()  # from rest at 1 m/s^2
+    [0.0, 0.5, 1.0]
     """
 
     def __init__(
@@ -324,6 +350,7 @@ class WaypointReference:
         mode: Literal["carrot", "setpoint"] = "carrot",
         max_lead: float = DEFAULT_MAX_LEAD,
         turn_radius: float = 0.0,
+        acceleration: float | None = DEFAULT_ACCELERATION,
     ) -> None:
         wp = as_array("waypoints", waypoints, shape=(None, 2)).copy()
         if wp.shape[0] < 1:
@@ -344,6 +371,9 @@ class WaypointReference:
         self.arrival_radius = as_positive_scalar("arrival_radius", arrival_radius)
         self.max_lead = as_positive_scalar("max_lead", max_lead)
         self.turn_radius = as_positive_scalar("turn_radius", turn_radius, allow_zero=True)
+        self.acceleration = (
+            None if acceleration is None else as_positive_scalar("acceleration", acceleration)
+        )
         if mode not in ("carrot", "setpoint"):
             raise ValueError(f"mode must be 'carrot' or 'setpoint', got {mode!r}")
         self.mode = mode
@@ -461,6 +491,43 @@ class WaypointReference:
         self._s0, self._s1 = s_start, reach
         self._dur = (reach - s_start) / self.speeds
         self._times = np.concatenate([[0.0], np.cumsum(self._dur)])
+        self._profile = None
+        if self.acceleration is not None and self._route.length > 0:
+            self._profile = self._speed_profile(reach)
+            # The time at which the carrot reaches each waypoint (and the end).
+            self._times = np.concatenate(
+                [[0.0], np.interp(reach, self._profile[0], self._profile[2])]
+            )
+
+    def _speed_profile(self, reach: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Arc length, speed and time of the acceleration-limited carrot, on a fine grid.
+
+        The speed is the legs' speed, capped by ``sqrt(v_stop^2 + 2 a d)`` at
+        a distance ``d`` from every point where it must be lower (the start,
+        the end, a reversal, a slower leg): a forward and a backward pass.
+        Between grid points the acceleration is constant, so the time of a
+        step of length ``ds`` is exactly ``2 ds / (v_k + v_k+1)``.
+        """
+        route, a = self._route, self.acceleration
+        n = max(2, math.ceil(route.length / _PROFILE_STEP) + 1)
+        s = np.linspace(0.0, route.length, n)
+        ds = s[1] - s[0]
+        cap = self.speeds[np.minimum(np.searchsorted(reach, s, side="left"), len(reach) - 1)]
+        cap[0] = cap[-1] = 0.0
+        sharp = ~route.corner_arc & (np.abs(route.corner_turn) > _REVERSAL_TURN)
+        for s_stop in route.vertex_s[sharp]:
+            cap[round(float(s_stop) / ds)] = 0.0
+        v = cap.copy()
+        reach_up = 2.0 * a * ds
+        for k in range(1, n):
+            v[k] = min(v[k], math.sqrt(v[k - 1] ** 2 + reach_up))
+        for k in range(n - 2, -1, -1):
+            v[k] = min(v[k], math.sqrt(v[k + 1] ** 2 + reach_up))
+        mean = np.maximum(v[:-1] + v[1:], 1e-12)
+        t = np.concatenate([[0.0], np.cumsum(2.0 * ds / mean)])
+        # Each cell's constant acceleration, for an exact evaluation inside it.
+        self._cell_accel = np.append((v[1:] ** 2 - v[:-1] ** 2) / (2.0 * ds), 0.0)
+        return s, v, t
 
     def _leg(self, tau: np.ndarray) -> np.ndarray:
         """Index of the leg the path time ``tau`` [s] is on (exact corners: the next leg)."""
@@ -470,6 +537,16 @@ class WaypointReference:
 
     def _path(self, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Position and velocity of the carrot schedule at path times ``tau``."""
+        if self._profile is not None:
+            s_grid, v_grid, t_grid = self._profile
+            k = np.minimum(np.searchsorted(t_grid, tau, side="right") - 1, len(t_grid) - 1)
+            k = np.maximum(k, 0)
+            dt = np.minimum(tau - t_grid[k], t_grid[-1] - t_grid[k])
+            acc = self._cell_accel[k]
+            speed = np.maximum(v_grid[k] + acc * dt, 0.0)
+            s = np.minimum(s_grid[k] + v_grid[k] * dt + 0.5 * acc * dt * dt, s_grid[-1])
+            pos, tangent = self._route.evaluate(s)
+            return pos, tangent * speed[:, None]
         i = self._leg(tau)
         s = np.minimum(self._s0[i] + self.speeds[i] * (tau - self._times[i]), self._s1[i])
         pos, tangent = self._route.evaluate(s)

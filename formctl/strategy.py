@@ -9,6 +9,7 @@ give, defaults to 20 steps (2 s).
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -24,9 +25,11 @@ from .measurement import VELOCITY_FRAMES, controller_states
 from .models import horizontal, vertical
 from .mpc import FALLBACKS, FORMULATIONS, CondensedMPC
 from .params import QuadrotorParams
-from .yaw import YawPI, YawPISettings
+from .plan import LinearPlanner, Plan
+from .yaw import DEFAULT_YAW_RATE, YAW_MODES, YawPI, YawPISettings, YawReference
+from .yawframe import to_inertial, to_yaw_frame
 
-__all__ = ["DEFAULT_HORIZON", "ControllerSettings"]
+__all__ = ["DEFAULT_HORIZON", "ControllerSettings", "HorizontalSolve", "solve_horizontal"]
 
 #: The paper gives no horizon; 20 steps = 2 s at 0.1 s.
 DEFAULT_HORIZON = 20
@@ -74,6 +77,11 @@ class ControllerSettings:
         (:func:`formctl.measurement.controller_states`).
     yaw : YawPISettings
         Gains of the dual-loop yaw PI.
+    yaw_mode : {"hold", "course"}
+        What the yaw PI holds (:class:`formctl.yaw.YawReference`): the
+        initial yaw (the paper's) or the course over ground.
+    yaw_rate_limit : float
+        Largest rate of the course-following yaw reference [rad/s].
     """
 
     horizontal_q: tuple[float, ...]
@@ -91,6 +99,8 @@ class ControllerSettings:
     tilt_compensation: bool = False
     velocity: str = "inertial"
     yaw: YawPISettings = field(default_factory=YawPISettings)
+    yaw_mode: str = "hold"
+    yaw_rate_limit: float = DEFAULT_YAW_RATE
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "horizontal_q", _diag("horizontal_q", self.horizontal_q, 8))
@@ -113,6 +123,11 @@ class ControllerSettings:
             raise ValueError(f"velocity must be one of {VELOCITY_FRAMES}, got {self.velocity!r}")
         if not isinstance(self.yaw, YawPISettings):
             raise TypeError(f"yaw must be a YawPISettings, got {type(self.yaw).__name__}")
+        if self.yaw_mode not in YAW_MODES:
+            raise ValueError(f"yaw_mode must be one of {YAW_MODES}, got {self.yaw_mode!r}")
+        object.__setattr__(
+            self, "yaw_rate_limit", as_positive_scalar("yaw_rate_limit", self.yaw_rate_limit)
+        )
 
     @classmethod
     def leader(cls, **kwargs: Any) -> ControllerSettings:
@@ -170,6 +185,10 @@ class ControllerSettings:
     def build_yaw(self) -> YawPI:
         return YawPI(self.yaw)
 
+    def build_yaw_reference(self, initial: float | None = None) -> YawReference:
+        """The yaw reference of ``yaw_mode``, from ``initial`` [rad] (default: first measured)."""
+        return YawReference(self.yaw_mode, initial, dt=self.dt, max_rate=self.yaw_rate_limit)
+
     def measure(self, state: np.ndarray, params: QuadrotorParams) -> tuple[np.ndarray, np.ndarray]:
         """The horizontal and vertical controller states of a measured 12-state."""
         return controller_states(state, params, self.velocity)
@@ -182,3 +201,49 @@ class ControllerSettings:
             # Below 60 deg of combined tilt the correction is capped (factor 2).
             thrust /= max(np.cos(state[6]) * np.cos(state[7]), 0.5)
         return thrust
+
+
+@dataclass(frozen=True)
+class HorizontalSolve:
+    """One horizontal MPC solve in the yaw frame (:func:`solve_horizontal`).
+
+    Attributes
+    ----------
+    plan : Plan
+        The MPC's plan in the yaw frame: ``plan.first`` is ``[M~theta, M~phi]``
+        of the body axes.
+    states : numpy.ndarray, shape (N+1, 8)
+        The plan's predicted states in the inertial frame.
+    solve_time : float
+        Wall time of the MPC solve [s].
+    analytic : numpy.ndarray or None
+        The closed-form first control of eq. (29) at the same state and
+        reference (body axes), when asked for.
+    """
+
+    plan: Plan
+    states: np.ndarray
+    solve_time: float
+    analytic: np.ndarray | None = None
+
+
+def solve_horizontal(
+    mpc: CondensedMPC, xh: np.ndarray, reference: np.ndarray, psi: float, *, analytic: bool
+) -> HorizontalSolve:
+    """Solve the horizontal MPC at yaw ``psi``: state and reference into the yaw frame, back out.
+
+    ``xh`` and ``reference`` are in the inertial frame (every planar pair
+    ``[north, east]``, :func:`formctl.measurement.controller_states`); the
+    models of eqs. (13)/(44) hold in the yaw frame (:mod:`formctl.yawframe`).
+    """
+    x_yaw = to_yaw_frame(xh, psi)
+    r_yaw = to_yaw_frame(reference, psi)
+    t0 = time.perf_counter()
+    plan = mpc.solve(x_yaw, r_yaw)
+    solve_time = time.perf_counter() - t0
+    closed = None
+    if analytic:
+        # Without a QP backend the plan already is the closed form.
+        same = plan if mpc.backend is None else LinearPlanner.solve(mpc, x_yaw, r_yaw)
+        closed = same.first.copy()
+    return HorizontalSolve(plan, to_inertial(plan.states, psi), solve_time, closed)

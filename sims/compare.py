@@ -53,7 +53,7 @@ from solvers.validation import as_positive_scalar
 
 from .figures import DPI, _out_dir
 from .log import SimulationLog
-from .metrics import compute_metrics, formation_errors, valid_rows
+from .metrics import compute_metrics, log_formation_errors, valid_rows
 from .runner import SimulationResult, build, run
 from .scenario import Scenario, load_scenario
 
@@ -476,7 +476,7 @@ def formation_error_figure(runs: Sequence[BackendRun], initial_heading: float = 
         ok = valid_rows(r.log)
         s = np.asarray(r.log.states, dtype=float)[ok]
         if s.shape[0] and s.shape[1] > 1:
-            err = formation_errors(s, r.log.offsets, initial_heading=initial_heading)
+            err = log_formation_errors(r.log, ok, initial_heading=initial_heading)
             width = _width(i, len(runs))
             ax.plot(
                 r.log.t[ok],

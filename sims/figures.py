@@ -34,11 +34,10 @@ from .metrics import (
     _check_rule,
     check_log,
     climb_segments,
-    formation_errors,
     inertial_velocities,
     intervals,
-    leader_headings,
-    phases,
+    log_formation_errors,
+    log_phases,
     valid_rows,
 )
 
@@ -75,6 +74,7 @@ class _Data:
         log = check_log(log)
         ok = valid_rows(log)
         self.log = log
+        self.rows = ok
         self.t = np.asarray(log.t, dtype=float)[ok]
         self.states = np.asarray(log.states, dtype=float)[ok]
         self.names = [str(n) for n in log.vehicle_names]
@@ -200,7 +200,7 @@ def default_windows(
 def _turns(d: _Data, rule: SegmentRule) -> list[tuple[float, float]]:
     if not d.t.size:
         return []
-    labels = phases(d.t, leader_headings(d.states[:, 0]), rule)
+    labels = log_phases(d.log, d.rows, rule)
     return intervals(d.t, labels == Phase.TURN)
 
 
@@ -495,9 +495,8 @@ def formation_error(
     fig = Figure(figsize=_SIZE)
     ax = fig.add_subplot()
     if d.t.size and len(d.names) > 1:
-        th = leader_headings(d.states[:, 0], min_speed=heading_min_speed)
-        labels = phases(d.t, th, rule)
-        err = formation_errors(d.states, log.offsets, min_speed=heading_min_speed)
+        labels = log_phases(log, d.rows, rule, min_speed=heading_min_speed)
+        err = log_formation_errors(log, d.rows, min_speed=heading_min_speed)
         for phase, color, text in (
             (Phase.TURN, "tab:orange", "turn"),
             (Phase.TRANSIENT, "grey", "transient"),

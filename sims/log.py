@@ -80,6 +80,10 @@ class SimulationLog:
     active_constraints : (K, V) int or None
         Constraint rows and bounds active at each QP solution (0 without a
         QP backend)
+    formation_heading : (K,) or None
+        The formation's heading ``psi_F`` [rad] the leader laid the slots out
+        with at ``t_k`` (:class:`formctl.heading.FormationHeading`); the
+        formation error is measured against it
     """
 
     t: np.ndarray
@@ -101,6 +105,7 @@ class SimulationLog:
     moments: np.ndarray | None = None
     analytic_moments: np.ndarray | None = None
     active_constraints: np.ndarray | None = None
+    formation_heading: np.ndarray | None = None
 
     @property
     def n_followers(self) -> int:

@@ -10,9 +10,12 @@ Definitions (also in ``docs/metrics.md``):
 
 * **Formation error** of follower ``i`` at ``t_k``: the horizontal (2D)
   distance between the follower and its slot computed from the leader's
-  *actual* state, ``|r_F,i - (r_L + R(theta_VL) rho_i)|`` (Eqs. (30)-(36)),
-  with ``theta_VL = atan2(y_dot, x_dot)`` of the leader's inertial velocity
-  (Eq. (8)), held while the leader is slower than ``heading_min_speed``.
+  *actual* position, ``|r_F,i - (r_L + R(psi_F) rho_i)|`` (Eqs. (30)-(36)),
+  with ``psi_F`` the formation heading the leader laid the slots out with
+  (``log.formation_heading``, :class:`formctl.heading.FormationHeading`).  A
+  log without it uses ``theta_VL = atan2(y_dot, x_dot)`` of the leader's
+  inertial velocity (Eq. (8)), held while the leader is slower than
+  ``heading_min_speed``.
 * **Altitude error**: follower altitude minus leader altitude, ``h_i - h_L``
   with ``h = -z`` (the followers keep the leader's altitude, Section 5.1.2).
 * **Straight / turn / transient** samples: see :class:`SegmentRule`.
@@ -35,7 +38,8 @@ import numpy as np
 from scipy.ndimage import uniform_filter1d
 
 from formctl.exceptions import DimensionError
-from formctl.formation import FormationPattern, HeadingTracker, desired_positions
+from formctl.formation import FormationPattern, desired_positions
+from formctl.heading import HeadingTracker, wrap
 from formctl.models import rotation_i2b
 from formctl.paper import TILT_LIMIT_DEG
 from solvers.validation import as_array, as_positive_scalar
@@ -46,15 +50,20 @@ __all__ = [
     "HEADING_MIN_SPEED",
     "ClimbRule",
     "Phase",
+    "RecoveryRule",
     "SegmentRule",
     "altitude_errors",
     "check_log",
     "climb_segments",
     "compute_metrics",
+    "corner_recoveries",
     "formation_errors",
+    "formation_headings",
     "inertial_velocities",
     "intervals",
     "leader_headings",
+    "log_formation_errors",
+    "log_phases",
     "min_separation",
     "phases",
     "solver_summary",
@@ -66,9 +75,6 @@ __all__ = [
 #: centimetre-per-second velocity noise of a hovering vehicle and well below
 #: the cruise speeds (2-5 m/s).
 HEADING_MIN_SPEED = 0.5
-#: A heading more than 90 deg from the held one needs this speed [m/s]; the
-#: default of :class:`formctl.leader.LeaderStrategy`.
-HEADING_REVERSAL_SPEED = 2.0
 
 #: Time tolerance [s] when a window edge falls on a sample: far below any
 #: control period, far above the round-off of ``k * dt``.
@@ -187,6 +193,44 @@ class ClimbRule:
 
 
 # --------------------------------------------------------------------------- array helpers
+@dataclass(frozen=True)
+class RecoveryRule:
+    """When the formation counts as recovered after a corner of the route.
+
+    For every corner (and the start, when the formation starts facing away
+    from the first leg) the worst follower's formation error is watched from
+    the moment the leader's carrot passes the corner's waypoint until it
+    passes the next one (or the log ends).  The formation has **recovered**
+    ``recovery_s`` after the corner when that error has dropped below
+    ``threshold_m`` and stays below it for ``hold_s``, or to the next corner if
+    that comes first.
+
+    Attributes
+    ----------
+    threshold_m : float, default 1.0
+        Formation error [m] below which the formation is back, > 0.
+    hold_s : float, default 2.0
+        How long [s] it must stay below, >= 0: a brief dip through the
+        threshold is not a recovery.
+
+    Examples
+    --------
+    >>> RecoveryRule().threshold_m
+    1.0
+    """
+
+    threshold_m: float = 1.0
+    hold_s: float = 2.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(
+            self, "threshold_m", as_positive_scalar("threshold_m", self.threshold_m)
+        )
+        object.__setattr__(
+            self, "hold_s", as_positive_scalar("hold_s", self.hold_s, allow_zero=True)
+        )
+
+
 def check_log(log: Any) -> SimulationLog:
     """Check that ``log`` is a :class:`~sims.log.SimulationLog` of consistent shapes.
 
@@ -283,11 +327,8 @@ def leader_headings(
     """The leader's velocity heading ``theta_VL`` at every step, Eqs. (33)-(34).
 
     ``atan2(y_dot, x_dot)`` of the inertial velocity (Eq. (8)); below
-    ``min_speed`` the last heading is held (:class:`formctl.formation.HeadingTracker`),
-    ``initial`` until the leader first moves faster, and a turn of more than
-    90 deg at once needs :data:`HEADING_REVERSAL_SPEED` (the leader strategy's
-    rule, so a leader drifting back onto its last waypoint does not mirror the
-    slots).
+    ``min_speed`` the last heading is held (:class:`formctl.heading.HeadingTracker`),
+    ``initial`` until the leader first moves faster.
 
     Parameters
     ----------
@@ -311,11 +352,7 @@ def leader_headings(
         If ``min_speed`` or ``initial`` is invalid.
     """
     s = as_array("leader_states", leader_states, shape=(None, 12))
-    # The same rule as the leader strategy's: held when slow, and not turned
-    # round by a slow backward drift (the leader overshooting its last waypoint).
-    tracker = HeadingTracker(
-        min_speed=min_speed, initial=initial, reversal_speed=HEADING_REVERSAL_SPEED
-    )
+    tracker = HeadingTracker(min_speed=min_speed, initial=initial)
     return tracker.predict(inertial_velocities(s)[:, :2])
 
 
@@ -323,14 +360,15 @@ def formation_errors(
     states: Any,
     offsets: Any,
     *,
+    headings: Any = None,
     min_speed: float = HEADING_MIN_SPEED,
     initial_heading: float = 0.0,
 ) -> np.ndarray:
     """Horizontal distance of each follower from its slot, Eqs. (30)-(36).
 
-    The slot is laid out from the leader's *actual* position and velocity
-    heading (:func:`leader_headings`), not from the desired trajectory the
-    leader sent, so the error measures the formation as flown.
+    The slot is laid out from the leader's *actual* position and the
+    formation heading, not from the desired trajectory the leader sent (which
+    starts from its prediction), so the error measures the formation as flown.
 
     Parameters
     ----------
@@ -338,8 +376,11 @@ def formation_errors(
         Finite states, the leader first.
     offsets : array_like, shape (V - 1, 2)
         Slots ``(rho_par, rho_perp)`` [m] of the followers.
+    headings : array_like, shape (K,), optional
+        The formation heading at each step [rad] (``log.formation_heading``);
+        default: the leader's velocity heading (:func:`leader_headings`).
     min_speed, initial_heading : float
-        See :func:`leader_headings`.
+        See :func:`leader_headings` (without ``headings``).
 
     Returns
     -------
@@ -360,7 +401,10 @@ def formation_errors(
             f"offsets must have one row per follower ({s.shape[1] - 1}), "
             f"got {pattern.n_followers} rows"
         )
-    th = leader_headings(s[:, 0], min_speed=min_speed, initial=initial_heading)
+    if headings is None:
+        th = leader_headings(s[:, 0], min_speed=min_speed, initial=initial_heading)
+    else:
+        th = as_array("headings", headings, shape=(s.shape[0],))
     slots = desired_positions(s[:, 0, :2], th, pattern)  # (N_F, K, 2)
     return np.linalg.norm(s[:, 1:, :2] - slots.transpose(1, 0, 2), axis=-1)
 
@@ -603,6 +647,171 @@ def _check_rule(rule: Any, cls: type, name: str) -> Any:
     return rule
 
 
+def formation_headings(
+    log: SimulationLog,
+    rows: np.ndarray | None = None,
+    *,
+    min_speed: float = HEADING_MIN_SPEED,
+    initial_heading: float = 0.0,
+) -> np.ndarray:
+    """The formation heading of each step: the logged one, else the leader's velocity heading.
+
+    Parameters
+    ----------
+    log : SimulationLog
+    rows : numpy.ndarray of bool, optional
+        Which steps (default :func:`valid_rows`).
+    min_speed, initial_heading : float
+        For a log without ``formation_heading`` (:func:`leader_headings`).
+    """
+    ok = valid_rows(log) if rows is None else rows
+    if log.formation_heading is not None:
+        return np.asarray(log.formation_heading, dtype=float)[ok]
+    states = np.asarray(log.states, dtype=float)[ok]
+    return leader_headings(states[:, 0], min_speed=min_speed, initial=initial_heading)
+
+
+def log_phases(
+    log: SimulationLog,
+    rows: np.ndarray | None = None,
+    rule: SegmentRule | None = None,
+    *,
+    min_speed: float = HEADING_MIN_SPEED,
+    initial_heading: float = 0.0,
+) -> np.ndarray:
+    """:func:`phases` of a run: a turn of the leader's course or of the formation heading."""
+    ok = valid_rows(log) if rows is None else rows
+    t = np.asarray(log.t, dtype=float)[ok]
+    lead = np.asarray(log.states, dtype=float)[ok][:, 0]
+    th = leader_headings(lead, min_speed=min_speed, initial=initial_heading)
+    th_f = formation_headings(log, ok, min_speed=min_speed, initial_heading=initial_heading)
+    return np.maximum(phases(t, th, rule), phases(t, th_f, rule))
+
+
+def log_formation_errors(
+    log: SimulationLog,
+    rows: np.ndarray | None = None,
+    *,
+    min_speed: float = HEADING_MIN_SPEED,
+    initial_heading: float = 0.0,
+) -> np.ndarray:
+    """:func:`formation_errors` of a run's valid steps against its formation heading, (K, N_F)."""
+    ok = valid_rows(log) if rows is None else rows
+    states = np.asarray(log.states, dtype=float)[ok]
+    if not states.shape[0] or states.shape[1] < 2:
+        return np.zeros((states.shape[0], max(states.shape[1] - 1, 0)))
+    th_f = formation_headings(log, ok, min_speed=min_speed, initial_heading=initial_heading)
+    return formation_errors(states, log.offsets, headings=th_f)
+
+
+def _route_vertices(log: SimulationLog, start: np.ndarray) -> np.ndarray:
+    """The route as the leader flies it: its start, then the waypoints."""
+    wp = np.asarray(log.waypoints, dtype=float)
+    if wp.size == 0 or np.linalg.norm(wp[0] - start) < 1e-6:
+        return wp
+    return np.vstack([start, wp])
+
+
+def corner_recoveries(
+    log: SimulationLog,
+    errors: np.ndarray,
+    t: np.ndarray,
+    rows: np.ndarray,
+    *,
+    recovery: RecoveryRule | None = None,
+    before_s: float = SegmentRule.before_s,
+    initial_heading: float = 0.0,
+) -> list[dict[str, Any]]:
+    """Each corner of the route, how far the formation opened there and how fast it closed.
+
+    Parameters
+    ----------
+    log : SimulationLog
+    errors : numpy.ndarray, shape (K, N_F)
+        Formation errors [m] of the valid steps (:func:`formation_errors`).
+    t : numpy.ndarray, shape (K,)
+        Their times [s].
+    rows : numpy.ndarray of bool
+        Which logged steps they are (:func:`valid_rows`).
+    recovery : RecoveryRule, optional
+    before_s : float
+        Time [s] before a corner's waypoint that its turn begins.
+    initial_heading : float
+        The formation's heading at the start [rad].
+
+    Returns
+    -------
+    list of dict
+        One per corner passed in the log, in order: ``waypoint`` (its index,
+        ``None`` for the start), ``label``, ``angle_deg`` (the change of
+        course there, 0-180), ``t_s`` (when the leader's carrot passed it; 0
+        for the start), ``max_error_m`` (worst follower, from ``before_s``
+        before it to half-way to the next corner) and ``recovery_s``
+        (:class:`RecoveryRule`; ``None`` if the formation did not recover
+        before the next corner or the end of the log).
+    """
+    rule = _check_rule(recovery, RecoveryRule, "recovery")
+    if errors.size == 0 or t.size == 0:
+        return []
+    worst = errors.max(axis=1)
+    start = np.asarray(log.states, dtype=float)[0, 0, :2]
+    verts = _route_vertices(log, start)
+    offset = len(verts) - len(log.waypoints)  # 1 when the start is its own vertex
+    legs = np.diff(verts, axis=0)
+    courses = np.arctan2(legs[:, 1], legs[:, 0])
+    active = np.asarray(log.active_waypoint)[rows]
+    events: list[tuple[int | None, float, float]] = []
+    if courses.size:
+        first_turn = abs(wrap(float(courses[0]) - initial_heading))
+        events.append((None, math.degrees(first_turn), float(t[0])))
+    for leg in range(1, len(courses)):
+        i = leg - offset  # the waypoint at the corner between legs leg-1 and leg
+        passed = np.flatnonzero(active > i)
+        if passed.size == 0:
+            break
+        angle = abs(wrap(float(courses[leg] - courses[leg - 1])))
+        events.append((i, math.degrees(angle), float(t[passed[0]])))
+    out = []
+    for n, (wp, angle, t0) in enumerate(events):
+        t_end = events[n + 1][2] if n + 1 < len(events) else float(t[-1])
+        # The leg's first half belongs to this corner, its second to the next.
+        t_max = 0.5 * (t0 + t_end) if n + 1 < len(events) else t_end
+        window = (t >= t0 - before_s - _T_EPS) & (t <= t_max + _T_EPS)
+        after = np.flatnonzero((t >= t0 - _T_EPS) & (t <= t_end + _T_EPS))
+        rec: float | None = None
+        if after.size:
+            bad = worst[after] >= rule.threshold_m
+            # The first sample after which the error stays below the threshold
+            # for hold_s (or to the window's end).
+            for k in range(after.size):
+                if bad[k]:
+                    continue
+                stop = min(t[after[k]] + rule.hold_s, t[after[-1]])
+                span = after[k:][t[after[k:]] <= stop + _T_EPS]
+                if not (worst[span] >= rule.threshold_m).any():
+                    rec = float(t[after[k]] - t0)
+                    break
+        label = "start" if wp is None else _label(log, wp)
+        out.append(
+            {
+                "waypoint": wp,
+                "label": label,
+                "angle_deg": angle,
+                "t_s": t0,
+                "max_error_m": _max(worst[window]),
+                "recovery_s": rec,
+            }
+        )
+    return out
+
+
+def _label(log: SimulationLog, i: int) -> str:
+    labels = log.meta.get("waypoint_labels") if isinstance(log.meta, dict) else None
+    if labels and i < len(labels) and labels[i]:
+        return str(labels[i])
+    return f"waypoint {i}"
+
+
 # --------------------------------------------------------------------------- statistics
 def _num(x: Any) -> float | None:
     """A plain float, or ``None`` for NaN/inf (strict JSON has no NaN)."""
@@ -733,6 +942,7 @@ def compute_metrics(
     *,
     straight_rule: SegmentRule | None = None,
     climb_rule: ClimbRule | None = None,
+    recovery_rule: RecoveryRule | None = None,
     heading_min_speed: float = HEADING_MIN_SPEED,
     initial_heading: float = 0.0,
 ) -> dict[str, Any]:
@@ -803,13 +1013,10 @@ def compute_metrics(
         out["min_separation_m"] = d
         out["min_separation_at"] = {"t_s": float(t[k]), "vehicles": [names[i], names[j]]}
 
-    th = leader_headings(states[:, 0], min_speed=min_speed, initial=initial_heading)
-    labels = phases(t, th, rule)
-    form = np.zeros((t.size, len(names) - 1))
-    if t.size and len(names) >= 2:
-        form = formation_errors(
-            states, log.offsets, min_speed=min_speed, initial_heading=initial_heading
-        )
+    # A turn of the leader's course or of the formation: either opens the formation.
+    heading = {"min_speed": min_speed, "initial_heading": initial_heading}
+    labels = log_phases(log, ok, rule, **heading)
+    form = log_formation_errors(log, ok, **heading)
     alt = altitude_errors(states)
 
     vehicles: dict[str, Any] = {}
@@ -831,6 +1038,15 @@ def compute_metrics(
         "transient_s": float(np.sum(labels == Phase.TRANSIENT) * log.control_period),
         "turns": [list(p) for p in intervals(t, labels == Phase.TURN)],
     }
+    out["corners"] = corner_recoveries(
+        log,
+        form,
+        t,
+        ok,
+        recovery=recovery_rule,
+        before_s=rule.before_s,
+        initial_heading=initial_heading,
+    )
     out["leader_climb"] = climb_segments(t, states[:, 0], climb) if t.size else []
     out["solver_stats"] = solver_summary(log.solver_stats)
     out["meta"] = _jsonable(log.meta)

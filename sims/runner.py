@@ -87,6 +87,8 @@ def _strategy_settings(scenario: Scenario, which: str) -> StrategySettings:
         fallback=c.fallback,
         tilt_compensation=c.tilt_compensation,
         velocity=c.velocity,
+        yaw_mode=c.yaw_mode,
+        yaw_rate_limit=c.yaw_rate_limit,
     )
 
 
@@ -122,6 +124,7 @@ def build(
         mode=lead.reference_mode,
         max_lead=lead.max_lead,
         turn_radius=turn_radius,
+        acceleration=lead.acceleration or None,
     )
     topology = scenario.network()
     leader = LeaderStrategy(
@@ -133,6 +136,8 @@ def build(
         default_climb_rate=lead.default_climb_rate,
         formation_mode=c.formation_mode,
         initial_heading=lead.psi,
+        turn_accel=lead.formation_turn_accel,
+        initial_yaw=lead.psi,
         record_analytic=record_analytic,
     )
     fsettings = _strategy_settings(scenario, "followers")
@@ -144,6 +149,8 @@ def build(
             fsettings,
             gains=scenario.consensus_gains(),
             fdm_boundary=c.fdm_boundary,
+            gain_scaling=scenario.followers.gain_scaling,
+            initial_yaw=lead.psi,
             record_analytic=record_analytic,
         )
         for i in range(scenario.n_followers)
@@ -204,6 +211,7 @@ def run(
     controls = np.empty((k_max, V, 4))
     desired = np.full((k_max, n_f, 3), np.nan)
     active = np.zeros(k_max, dtype=int)
+    heading = np.zeros(k_max)
     recording = leader.record_analytic and all(f.record_analytic for f in followers)
     shadow = _Shadow(k_max, V) if recording else None
     stats = SolverStats(sc.controller.solver)
@@ -217,7 +225,7 @@ def run(
         for k in range(k_max):
             t = k * dt
             states[k] = x
-            xh_f, xv_f = followers[0].settings.measure(x[1:], vehicles.params)
+            xh_f, xv_f = _measure_followers(followers, x[1:])
             net.publish_states(k, xh_f, xv_f[:, 0])
             lo = leader.step(x[0])
             u[0] = lo.controls
@@ -226,6 +234,7 @@ def run(
                 shadow.record(k, 0, lo.horizontal, lo.analytic)
             net.send_trajectories(k, lo.formation, lo.altitude)
             active[k] = lo.active_waypoint
+            heading[k] = lo.formation_heading
             for i, follower in enumerate(followers):
                 inbox = net.inbox(i)
                 fo = follower.step(
@@ -280,6 +289,7 @@ def run(
         offsets=np.array(leader.pattern.offsets),
         waypoints=sc.waypoint_array(),
         active_waypoint=active[:k].copy(),
+        formation_heading=heading[:k].copy(),
         vehicle_names=tuple(sc.vehicle_names),
         exit_status=status,
         exit_message=message,
@@ -295,9 +305,27 @@ def run(
             "turn_radius_m": leader.waypoints.turn_radius,
             "velocity": sc.controller.velocity,
             "tilt_compensation": sc.controller.tilt_compensation,
+            "waypoint_labels": [wp.label for wp in sc.waypoints],
+            "yaw_mode": sc.controller.yaw_mode,
+            "gain_scaling": sc.followers.gain_scaling,
         },
         **({} if shadow is None else shadow.fields(k)),
     )
+
+
+def _measure_followers(
+    followers: list[FollowerStrategy], states: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Every follower's controller states, each measured with its own settings.
+
+    Followers that share one settings object and parameter set (the usual
+    case) are measured in one batched call.
+    """
+    first = followers[0]
+    if all(f.settings is first.settings and f.params is first.params for f in followers):
+        return first.settings.measure(states, first.params)
+    pairs = [f.settings.measure(x, f.params) for f, x in zip(followers, states, strict=True)]
+    return np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs])
 
 
 class _Shadow:

@@ -50,20 +50,23 @@ from typing import Any
 import numpy as np
 
 from formctl import paper
-from formctl.consensus import ConsensusGains, Topology
+from formctl.consensus import GAIN_SCALINGS, ConsensusGains, Topology
 from formctl.constraints import Constraint, InputBox, InputRateBox, speed_limit, tilt_limit
 from formctl.fdm import BOUNDARIES, MIN_SAMPLES
 from formctl.formation import COINCIDENCE_TOL, FormationPattern, formation_offsets
+from formctl.heading import DEFAULT_TURN_ACCEL
 from formctl.measurement import VELOCITY_FRAMES
 from formctl.mpc import FALLBACKS, FORMULATIONS
 from formctl.params import QuadrotorParams
 from formctl.references import (
+    DEFAULT_ACCELERATION,
     DEFAULT_ARRIVAL_RADIUS,
     DEFAULT_CLIMB_RATE,
     DEFAULT_MAX_LEAD,
     DEFAULT_SWITCH_RADIUS,
     AltitudeCommand,
 )
+from formctl.yaw import DEFAULT_YAW_RATE, YAW_MODES
 from solvers.validation import as_positive_int, as_positive_scalar
 
 __all__ = [
@@ -427,6 +430,13 @@ class ControllerSettings:
         Velocities fed to the linear models
         (:func:`formctl.measurement.controller_states`); "body" is the paper's
         literal reading.
+    yaw_mode : {"hold", "course"}, default "hold"
+        What every vehicle's yaw PI holds (:class:`formctl.yaw.YawReference`):
+        its initial yaw ``leader.psi`` (the paper's, at 0), or its course over
+        ground, turned at no more than ``yaw_rate_limit_deg``.
+    yaw_rate_limit_deg : float, optional
+        Largest rate of the course-following yaw reference [deg/s], > 0
+        (default 30); only with ``yaw_mode = "course"``.
     """
 
     horizon: int = DEFAULT_HORIZON
@@ -444,6 +454,8 @@ class ControllerSettings:
     input_rate_limit: float | None = None
     tilt_compensation: bool = True
     velocity: str = "inertial"
+    yaw_mode: str = "hold"
+    yaw_rate_limit_deg: float | None = None
 
     def __post_init__(self) -> None:
         horizon = _integer("horizon", self.horizon, 1)
@@ -473,7 +485,17 @@ class ControllerSettings:
             input_rate_limit=_optional_positive("input_rate_limit", self.input_rate_limit),
             tilt_compensation=_flag("tilt_compensation", self.tilt_compensation),
             velocity=_choice("velocity", self.velocity, VELOCITY_FRAMES),
+            yaw_mode=_choice("yaw_mode", self.yaw_mode, YAW_MODES),
         )
+        if self.yaw_mode == "course":
+            _set(
+                self,
+                yaw_rate_limit_deg=_optional_positive(
+                    "yaw_rate_limit_deg", self.yaw_rate_limit_deg
+                ),
+            )
+        else:
+            _unused("yaw_rate_limit_deg", self.yaw_rate_limit_deg, "without yaw_mode 'course'")
         self._check_tilt()
 
     def _check_tilt(self) -> None:
@@ -494,6 +516,13 @@ class ControllerSettings:
                 )
         soft = None if self.tilt_soft is None else _flag("tilt_soft", self.tilt_soft)
         _set(self, tilt_limit_deg=limit, tilt_margin_deg=margin, tilt_soft=soft)
+
+    @property
+    def yaw_rate_limit(self) -> float:
+        """The course reference's largest rate [rad/s] (default 30 deg/s)."""
+        if self.yaw_rate_limit_deg is None:
+            return DEFAULT_YAW_RATE
+        return math.radians(self.yaw_rate_limit_deg)
 
     @property
     def has_constraints(self) -> bool:
@@ -585,12 +614,23 @@ class LeaderSettings(_Weights):
         with ``"improved"``.
     default_climb_rate : float, default 1.0
         ``RC_default`` of eq. (39) [m/s], > 0.
+    acceleration : float, default :data:`formctl.references.DEFAULT_ACCELERATION`
+        Rate [m/s^2] at which the carrot's speed changes along the route
+        (starting from rest, between legs, stopping at the last waypoint and
+        at reversals), >= 0; 0: the legs' speeds at once.
     x, y : float, default 0.0
         Initial position [m], NED north and east.
     altitude : float, default 0.0
         Initial altitude [m], up positive (``h = -z``).
     psi : float, default 0.0
-        Initial yaw [rad]; also the heading of the initial formation.
+        Initial yaw of every vehicle [rad] and initial heading of the
+        formation (0 = facing north); the formation then turns toward the
+        leader's course at a bounded rate, and the yaw is held here (or
+        follows the course, ``controller.yaw_mode``).
+    formation_turn_accel : float, default :data:`formctl.heading.DEFAULT_TURN_ACCEL`
+        Acceleration [m/s^2] the formation's rotation may ask of its farthest
+        slot, > 0; sets the formation heading's largest rate and angular
+        acceleration (:class:`formctl.heading.FormationHeading`).
     horizontal_q, horizontal_r : array of 8 / 2 floats, default eq. (45)
         Diagonals of ``Q`` (>= 0) and ``R`` (> 0).
     vertical_q, vertical_p : array of 2 floats, default eq. (46)
@@ -606,10 +646,12 @@ class LeaderSettings(_Weights):
     max_lead: float = DEFAULT_MAX_LEAD
     turn_radius: float | None = None
     default_climb_rate: float = DEFAULT_CLIMB_RATE
+    acceleration: float = DEFAULT_ACCELERATION
     x: float = 0.0
     y: float = 0.0
     altitude: float = 0.0
     psi: float = 0.0
+    formation_turn_accel: float = DEFAULT_TURN_ACCEL
     horizontal_q: tuple[float, ...] = paper.LEADER_H_Q_DIAG
     horizontal_r: tuple[float, ...] = paper.LEADER_H_R_DIAG
     vertical_q: tuple[float, ...] = paper.LEADER_V_Q_DIAG
@@ -630,10 +672,12 @@ class LeaderSettings(_Weights):
                 else _positive("turn_radius", self.turn_radius, allow_zero=True)
             ),
             default_climb_rate=_positive("default_climb_rate", self.default_climb_rate),
+            acceleration=_positive("acceleration", self.acceleration, allow_zero=True),
             x=_number("x", self.x),
             y=_number("y", self.y),
             altitude=_number("altitude", self.altitude),
             psi=_number("psi", self.psi),
+            formation_turn_accel=_positive("formation_turn_accel", self.formation_turn_accel),
         )
         self._check_weights()
 
@@ -671,6 +715,11 @@ class FollowerSettings(_Weights):
         position, for the heading ``leader.psi``, at the leader's altitude.
     gains : array of 4 floats, default eq. (47)
         ``(beta_1, beta_2, beta_3, beta_4)`` of eq. (15), >= 0.
+    gain_scaling : {"paper", "normalised"}, default "paper"
+        Link weights of eq. (15) (:func:`formctl.consensus.coupling_matrix`):
+        the paper's (every link 1), or normalised by each follower's in-degree
+        so that the consensus rollout is stable on every topology.  A topology
+        whose rollout is unstable is refused when the controllers are built.
     horizontal_q, horizontal_r, vertical_q, vertical_r, vertical_p
         As for :class:`LeaderSettings`, default eqs. (48)-(49).
     """
@@ -682,6 +731,7 @@ class FollowerSettings(_Weights):
     offsets: tuple[tuple[float, ...], ...] | None = None
     initial_positions: tuple[tuple[float, ...], ...] | None = None
     gains: tuple[float, ...] = paper.CONSENSUS_GAINS
+    gain_scaling: str = "paper"
     horizontal_q: tuple[float, ...] = paper.FOLLOWER_H_Q_DIAG
     horizontal_r: tuple[float, ...] = paper.FOLLOWER_H_R_DIAG
     vertical_q: tuple[float, ...] = paper.FOLLOWER_V_Q_DIAG
@@ -711,6 +761,7 @@ class FollowerSettings(_Weights):
             self,
             initial_positions=positions,
             gains=_diagonal("gains", self.gains, 4, allow_zero=True),
+            gain_scaling=_choice("gain_scaling", self.gain_scaling, GAIN_SCALINGS),
             _pattern=pattern,
         )
         self._check_weights()

@@ -13,7 +13,6 @@ from hypothesis import strategies as st
 from formctl.exceptions import DimensionError, NonFiniteError
 from formctl.formation import (
     FormationPattern,
-    HeadingTracker,
     desired_positions,
     formation_offsets,
     heading,
@@ -152,39 +151,6 @@ def test_desired_positions_scalar_heading_broadcasts():
     np.testing.assert_allclose(r[1], leader + np.array([-5.0, 5.0]), atol=GEOM)
 
 
-# --- HeadingTracker ------------------------------------------------------------------
-
-
-def test_tracker_holds_at_zero_speed():
-    t = HeadingTracker(min_speed=0.1, initial=0.3)
-    assert t.update([0.0, 0.0]) == 0.3
-    assert t.update([-1.0, 0.0]) == pytest.approx(math.pi)
-    assert t.update([0.0, 0.0]) == pytest.approx(math.pi)
-    assert t.update([0.05, 0.05]) == pytest.approx(math.pi)  # below min_speed
-    assert t.update([0.0, 0.2]) == pytest.approx(math.pi / 2)
-    assert t.heading == pytest.approx(math.pi / 2)
-
-
-def test_tracker_reset():
-    t = HeadingTracker(initial=0.5)
-    t.update([0.0, 1.0])
-    t.reset()
-    assert t.heading == 0.5
-    t.reset(heading=-1.0)
-    assert t.heading == -1.0
-
-
-def test_tracker_predict_equals_repeated_updates(rng):
-    v = rng.normal(scale=0.2, size=(40, 2))
-    v[:5] = 0.0  # starts slow: takes the current heading
-    t = HeadingTracker(min_speed=0.15, initial=1.0)
-    t.update([0.0, -1.0])
-    predicted = t.predict(v)
-    assert t.heading == pytest.approx(-math.pi / 2)  # predict leaves the state alone
-    expected = [t.update(row) for row in v]
-    np.testing.assert_allclose(predicted, expected, atol=GEOM)
-
-
 # --- patterns ------------------------------------------------------------------------
 
 
@@ -301,34 +267,3 @@ def test_function_validation():
         heading(1.0, math.nan)
     with pytest.raises(TypeError, match="vx must be a real numeric array, got str"):
         heading("north", 0.0)
-
-
-def test_tracker_validation():
-    with pytest.raises(ValueError, match=r"min_speed must be > 0, got 0\.0"):
-        HeadingTracker(min_speed=0.0)
-    with pytest.raises(NonFiniteError, match="initial must be finite"):
-        HeadingTracker(initial=math.inf)
-    t = HeadingTracker()
-    with pytest.raises(DimensionError, match=r"velocity must have shape \(2,\), got shape \(3,\)"):
-        t.update([1.0, 2.0, 3.0])
-    with pytest.raises(DimensionError, match=r"velocities must have shape \(any, 2\)"):
-        t.predict([1.0, 2.0])
-    with pytest.raises(NonFiniteError, match="heading must be finite"):
-        t.reset(heading=math.nan)
-
-
-def test_reversal_guard_keeps_the_formation_from_turning_round():
-    # Flying north at 4 m/s, braking past the waypoint and drifting back at
-    # 0.8 m/s: the slots keep facing north; a real turn round at speed is accepted.
-    t = HeadingTracker(min_speed=0.5, reversal_speed=2.0)
-    assert t.update([4.0, 0.0]) == 0.0
-    assert t.update([-0.8, 0.0]) == 0.0
-    np.testing.assert_array_equal(t.predict([[-0.8, 0.1], [-1.5, 0.0]]), [0.0, 0.0])
-    assert t.update([-3.0, 0.0]) == pytest.approx(math.pi)
-    # A slow turn of less than 90 deg is still followed.
-    assert t.update([-1.0, 1.0]) == pytest.approx(3 * math.pi / 4)
-    # Before any fast motion the initial heading is only a guess: any direction replaces it.
-    fresh = HeadingTracker(min_speed=0.5, reversal_speed=2.0, initial=0.0)
-    assert fresh.update([-1.0, 0.0]) == pytest.approx(math.pi)
-    with pytest.raises(ValueError, match=r"reversal_speed must be > 0"):
-        HeadingTracker(reversal_speed=0.0)

@@ -77,7 +77,13 @@ def test_route_validation():
 
 def test_carrot_on_a_filleted_route_turns_at_v_over_r():
     wp = WaypointReference(
-        [[50.0, 0.0], [50.0, 50.0]], 5.0, horizon=20, dt=0.1, turn_radius=10.0, max_lead=50.0
+        [[50.0, 0.0], [50.0, 50.0]],
+        5.0,
+        horizon=20,
+        dt=0.1,
+        turn_radius=10.0,
+        max_lead=50.0,
+        acceleration=None,
     )
     headings = []
     ref = wp.step([0.0, 0.0])

@@ -154,7 +154,7 @@ def fly_perfectly(wp: WaypointReference, start, steps: int):
 
 
 def test_square_path_switching_sequence():
-    wp = WaypointReference(SQUARE, 2.0, horizon=10, dt=DT)
+    wp = WaypointReference(SQUARE, 2.0, horizon=10, dt=DT, acceleration=None)
     log = fly_perfectly(wp, [0.0, 0.0], 420)
     events = [(n, i) for n, _, new, _, _ in log for i in new]
     assert [i for _, i in events] == [0, 1, 2, 3]
@@ -170,7 +170,9 @@ def test_square_path_switching_sequence():
 
 
 def test_carrot_moves_at_cruise_speed_per_leg():
-    wp = WaypointReference(SQUARE, [2.0, 3.0, 1.0, 2.0], horizon=5, dt=DT, max_lead=100.0)
+    wp = WaypointReference(
+        SQUARE, [2.0, 3.0, 1.0, 2.0], horizon=5, dt=DT, max_lead=100.0, acceleration=None
+    )
     carrots = []
     for _ in range(150):
         wp.step([0.0, 0.0] if not carrots else carrots[-1])
@@ -185,7 +187,7 @@ def test_carrot_moves_at_cruise_speed_per_leg():
 
 def test_horizon_reference_turns_the_corner():
     # Start 0.5 m before the corner at 2 m/s: the corner is reached at t = 0.25 s.
-    wp = WaypointReference([[10.0, 0.0], [10.0, 10.0]], 2.0, horizon=10, dt=DT)
+    wp = WaypointReference([[10.0, 0.0], [10.0, 10.0]], 2.0, horizon=10, dt=DT, acceleration=None)
     ref = wp.step([9.5, 0.0])
     t = np.arange(11) * DT
     before = t < 0.25
@@ -199,7 +201,9 @@ def test_horizon_reference_turns_the_corner():
 
 
 def test_horizon_stops_and_holds_at_the_last_waypoint():
-    wp = WaypointReference([[1.0, 0.0]], 2.0, horizon=10, dt=DT, arrival_radius=0.3)
+    wp = WaypointReference(
+        [[1.0, 0.0]], 2.0, horizon=10, dt=DT, arrival_radius=0.3, acceleration=None
+    )
     ref = wp.step([0.0, 0.0])  # 1 m to go: arrives at t = 0.5 s
     t = np.arange(11) * DT
     np.testing.assert_allclose(ref[:, 0], np.minimum(2.0 * t, 1.0), atol=GEOM)
@@ -215,7 +219,9 @@ def test_horizon_stops_and_holds_at_the_last_waypoint():
 
 
 def test_done_needs_the_vehicle_within_d1():
-    wp = WaypointReference([[1.0, 0.0]], 2.0, horizon=2, dt=DT, arrival_radius=0.5)
+    wp = WaypointReference(
+        [[1.0, 0.0]], 2.0, horizon=2, dt=DT, arrival_radius=0.5, acceleration=None
+    )
     wp.step([0.0, 0.0])
     for _ in range(20):
         wp.step([0.0, 0.0])  # the carrot arrived, the vehicle did not
@@ -230,7 +236,7 @@ def test_done_needs_the_vehicle_within_d1():
 
 
 def test_carrot_waits_at_max_lead():
-    wp = WaypointReference([[50.0, 0.0]], 2.0, horizon=3, dt=DT, max_lead=3.0)
+    wp = WaypointReference([[50.0, 0.0]], 2.0, horizon=3, dt=DT, max_lead=3.0, acceleration=None)
     wp.step([0.0, 0.0])
     for _ in range(40):
         wp.step([0.0, 0.0])  # a vehicle that does not move
@@ -245,7 +251,7 @@ def test_carrot_never_stalls_behind_a_vehicle_that_is_ahead():
     # A vehicle that overshot is farther than max_lead from the carrot, but ahead of it:
     # advancing brings the carrot closer, so it must advance (a plain distance test
     # would freeze both for good when an MPC holds the vehicle there).
-    wp = WaypointReference([[50.0, 0.0]], 2.0, horizon=3, dt=DT, max_lead=3.0)
+    wp = WaypointReference([[50.0, 0.0]], 2.0, horizon=3, dt=DT, max_lead=3.0, acceleration=None)
     wp.step([0.0, 0.0])
     for n in range(1, 11):
         wp.step([10.0, 0.0])
@@ -256,7 +262,7 @@ def test_carrot_beyond_max_lead_may_only_get_closer():
     # Vehicle parked at (5, -4), carrot starting at (0, 0) heading east: 6.4 m > 3 m.
     # The carrot advances while that brings it closer, then waits at the point of the
     # path nearest the vehicle, (5, 0), 4 m away.
-    wp = WaypointReference([[50.0, 0.0]], 2.0, horizon=3, dt=DT, max_lead=3.0)
+    wp = WaypointReference([[50.0, 0.0]], 2.0, horizon=3, dt=DT, max_lead=3.0, acceleration=None)
     wp.step([0.0, 0.0])
     distances = []
     for _ in range(60):
@@ -271,7 +277,9 @@ def test_carrot_beyond_max_lead_may_only_get_closer():
 def test_carrot_lead_limit_around_a_corner():
     # Vehicle parked at (9, 0.5): the max_lead circle (3 m) is left on the second leg
     # at y = 0.5 + sqrt(3**2 - 1**2).
-    wp = WaypointReference([[10.0, 0.0], [10.0, 10.0]], 2.0, horizon=3, dt=DT, max_lead=3.0)
+    wp = WaypointReference(
+        [[10.0, 0.0], [10.0, 10.0]], 2.0, horizon=3, dt=DT, max_lead=3.0, acceleration=None
+    )
     wp.step([8.0, 0.0])
     for _ in range(60):
         wp.step([9.0, 0.5])
@@ -281,7 +289,7 @@ def test_carrot_lead_limit_around_a_corner():
 
 
 def test_start_on_the_first_waypoint_passes_it_at_once():
-    wp = WaypointReference(SQUARE, 2.0, horizon=3, dt=DT)
+    wp = WaypointReference(SQUARE, 2.0, horizon=3, dt=DT, acceleration=None)
     ref = wp.step([20.0, 0.0])
     assert wp.newly_passed == (0,)
     assert wp.active == 1
@@ -330,7 +338,7 @@ def test_setpoint_mode_on_a_long_leg_demands_more_than_25_degrees():
 
 
 def test_reset_restarts_the_route():
-    wp = WaypointReference(SQUARE, 2.0, horizon=3, dt=DT)
+    wp = WaypointReference(SQUARE, 2.0, horizon=3, dt=DT, acceleration=None)
     fly_perfectly(wp, [0.0, 0.0], 120)
     assert wp.passed == (0,)
     wp.reset()
@@ -410,7 +418,7 @@ def test_waypoint_reference_validation(args, kwargs, exc, match):
 
 
 def test_waypoint_step_validation():
-    wp = WaypointReference([[1.0, 0.0]], 2.0, 5, DT)
+    wp = WaypointReference([[1.0, 0.0]], 2.0, 5, DT, acceleration=None)
     with pytest.raises(RuntimeError, match="after the first step"):
         wp.carrot
     with pytest.raises(DimensionError, match=r"position must have shape \(2,\), got shape \(3,\)"):
@@ -421,3 +429,69 @@ def test_waypoint_step_validation():
     setpoint.step([0.0, 0.0])
     with pytest.raises(RuntimeError, match="carrot exists in carrot mode"):
         setpoint.carrot
+
+
+# --- the acceleration-limited carrot ---------------------------------------------------
+
+
+def carrot_run(wp: WaypointReference, steps: int) -> tuple[np.ndarray, np.ndarray]:
+    """Carrot positions and velocities over ``steps`` steps, the vehicle on the carrot."""
+    pos, vel = [], []
+    ref = wp.step([0.0, 0.0])
+    for _ in range(steps):
+        pos.append(ref[0, :2])
+        vel.append(ref[0, 2:4])
+        ref = wp.step(wp.carrot)
+    return np.array(pos), np.array(vel)
+
+
+def test_carrot_starts_from_rest_and_stops_at_the_last_waypoint_at_its_acceleration():
+    a, v = 1.0, 4.0
+    wp = WaypointReference([[100.0, 0.0]], v, horizon=5, dt=DT, acceleration=a, max_lead=100.0)
+    pos, vel = carrot_run(wp, 400)
+    t = np.arange(400) * DT
+    speed = np.hypot(*vel.T)
+    # Accelerating: v = a t, s = a t^2 / 2 (exact: constant acceleration on the grid).
+    ramp = t <= v / a - DT
+    np.testing.assert_allclose(speed[ramp], a * t[ramp], atol=1e-6)
+    np.testing.assert_allclose(pos[ramp, 0], 0.5 * a * t[ramp] ** 2, atol=1e-3)
+    assert speed.max() == pytest.approx(v)
+    # Stopping: at rest exactly on the waypoint, never past it.
+    assert pos[:, 0].max() <= 100.0 + 1e-9
+    stop = np.argmax(speed[50:] == 0.0) + 50
+    assert pos[stop, 0] == pytest.approx(100.0, abs=1e-9)
+    # 100 m: 4 s up (8 m), 4 s down (8 m), 84 m at 4 m/s in 21 s: 29 s.
+    assert t[stop] == pytest.approx(29.0, abs=DT + 1e-9)
+    assert np.max(np.abs(np.diff(speed))) / DT <= a + 1e-6
+
+
+def test_carrot_velocity_is_the_rate_of_its_position():
+    wp = WaypointReference(
+        [[40.0, 0.0], [40.0, 40.0], [0.0, 40.0]], [3.0, 5.0, 2.0], 20, DT, turn_radius=8.0
+    )
+    ref = wp.step([0.0, 0.0])
+    for _ in range(60):
+        ref = wp.step(wp.carrot)
+    mid = 0.5 * (ref[1:, 2:4] + ref[:-1, 2:4])
+    np.testing.assert_allclose(np.diff(ref[:, :2], axis=0) / DT, mid, atol=0.02)
+
+
+def test_carrot_ramps_between_leg_speeds_and_stops_at_a_reversal():
+    # Out 50 m north at 5 m/s, back south at 2 m/s: a sharp reversal at the first waypoint.
+    wp = WaypointReference(
+        [[50.0, 0.0], [0.0, 0.0]], [5.0, 2.0], 3, DT, turn_radius=10.0, max_lead=100.0
+    )
+    pos, vel = carrot_run(wp, 600)
+    speed = np.hypot(*vel.T)
+    assert np.max(np.abs(np.diff(speed))) / DT <= 1.0 + 1e-6
+    turn = np.argmax(pos[:, 0])
+    assert pos[turn, 0] == pytest.approx(50.0, abs=1e-6)  # it went to the waypoint
+    assert speed[turn] == pytest.approx(0.0, abs=0.11)  # and stopped there
+    back = speed[turn + 30 : turn + 100]
+    assert back.max() == pytest.approx(2.0)  # then the second leg's speed
+    assert np.all(vel[turn + 5 : turn + 100, 0] < 0.0)  # heading south
+
+
+def test_acceleration_validation():
+    with pytest.raises(ValueError, match=r"acceleration must be > 0, got 0\.0"):
+        WaypointReference([[1.0, 0.0]], 2.0, 5, DT, acceleration=0.0)
