@@ -169,15 +169,15 @@ _STRATEGY_BLOCKS: dict[str, tuple[Key, ...]] = {
     "altitude reference": (("formctl/references.py", "reference"),),
     "formation, Eqs. (30)-(36)": (
         ("formctl/formation.py", "desired_positions"),
-        ("formctl/formation.py", "update"),
-        ("formctl/formation.py", "predict"),
         ("formctl/models.py", "inertial_velocity"),
+        ("formctl/strategy.py", "inertial_states"),
     ),
-    "MPC, Eq. (29)": (("formctl/mpc.py", "solve"),),
+    "formation heading (bounded rate)": (("formctl/heading.py", "step"),),
+    "MPC in the yaw frame, Eq. (29)": (("formctl/strategy.py", "solve_horizontal"),),
     # LQT.solve is inherited from formctl/plan.py; CondensedMPC's own call of it is
     # counted under the MPC because only edges from the step method are summed.
     "LQT, Eq. (19)": (("formctl/plan.py", "solve"), ("formctl/lqt.py", "solve")),
-    "yaw PI": (("formctl/yaw.py", "step"),),
+    "yaw PI and reference": (("formctl/yaw.py", "step"),),
     "measurement, Eq. (43)": (("formctl/strategy.py", "measure"),),
     "thrust and moments": (
         ("formctl/strategy.py", "thrust"),

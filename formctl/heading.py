@@ -74,6 +74,10 @@ SPIN_UP_TIME = 1.0
 
 def wrap(angle: float) -> float:
     """``angle`` [rad] wrapped to ``(-pi, pi]``."""
+    return _wrap(float(angle))
+
+
+def _wrap(angle: float) -> float:
     return math.pi - (math.pi - angle) % (2.0 * math.pi)
 
 
@@ -364,8 +368,7 @@ class FormationHeading:
             raise DimensionError("velocities must have at least one row, got shape (0, 2)")
         w = v if intent is None else as_array("intent", intent, shape=v.shape)
         theta = _forward_fill(v, w, self.min_speed, self._target).tolist()
-        # The target as a continuous angle, so its rate is a plain difference.
-        unwrapped = np.unwrap(theta).tolist()
+        n = len(theta)
         dt, w_max, a_max, j_max = self.dt, self.max_rate, self.max_accel, self.max_jerk
         # Braking from rate w at alpha_max takes w^2 / (2 alpha_max) of
         # heading, plus w T while the acceleration turns round (T, the spin-up
@@ -374,15 +377,22 @@ class FormationHeading:
         lead = SPIN_UP_TIME
         w_n = 4.0 / SPIN_UP_TIME
         psi, rate, accel = self._psi, self._rate, self._accel
-        out = np.empty(len(theta))
-        for j, goal in enumerate(theta):
-            out[j] = wrap(psi)
+        out = [0.0] * n
+        for j in range(n):
+            goal = theta[j]
+            out[j] = _wrap(psi)
             if j == 1 and advance:
                 self._psi, self._rate, self._accel, self._target = psi, rate, accel, theta[0]
-            err = abs(wrap(goal - psi))
-            stop = a_max * (math.sqrt(lead * lead + 2.0 * err / a_max) - lead)
-            push = math.copysign(min(stop, err / CATCH_UP_TIME), wrap(goal - psi))
-            want = max(-w_max, min(w_max, _feed(unwrapped, j, dt, w_max) + push))
+            # The target's own rate (feed-forward); a target that moves faster
+            # than the limit has jumped (the leader started, or reversed): that
+            # is reached by feedback, not followed.
+            ahead = _wrap(theta[j + 1] - goal) if j + 1 < n else 0.0
+            feed = ahead / dt if abs(ahead) <= w_max * dt else 0.0
+            err = _wrap(goal - psi)
+            size = abs(err)
+            stop = a_max * (math.sqrt(lead * lead + 2.0 * size / a_max) - lead)
+            push = math.copysign(min(stop, size / CATCH_UP_TIME), err)
+            want = max(-w_max, min(w_max, feed + push))
             # The rate follows the wanted one as a critically damped second-order
             # system (natural frequency 4 / SPIN_UP_TIME: a 90 deg jump is
             # overshot by < 1 deg), its acceleration and jerk clipped to the limits.
@@ -390,16 +400,6 @@ class FormationHeading:
             accel = max(-a_max, min(a_max, accel + max(-j_max, min(j_max, jerk)) * dt))
             rate = max(-w_max, min(w_max, rate + accel * dt))
             psi += rate * dt
-        if advance and len(theta) == 1:
+        if advance and n == 1:
             self._psi, self._rate, self._accel, self._target = psi, rate, accel, theta[0]
-        return out
-
-
-def _feed(unwrapped: list[float], j: int, dt: float, w_max: float) -> float:
-    """The target's own rate at point ``j`` (feed-forward), 0 at the end or at a jump."""
-    if j + 1 >= len(unwrapped):
-        return 0.0
-    ahead = unwrapped[j + 1] - unwrapped[j]
-    # A target that moves faster than the limit has jumped (the leader started,
-    # or reversed): that is reached by feedback, not followed.
-    return ahead / dt if abs(ahead) <= w_max * dt else 0.0
+        return np.array(out)

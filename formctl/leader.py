@@ -199,7 +199,7 @@ class LeaderStrategy:
         m_psi = self.yaw.step(psi, float(state[11]), psi_ref)
         controls = np.array([thrust, float(m_phi), float(m_theta), m_psi])
 
-        predicted = hs.states
+        predicted = hs.inertial_states()
         if self.formation_mode == "paper":
             # Eqs. (33)-(36): the current velocity's heading for the whole horizon.
             headings = self.heading.step(velocity[None, :], ref_h[:1, 2:4])[0]

@@ -212,8 +212,8 @@ class HorizontalSolve:
     plan : Plan
         The MPC's plan in the yaw frame: ``plan.first`` is ``[M~theta, M~phi]``
         of the body axes.
-    states : numpy.ndarray, shape (N+1, 8)
-        The plan's predicted states in the inertial frame.
+    psi : float
+        The yaw [rad] whose frame the plan is in.
     solve_time : float
         Wall time of the MPC solve [s].
     analytic : numpy.ndarray or None
@@ -222,15 +222,19 @@ class HorizontalSolve:
     """
 
     plan: Plan
-    states: np.ndarray
+    psi: float
     solve_time: float
     analytic: np.ndarray | None = None
+
+    def inertial_states(self) -> np.ndarray:
+        """The plan's predicted states, shape (N+1, 8), in the inertial frame."""
+        return to_inertial(self.plan.states, self.psi)
 
 
 def solve_horizontal(
     mpc: CondensedMPC, xh: np.ndarray, reference: np.ndarray, psi: float, *, analytic: bool
 ) -> HorizontalSolve:
-    """Solve the horizontal MPC at yaw ``psi``: state and reference into the yaw frame, back out.
+    """Solve the horizontal MPC at yaw ``psi``: state and reference into the yaw frame.
 
     ``xh`` and ``reference`` are in the inertial frame (every planar pair
     ``[north, east]``, :func:`formctl.measurement.controller_states`); the
@@ -246,4 +250,4 @@ def solve_horizontal(
         # Without a QP backend the plan already is the closed form.
         same = plan if mpc.backend is None else LinearPlanner.solve(mpc, x_yaw, r_yaw)
         closed = same.first.copy()
-    return HorizontalSolve(plan, to_inertial(plan.states, psi), solve_time, closed)
+    return HorizontalSolve(plan, psi, solve_time, closed)

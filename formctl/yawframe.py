@@ -36,6 +36,7 @@ current yaw), as eq. (13) neglects it.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -45,10 +46,13 @@ __all__ = ["to_inertial", "to_yaw_frame"]
 
 def _rotate(x: np.ndarray, psi: Any, sign: float) -> np.ndarray:
     """Each planar pair of the last axis of ``x`` turned by ``sign * psi``."""
-    c = np.cos(psi)
-    s = sign * np.sin(psi)
-    if np.ndim(psi):
-        c, s = c[..., None], s[..., None]
+    if isinstance(psi, float) or np.ndim(psi) == 0:
+        # One yaw (every control step, every vehicle): one (k, 2) @ (2, 2) product.
+        c, s = math.cos(psi), sign * math.sin(psi)
+        turn = np.array([[c, s], [-s, c]])
+        return (x.reshape(-1, 2) @ turn).reshape(x.shape)
+    c = np.cos(psi)[..., None]
+    s = sign * np.sin(psi)[..., None]
     even, odd = x[..., 0::2], x[..., 1::2]
     out = np.empty(np.broadcast_shapes(x.shape, (*np.shape(psi), x.shape[-1])))
     out[..., 0::2] = c * even - s * odd
