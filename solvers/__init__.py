@@ -15,7 +15,7 @@ changing every step.  Backends are built by name through one registry::
     array([-1.,  1.])
 """
 
-from .backend import Backend
+from .backend import Backend, Outcome
 from .exceptions import DefinitenessError, DimensionError, NonFiniteError, SolverError
 from .problem import QP
 from .registry import BackendNotAvailableError, available, make, register
@@ -28,6 +28,7 @@ __all__ = [
     "DefinitenessError",
     "DimensionError",
     "NonFiniteError",
+    "Outcome",
     "QPSolution",
     "SolverError",
     "Status",

@@ -6,19 +6,19 @@ MPC of the paper, ``q = F^T x_bar`` and this is ``u~ = -H^{-1} F^T x_bar``.
 
 from __future__ import annotations
 
-import time
 from typing import Any, ClassVar
 
 import numpy as np
 import scipy.linalg
 
-from .backend import Backend
+from .backend import Backend, Outcome
 from .exceptions import DefinitenessError
-from .solution import QPSolution, Status
+from .solution import Status
 
 __all__ = ["AnalyticBackend"]
 
 _POLICIES = ("raise", "ignore", "clip")
+_DEFAULTS: dict[str, Any] = {"on_constraints": "raise"}
 
 
 class AnalyticBackend(Backend):
@@ -33,11 +33,16 @@ class AnalyticBackend(Backend):
         ``"clip"`` does the same and then clips ``z`` into the variable box
         ``[lb, ub]`` (general rows ``l <= Az <= u`` stay ignored).  Neither is
         the constrained optimum; the flag says so.
+
+    Multipliers: ``y = 0`` and ``y_box = 0`` while every row and bound is
+    infinite (``z`` is then the exact minimiser and no bound exists to push
+    on); ``None`` as soon as one is finite, since no multipliers make the
+    unconstrained (or clipped) ``z`` a KKT point of a constrained problem.
     """
 
-    name: ClassVar[str] = "analytic"
+    name = "analytic"
     supports_constraints: ClassVar[bool] = False
-    default_settings: ClassVar[dict[str, Any]] = {"on_constraints": "raise"}
+    default_settings = _DEFAULTS
 
     def _setup(self) -> None:
         policy = self.settings["on_constraints"]
@@ -61,17 +66,19 @@ class AnalyticBackend(Backend):
             ) from exc
         # -H^-1 once, so that a solve is a single matrix-vector product.
         self.gain = -scipy.linalg.cho_solve(cho, np.eye(self.problem.n))
+        # "raise" refused a constrained problem above, so this is "ignore" or "clip".
+        self._ignores_constraints = self.problem.has_constraints
+        self._clip = policy == "clip"
+        self._unconstrained = not self.problem.has_constraints
 
-    def _solve(self, warm_start: np.ndarray | None) -> tuple[np.ndarray, Status, int, dict]:
-        return self.gain @ self.q, Status.OPTIMAL, 0, {}
+    def _bounds_changed(self, rows: bool, box: bool) -> None:
+        super()._bounds_changed(rows, box)
+        self._unconstrained = not (np.isfinite(self._lo).any() or np.isfinite(self._hi).any())
 
-    def solve(self, q=None, l=None, u=None, lb=None, ub=None, *, warm_start=None) -> QPSolution:
-        if self.settings["on_constraints"] == "raise":
-            return super().solve(q, l, u, lb, ub, warm_start=warm_start)
-        t0 = time.perf_counter()
-        sol = super().solve(q, l, u, lb, ub, warm_start=warm_start)
-        z = sol.z
-        if self.settings["on_constraints"] == "clip":
+    def _solve(self, warm_start: np.ndarray | None) -> Outcome:
+        z = self.gain @ self.q
+        if self._clip:
             z = np.clip(z, self.lb, self.ub)
-        ignored = self.problem.has_constraints
-        return self._finish(t0, z, sol.status, 0, {}, constraints_ignored=ignored)
+        if not self._unconstrained:
+            return Outcome(z, Status.OPTIMAL, 0, {})
+        return Outcome(z, Status.OPTIMAL, 0, {}, np.zeros(self._m), np.zeros(self._n))

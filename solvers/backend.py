@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import time
-from typing import Any, ClassVar
+from collections.abc import Mapping
+from types import MappingProxyType
+from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 
@@ -11,7 +13,25 @@ from .problem import ACTIVE_TOL, QP, check_bounds
 from .solution import QPSolution, Status
 from .validation import as_array
 
-__all__ = ["ACTIVE_TOL", "Backend"]
+__all__ = ["ACTIVE_TOL", "Backend", "Outcome"]
+
+
+class Outcome(NamedTuple):
+    """What :meth:`Backend._solve` returns.
+
+    ``y`` and ``y_box`` are the multipliers in the convention of
+    :class:`QPSolution` (``H z + q + A^T y + y_box = 0``), arrays the backend
+    does not write to again; ``None`` where the backend has none.  A plain
+    tuple ``(z, status, iterations, extras)`` is accepted too (no multipliers).
+    """
+
+    z: np.ndarray
+    status: Status
+    iterations: int
+    extras: dict[str, Any]
+    y: np.ndarray | None = None
+    y_box: np.ndarray | None = None
+
 
 _FLOAT = np.dtype(np.float64)
 
@@ -46,7 +66,8 @@ class Backend:
     """A QP solver built once for a fixed ``(H, A)`` and re-solved with new data.
 
     Subclasses implement :meth:`_setup` (called once) and :meth:`_solve`
-    (called every step with validated data) and set :attr:`name`.  The base
+    (called every step with validated data, returning an :class:`Outcome`)
+    and set :attr:`name`.  The base
     class validates the per-step data, keeps the current ``q, l, u, lb, ub``
     (a ``None`` argument keeps the previous value, as OSQP's ``update``),
     times the call and fills the common fields of :class:`QPSolution`.
@@ -65,12 +86,17 @@ class Backend:
         Backend-specific settings; unknown names raise ``TypeError``.
     """
 
-    #: Registry name, e.g. ``"osqp"`` or ``"qpsolvers:daqp"``.
-    name: ClassVar[str] = "backend"
+    #: Registry name, e.g. ``"osqp"`` or ``"qpsolvers:daqp"`` (families with
+    #: variants set it per instance).
+    name: str = "backend"
     #: Whether the backend honours constraints.
     supports_constraints: ClassVar[bool] = True
-    #: Settings accepted by the backend, with defaults.
-    default_settings: ClassVar[dict[str, Any]] = {}
+    #: Settings accepted by the backend, with defaults (per instance where
+    #: they depend on the variant).
+    default_settings: Mapping[str, Any] = MappingProxyType({})
+    #: True when the backend solves the problem without its constraints
+    #: (reported as :attr:`QPSolution.constraints_ignored`).
+    _ignores_constraints: bool = False
 
     def __init__(self, problem: QP, **settings: Any) -> None:
         if not isinstance(problem, QP):
@@ -104,8 +130,8 @@ class Backend:
     def _setup(self) -> None:
         """Build the solver workspace for ``self.problem`` (called once)."""
 
-    def _solve(self, warm_start: np.ndarray | None) -> tuple[np.ndarray, Status, int, dict]:
-        """Solve with the current data; return ``(z, status, iterations, extras)``."""
+    def _solve(self, warm_start: np.ndarray | None) -> Outcome:
+        """Solve with the current data; return ``z``, status, iterations, extras, multipliers."""
         raise NotImplementedError
 
     def _bounds_changed(self, rows: bool, box: bool) -> None:
@@ -152,8 +178,7 @@ class Backend:
             data are unchanged then.
         """
         t0 = time.perf_counter()
-        if q is not None:
-            q = _vector("q", q, self._n, finite=True)
+        q_new = None if q is None else _vector("q", q, self._n, finite=True)
         rows = l is not None or u is not None
         if rows and not self._m:
             # Nothing to store: only the shape is checked (an MPC without
@@ -162,32 +187,42 @@ class Backend:
             rows = False
         box = lb is not None or ub is not None
         if rows:
-            l, u = self._pair("l", l, self.l, "u", u, self.u, self._m)
+            l_new, u_new = self._pair("l", l, self.l, "u", u, self.u, self._m)
         if box:
-            lb, ub = self._pair("lb", lb, self.lb, "ub", ub, self.ub, self._n)
+            lb_new, ub_new = self._pair("lb", lb, self.lb, "ub", ub, self.ub, self._n)
         if warm_start is not None:
             warm_start = _vector("warm_start", warm_start, self._n, finite=True)
         # Everything is validated: only now is the stored data replaced.
-        if q is not None:
-            np.copyto(self.q, q)
+        if q_new is not None:
+            np.copyto(self.q, q_new)
         if rows:
-            np.copyto(self.l, l)
-            np.copyto(self.u, u)
+            np.copyto(self.l, l_new)
+            np.copyto(self.u, u_new)
         if box:
-            np.copyto(self.lb, lb)
-            np.copyto(self.ub, ub)
+            np.copyto(self.lb, lb_new)
+            np.copyto(self.ub, ub_new)
         if rows or box:
             self._bounds_changed(rows, box)
-        z, status, iterations, extras = self._solve(warm_start)
-        return self._finish(t0, z, status, iterations, extras)
+        outcome = self._solve(warm_start)
+        if type(outcome) is not Outcome:
+            outcome = Outcome(*outcome)  # a subclass's plain 4-tuple
+        return self._finish(t0, outcome)
 
     @staticmethod
-    def _pair(name_lo, lo, cur_lo, name_hi, hi, cur_hi, k) -> tuple[np.ndarray, np.ndarray]:
-        lo = cur_lo if lo is None else _vector(name_lo, lo, k, finite=False)
-        hi = cur_hi if hi is None else _vector(name_hi, hi, k, finite=False)
-        if np.count_nonzero(lo <= hi) != k:  # NaN compares false too
-            check_bounds(name_lo, lo, name_hi, hi)
-        return lo, hi
+    def _pair(
+        name_lo: str,
+        lo: Any,
+        cur_lo: np.ndarray,
+        name_hi: str,
+        hi: Any,
+        cur_hi: np.ndarray,
+        k: int,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        lo_ = cur_lo if lo is None else _vector(name_lo, lo, k, finite=False)
+        hi_ = cur_hi if hi is None else _vector(name_hi, hi, k, finite=False)
+        if np.count_nonzero(lo_ <= hi_) != k:  # NaN compares false too
+            check_bounds(name_lo, lo_, name_hi, hi_)
+        return lo_, hi_
 
     def _box_bounds_changed(self) -> None:
         # The box part of the check is skipped while no variable bound is
@@ -230,15 +265,8 @@ class Backend:
         # max(0.0, .) so that a feasible point reports 0.0, not -0.0.
         return max(0.0, violation), int(np.count_nonzero(gap <= other))
 
-    def _finish(
-        self,
-        t0: float,
-        z: np.ndarray,
-        status: Status,
-        iterations: int,
-        extras: dict,
-        constraints_ignored: bool = False,
-    ) -> QPSolution:
+    def _finish(self, t0: float, outcome: Outcome) -> QPSolution:
+        z, status, iterations, extras, y, y_box = outcome
         if status.found and not _finite(z):
             extras = {**extras, "reason": "backend reported success with non-finite z"}
             status = Status.NUMERICAL_ERROR
@@ -249,6 +277,7 @@ class Backend:
         else:
             z = np.full(self._n, np.nan)
             objective, residual, active = float("nan"), float("nan"), 0
+            y = y_box = None
         return QPSolution(
             z=z,
             status=status,
@@ -258,8 +287,10 @@ class Backend:
             objective=objective,
             primal_residual=residual,
             active_constraints=active,
-            constraints_ignored=constraints_ignored,
+            constraints_ignored=self._ignores_constraints,
             extras=extras,
+            y=y,
+            y_box=y_box,
         )
 
     def __repr__(self) -> str:

@@ -4,7 +4,9 @@ DAQP [1]_ is a dual active-set solver for small dense QPs.  Its workspace
 keeps the working set of the previous solve, so a receding-horizon sequence of
 nearby problems is *hot started*: typically a few active-set changes per step
 instead of a solve from scratch.  That and the absence of any per-step
-matrix work are what make it the fast exact backend of issue 3.
+matrix work make it the fast backend that still solves the constrained MPC
+exactly (to round-off on its active set), which a closed loop at the
+paper's sample rate needs.
 
 Our problem ``l <= A z <= u, lb <= z <= ub`` maps onto DAQP's form
 ``blower <= [I; A] z <= bupper`` with the ``n`` simple bounds first (DAQP
@@ -20,12 +22,12 @@ References
 
 from __future__ import annotations
 
-from typing import Any, ClassVar
+from typing import Any
 
 import daqp
 import numpy as np
 
-from .backend import Backend
+from .backend import Backend, Outcome
 from .exceptions import DefinitenessError, SolverError
 from .feasibility import check_feasibility
 from .solution import Status
@@ -133,11 +135,12 @@ class DaqpBackend(Backend):
 
     Notes
     -----
-    ``extras`` holds ``raw_status`` (the exit flag), ``y`` (row multipliers,
-    shape (m,)) and ``y_box`` (bound multipliers, shape (n,)) with
-    ``H z + q + A^T y + y_box = 0``, positive at an upper bound and negative
-    at a lower one, and DAQP's own ``daqp_solve_time`` [s].  After a failed
-    solve the next one starts from an empty working set.
+    DAQP's multipliers ``lam`` (bounds first, then rows) are already in the
+    common convention (positive at an upper bound); they are split into
+    :attr:`~solvers.QPSolution.y` and :attr:`~solvers.QPSolution.y_box`.
+    ``extras`` holds ``raw_status`` (the exit flag) and DAQP's own
+    ``daqp_solve_time`` [s].  After a failed solve the next one starts from
+    an empty working set.
 
     Examples
     --------
@@ -151,8 +154,8 @@ class DaqpBackend(Backend):
     [0.5, 0.5]
     """
 
-    name: ClassVar[str] = "daqp"
-    default_settings: ClassVar[dict[str, Any]] = _DEFAULTS
+    name = "daqp"
+    default_settings = _DEFAULTS
 
     def _setup(self) -> None:
         s = self.settings
@@ -210,7 +213,7 @@ class DaqpBackend(Backend):
         active[np.isfinite(bl) & (v - bl <= tol * np.maximum(1.0, np.abs(bl)))] = -1
         return active
 
-    def _solve(self, warm_start: np.ndarray | None) -> tuple[np.ndarray, Status, int, dict]:
+    def _solve(self, warm_start: np.ndarray | None) -> Outcome:
         n, bu, bl = self._n, self._bu, self._bl
         bu[:n] = self.ub
         bu[n:] = self.u
@@ -230,22 +233,25 @@ class DaqpBackend(Backend):
             flag = model.update(f=self.q, bupper=bu, blower=bl)
         else:
             flag = model.update(f=self.q, bupper=bu, blower=bl, sense=sense)
+        y = y_box = None
+        extras: dict[str, Any]
         if flag < 0:
             # The update itself failed (e.g. inconsistent equality rows):
             # there is no solution to read.
             x, iterations, extras = np.full(n, np.nan), 0, {}
         else:
             x, _, flag, info = model.solve()
-            lam = info["lam"]
+            lam = info["lam"]  # a new array every solve
             iterations = info["iterations"]
-            extras = {"y": lam[n:], "y_box": lam[:n], "daqp_solve_time": info["solve_time"]}
+            y, y_box = lam[n:], lam[:n]
+            extras = {"daqp_solve_time": info["solve_time"]}
         extras["raw_status"] = int(flag)
         extras["raw_status_text"] = _meaning(flag)
         status = status_from_daqp(flag)
         self._cold = not status.found
         if status is Status.NUMERICAL_ERROR and self.settings["verify_infeasibility"]:
             status = self._verify(extras)
-        return x, status, iterations, extras
+        return Outcome(x, status, iterations, extras, y, y_box)
 
     def _verify(self, extras: dict) -> Status:
         feasible = check_feasibility(self._A, self.l, self.u, self.lb, self.ub)

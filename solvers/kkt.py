@@ -1,7 +1,20 @@
-"""QPs built from their KKT conditions, so that the solution is known exactly.
+"""KKT conditions of the QP: residuals of a candidate, and problems built from them.
 
-Used to probe a solver before listing it (:func:`solvers.casadi_.installed_plugins`)
-and by the tests as a reference independent of every backend.
+One formula, :func:`kkt_residuals`, measures how far ``(z, y, y_box)`` is from
+satisfying the KKT conditions; :meth:`solvers.QPSolution.kkt_residuals` and
+the tests use it.  :func:`kkt_problem` builds QPs from their KKT conditions,
+so that the solution is known exactly; it is used to probe a solver before
+listing it (:func:`solvers.casadi_plugins.installed_plugins`) and by the
+tests as a reference independent of every backend.
+
+Sign convention of the multipliers (OSQP's, the one of
+:class:`solvers.QPSolution`): ``y`` for the rows ``l <= A z <= u`` and
+``y_box`` for the bounds ``lb <= z <= ub`` satisfy
+
+.. math:: H z + q + A^T y + y_{box} = 0,
+
+a multiplier is positive at an active upper bound, negative at an active
+lower one (either sign on an equality ``l = u``) and zero when inactive.
 """
 
 from __future__ import annotations
@@ -11,18 +24,140 @@ from dataclasses import dataclass
 import numpy as np
 
 from .problem import QP
-from .validation import as_positive_scalar
+from .validation import as_array, as_positive_scalar
 
-__all__ = ["KnownQP", "kkt_problem"]
+__all__ = ["KKTResiduals", "KnownQP", "kkt_problem", "kkt_residuals"]
+
+
+@dataclass(frozen=True)
+class KKTResiduals:
+    """Relative KKT residuals of a candidate ``(z, y, y_box)``; all ~0 iff it is optimal.
+
+    With ``s = ||H||_2 ||z||_2 + ||q||_2 + 1`` (the size of the terms of the
+    gradient) and ``b = 1 + max |[z; A z]|`` (the size of the constrained
+    values):
+
+    Attributes
+    ----------
+    stationarity : float
+        ``||H z + q + A^T y + y_box||_inf / s``.
+    primal : float
+        Largest violation of a row or bound (inf-norm,
+        :meth:`solvers.QP.primal_residual`) divided by ``b``.
+    complementarity : float
+        Largest ``|multiplier| x gap`` over rows and bounds, divided by
+        ``s b``, where the gap is the distance of the value to the bound the
+        multiplier's sign points at (the upper one when positive), capped at
+        ``b``.  A multiplier on an inactive bound counts, and so does one of
+        the wrong sign (it points at a bound the value is away from, or at an
+        absent one: the cap makes that ``|multiplier| / s``), so this also
+        measures dual feasibility.  An equality row has gap 0 on both sides:
+        its multiplier is free.
+    """
+
+    stationarity: float
+    primal: float
+    complementarity: float
+
+    @property
+    def largest(self) -> float:
+        """The largest of the three (the one number a tolerance is compared with)."""
+        return max(self.stationarity, self.primal, self.complementarity)
+
+
+def _complementarity(
+    v: np.ndarray, lo: np.ndarray, hi: np.ndarray, mult: np.ndarray, cap: float
+) -> float:
+    """Largest ``|multiplier| x gap`` to the bound the multiplier pushes on, gap capped.
+
+    The cap keeps round-off dust on the multiplier of an absent (infinite)
+    bound at ``dust x cap`` instead of ``inf x dust``.
+    """
+    up, down = np.maximum(mult, 0.0), np.maximum(-mult, 0.0)
+    cu = up * np.minimum(np.abs(hi - v), cap)
+    cl = down * np.minimum(np.abs(v - lo), cap)
+    return float(np.max(np.concatenate([cu, cl]), initial=0.0))
+
+
+def kkt_residuals(
+    qp: QP,
+    z: np.ndarray,
+    y: np.ndarray,
+    y_box: np.ndarray,
+    *,
+    q: np.ndarray | None = None,
+    l: np.ndarray | None = None,
+    u: np.ndarray | None = None,
+    lb: np.ndarray | None = None,
+    ub: np.ndarray | None = None,
+) -> KKTResiduals:
+    """KKT residuals of ``(z, y, y_box)`` for ``qp`` (see :class:`KKTResiduals`).
+
+    Parameters
+    ----------
+    qp : QP
+        The problem; its ``H`` and ``A``, and its data unless given.
+    z : array_like, shape (n,)
+        Primal candidate.
+    y : array_like, shape (m,)
+        Row multipliers, in the convention of this module.
+    y_box : array_like, shape (n,)
+        Bound multipliers, same convention.
+    q, l, u, lb, ub : array_like, optional
+        Data the candidate was computed for, where it differs from ``qp``'s
+        (a backend re-solved with new data, as in a receding-horizon loop).
+
+    Returns
+    -------
+    KKTResiduals
+
+    Raises
+    ------
+    DimensionError, NonFiniteError
+        If an argument has the wrong shape or ``z``, ``y``, ``y_box``,
+        ``q`` are not finite.
+
+    Examples
+    --------
+    >>> known = kkt_problem(np.random.default_rng(0), 4, 3, 1, 1)
+    >>> res = kkt_residuals(known.qp, known.z, known.y, known.y_box)
+    >>> bool(res.largest < 1e-14)
+    True
+    >>> wrong = kkt_residuals(known.qp, known.z, -known.y, known.y_box)
+    >>> bool(wrong.stationarity > 0.1), bool(wrong.complementarity > 0.01)
+    (True, True)
+    """
+    n, m = qp.n, qp.m
+    z = as_array("z", z, shape=(n,))
+    y = as_array("y", y, shape=(m,))
+    y_box = as_array("y_box", y_box, shape=(n,))
+    q = qp.q if q is None else as_array("q", q, shape=(n,))
+    l = qp.l if l is None else as_array("l", l, shape=(m,), finite=False)
+    u = qp.u if u is None else as_array("u", u, shape=(m,), finite=False)
+    lb = qp.lb if lb is None else as_array("lb", lb, shape=(n,), finite=False)
+    ub = qp.ub if ub is None else as_array("ub", ub, shape=(n,), finite=False)
+    Az = qp.A @ z
+    scale = qp.hessian_norm * float(np.linalg.norm(z)) + float(np.linalg.norm(q)) + 1.0
+    bound_scale = 1.0 + float(np.max(np.abs(np.concatenate([z, Az])), initial=0.0))
+    gradient = qp.H @ z + q + qp.A.T @ y + y_box
+    complementarity = max(
+        _complementarity(Az, l, u, y, bound_scale),
+        _complementarity(z, lb, ub, y_box, bound_scale),
+    )
+    return KKTResiduals(
+        stationarity=float(np.max(np.abs(gradient), initial=0.0)) / scale,
+        primal=qp.primal_residual(z, l, u, lb, ub) / bound_scale,
+        complementarity=complementarity / (scale * bound_scale),
+    )
 
 
 @dataclass(frozen=True, eq=False)
 class KnownQP:
     """A QP with its minimiser ``z`` and multipliers ``y`` (rows), ``y_box`` (bounds).
 
-    Sign convention: ``H z + q + A^T y + y_box = 0``, a multiplier positive
-    at an active upper bound and negative at an active lower one (CasADi's
-    and DAQP's convention).
+    Multipliers in the convention of this module (that of
+    :class:`solvers.QPSolution`): ``H z + q + A^T y + y_box = 0``, positive
+    at an active upper bound, negative at an active lower one.
     """
 
     qp: QP

@@ -2,27 +2,16 @@
 
 from __future__ import annotations
 
-import contextlib
 import functools
-import io
-from typing import Any, ClassVar
+from typing import Any
 
 import numpy as np
 import osqp
 import scipy.sparse as sp
 
-from .backend import Backend
+from .backend import Backend, Outcome
+from .quiet import Quiet
 from .solution import Status
-
-
-class _Discard(io.TextIOBase):
-    """A text sink that keeps nothing (cheaper than opening the null device)."""
-
-    def write(self, text: str) -> int:
-        return len(text)
-
-
-_QUIET = _Discard()
 
 __all__ = ["OSQPBackend", "status_from_osqp"]
 
@@ -119,7 +108,10 @@ class OSQPBackend(Backend):
     tighter defaults than OSQP's; see ``OSQPBackend.default_settings``.
     A ``warm_start`` passed to :meth:`solve` sets the primal start (the dual
     start is the previous dual solution); otherwise OSQP starts from its
-    previous iterate.
+    previous iterate.  OSQP's multipliers of ``[A; I]`` are split into
+    :attr:`~solvers.QPSolution.y` and :attr:`~solvers.QPSolution.y_box`
+    (OSQP's sign convention is the common one); ``y_box`` is zero when the
+    problem has no box.
 
     OSQP is set up on the **first** :meth:`solve`, with that call's data, and
     only updated (``update(q=, l=, u=)``) afterwards.  The setup computes the
@@ -135,8 +127,8 @@ class OSQPBackend(Backend):
         If OSQP rejects the settings (the message quotes OSQP's reason).
     """
 
-    name: ClassVar[str] = "osqp"
-    default_settings: ClassVar[dict[str, Any]] = _DEFAULTS
+    name = "osqp"
+    default_settings = _DEFAULTS
 
     def _setup(self) -> None:
         p = self.problem
@@ -185,12 +177,12 @@ class OSQPBackend(Backend):
         self._bounds_dirty = False
         return solver, {}
 
-    def _solve(self, warm_start: np.ndarray | None) -> tuple[np.ndarray, Status, int, dict]:
+    def _solve(self, warm_start: np.ndarray | None) -> Outcome:
         solver = self._solver
         if solver is None:
             solver, extras = self._start()
             if solver is None:
-                return np.full(self._n, np.nan), Status.NUMERICAL_ERROR, 0, extras
+                return Outcome(np.full(self._n, np.nan), Status.NUMERICAL_ERROR, 0, extras)
             self._solver = solver
         elif self._bounds_dirty:
             # OSQP clips infinities to its own OSQP_INFTY internally.
@@ -202,7 +194,7 @@ class OSQPBackend(Backend):
             solver.warm_start(x=warm_start, y=self._y)
         # OSQP 1.x prints "Polishing not needed ..." through Python's stdout on
         # every solve without an active set, whatever `verbose` says.
-        with contextlib.redirect_stdout(_QUIET):
+        with Quiet():
             res = solver.solve(raise_error=False)
         info = res.info
         status = _status_table().get(info.status_val, Status.NUMERICAL_ERROR)
@@ -212,9 +204,12 @@ class OSQPBackend(Backend):
             "osqp_solve_time": info.solve_time,
             "osqp_run_time": info.run_time,
             "dual_residual": info.dual_res,
-            "y": res.y,
             "z_raw": res.x,
         }
-        if status.found:
-            self._y = res.y
-        return res.x, status, info.iter, extras
+        if not status.found:
+            return Outcome(res.x, status, info.iter, extras)
+        # OSQP returns fresh arrays every solve: the slices are never overwritten.
+        self._y = y = res.y
+        m = self._m
+        y_box = y[m:] if self._box else np.zeros(self._n)
+        return Outcome(res.x, status, info.iter, extras, y[:m], y_box)

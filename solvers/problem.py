@@ -19,6 +19,7 @@ from functools import cached_property
 
 import numpy as np
 import scipy.sparse as sp
+from numpy.typing import ArrayLike
 
 from .exceptions import DimensionError
 from .validation import as_array, as_matrix, as_psd
@@ -67,13 +68,13 @@ def check_bounds(name_lo: str, lo: np.ndarray, name_hi: str, hi: np.ndarray) -> 
         )
 
 
-def _bounds(name: str, value, n: int, fill: float) -> np.ndarray:
+def _bounds(name: str, value: ArrayLike | None, n: int, fill: float) -> np.ndarray:
     if value is None:
         return np.full(n, fill)
     return as_array(name, value, shape=(n,), finite=False)
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, init=False)
 class QP:
     """A convex QP ``min 1/2 z'Hz + q'z  s.t.  l <= Az <= u,  lb <= z <= ub``.
 
@@ -89,6 +90,9 @@ class QP:
         Constraint bounds; ``-inf`` / ``inf`` where omitted.
     lb, ub : array_like, shape (n,), optional
         Variable bounds; ``-inf`` / ``inf`` where omitted.
+
+    Every attribute is a float array after construction (an omitted one
+    filled as above), so ``dataclasses.replace`` works as for any dataclass.
 
     Raises
     ------
@@ -108,41 +112,52 @@ class QP:
     (2, 0, True)
     """
 
+    # The constructor takes array_like or None; the attributes are validated
+    # arrays.  A generated __init__ would type them as the arguments.
     H: np.ndarray
-    q: np.ndarray | None = None
-    A: np.ndarray | None = None
-    l: np.ndarray | None = None
-    u: np.ndarray | None = None
-    lb: np.ndarray | None = None
-    ub: np.ndarray | None = None
+    q: np.ndarray
+    A: np.ndarray
+    l: np.ndarray
+    u: np.ndarray
+    lb: np.ndarray
+    ub: np.ndarray
 
-    def __post_init__(self) -> None:
-        H = as_psd("H", self.H)
-        n = H.shape[0]
-        q = np.zeros(n) if self.q is None else as_array("q", self.q, shape=(n,))
-        if self.A is None:
-            if self.l is not None or self.u is not None:
+    def __init__(
+        self,
+        H: ArrayLike,
+        q: ArrayLike | None = None,
+        A: ArrayLike | None = None,
+        l: ArrayLike | None = None,
+        u: ArrayLike | None = None,
+        lb: ArrayLike | None = None,
+        ub: ArrayLike | None = None,
+    ) -> None:
+        H_ = as_psd("H", H)
+        n = H_.shape[0]
+        q_ = np.zeros(n) if q is None else as_array("q", q, shape=(n,))
+        if A is None:
+            if l is not None or u is not None:
                 raise ValueError("l and u need a constraint matrix A")
-            A = np.zeros((0, n))
+            A_ = np.zeros((0, n))
         else:
-            A = as_matrix("A", self.A)
-            if A.shape[1] != n:
+            A_ = as_matrix("A", A)
+            if A_.shape[1] != n:
                 raise DimensionError(
-                    f"A must have {n} columns (the size of H), got shape {A.shape}"
+                    f"A must have {n} columns (the size of H), got shape {A_.shape}"
                 )
-        m = A.shape[0]
-        lo, hi = _bounds("l", self.l, m, -np.inf), _bounds("u", self.u, m, np.inf)
+        m = A_.shape[0]
+        lo, hi = _bounds("l", l, m, -np.inf), _bounds("u", u, m, np.inf)
         check_bounds("l", lo, "u", hi)
-        lb, ub = _bounds("lb", self.lb, n, -np.inf), _bounds("ub", self.ub, n, np.inf)
-        check_bounds("lb", lb, "ub", ub)
+        lb_, ub_ = _bounds("lb", lb, n, -np.inf), _bounds("ub", ub, n, np.inf)
+        check_bounds("lb", lb_, "ub", ub_)
         for name, value in (
-            ("H", H),
-            ("q", q),
-            ("A", A),
+            ("H", H_),
+            ("q", q_),
+            ("A", A_),
             ("l", lo),
             ("u", hi),
-            ("lb", lb),
-            ("ub", ub),
+            ("lb", lb_),
+            ("ub", ub_),
         ):
             object.__setattr__(self, name, value)
 
@@ -155,6 +170,11 @@ class QP:
     def A_operator(self) -> np.ndarray | sp.csr_matrix:
         """``A`` for fast products (:func:`product_operator`), built once."""
         return product_operator(self.A)
+
+    @cached_property
+    def hessian_norm(self) -> float:
+        """``||H||_2``, the largest eigenvalue of ``H`` (PSD), computed once."""
+        return float(np.linalg.eigvalsh(self.H)[-1]) if self.n else 0.0
 
     @property
     def n(self) -> int:
@@ -182,7 +202,13 @@ class QP:
         q = self.q if q is None else q
         return float(0.5 * z @ self.H @ z + q @ z)
 
-    def _data(self, l, u, lb, ub):
+    def _data(
+        self,
+        l: np.ndarray | None,
+        u: np.ndarray | None,
+        lb: np.ndarray | None,
+        ub: np.ndarray | None,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """The given bounds, or this problem's where ``None``."""
         return (
             self.l if l is None else l,

@@ -13,6 +13,12 @@ finite lower bounds ``-A_i z <= -l_i`` (one row each, so a two-sided row
 gives two); rows with both bounds infinite are dropped.  The variable bounds
 are passed as qpsolvers' ``lb`` / ``ub`` (infinite entries included).
 
+qpsolvers' multipliers (``Solution.y`` of the equalities, ``z >= 0`` of
+the rows of ``G``, ``z_box`` of the bounds, with
+``P x + q + G^T z + A_eq^T y + z_box = 0``) are mapped back onto our rows:
+``y_i = z`` of ``A_i z <= u_i`` minus ``z`` of ``-A_i z <= -l_i``, plus the
+equality's ``y``; ``z_box`` is already in the common convention.
+
 qpsolvers reports only ``Solution.found``; the solver-specific exit flags it
 keeps in ``extras`` differ per solver and are missing for some (daqp,
 quadprog).  This module maps what exists and, where nothing tells
@@ -28,15 +34,16 @@ References
 from __future__ import annotations
 
 import warnings
-from typing import TYPE_CHECKING, Any, ClassVar
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import scipy.sparse as sp
 
-from .backend import Backend
+from .backend import Backend, Outcome
 from .exceptions import DefinitenessError
 from .feasibility import check_feasibility
 from .problem import QP
+from .quiet import Quiet
 from .registry import BackendNotAvailableError
 from .solution import Status
 from .validation import as_positive_scalar
@@ -161,9 +168,11 @@ class QpsolversBackend(Backend):
     qpsolvers builds the solver's workspace anew on every call, so this route
     has no hot start; :class:`solvers.daqp_.DaqpBackend` has.  ``extras``
     holds ``raw_status``, the qpsolvers ``Solution.extras``
-    (``qpsolvers_extras``), warnings raised during the solve, and, when the
-    solver returned them, ``y`` (row multipliers, shape (m,)) and ``y_box``
-    (shape (n,)) with ``H z + q + A^T y + y_box = 0``.
+    (``qpsolvers_extras``) and warnings raised during the solve.  The
+    multipliers, mapped as above, are :attr:`~solvers.QPSolution.y` and
+    :attr:`~solvers.QPSolution.y_box` (``None`` if the solver returned none).
+    What a solver prints through Python's stdout (OSQP's "Polishing not
+    needed ...") is discarded.
 
     Examples
     --------
@@ -175,7 +184,7 @@ class QpsolversBackend(Backend):
     ('optimal', [1.0, -0.5])
     """
 
-    name: ClassVar[str] = "qpsolvers"
+    name = "qpsolvers"
 
     def __init__(self, problem: QP, variant: str, **settings: Any) -> None:
         if not isinstance(variant, str):
@@ -233,7 +242,7 @@ class QpsolversBackend(Backend):
         qps = self._qpsolvers
         self._sparse = self.variant in qps.sparse_solvers and self.variant not in qps.dense_solvers
         self._H = sp.csc_matrix(p.H) if self._sparse else p.H
-        self._pattern: np.ndarray | None = None
+        self._pattern = np.zeros(0, dtype=bool)
         self._qp: qpsolvers.Problem | None = None
 
     def _matrix(self, rows: list[np.ndarray]) -> np.ndarray | sp.csc_matrix | None:
@@ -242,14 +251,14 @@ class QpsolversBackend(Backend):
             return None
         return sp.csc_matrix(M) if self._sparse else M
 
-    def _refresh_structure(self) -> None:
-        """Rebuild the row index sets only when the pattern of finite bounds changed."""
+    def _refresh_structure(self) -> qpsolvers.Problem:
+        """The qpsolvers problem, rebuilt only when the pattern of finite bounds changed."""
         eq = self.l == self.u
         up = np.isfinite(self.u) & ~eq
         lo = np.isfinite(self.l) & ~eq
         pattern = np.concatenate([eq, up, lo])
-        if self._pattern is not None and np.array_equal(pattern, self._pattern):
-            return
+        if self._qp is not None and np.array_equal(pattern, self._pattern):
+            return self._qp
         A = self.problem.A
         self._pattern = pattern
         self._iu, self._il, self._ie = np.flatnonzero(up), np.flatnonzero(lo), np.flatnonzero(eq)
@@ -268,10 +277,10 @@ class QpsolversBackend(Backend):
             self.lb,
             self.ub,
         )
+        return self._qp
 
-    def _solve(self, warm_start: np.ndarray | None) -> tuple[np.ndarray, Status, int, dict]:
-        self._refresh_structure()
-        qp = self._qp
+    def _solve(self, warm_start: np.ndarray | None) -> Outcome:
+        qp = self._refresh_structure()
         qp.q, qp.lb, qp.ub = self.q, self.lb, self.ub
         if qp.G is not None:
             qp.h = np.concatenate([self.u[self._iu], -self.l[self._il]])
@@ -279,7 +288,7 @@ class QpsolversBackend(Backend):
             qp.b = self.u[self._ie]
         extras: dict[str, Any] = {}
         qps = self._qpsolvers
-        with warnings.catch_warnings(record=True) as caught:
+        with warnings.catch_warnings(record=True) as caught, Quiet():
             warnings.simplefilter("always")
             try:
                 sol = qps.solve_problem(
@@ -292,18 +301,19 @@ class QpsolversBackend(Backend):
             extras["warnings"] = [str(w.message) for w in caught]
         if sol is None:
             extras["raw_status"] = "exception"
-            return np.full(self.problem.n, np.nan), Status.NUMERICAL_ERROR, 0, extras
+            return Outcome(np.full(self.problem.n, np.nan), Status.NUMERICAL_ERROR, 0, extras)
         status, raw = self._status(sol)
         extras["raw_status"] = raw
         extras["qpsolvers_extras"] = sol.extras
         x = sol.x if sol.x is not None else np.full(self.problem.n, np.nan)
+        duals: tuple[np.ndarray, np.ndarray] | tuple[None, None] = (None, None)
         if status.found:
             status = self._check_residual(x, status, extras)
             if status.found:
-                extras.update(self._duals(sol))
+                duals = self._duals(sol)
         elif status is Status.NUMERICAL_ERROR:
             status = self._verify_infeasible(extras)
-        return x, status, _iterations(sol), extras
+        return Outcome(x, status, _iterations(sol), extras, *duals)
 
     def _status(self, sol: qpsolvers.Solution) -> tuple[Status, str]:
         """Status from the solver's own flag where qpsolvers keeps one."""
@@ -349,25 +359,27 @@ class QpsolversBackend(Backend):
         )
         return Status.NUMERICAL_ERROR
 
-    def _duals(self, sol: qpsolvers.Solution) -> dict[str, np.ndarray]:
-        """Row and bound multipliers in our convention, when the solver gave them."""
+    def _duals(self, sol: qpsolvers.Solution) -> tuple[np.ndarray, np.ndarray] | tuple[None, None]:
+        """Row and bound multipliers in our convention; ``(None, None)`` if there are none."""
         n, m = self.problem.n, self.problem.m
         nu, nl, ne = self._iu.size, self._il.size, self._ie.size
         # Some interfaces (clarabel) return lists.
         z, y_eq, z_box = (
             None if v is None else np.asarray(v, float) for v in (sol.z, sol.y, sol.z_box)
         )
-        z_ok = nu + nl == 0 or (z is not None and z.size == nu + nl)
-        y_ok = ne == 0 or (y_eq is not None and y_eq.size == ne)
-        if not (z_ok and y_ok and z_box is not None and z_box.size == n):
-            return {}
+        if z_box is None or z_box.size != n:
+            return None, None
         y = np.zeros(m)
         if nu + nl:
+            if z is None or z.size != nu + nl:
+                return None, None
             y[self._iu] += z[:nu]
             y[self._il] -= z[nu:]
         if ne:
+            if y_eq is None or y_eq.size != ne:
+                return None, None
             y[self._ie] += y_eq
-        return {"y": y, "y_box": z_box}
+        return y, z_box
 
 
 def _iterations(sol: qpsolvers.Solution) -> int:

@@ -61,7 +61,7 @@ def available() -> list[str]:
     if _module_present("qpsolvers"):
         names += [f"qpsolvers:{s}" for s in _variants("solvers.qpsolvers_", "installed_solvers")]
     if _module_present("casadi"):
-        plugins = _variants("solvers.casadi_", "installed_plugins")
+        plugins = _variants("solvers.casadi_plugins", "installed_plugins")
         names += [f"casadi:{p}" for p in plugins] + (["casadi:opti"] if plugins else [])
     return names
 

@@ -1,4 +1,4 @@
-"""What every backend returns: one status vocabulary, timings, residuals."""
+"""What every backend returns: one status vocabulary, timings, residuals, multipliers."""
 
 from __future__ import annotations
 
@@ -7,6 +7,9 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+
+from .kkt import KKTResiduals, kkt_residuals
+from .problem import QP
 
 __all__ = ["QPSolution", "Status"]
 
@@ -59,7 +62,48 @@ class QPSolution:
         True when the backend solved the problem *without* its constraints
         (analytic backend with ``on_constraints="ignore"`` or ``"clip"``).
     extras : dict
-        Backend-specific information (raw status, dual variables, ...).
+        Backend-specific information (raw status, solver timings, ...).
+    y : numpy.ndarray or None
+        Multipliers of the rows ``l <= A z <= u``, shape (m,).
+    y_box : numpy.ndarray or None
+        Multipliers of the bounds ``lb <= z <= ub``, shape (n,).
+
+    Notes
+    -----
+    The multipliers are in one sign convention for every backend, OSQP's:
+
+    .. math:: H z + q + A^T y + y_{box} = 0,
+
+    a multiplier is positive at an active upper bound, negative at an active
+    lower one (either sign on an equality row ``l = u``) and zero when the
+    row or bound is inactive.  They are as accurate as the solver makes them:
+    exact on the active set for the active-set solvers (daqp, quadprog,
+    qpOASES) and polished OSQP; an interior-point or ADMM solver leaves
+    inactive multipliers of the size of its tolerance.
+
+    ``y`` and ``y_box`` are ``None`` when nothing was found, and where a
+    backend cannot give them:
+
+    - ``analytic`` with ``on_constraints="ignore"`` or ``"clip"`` on a
+      constrained problem: its ``z`` is not the constrained optimum, so no
+      multipliers make it a KKT point.  Without finite constraints it returns
+      ``y = 0`` (shape (m,)) and ``y_box = 0``: its ``z`` is the exact
+      minimiser and every multiplier of an absent bound is zero.
+    - ``casadi:opti`` subclassed with its own ``formulate``: the NLP is then
+      no longer this QP, and its multipliers are not this QP's.
+    - ``qpsolvers:<solver>`` when the solver returns no multipliers (each of
+      clarabel, daqp, osqp and quadprog does).
+    - a user backend (:func:`solvers.register`) whose ``_solve`` returns none.
+
+    Examples
+    --------
+    >>> import numpy as np, solvers
+    >>> qp = solvers.QP(np.eye(2), [1.0, -1.0])
+    >>> sol = solvers.make("analytic", qp).solve()
+    >>> sol.y, sol.y_box
+    (array([], dtype=float64), array([0., 0.]))
+    >>> sol.kkt_residuals(qp).largest
+    0.0
     """
 
     z: np.ndarray
@@ -72,8 +116,49 @@ class QPSolution:
     active_constraints: int = 0
     constraints_ignored: bool = False
     extras: dict[str, Any] = field(default_factory=dict)
+    y: np.ndarray | None = None
+    y_box: np.ndarray | None = None
 
     @property
     def found(self) -> bool:
         """True when ``status`` carries a usable solution."""
         return self.status.found
+
+    def kkt_residuals(
+        self,
+        qp: QP,
+        *,
+        q: np.ndarray | None = None,
+        l: np.ndarray | None = None,
+        u: np.ndarray | None = None,
+        lb: np.ndarray | None = None,
+        ub: np.ndarray | None = None,
+    ) -> KKTResiduals:
+        """KKT residuals of ``(z, y, y_box)`` for ``qp``, by :func:`solvers.kkt.kkt_residuals`.
+
+        Stationarity, primal feasibility and complementarity, each relative
+        (see :class:`solvers.kkt.KKTResiduals` for the norms and scales).
+
+        Parameters
+        ----------
+        qp : QP
+            The problem solved (the one the backend was built for).
+        q, l, u, lb, ub : array_like, optional
+            The data of the solve where they differ from ``qp``'s (the
+            backend was re-solved with new data).
+
+        Raises
+        ------
+        ValueError
+            If nothing was found, or the backend gave no multipliers.
+        """
+        if not self.found:
+            raise ValueError(
+                f"no KKT residuals: backend {self.backend!r} found no solution "
+                f"(status {self.status.value!r})"
+            )
+        if self.y is None or self.y_box is None:
+            raise ValueError(
+                f"no KKT residuals: backend {self.backend!r} gives no multipliers here"
+            )
+        return kkt_residuals(qp, self.z, self.y, self.y_box, q=q, l=l, u=u, lb=lb, ub=ub)

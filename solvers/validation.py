@@ -145,7 +145,7 @@ def as_psd(name: str, value: Any, n: int | None = None) -> np.ndarray:
     """A symmetric positive semidefinite matrix (symmetrised copy)."""
     M = check_symmetric(name, as_square(name, value, n))
     lam = _min_eig(M)
-    if lam < -DEF_RTOL * max(np.linalg.norm(M, 2), 1.0):
+    if lam < -DEF_RTOL * max(float(np.linalg.norm(M, 2)), 1.0):
         raise DefinitenessError(
             f"{name} must be symmetric positive semidefinite (smallest eigenvalue {lam:.3g})"
         )

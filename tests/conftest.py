@@ -25,7 +25,7 @@ settings.load_profile("ci" if os.environ.get("CI") else "dev")
 #: Tolerances, name -> value.  Keep every tolerance of the suite here.
 TOL = {
     # Eq. (48) is printed with 4 decimals; the code must match to half a unit
-    # in the last printed place, well inside the issue's 1e-3.
+    # in the last printed place, well inside the 1e-3 the reproduction asks for.
     "eq48_abs": 0.5e-4 + 1e-9,
     # Two exact algorithms on the same (well-conditioned) problem: LQT
     # recursion vs condensed QP.  Round-off at horizon <= 40 stays ~1e-12.
@@ -92,20 +92,26 @@ TOL = {
     # Predicted states of eq. (23) vs the step x+ = A x + B u, N <= 30:
     # products of well-scaled matrices, measured <= 9e-16 of the largest state.
     "prediction_rel": 1e-12,
-    # --- QP backends (tests/test_solvers.py) --------------------------------
-    # Issue 3's acceptance: every backend's z within 1e-6 of the exact one,
-    # relative to max(||z||, 1), with solver tolerances tightened in the test.
+    # --- QP backends (tests/test_solvers*.py, test_constrained_mpc.py) -------
+    # Every backend's z within 1e-6 of the exact one, relative to
+    # max(||z||, 1), with the solver tolerances below: what every backend
+    # reaches when tightened, and enough for the MPC's first control (a plan
+    # error of ~1e-6 stays ~1e-6 in the stable closed loop, see
+    # closed_loop_backend_rel).
     "qp_backend_rel": 1e-6,
-    # Issue 3's acceptance: every hard constraint satisfied to 1e-5 (absolute).
+    # Every hard constraint satisfied to 1e-5 (absolute): what the MPC's own
+    # acceptance check allows (CondensedMPC's verify_tol, default 1e-5 times
+    # max(1, |bound|)), so a solution held to it is never refused there.
     "qp_feasibility_abs": 1e-5,
     # Objective at the backend's z vs the exact optimum, relative to
     # max(|f*|, 1): first-order in the z error, second-order at an interior
     # optimum, so it is no looser than the z check.
     "qp_objective_rel": 1e-6,
-    # KKT residuals (stationarity, primal, complementarity) of a backend's
-    # (z, multipliers), relative to ||H|| ||z|| + ||q|| + 1 (times the bound
-    # scale for complementarity): the multipliers are as accurate as z, so the
-    # same 1e-6; a wrong active set shows at O(1).
+    # KKT residuals (stationarity, primal, complementarity; the relative
+    # measures of solvers.kkt.KKTResiduals) of a backend's (z, y, y_box), and
+    # its multipliers against known ones, relative to max(||y||, 1): the
+    # multipliers are as accurate as z, so the same 1e-6; a wrong sign or a
+    # wrong active set shows at O(1).
     "qp_kkt_rel": 1e-6,
     # KKT residuals of the reference (quadprog, an exact active-set method on
     # problems with cond(H) <= ~50 and n <= 40): round-off only.
@@ -115,6 +121,29 @@ TOL = {
     # only the product A z may sum in another order (entries O(1-10), n <= 12),
     # so a few ulp of 10; a wrong row or sign shows at >= 1e-3.
     "residual_two_ways_abs": 1e-12,
+    # --- solver tolerances of those tests (tests/qp_helpers.py, TIGHT) -------
+    # OSQP's eps_abs = eps_rel (osqp, qpsolvers:osqp).  OSQP stops on its
+    # residuals, so z is off by up to ~cond(H) eps.  Polishing makes z exact
+    # on the detected active set, but with no active set (unconstrained
+    # problems, inactive MPC constraints) nothing is polished and z is only
+    # eps-accurate: at the backend's default 1e-6 the MPC's first control was
+    # 2e-6 off.  1e-10 leaves four orders of magnitude for cond(H) under
+    # qp_backend_rel (cond(H) = 273 for the paper's follower).
+    "osqp_eps": 1e-10,
+    # Clarabel's tol_gap_abs, tol_gap_rel and tol_feas (qpsolvers:clarabel):
+    # an interior-point method's z error near a degenerate active set is
+    # larger than its gap and residuals; 1e-10 (the solver's default is 1e-8)
+    # keeps z within qp_backend_rel on every problem of the tests.
+    "clarabel_tol": 1e-10,
+    # The one tolerance of the casadi:* backends (their "tol" setting, mapped
+    # onto each plugin's names in solvers/casadi_plugins.py), for the plugins
+    # whose defaults are looser: qpOASES' terminationTolerance (qpOASES'
+    # default 5e6 eps = 1.1e-9), HiGHS' feasibility tolerances (1e-7), DAQP's
+    # primal_tol (1e-6).  At 1e-9 the residuals they bound are four orders
+    # below qp_feasibility_abs, and z is within qp_backend_rel for the
+    # conditioning of the tests' problems; plugins with tighter defaults
+    # (piqp, proxqp, IPOPT) keep theirs.
+    "casadi_tol": 1e-9,
     # --- plant (tests/test_plant.py) ----------------------------------------
     # RK4 on motions whose exact solution is a polynomial of degree <= 2 in t
     # (free fall, a constant moment about one axis): exact up to round-off,
@@ -156,7 +185,7 @@ TOL = {
     "toml_coordinate_abs": 1e-4,
     # Time on the comprehensive loop (WP15 -> WP32 at its cruise speed) vs the
     # paper's 60 m / 0.45 m/s climb: within 1 s the leader closes the loop
-    # within 0.45 m of 60 m, inside the issue's +-0.5 m on the climb target.
+    # within 0.45 m of 60 m, inside the +-0.5 m required on the climb target.
     "circle_climb_sync_s": 1.0,
     # --- closed loop (tests/test_runner.py) -----------------------------------
     # Straight scenario, followers starting 3.6 m off their slots: the error at
@@ -182,7 +211,7 @@ TOL = {
     # minimiser, so DAQP (exact active set) agrees to round-off times cond(H)
     # ~3e2 (measured 1.1e-13); a wrong reference or gain shows at O(1).
     "shadow_inactive_rel": 1e-9,
-    # Issue 5's acceptance: a constrained backend holds the 25 deg limit on the
+    # The comparison's requirement: a constrained backend holds the 25 deg limit on the
     # nonlinear plant within 0.5 deg (the linearisation of the tilt bound).
     "tilt_linearisation_deg": 0.5,
 }

@@ -1,4 +1,4 @@
-"""Constrained MPC through every QP backend (issue 3, formctl side).
+"""Constrained MPC through every QP backend (the formctl side of :mod:`solvers`).
 
 References are independent of the backends under test: the paper's closed
 form (Eq. (29), the unconstrained optimum) where no constraint is active; a
@@ -23,6 +23,14 @@ import scipy.linalg
 from conftest import TOL
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from qp_helpers import (
+    CONSTRAINED,
+    DETECTS_INFEASIBILITY,
+    backends,
+    installed_param,
+    needs,
+    tight,
+)
 
 import solvers
 from formctl import paper
@@ -44,45 +52,10 @@ DT = paper.SAMPLE_TIME
 N = 20
 FORMULATIONS = ("condensed", "sparse")
 
-INSTALLED = solvers.available()
-#: Backends of the default install (issue 3); listed so that a missing one is
-#: reported as skipped, with the reason, rather than silently not tested.
-EXPECTED = (
-    "analytic",
-    "daqp",
-    "osqp",
-    "qpsolvers:clarabel",
-    "qpsolvers:daqp",
-    "qpsolvers:osqp",
-    "qpsolvers:quadprog",
-    "casadi:qpoases",
-    "casadi:opti",
-)
-QP_BACKENDS = sorted((set(EXPECTED) | set(INSTALLED)) - {"analytic"})
 #: The exact active-set method whose solutions are certified and used as reference.
 EXACT = "daqp"
 #: Exact methods (active set) whose two formulations must agree to round-off.
 EXACT_BACKENDS = ("daqp", "qpsolvers:quadprog", "casadi:qpoases")
-
-#: Settings that tighten a backend to the accuracy asked for (issue 3:
-#: "tightened where needed"); the others' defaults are already tight (and a
-#: common ``tol`` would loosen some: piqp's eps_rel is 1e-10, IPOPT's tol
-#: 1e-10; casadi:highs fails, status 'Not Set', at feasibility tolerance 1e-9
-#: on the sparse tilt+box and tilt+rate problems).  OSQP's default 1e-6
-#: leaves the first control 2e-6 off when nothing is active (no active set to
-#: polish on); casadi:osqp stops "solved inaccurate" at its default 10000
-#: iterations on the sparse problems.
-TIGHT: dict[str, dict] = {
-    "osqp": {"eps_abs": 1e-9, "eps_rel": 1e-9, "max_iter": 200_000},
-    "qpsolvers:osqp": {"eps_abs": 1e-9, "eps_rel": 1e-9, "max_iter": 200_000},
-    "qpsolvers:clarabel": {
-        "tol_gap_abs": 1e-10,
-        "tol_gap_rel": 1e-10,
-        "tol_feas": 1e-10,
-        "max_iter": 1000,
-    },
-    "casadi:osqp": {"tol": 1e-9, "max_iter": 100_000},
-}
 
 #: (backend, formulation, scenario) that fail today -> (reason, strict).  Strict
 #: for our own code, so that a fix shows up as XPASS and the entry is removed;
@@ -98,24 +71,6 @@ KNOWN_FAILURES = {
 }
 
 
-def _param(*values, backend: str, marks=()):
-    reason = f"backend {backend!r} not installed (installed: {', '.join(INSTALLED)})"
-    skip = pytest.mark.skipif(backend not in INSTALLED, reason=reason)
-    return pytest.param(*values, marks=[skip, *marks], id="-".join(map(str, values)))
-
-
-def backends(names):
-    return pytest.mark.parametrize("name", [_param(n, backend=n) for n in names])
-
-
-def needs(name: str):
-    return pytest.mark.skipif(name not in INSTALLED, reason=f"backend {name!r} not installed")
-
-
-def tight(name: str) -> dict:
-    return TIGHT.get(name, {})
-
-
 # --------------------------------------------------------------------------- problems
 
 SYSD_H = discretize(horizontal(), DT)
@@ -123,7 +78,7 @@ Q_H, R_H = paper.follower_horizontal_weights()  # Eq. (48); P from the DARE
 SYSD_V = discretize(vertical(), DT)
 Q_V, R_V, P_V = paper.follower_vertical_weights()  # Eq. (49), P = Q
 X0 = np.zeros(8)
-#: Follower at rest, toward a point 50 m away in x (issue 3).
+#: Follower at rest, toward a point 50 m away in x: far enough for the tilt limit to bind.
 GOAL = np.zeros((N + 1, 8))
 GOAL[:, 0] = 50.0
 TILT = tilt_limit()
@@ -200,16 +155,6 @@ def active_set(qp, z, l, u, rtol=1e-9):
     return G, eq, upper, lower
 
 
-@functools.lru_cache(maxsize=64)
-def _norm2(H_bytes: bytes, n: int) -> float:
-    return float(np.linalg.norm(np.frombuffer(H_bytes).reshape(n, n), 2))
-
-
-def hessian_norm(qp) -> float:
-    """``||H||_2``, computed once per Hessian (every backend of a scenario shares it)."""
-    return _norm2(qp.H.tobytes(), qp.n)
-
-
 def kkt(qp, q, z, act) -> tuple[float, float]:
     """Stationarity and dual infeasibility of ``z`` on the active set ``act``.
 
@@ -225,7 +170,7 @@ def kkt(qp, q, z, act) -> tuple[float, float]:
     if on.any():
         # QR with column pivoting: as accurate as the SVD here, several times cheaper.
         y[on] = scipy.linalg.lstsq(G[on].T, -grad, lapack_driver="gelsy")[0]
-    scale = hessian_norm(qp) * np.linalg.norm(z) + np.linalg.norm(q) + 1.0
+    scale = qp.hessian_norm * np.linalg.norm(z) + np.linalg.norm(q) + 1.0
     stationarity = float(np.max(np.abs(grad + G.T @ y)) / scale)
     wrong_sign = np.concatenate([-y[upper], y[lower], [0.0]])
     dual = float(np.max(wrong_sign) / max(1.0, np.max(np.abs(y))))
@@ -272,9 +217,9 @@ def test_inactive_scenarios_are_strictly_inside():
 
 
 @pytest.mark.parametrize("formulation", FORMULATIONS)
-@backends(QP_BACKENDS)
+@backends(CONSTRAINED)
 def test_inactive_constraints_give_the_analytic_first_control(name, formulation):
-    """Issue 3: with constraints inactive every backend's u_0 is Eq. (29)'s to 1e-6."""
+    """With constraints inactive every backend's u_0 is Eq. (29)'s to 1e-6."""
     goal = np.zeros((N + 1, 8))
     goal[:, 0] = 5.0  # 5 m away: the 25 deg tilt limit is not reached
     plan = follower(name, INACTIVE_H, formulation, solver_settings=tight(name)).solve(X0, goal)
@@ -377,20 +322,20 @@ def _active_params():
     out = []
     for scenario in sorted(ACTIVE):
         for formulation in FORMULATIONS:
-            for name in QP_BACKENDS:
+            for name in CONSTRAINED:
                 marks = []
                 known = KNOWN_FAILURES.get((name, formulation, scenario))
                 if known:
                     reason, strict = known
                     marks.append(pytest.mark.xfail(reason=reason, strict=strict))
-                out.append(_param(name, formulation, scenario, backend=name, marks=marks))
+                out.append(installed_param(name, formulation, scenario, backend=name, marks=marks))
     return out
 
 
 @pytest.mark.parametrize(("name", "formulation", "scenario"), _active_params())
 @needs(EXACT)
 def test_active_constraints_every_backend(name, formulation, scenario):
-    """Issue 3: backends agree, hard constraints hold to 1e-5, KKT residuals are small."""
+    """Backends agree, hard constraints hold to 1e-5, KKT residuals are small."""
     constraints = ACTIVE[scenario]
     mpc = follower(name, constraints, formulation, solver_settings=tight(name))
     plan = mpc.solve(X0, GOAL)
@@ -409,6 +354,9 @@ def test_active_constraints_every_backend(name, formulation, scenario):
     stationarity, dual = kkt(mpc.qp, q, plan.solution.z, act)
     assert stationarity <= TOL["qp_kkt_rel"]
     assert dual <= TOL["qp_kkt_rel"]
+    # ... and with the backend's own multipliers, for this step's data.
+    res = plan.solution.kkt_residuals(mpc.qp, q=q, l=l, u=u)
+    assert res.largest <= TOL["qp_kkt_rel"], res
 
 
 @pytest.mark.parametrize("scenario", sorted(ACTIVE))
@@ -435,21 +383,6 @@ X0_BAD[4] = TH0
 HOVER = np.zeros((N + 1, 8))
 BOX = InputBox.symmetric([M_MAX, M_MAX])
 
-#: Backends that report PRIMAL_INFEASIBLE here, and how: osqp, qpsolvers:osqp,
-#: qpsolvers:clarabel, casadi:{osqp,proxqp,piqp,highs,daqp,qpoases} and
-#: casadi:opti (IPOPT) from the solver's own claim; daqp from its exit flag;
-#: qpsolvers:daqp, qpsolvers:quadprog (and casadi:piqp on the sparse form,
-#: which hits its iteration limit) from the backend's phase-1 LP.
-DETECTS_INFEASIBILITY = {
-    "daqp",
-    "osqp",
-    "qpsolvers:clarabel",
-    "qpsolvers:daqp",
-    "qpsolvers:osqp",
-    "qpsolvers:quadprog",
-    *(name for name in INSTALLED if name.startswith("casadi:")),
-}
-
 
 def minimum_tilt_violation() -> np.ndarray:
     """Smallest possible ``th~_k - bound`` (k = 1..N), by the chain of integrators.
@@ -470,7 +403,7 @@ def test_infeasibility_follows_from_the_model():
 
 
 @pytest.mark.parametrize("formulation", FORMULATIONS)
-@backends(QP_BACKENDS)
+@backends(CONSTRAINED)
 def test_infeasible_problem_is_never_found(name, formulation):
     mpc = follower(name, (TILT, BOX), formulation, fallback="analytic")
     plan = mpc.solve(X0_BAD, HOVER)
@@ -492,7 +425,7 @@ def test_infeasible_problem_raises_with_its_status(name, formulation):
 
 
 @pytest.mark.parametrize("formulation", FORMULATIONS)
-@backends(QP_BACKENDS)
+@backends(CONSTRAINED)
 def test_soft_tilt_limit_violates_as_little_as_possible(name, formulation):
     mpc = follower(name, (tilt_limit(soft=True), BOX), formulation, solver_settings=tight(name))
     plan = mpc.solve(X0_BAD, HOVER)
@@ -555,8 +488,8 @@ def _clipped_analytic(x0) -> np.ndarray:
 @pytest.mark.parametrize(
     ("name", "limit"),
     [
-        _param("osqp", {"max_iter": 1, "polishing": False}, backend="osqp"),
-        _param(EXACT, {"iter_limit": 1}, backend=EXACT),
+        installed_param("osqp", {"max_iter": 1, "polishing": False}, backend="osqp"),
+        installed_param(EXACT, {"iter_limit": 1}, backend=EXACT),
     ],
 )
 def test_fallback_analytic_is_the_clipped_closed_form(name, limit, formulation):
@@ -584,8 +517,8 @@ def test_fallback_analytic_is_the_clipped_closed_form(name, limit, formulation):
 @pytest.mark.parametrize(
     ("name", "limit"),
     [
-        _param("osqp", {"max_iter": 1, "polishing": False}, backend="osqp"),
-        _param(EXACT, {"iter_limit": 1}, backend=EXACT),
+        installed_param("osqp", {"max_iter": 1, "polishing": False}, backend="osqp"),
+        installed_param(EXACT, {"iter_limit": 1}, backend=EXACT),
     ],
 )
 def test_fallback_raise_names_the_status(name, limit):

@@ -14,75 +14,31 @@ import pytest
 from conftest import TOL
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
+from qp_helpers import (
+    ALL,
+    CONSTRAINED,
+    DETECTS_INFEASIBILITY,
+    EXPECTED,
+    INSTALLED,
+    backends,
+    random_pd,
+    rel_err,
+    tight,
+)
 
+from solvers import Backend, Outcome, register
 from solvers.exceptions import DefinitenessError, DimensionError, NonFiniteError
 from solvers.feasibility import check_feasibility
-from solvers.kkt import kkt_problem
+from solvers.kkt import KKTResiduals, kkt_problem, kkt_residuals
 from solvers.problem import QP
-from solvers.registry import BackendNotAvailableError, available, make
+from solvers.quiet import Quiet
+from solvers.registry import BackendNotAvailableError, make
 from solvers.solution import Status
-
-INSTALLED = available()
-#: Backends of the default install (issue 3); listed so that a missing one is
-#: reported as skipped, with the reason, rather than silently not tested.
-EXPECTED = (
-    "analytic",
-    "daqp",
-    "osqp",
-    "qpsolvers:clarabel",
-    "qpsolvers:daqp",
-    "qpsolvers:osqp",
-    "qpsolvers:quadprog",
-)
-ALL = sorted(set(EXPECTED) | set(INSTALLED))
-CONSTRAINED = [name for name in ALL if name != "analytic"]
-
-#: Settings that tighten a backend to the accuracy the tests ask for; a
-#: backend without an entry runs with its defaults.
-TIGHT: dict[str, dict] = {
-    "osqp": {"eps_abs": 1e-10, "eps_rel": 1e-10, "max_iter": 200_000},
-    "qpsolvers:osqp": {"eps_abs": 1e-10, "eps_rel": 1e-10, "max_iter": 200_000},
-    "qpsolvers:clarabel": {
-        "tol_gap_abs": 1e-10,
-        "tol_gap_rel": 1e-10,
-        "tol_feas": 1e-10,
-        "max_iter": 1000,
-    },
-}
-
-#: Backends that report PRIMAL_INFEASIBLE on an infeasible problem, and how:
-#: osqp, qpsolvers:osqp and qpsolvers:clarabel from the solver's own
-#: certificate; daqp from its exit flag -1 (or a phase-1 LP after other
-#: failures); qpsolvers:daqp and qpsolvers:quadprog, whose failures qpsolvers
-#: reports without a reason, from the phase-1 LP; casadi:* from the plugin or
-#: their phase-1 LP (verify_infeasibility, on by default).
-DETECTS_INFEASIBILITY = {
-    "daqp",
-    "osqp",
-    "qpsolvers:clarabel",
-    "qpsolvers:daqp",
-    "qpsolvers:osqp",
-    "qpsolvers:quadprog",
-    *(name for name in INSTALLED if name.startswith("casadi:")),
-}
-
-
-def _param(name: str):
-    reason = f"backend {name!r} not installed (installed: {', '.join(INSTALLED)})"
-    return pytest.param(
-        name, marks=pytest.mark.skipif(name not in INSTALLED, reason=reason), id=name
-    )
-
-
-def backends(names):
-    return pytest.mark.parametrize("name", [_param(n) for n in names])
 
 
 def build(name: str, qp: QP, **settings):
-    # casadi:* map one "tol" onto each plugin's own tolerances; their defaults
-    # leave casadi:osqp just outside 1e-6 on some of these problems.
-    tight = TIGHT.get(name, {"tol": 1e-9} if name.startswith("casadi:") else {})
-    return make(name, qp, **{**tight, **settings})
+    """Backend ``name`` tightened to the tests' accuracy (qp_helpers.TIGHT), then ``settings``."""
+    return make(name, qp, **{**tight(name), **settings})
 
 
 # --------------------------------------------------------------------------- references
@@ -124,87 +80,19 @@ def reference(qp: QP) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     y, y_box = np.zeros(qp.m), np.zeros(n)
     for (target, i, sign), mult in zip(kind, lam, strict=True):
         (y if target == "y" else y_box)[i] += sign * mult
-    res = kkt(qp, x, y, y_box)
-    assert max(res.values()) <= TOL["qp_reference_kkt"], res
+    res = kkt_residuals(qp, x, y, y_box)
+    assert res.largest <= TOL["qp_reference_kkt"], res
     return x, y, y_box
 
 
-def _complementarity(v, lo, hi, mult, cap):
-    """Largest ``|multiplier| x gap`` to the bound it pushes on.
-
-    The gap is capped at ``cap`` so that round-off dust on a multiplier of an
-    absent (infinite) bound counts as ``dust x cap``, not as inf x dust.
-    """
-    up, down = np.maximum(mult, 0.0), np.maximum(-mult, 0.0)
-    cu = up * np.minimum(np.abs(hi - v), cap)
-    cl = down * np.minimum(np.abs(v - lo), cap)
-    return float(np.max(np.concatenate([cu, cl]), initial=0.0))
-
-
-def kkt(qp: QP, z, y, y_box) -> dict[str, float]:
-    """Relative KKT residuals of ``(z, y, y_box)``: all ~0 iff ``z`` is optimal."""
-    grad = qp.H @ z + qp.q
-    Az = qp.A @ z
-    scale = np.linalg.norm(qp.H, 2) * np.linalg.norm(z) + np.linalg.norm(qp.q) + 1.0
-    bound_scale = 1.0 + np.max(np.abs(np.concatenate([z, Az])))
-    comp = max(
-        _complementarity(Az, qp.l, qp.u, y, bound_scale),
-        _complementarity(z, qp.lb, qp.ub, y_box, bound_scale),
-    )
-    return {
-        "stationarity": float(np.max(np.abs(grad + qp.A.T @ y + y_box)) / scale),
-        "primal": qp.primal_residual(z) / bound_scale,
-        "complementarity": comp / (scale * bound_scale),
-    }
-
-
-def backend_duals(sol, m: int, n: int):
-    """Multipliers from ``extras`` in our convention, or None if the backend gives none."""
-    ex = sol.extras
-    if "y" in ex and "y_box" in ex:
-        return np.asarray(ex["y"]), np.asarray(ex["y_box"])
-    if "y" in ex and np.size(ex["y"]) == m + n:  # osqp: duals of [A; I]
-        y = np.asarray(ex["y"])
-        return y[:m], y[m:]
-    if "y" in ex and np.size(ex["y"]) == m:  # osqp without a box
-        return np.asarray(ex["y"]), np.zeros(n)
-    if "lam_a" in ex and "lam_x" in ex:  # casadi
-        return np.ravel(ex["lam_a"]), np.ravel(ex["lam_x"])
-    return None
-
-
-def active_set_stationarity(qp: QP, z, z_ref) -> float:
-    """Stationarity of ``z`` with least-squares multipliers on the reference active set."""
-    Az_ref = qp.A @ z_ref
-    tol = 1e-7
-    rows = (np.abs(Az_ref - qp.l) <= tol * (1 + np.abs(qp.l))) | (
-        np.abs(Az_ref - qp.u) <= tol * (1 + np.abs(qp.u))
-    )
-    box = (np.abs(z_ref - qp.lb) <= tol * (1 + np.abs(qp.lb))) | (
-        np.abs(z_ref - qp.ub) <= tol * (1 + np.abs(qp.ub))
-    )
-    N = np.vstack([qp.A[rows], np.eye(qp.n)[box]]).T
-    grad = qp.H @ z + qp.q
-    if N.shape[1]:
-        mult = np.linalg.lstsq(N, -grad, rcond=None)[0]
-        grad = grad + N @ mult
-    scale = np.linalg.norm(qp.H, 2) * np.linalg.norm(z) + np.linalg.norm(qp.q) + 1.0
-    return float(np.max(np.abs(grad)) / scale)
-
-
 # --------------------------------------------------------------------------- problems
-
-
-def _pd(rng: np.random.Generator, n: int, shift: float) -> np.ndarray:
-    M = rng.standard_normal((n, n))
-    return M @ M.T / n + shift * np.eye(n)
 
 
 @st.composite
 def unconstrained_problems(draw) -> QP:
     n = draw(st.integers(1, 10))
     rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
-    H = _pd(rng, n, draw(st.floats(0.1, 2.0)))  # cond(H) <= ~50
+    H = random_pd(rng, n, draw(st.floats(0.1, 2.0)))  # cond(H) <= ~50
     return QP(H, rng.standard_normal(n) * draw(st.floats(0.1, 100.0)))
 
 
@@ -218,7 +106,7 @@ def constrained_problems(draw) -> QP:
     """
     n, m = draw(st.integers(2, 8)), draw(st.integers(1, 5))
     rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
-    H = _pd(rng, n, 0.5)
+    H = random_pd(rng, n, 0.5)
     A = rng.standard_normal((m, n))
     z0 = rng.uniform(-0.5, 0.5, n)
     lb, ub = -1.0 - rng.uniform(0, 1, n), 1.0 + rng.uniform(0, 1, n)
@@ -252,9 +140,11 @@ def test_unconstrained_matches_closed_form(name, qp):
     z_exact = np.linalg.solve(qp.H, -qp.q)
     sol = build(name, qp).solve()
     assert sol.status is Status.OPTIMAL, (sol.status, sol.extras.get("reason"))
-    err = np.linalg.norm(sol.z - z_exact) / max(np.linalg.norm(z_exact), 1.0)
-    assert err <= TOL["qp_backend_rel"]
+    assert rel_err(sol.z, z_exact) <= TOL["qp_backend_rel"]
     assert not sol.constraints_ignored
+    # Without constraints every multiplier is zero and z stationary on its own.
+    res = sol.kkt_residuals(qp)
+    assert res.largest <= TOL["qp_kkt_rel"], res
 
 
 @backends(CONSTRAINED)
@@ -265,18 +155,60 @@ def test_constrained_matches_exact_active_set(name, qp):
     assume(qp.active_count(z_ref) >= 1)
     sol = build(name, qp).solve()
     assert sol.status is Status.OPTIMAL, (sol.status, sol.extras.get("reason"))
-    scale = max(np.linalg.norm(z_ref), 1.0)
-    assert np.linalg.norm(sol.z - z_ref) / scale <= TOL["qp_backend_rel"]
+    assert rel_err(sol.z, z_ref) <= TOL["qp_backend_rel"]
     assert qp.primal_residual(sol.z) <= TOL["qp_feasibility_abs"]
     assert sol.primal_residual <= TOL["qp_feasibility_abs"]
     f_ref = qp.objective(z_ref)
     assert abs(sol.objective - f_ref) <= TOL["qp_objective_rel"] * max(abs(f_ref), 1.0)
-    duals = backend_duals(sol, qp.m, qp.n)
-    if duals is not None:
-        res = kkt(qp, sol.z, *duals)
-        assert max(res.values()) <= TOL["qp_kkt_rel"], res
-    else:
-        assert active_set_stationarity(qp, sol.z, z_ref) <= TOL["qp_kkt_rel"]
+    res = sol.kkt_residuals(qp)  # the backend's own multipliers, in the common convention
+    assert res.largest <= TOL["qp_kkt_rel"], res
+
+
+def _known_problems():
+    """Problems of known, unique solution and multipliers (a strategy).
+
+    :func:`solvers.kkt.kkt_problem` with strict complementarity and at most
+    ``n`` active rows and bounds, so that (generically) the active gradients
+    are independent and the multipliers unique.
+    """
+
+    @st.composite
+    def draw_known(draw):
+        n, m = draw(st.integers(2, 10)), draw(st.integers(0, 8))
+        rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+        rows = int(rng.integers(0, min(m, n) + 1))
+        box = int(rng.integers(0, n - rows + 1))
+        return kkt_problem(rng, n, m, rows, box, equality=draw(st.booleans()) and rows > 0)
+
+    return draw_known()
+
+
+@backends(CONSTRAINED)
+@settings(max_examples=15, deadline=None, derandomize=True)
+@given(known=_known_problems())
+def test_multipliers_are_in_the_common_convention(name, known):
+    """Every backend's y, y_box: H z + q + A'y + y_box = 0, + at an upper bound, - at a lower.
+
+    On problems built from their KKT conditions the active set and the signs
+    of its multipliers are known (magnitudes 0.5-2, strict complementarity),
+    so a backend that returned them in its own convention (a sign, a
+    stacking of [A; I], two rows for a two-sided bound) fails here.  The
+    values are checked through the KKT residuals, not against the known
+    ones: how far a multiplier may move for a given residual grows with the
+    conditioning of the active gradients (up to ~4e3 on these draws).
+    """
+    qp = known.qp
+    sol = build(name, qp).solve()
+    assert sol.status is Status.OPTIMAL, (sol.status, sol.extras.get("reason"))
+    assert sol.y is not None, f"{name} gives no row multipliers"
+    assert sol.y_box is not None, f"{name} gives no bound multipliers"
+    assert sol.y.shape == (qp.m,)
+    assert sol.y_box.shape == (qp.n,)
+    res = sol.kkt_residuals(qp)
+    assert res.largest <= TOL["qp_kkt_rel"], res
+    for got, ref in ((sol.y, known.y), (sol.y_box, known.y_box)):
+        active = ref != 0
+        assert np.array_equal(np.sign(got[active]), np.sign(ref[active])), (got, ref)
 
 
 @backends(CONSTRAINED)
@@ -307,6 +239,10 @@ def test_infeasible_problem_is_never_found(name, index):
     sol = build(name, qp).solve()
     assert not sol.found
     assert np.all(np.isnan(sol.z))
+    assert sol.y is None
+    assert sol.y_box is None
+    with pytest.raises(ValueError, match=rf"backend '{name}' found no solution \(status"):
+        sol.kkt_residuals(qp)
     if name in DETECTS_INFEASIBILITY:
         assert sol.status is Status.PRIMAL_INFEASIBLE, (sol.status, sol.extras)
 
@@ -320,7 +256,7 @@ def _needs_iterations() -> QP:
     """Unconstrained minimiser far outside a box: many bounds become active."""
     n = 12
     rng = np.random.default_rng(7)
-    H = _pd(rng, n, 0.5)
+    H = random_pd(rng, n, 0.5)
     return QP(H, -H @ (10 * rng.standard_normal(n)), lb=-np.ones(n), ub=np.ones(n))
 
 
@@ -505,8 +441,8 @@ def test_kkt_problem_satisfies_its_kkt_conditions(seed, n, m, equality):
     rows, box = int(rng.integers(0, m + 1)), int(rng.integers(0, n + 1))
     known = kkt_problem(rng, n, m, rows, box, equality=equality and rows > 0)
     qp = known.qp
-    res = kkt(qp, known.z, known.y, known.y_box)
-    assert max(res.values()) <= TOL["qp_reference_kkt"], res
+    res = kkt_residuals(qp, known.z, known.y, known.y_box)
+    assert res.largest <= TOL["qp_reference_kkt"], res
     assert qp.active_count(known.z) == rows + box
     assert np.count_nonzero(qp.l == qp.u) == (1 if equality and rows else 0)
     # The exact active-set reference finds the same minimiser.
@@ -535,7 +471,7 @@ def test_kkt_problem_validation(args, kwargs, match):
 @backends(CONSTRAINED)
 def test_warm_start_changes_nothing(name, rng):
     n = 10
-    H = _pd(rng, n, 0.5)
+    H = random_pd(rng, n, 0.5)
     A = rng.standard_normal((4, n))
     qp = QP(H, np.zeros(n), A, -np.ones(4), np.ones(4), -np.ones(n), np.ones(n))
     warm = build(name, qp)
@@ -554,7 +490,7 @@ def test_warm_start_changes_nothing(name, rng):
 def _many_active() -> QP:
     n = 30
     rng = np.random.default_rng(11)
-    H = _pd(rng, n, 0.5)
+    H = random_pd(rng, n, 0.5)
     return QP(H, -H @ (5 * rng.standard_normal(n)), lb=-np.ones(n), ub=np.ones(n))
 
 
@@ -589,7 +525,7 @@ def test_daqp_primal_warm_start(name):
 def test_pattern_of_finite_bounds_can_change(name, rng):
     """Rows switch between absent, one-sided, two-sided and equality between solves."""
     n = 5
-    H = _pd(rng, n, 0.5)
+    H = random_pd(rng, n, 0.5)
     A = rng.standard_normal((3, n))
     q = -H @ (4 * rng.standard_normal(n))
     inf = np.inf
@@ -816,6 +752,118 @@ def test_analytic_with_constraints():
     assert np.all(clipped.z <= qp.ub)
     free = make("analytic", QP(np.eye(2), [-2.0, 0.5])).solve()
     assert not free.constraints_ignored
+    # Multipliers only where z is the problem's KKT point: unconstrained.
+    assert np.array_equal(free.y, np.zeros(0))
+    assert np.array_equal(free.y_box, np.zeros(2))
+    for sol in (ignored, clipped):
+        assert sol.y is None
+        assert sol.y_box is None
+        with pytest.raises(ValueError, match="backend 'analytic' gives no multipliers here"):
+            sol.kkt_residuals(qp)
+    # ... and not once a bound of the data is finite.
+    late = make("analytic", QP(np.eye(2), [-2.0, 0.5]), on_constraints="clip")
+    assert late.solve(ub=[1.0, 1.0]).y is None
+    assert late.solve(ub=[np.inf, np.inf]).y_box is not None
+
+
+# --------------------------------------------------------------------------- multipliers
+
+
+def test_kkt_residuals_measure_each_condition():
+    """The three residuals of solvers.kkt on a hand case, z* = (1, -0.5) with z0 <= 1 active."""
+    box = {"lb": [-1.0, -1.0], "ub": [1.0, 1.0]}
+    qp = QP(np.eye(2), [-2.0, 0.5], A=[[1.0, 1.0]], u=[1.0], **box)
+    z, y, y_box = np.array([1.0, -0.5]), np.zeros(1), np.array([1.0, 0.0])
+    assert kkt_residuals(qp, z, y, y_box) == KKTResiduals(0.0, 0.0, 0.0)
+    s = qp.hessian_norm * np.linalg.norm(z) + np.linalg.norm(qp.q) + 1.0
+    b = 1.0 + 1.0  # 1 + max |[z; A z]|
+    # A wrong sign: stationarity off by 2, and a lower-bound multiplier on z0,
+    # 2 away from its lower bound (the gap, capped at b = 2).
+    res = kkt_residuals(qp, z, y, -y_box)
+    assert res.stationarity == pytest.approx(2.0 / s, rel=TOL["closed_form_rel"])
+    assert res.complementarity == pytest.approx(1.0 * 2.0 / (s * b), rel=TOL["closed_form_rel"])
+    # Multipliers 0.5 on the inactive row (gap 1 - 0.5) and on z1's inactive
+    # lower bound (gap -0.5 + 1), stationary together with z0's active one.
+    res = kkt_residuals(qp, z, np.array([0.5]), np.array([0.5, -0.5]))
+    assert res.stationarity == 0.0
+    assert res.complementarity == pytest.approx(0.5 * 0.5 / (s * b), rel=TOL["closed_form_rel"])
+    # An infeasible point: A z = 1.25, 0.25 over the row bound (b = 2.25 there).
+    assert kkt_residuals(qp, np.array([1.0, 0.25]), y, y_box).primal == pytest.approx(
+        0.25 / 2.25, rel=TOL["closed_form_rel"]
+    )
+    # The data of a later solve replace the problem's: with q = (-2, 0) the
+    # gradient's second entry is -0.5 and nothing balances it.
+    res = kkt_residuals(qp, z, y, y_box, q=[-2.0, 0.0], ub=[1.0, 0.0])
+    s_new = qp.hessian_norm * np.linalg.norm(z) + 2.0 + 1.0
+    assert res.stationarity == pytest.approx(0.5 / s_new, rel=TOL["closed_form_rel"])
+    assert res.primal == 0.0
+
+
+@pytest.mark.parametrize(
+    ("args", "match"),
+    [
+        ((np.zeros(3), np.zeros(1), np.zeros(2)), r"z must have shape \(2,\), got shape \(3,\)"),
+        ((np.zeros(2), np.zeros(2), np.zeros(2)), r"y must have shape \(1,\)"),
+        ((np.zeros(2), np.zeros(1), np.zeros(1)), r"y_box must have shape \(2,\)"),
+    ],
+)
+def test_kkt_residuals_name_the_wrong_argument(args, match):
+    qp = QP(np.eye(2), [-2.0, 0.5], A=[[1.0, 1.0]], u=[1.0])
+    with pytest.raises(DimensionError, match=match):
+        kkt_residuals(qp, *args)
+
+
+class _PlainTuple(Backend):
+    """A user backend written before multipliers existed: it returns a 4-tuple."""
+
+    name = "plain-tuple"
+
+    def _solve(self, warm_start):
+        return np.linalg.solve(self.problem.H, -self.q), Status.OPTIMAL, 1, {}
+
+
+def test_a_backend_returning_a_plain_tuple_still_works():
+    register("plain-tuple", _PlainTuple)
+    sol = make("plain-tuple", QP(np.eye(2), [1.0, -1.0])).solve()
+    assert sol.status is Status.OPTIMAL
+    np.testing.assert_array_equal(sol.z, [-1.0, 1.0])
+    assert sol.y is None
+    assert sol.y_box is None
+    assert isinstance(Outcome(sol.z, Status.OPTIMAL, 0, {}), tuple)
+
+
+def test_quiet_silences_python_streams_and_descriptors(capfd):
+    """The one silencing helper: Python-level text kept or dropped, fds muted, all restored."""
+    import os
+    import sys
+
+    stdout, stderr = sys.stdout, sys.stderr
+    with Quiet(streams=("stdout", "stderr"), keep=True, fds=(1, 2)) as quiet:
+        print("python out")
+        print("python err", file=sys.stderr)
+        os.write(1, b"c out\n")
+        os.write(2, b"c err\n")
+    assert quiet.output == "python out\npython err\n"
+    assert (sys.stdout, sys.stderr) == (stdout, stderr)
+    with Quiet(active=False, keep=True) as loud:
+        print("shown")
+    assert loud.output == ""
+    with pytest.raises(RuntimeError, match="inside"), Quiet(fds=(1,)):
+        raise RuntimeError("inside")
+    assert sys.stdout is stdout
+    os.write(1, b"after\n")
+    out, err = capfd.readouterr()
+    assert out == "shown\nafter\n"
+    assert err == ""
+
+
+@backends(["osqp", "qpsolvers:osqp"])
+def test_osqp_prints_nothing(name, capfd):
+    """OSQP prints "Polishing not needed" through Python's stdout when nothing is active."""
+    make(name, QP(np.eye(2), [1.0, 1.0], A=[[1.0, 1.0]], u=[5.0])).solve()
+    out, err = capfd.readouterr()
+    assert out == ""
+    assert err == ""
 
 
 # --------------------------------------------------------------------------- validation

@@ -22,14 +22,12 @@ from hypothesis import strategies as st
 pytest.importorskip("casadi", reason="the casadi:* backends need the casadi package")
 
 from conftest import TOL
+from qp_helpers import random_pd, rel_err
 
-from solvers.casadi_ import (
-    _PLUGINS,
-    CasadiBackend,
-    CasadiConicBackend,
-    CasadiOptiBackend,
-    installed_plugins,
-)
+import solvers.casadi_
+from solvers.casadi_ import CasadiBackend, CasadiConicBackend, CasadiOptiBackend
+from solvers.casadi_plugins import PLUGINS as PLUGIN_TABLE
+from solvers.casadi_plugins import installed_plugins
 from solvers.exceptions import DimensionError
 from solvers.feasibility import check_feasibility
 from solvers.kkt import kkt_problem
@@ -55,16 +53,6 @@ backends = pytest.mark.parametrize("name", BACKENDS)
 
 
 # --------------------------------------------------------------------------- problems
-
-
-def _pd(rng: np.random.Generator, n: int, shift: float) -> np.ndarray:
-    M = rng.standard_normal((n, n))
-    return M @ M.T / n + shift * np.eye(n)  # cond <= ~(shift + 4) / shift
-
-
-def rel_err(z: np.ndarray, z_ref: np.ndarray) -> float:
-    """The measure of ``TOL["qp_backend_rel"]``: relative to max(||z_ref||, 1)."""
-    return float(np.linalg.norm(z - z_ref) / max(np.linalg.norm(z_ref), 1.0))
 
 
 def infeasible_problems() -> dict[str, QP]:
@@ -102,12 +90,14 @@ def infeasible_problems() -> dict[str, QP]:
 
 def test_installed_plugins_are_the_verified_ones():
     assert sorted(PLUGINS) == PLUGINS
-    assert set(PLUGINS) <= set(_PLUGINS)
+    assert set(PLUGINS) <= set(PLUGIN_TABLE)
     assert set(PLUGINS) >= EXPECTED_PLUGINS, f"missing: {EXPECTED_PLUGINS - set(PLUGINS)}"
     # CasADi's own qrqp (cycling) and ipqp (stalls on equality rows) fail the probe.
     assert "qrqp" not in PLUGINS
     assert "ipqp" not in PLUGINS
     assert installed_plugins() is installed_plugins()  # cached
+    # Still importable from the backends' module, where it used to live.
+    assert solvers.casadi_.installed_plugins is installed_plugins
 
 
 def test_registry_lists_and_builds_casadi_backends():
@@ -149,7 +139,7 @@ def test_import_solvers_and_formctl_stays_free_of_casadi():
 )
 def test_unconstrained_matches_closed_form(name, n, seed, scale, with_inf):
     rng = np.random.default_rng(seed)
-    H = _pd(rng, n, 0.5)
+    H = random_pd(rng, n, 0.5)
     q = scale * rng.standard_normal(n)
     # Rows and bounds that are present but infinite must change nothing.
     extra = {"A": rng.standard_normal((2, n)), "lb": np.full(n, -np.inf)} if with_inf else {}
@@ -175,9 +165,12 @@ def test_constrained_matches_kkt_solution(name, case, rng):
     assert sol.status is Status.OPTIMAL, (sol.status, sol.extras.get("reason"))
     assert rel_err(sol.z, known.z) <= TOL["qp_backend_rel"]
     assert sol.primal_residual <= TOL["qp_feasibility_abs"]
-    if name != "opti":  # documented sign convention: positive at an upper bound
-        for key, ref in (("lam_a", known.y), ("lam_x", known.y_box)):
-            assert rel_err(sol.extras[key], ref) <= TOL["qp_kkt_rel"], key
+    # CasADi's multipliers, in the common convention as they are (lam_a, lam_x;
+    # IPOPT's lam_g for opti), against the known ones.
+    for got, ref in ((sol.y, known.y), (sol.y_box, known.y_box)):
+        assert rel_err(got, ref) <= TOL["qp_kkt_rel"], (got, ref)
+    res = sol.kkt_residuals(known.qp)
+    assert res.largest <= TOL["qp_kkt_rel"], res
 
 
 @pytest.mark.parametrize("name", ["highs", "proxqp"])
@@ -247,7 +240,7 @@ def test_unrecognised_status_is_numerical_error(verify):
 def _slow_osqp_problem() -> QP:
     """Six variables, four two-sided rows and a box; OSQP needs ~100 iterations."""
     rng = np.random.default_rng(3)
-    H = _pd(rng, 6, 0.2)
+    H = random_pd(rng, 6, 0.2)
     A = rng.standard_normal((4, 6))
     q = -H @ (3 * rng.standard_normal(6))
     return QP(H, q, A, -np.ones(4), np.ones(4), -np.ones(6), np.ones(6))
@@ -407,7 +400,7 @@ def test_print_setting_lets_the_solver_talk(capfd):
 def test_opti_formulation_can_be_extended_and_skips_the_qp_lp():
     """A subclass adds a constraint, as nonlinear MPC adds its dynamics."""
     rng = np.random.default_rng(5)
-    H, q = _pd(rng, 4, 0.5), rng.standard_normal(4)
+    H, q = random_pd(rng, 4, 0.5), rng.standard_normal(4)
 
     class Pinned(CasadiOptiBackend):
         pin = 0.3
@@ -423,6 +416,9 @@ def test_opti_formulation_can_be_extended_and_skips_the_qp_lp():
     z_ref = np.linalg.solve(kkt, np.concatenate([-q, [0.3]]))[:4]
     assert sol.status is Status.OPTIMAL
     assert rel_err(sol.z, z_ref) <= TOL["qp_backend_rel"]
+    # The NLP is no longer the QP: its multipliers are not the QP's.
+    assert sol.y is None
+    assert sol.y_box is None
     # Infeasible only through the added constraint: the QP's LP would be wrong.
     Pinned.pin = 5.0
     bad = Pinned(QP(H, q, lb=-np.ones(4), ub=np.ones(4))).solve()
