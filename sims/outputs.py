@@ -23,8 +23,25 @@ from formctl.models import CONTROLS, STATES
 from .figures import _out_dir, make_figures
 from .log import SimulationLog
 from .metrics import check_log, compute_metrics
+from .report import (
+    MISSING,
+    Block,
+    BulletList,
+    Document,
+    Heading,
+    Paragraph,
+    Table,
+    fixed,
+    to_markdown,
+)
 
-__all__ = ["CSV_COLUMNS", "summary_markdown", "write_outputs", "write_timeseries"]
+__all__ = [
+    "CSV_COLUMNS",
+    "summary_document",
+    "summary_markdown",
+    "write_outputs",
+    "write_timeseries",
+]
 
 #: Columns of ``timeseries.csv``, in order.
 CSV_COLUMNS = ("t", "vehicle", *STATES, *CONTROLS, "x_des", "y_des", "h_des")
@@ -95,16 +112,8 @@ def write_timeseries(log: SimulationLog, path: str | Path) -> Path:
     return out
 
 
-#: Shown in the summary for a value that is undefined for the run (JSON null).
-_NA = "n/a"
-
-
-def _n(x: Any, spec: str = ".2f") -> str:
-    return _NA if x is None else format(x, spec)
-
-
-def summary_markdown(metrics: dict[str, Any], figures: list[Path] | None = None) -> str:
-    """A short human summary of a run, as Markdown.
+def summary_document(metrics: dict[str, Any], figures: list[Path] | None = None) -> Document:
+    """A short human summary of a run (:func:`summary_markdown` renders it).
 
     Parameters
     ----------
@@ -115,60 +124,93 @@ def summary_markdown(metrics: dict[str, Any], figures: list[Path] | None = None)
 
     Returns
     -------
-    str
+    sims.report.Document
     """
     m = metrics
     ss = m["solver_stats"]
     sep_at = m.get("min_separation_at") or {}
-    lines = [
-        f"# Run summary: {m['scenario']}",
-        "",
-        f"- exit status: **{m['exit_status']}**: {m['exit_message']}",
-        f"- solver: {m['solver']}; simulated {_n(m['sim_time_s'], '.1f')} s in "
-        f"{_n(m['wall_time_s'], '.2f')} s wall (real-time factor "
-        f"{_n(m['real_time_factor'], '.1f')})",
-        f"- minimum separation: {_n(m['min_separation_m'])} m"
-        + (f" ({' / '.join(sep_at['vehicles'])} at {sep_at['t_s']:.1f} s)" if sep_at else ""),
-        f"- QP solves: {ss['n_solves']}, median {_n(ss['median_us'], '.1f')} us, "
-        f"p90 {_n(ss['p90_us'], '.1f')} us, max {_n(ss['max_us'], '.1f')} us; "
-        f"fallbacks {ss['fallbacks']['count']}",
-        "",
-        "| vehicle | max abs roll [deg] | max abs pitch [deg] | max abs yaw [deg] "
-        "| formation RMS / max [m] | straight RMS / max [m] | turn max [m] "
-        "| altitude error RMS / max [m] |",
-        "|---|---|---|---|---|---|---|---|",
+    blocks: list[Block] = [
+        Heading(f"Run summary: {m['scenario']}"),
+        BulletList(
+            [
+                f"exit status: **{m['exit_status']}**: {m['exit_message']}",
+                f"solver: {m['solver']}; simulated {fixed(m['sim_time_s'], 1)} s in "
+                f"{fixed(m['wall_time_s'])} s wall (real-time factor "
+                f"{fixed(m['real_time_factor'], 1)})",
+                f"minimum separation: {fixed(m['min_separation_m'])} m"
+                + (
+                    f" ({' / '.join(sep_at['vehicles'])} at {sep_at['t_s']:.1f} s)"
+                    if sep_at
+                    else ""
+                ),
+                f"QP solves: {ss['n_solves']}, median {fixed(ss['median_us'], 1)} us, "
+                f"p90 {fixed(ss['p90_us'], 1)} us, max {fixed(ss['max_us'], 1)} us; "
+                f"fallbacks {ss['fallbacks']['count']}",
+            ]
+        ),
+        _vehicle_table(m["vehicles"]),
     ]
-    for name, v in m["vehicles"].items():
-        f, a = v.get("formation_error_m"), v.get("altitude_error_m")
-        form = f"{_n(f['rms'])} / {_n(f['max'])}" if f else _NA
-        straight = f"{_n(f['rms_straight'])} / {_n(f['max_straight'])}" if f else _NA
-        turn = _n(f["max_turn"]) if f else _NA
-        alt = f"{_n(a['rms'], '.3f')} / {_n(a['max'], '.3f')}" if a else _NA
-        lines.append(
-            f"| {name} | {_n(v['max_abs_roll_deg'])} | {_n(v['max_abs_pitch_deg'])} "
-            f"| {_n(v['max_abs_yaw_deg'])} | {form} | {straight} | {turn} | {alt} |"
-        )
     climbs = m.get("leader_climb") or []
     if climbs:
-        lines += [
-            "",
-            "Leader climbs and descents:",
-            "",
-            "| start [s] | end [s] | cruise rate [m/s] | start alt [m] | final alt [m] |",
-            "|---|---|---|---|---|",
-        ]
-        lines += [
-            f"| {c['start_s']:.1f} | {c['end_s']:.1f} | {c['cruise_rate']:.2f} "
-            f"| {c['start_alt']:.2f} | {c['final_alt']:.2f} |"
-            for c in climbs
-        ]
-    lines += ["", "Definitions: `docs/metrics.md`. Data: `metrics.json`, `timeseries.csv`.", ""]
+        blocks += [Paragraph("Leader climbs and descents:"), _climb_table(climbs)]
+    blocks.append(
+        Paragraph("Definitions: `docs/metrics.md`. Data: `metrics.json`, `timeseries.csv`.")
+    )
     if figures:
-        lines += ["## Figures", ""]
-        lines += [f"- [{_FIGURE_TITLES.get(p.stem, p.stem)}]({p.name})" for p in figures]
+        links = [f"[{_FIGURE_TITLES.get(p.stem, p.stem)}]({p.name})" for p in figures]
+        blocks += [Heading("Figures", 2), BulletList(links)]
     else:
-        lines.append("No figures were written.")
-    return "\n".join(lines) + "\n"
+        blocks.append(Paragraph("No figures were written."))
+    return Document(blocks)
+
+
+def _vehicle_table(vehicles: dict[str, Any]) -> Table:
+    head = [
+        "vehicle",
+        "max abs roll [deg]",
+        "max abs pitch [deg]",
+        "max abs yaw [deg]",
+        "formation RMS / max [m]",
+        "straight RMS / max [m]",
+        "turn max [m]",
+        "altitude error RMS / max [m]",
+    ]
+    rows = []
+    for name, v in vehicles.items():
+        f, a = v.get("formation_error_m"), v.get("altitude_error_m")
+        rows.append(
+            [
+                str(name),
+                fixed(v["max_abs_roll_deg"]),
+                fixed(v["max_abs_pitch_deg"]),
+                fixed(v["max_abs_yaw_deg"]),
+                f"{fixed(f['rms'])} / {fixed(f['max'])}" if f else MISSING,
+                f"{fixed(f['rms_straight'])} / {fixed(f['max_straight'])}" if f else MISSING,
+                fixed(f["max_turn"]) if f else MISSING,
+                f"{fixed(a['rms'], 3)} / {fixed(a['max'], 3)}" if a else MISSING,
+            ]
+        )
+    return Table(head, rows)
+
+
+def _climb_table(climbs: list[dict[str, Any]]) -> Table:
+    head = ["start [s]", "end [s]", "cruise rate [m/s]", "start alt [m]", "final alt [m]"]
+    rows = [
+        [
+            f"{c['start_s']:.1f}",
+            f"{c['end_s']:.1f}",
+            f"{c['cruise_rate']:.2f}",
+            f"{c['start_alt']:.2f}",
+            f"{c['final_alt']:.2f}",
+        ]
+        for c in climbs
+    ]
+    return Table(head, rows)
+
+
+def summary_markdown(metrics: dict[str, Any], figures: list[Path] | None = None) -> str:
+    """:func:`summary_document` as Markdown, the text of ``summary.md``."""
+    return to_markdown(summary_document(metrics, figures))
 
 
 def write_outputs(

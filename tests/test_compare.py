@@ -1,10 +1,12 @@
-"""The solver comparison report (``sims/compare.py``, ``formctl compare``).
+"""The solver comparison report (``sims/compare/``, ``formctl compare``).
 
 The report's numbers are checked against the files of the same runs
 (``metrics.json``, ``timeseries.csv``), recomputed here from those files; the
 per-step differences against the closed form against the mathematics of the
-QP (no active constraint -> the unconstrained minimiser); the acceptance of
-issue 5 on the full ``aggressive`` scenario.
+QP (no active constraint -> the unconstrained minimiser); and on the full
+``aggressive`` scenario, the requirement the comparison exists for: the
+analytic MPC exceeds the 25 deg tilt limit, every constrained backend holds
+it within the 0.5 deg linearisation allowance.
 """
 
 from __future__ import annotations
@@ -253,6 +255,9 @@ def test_a_backend_that_fails_to_build_is_skipped_with_the_error(tmp_path):
     assert "no_such_key" in skipped.reason
     assert "No constrained backend completed its run." in report.outcome
     assert (tmp_path / "report.html").is_file()
+    sections = _sections((tmp_path / "report.md").read_text())
+    for name in ("Closed loop", "Solver", "Figures", "Run folders"):
+        assert "None: no backend flew." in sections[name], name
 
 
 # --------------------------------------------------------------------------- differences
@@ -337,7 +342,8 @@ def _log(moments, analytic, active, **kwargs) -> SimulationLog:
 def test_aggressive_analytic_exceeds_the_limit_and_every_constrained_backend_holds_it(
     tmp_path,
 ):
-    # Issue 5's acceptance, on the full scenario with the default backends.
+    # On the full scenario with the default backends: without the constraint the tilt
+    # exceeds 25 deg; with it every backend stays within 25 + 0.5 deg, without a fallback.
     report = compare("aggressive", out_dir=tmp_path)
     flown = {r.backend for r in report.runs}
     assert {"analytic", "osqp"} <= flown

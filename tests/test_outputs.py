@@ -1,7 +1,9 @@
-"""The output folder (sims.outputs) and the figures (sims.figures) on short synthetic logs."""
+"""The output folder (sims.outputs), the figures (sims.figures) on short synthetic logs, and
+the document renderer both ``summary.md`` and the comparison report use (sims.report)."""
 
 from __future__ import annotations
 
+import base64
 import csv
 import io
 import json
@@ -16,7 +18,23 @@ from formctl.exceptions import DimensionError
 from sims.figures import FIGURES, default_windows, make_figures, top_view
 from sims.log import ExitStatus, SolverStats
 from sims.metrics import compute_metrics
-from sims.outputs import CSV_COLUMNS, summary_markdown, write_outputs, write_timeseries
+from sims.outputs import (
+    CSV_COLUMNS,
+    summary_document,
+    summary_markdown,
+    write_outputs,
+    write_timeseries,
+)
+from sims.report import (
+    BulletList,
+    Document,
+    Heading,
+    Image,
+    Paragraph,
+    Table,
+    to_html,
+    to_markdown,
+)
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
@@ -238,3 +256,66 @@ def test_summary_of_metrics_with_nulls():
     text = summary_markdown(m)
     assert "| follower_1 |" in text
     assert "n/a" in text
+
+
+def test_summary_is_the_rendered_summary_document(log):
+    m = compute_metrics(log)
+    doc = summary_document(m)
+    assert summary_markdown(m) == to_markdown(doc)
+    page = to_html(doc)
+    assert "<title>Run summary: synthetic</title>" in page
+    assert "<strong>completed</strong>" in page
+
+
+# --------------------------------------------------------------------------- the renderer
+@pytest.fixture
+def document():
+    return Document(
+        [
+            Heading("Title <1>"),
+            Paragraph("Uses `a|b` and **bold** & [a link](fig.png)."),
+            Heading("Section", 2),
+            BulletList(["one", "`two`"]),
+            Table(["name", "x [m]"], [["`a|b`", "1.00"], ["c", "n/a"]]),
+            Image("fig.png", "A figure", PNG_MAGIC + b"data"),
+        ]
+    )
+
+
+def test_markdown_of_every_block(document):
+    assert to_markdown(document) == (
+        "# Title <1>\n\n"
+        "Uses `a|b` and **bold** & [a link](fig.png).\n\n"
+        "## Section\n\n"
+        "- one\n- `two`\n\n"
+        "| name | x [m] |\n|---|---|\n| `a\\|b` | 1.00 |\n| c | n/a |\n\n"
+        "![A figure](fig.png)\n"
+    )
+
+
+def test_html_of_every_block_is_self_contained(document):
+    page = to_html(document)
+    assert "<title>Title &lt;1&gt;</title>" in page
+    assert "<h1>Title &lt;1&gt;</h1>" in page
+    assert (
+        "<p>Uses <code>a|b</code> and <strong>bold</strong> &amp; "
+        '<a href="fig.png">a link</a>.</p>'
+    ) in page
+    assert "<ul><li>one</li><li><code>two</code></li></ul>" in page
+    assert "<tr><td><code>a|b</code></td><td>1.00</td></tr>" in page
+    (src,) = re.findall(r'<img alt="A figure" src="data:image/png;base64,([^"]+)">', page)
+    assert base64.b64decode(src) == PNG_MAGIC + b"data"
+    assert re.search(r"https?://|<link|<script", page) is None
+
+
+def test_document_blocks_are_validated():
+    with pytest.raises(ValueError, match=r"rows\[1\] must have 2 cells \(one per column\), got 1"):
+        Table(["a", "b"], [["1", "2"], ["3"]])
+    with pytest.raises(TypeError, match=r"rows\[0\] must hold strings only, got float"):
+        Table(["a"], [[1.0]])
+    with pytest.raises(TypeError, match="items must be a sequence of strings, got str"):
+        BulletList("abc")
+    with pytest.raises(ValueError, match=r"level must be an integer in 1\.\.6, got 7"):
+        Heading("deep", 7)
+    with pytest.raises(TypeError, match=r"blocks\[0\] must be a Heading, .* got str"):
+        Document(["# not a block"])
