@@ -21,8 +21,9 @@ import numpy as np
 
 from solvers.validation import as_array
 
+from .dynamics import _inertial_velocity_one, inertial_velocity
 from .exceptions import DimensionError
-from .models import _horizontal_unchecked, _inertial_velocity_one, inertial_velocity
+from .models import _horizontal_unchecked
 from .params import QuadrotorParams
 from .yawframe import to_inertial
 

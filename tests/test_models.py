@@ -20,12 +20,12 @@ from conftest import TOL
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from formctl.dynamics import _derivatives_unchecked
 from formctl.exceptions import DimensionError, NonFiniteError
 from formctl.models import (
     CONTROLS,
     HORIZONTAL_STATES,
     STATES,
-    _derivatives_unchecked,
     casadi_dynamics,
     control_transform,
     controls_from_thrusts,
