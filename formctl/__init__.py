@@ -6,7 +6,10 @@ The public API gathers the building blocks of the paper (see
 - :class:`QuadrotorParams`, :mod:`formctl.paper` (Table 4, eqs. 45-49)
 - :mod:`formctl.models` (eqs. 3-14, 38, 43-44), :func:`discretize`
 - :func:`terminal_weight` (DARE, Ref. [18]), :class:`LQT` (eq. 19),
-  :class:`CondensedMPC` (eqs. 21-29)
+  :class:`CondensedMPC` (eqs. 21-29) and how its QP is solved,
+  :class:`MPCSettings`
+- the settings a vehicle's controllers are built from: :class:`ControllerSettings`,
+  :class:`Weights`, :class:`HorizontalLimits`
 - :mod:`formctl.fdm` (eq. 40), :mod:`formctl.consensus` (eqs. 15, 41-42)
 - :mod:`formctl.formation` (eqs. 30-36) and :mod:`formctl.heading` (the
   formation's bounded-rate heading, eqs. 33-34), :mod:`formctl.references`
@@ -19,6 +22,7 @@ function or backend is asked for.
 
 from . import consensus, fdm, formation, heading, models, paper, references, yawframe
 from .consensus import ConsensusGains, ConsensusRollout, Topology
+from .constraints import HorizontalLimits
 from .discretization import discretize
 from .exceptions import (
     DefinitenessError,
@@ -30,10 +34,11 @@ from .exceptions import (
 from .formation import FormationPattern
 from .heading import FormationHeading, HeadingTracker
 from .lqt import LQT
-from .mpc import CondensedMPC
+from .mpc import CondensedMPC, MPCSettings
 from .params import QuadrotorParams
 from .plan import Plan
 from .references import AltitudeCommand, VerticalReference, WaypointReference
+from .strategy import ControllerSettings, Weights
 from .terminal import terminal_weight
 from .yaw import YawPI, YawPISettings, YawReference
 
@@ -43,11 +48,14 @@ __all__ = [
     "CondensedMPC",
     "ConsensusGains",
     "ConsensusRollout",
+    "ControllerSettings",
     "DefinitenessError",
     "DimensionError",
     "FormationHeading",
     "FormationPattern",
     "HeadingTracker",
+    "HorizontalLimits",
+    "MPCSettings",
     "NonFiniteError",
     "Plan",
     "QuadrotorParams",
@@ -56,6 +64,7 @@ __all__ = [
     "TopologyError",
     "VerticalReference",
     "WaypointReference",
+    "Weights",
     "YawPI",
     "YawPISettings",
     "YawReference",

@@ -273,7 +273,7 @@ class ConsensusGains:
     [13.0, 0.0, 30.0, 0.0, 60.0, 0.0, 5.0, 0.0]
     """
 
-    beta: tuple[float, float, float, float] = paper.CONSENSUS_GAINS
+    beta: tuple[float, ...] = paper.CONSENSUS_GAINS
 
     def __post_init__(self) -> None:
         beta = tuple(self.beta) if isinstance(self.beta, Iterable) else (self.beta,)

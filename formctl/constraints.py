@@ -1,6 +1,6 @@
 """Constraints of a quadrotor MPC, as data the QP transcriptions understand.
 
-Three kinds cover what a quadrotor MPC needs (issue 3):
+Three kinds cover what a quadrotor MPC needs:
 
 - :class:`InputBox`: ``lower <= u_k <= upper`` for every step of the horizon;
 - :class:`InputRateBox`: ``lower <= u_k - u_{k-1} <= upper``, with ``u_{-1}``
@@ -10,7 +10,8 @@ Three kinds cover what a quadrotor MPC needs (issue 3):
   never makes the problem infeasible).
 
 :func:`tilt_limit` and :func:`speed_limit` express the usual limits on the
-normalised horizontal state of eq. (43).  Infinite bounds mean "no bound".
+normalised horizontal state of eq. (43), and :class:`HorizontalLimits` holds
+them as settings.  Infinite bounds mean "no bound".
 """
 
 from __future__ import annotations
@@ -28,7 +29,9 @@ from solvers.validation import as_array, as_matrix, as_positive_int, as_positive
 from .params import QuadrotorParams
 
 __all__ = [
+    "MAX_TILT_DEG",
     "Constraint",
+    "HorizontalLimits",
     "InputBox",
     "InputRateBox",
     "StateConstraint",
@@ -188,7 +191,8 @@ def tilt_limit(
     bound = p.g * math.radians(max_deg - margin_deg)
     E = np.zeros((2, 8))
     E[0, 4] = E[1, 5] = 1.0
-    return StateConstraint(E, [-bound, -bound], [bound, bound], soft=soft, name="tilt", **kwargs)
+    lo, hi = np.full(2, -bound), np.full(2, bound)
+    return StateConstraint(E, lo, hi, soft=soft, name="tilt", **kwargs)
 
 
 def speed_limit(
@@ -252,3 +256,113 @@ def validate_constraints(constraints: Any, n: int, m: int) -> tuple[Constraint, 
             )
         out.append(c)
     return tuple(out)
+
+
+#: Largest admissible tilt limit [deg]: at 90 deg the vehicle has no lift.
+MAX_TILT_DEG = 90.0
+
+
+@dataclass(frozen=True)
+class HorizontalLimits:
+    """The usual limits of a quadrotor's horizontal MPC, as settings (all optional).
+
+    Attributes
+    ----------
+    tilt_limit_deg : float, optional
+        ``|roll|, |pitch| <=`` this on the predicted states [deg], in (0, 90)
+        (:func:`tilt_limit`); unset: no tilt constraint.
+    tilt_margin_deg : float, optional
+        Taken off ``tilt_limit_deg`` [deg], >= 0 and below it (default 0); only
+        with ``tilt_limit_deg``.
+    tilt_soft : bool, optional
+        Slack-penalised instead of hard (default false); only with
+        ``tilt_limit_deg``.
+    max_speed : float, optional
+        Horizontal speed limit [m/s], > 0 (:func:`speed_limit`).
+    input_limit : float, optional
+        ``|M~theta|, |M~phi| <=`` this [m/s^4], the normalised moments of
+        eq. (43), > 0.
+    input_rate_limit : float, optional
+        Change of each normalised moment per control period [m/s^4], > 0.
+
+    Raises
+    ------
+    TypeError, ValueError
+        On a bad value or a key that does not apply, naming the field.
+
+    Examples
+    --------
+    >>> HorizontalLimits(tilt_limit_deg=25.0, tilt_margin_deg=1.0).constraints()[0].name
+    'tilt'
+    >>> HorizontalLimits().has_constraints
+    False
+    """
+
+    tilt_limit_deg: float | None = None
+    tilt_margin_deg: float | None = None
+    tilt_soft: bool | None = None
+    max_speed: float | None = None
+    input_limit: float | None = None
+    input_rate_limit: float | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("max_speed", "input_limit", "input_rate_limit"):
+            value = getattr(self, name)
+            if value is not None:
+                object.__setattr__(self, name, as_positive_scalar(name, value))
+        limit = self.tilt_limit_deg
+        if limit is None:
+            for name in ("tilt_margin_deg", "tilt_soft"):
+                if getattr(self, name) is not None:
+                    raise ValueError(f"{name} is not used without tilt_limit_deg; remove it")
+            return
+        limit = as_positive_scalar("tilt_limit_deg", limit)
+        if limit >= MAX_TILT_DEG:
+            raise ValueError(f"tilt_limit_deg must be < {MAX_TILT_DEG:g} deg, got {limit}")
+        margin = self.tilt_margin_deg
+        if margin is not None:
+            margin = as_positive_scalar("tilt_margin_deg", margin, allow_zero=True)
+            if margin >= limit:
+                raise ValueError(
+                    f"tilt_margin_deg must be < tilt_limit_deg ({limit:g}), got {margin}"
+                )
+        if self.tilt_soft is not None and not isinstance(self.tilt_soft, bool):
+            raise TypeError(
+                f"tilt_soft must be true or false, got {type(self.tilt_soft).__name__} "
+                f"{self.tilt_soft!r}"
+            )
+        object.__setattr__(self, "tilt_limit_deg", limit)
+        object.__setattr__(self, "tilt_margin_deg", margin)
+
+    @property
+    def has_constraints(self) -> bool:
+        """True when any limit is set (the analytic backend cannot honour them)."""
+        limits = (self.tilt_limit_deg, self.max_speed, self.input_limit, self.input_rate_limit)
+        return any(v is not None for v in limits)
+
+    def constraints(self, params: QuadrotorParams | None = None) -> tuple[Constraint, ...]:
+        """The constraint objects of the set limits, for :class:`formctl.CondensedMPC`.
+
+        Parameters
+        ----------
+        params : QuadrotorParams, optional
+            The vehicle (``g`` for the tilt bound); Table 4 by default.
+        """
+        out: list[Constraint] = []
+        if self.input_limit is not None:
+            out.append(InputBox.symmetric([self.input_limit] * 2))
+        if self.input_rate_limit is not None:
+            r = self.input_rate_limit
+            out.append(InputRateBox(np.full(2, -r), np.full(2, r)))
+        if self.tilt_limit_deg is not None:
+            out.append(
+                tilt_limit(
+                    self.tilt_limit_deg,
+                    params,
+                    margin_deg=self.tilt_margin_deg or 0.0,
+                    soft=bool(self.tilt_soft),
+                )
+            )
+        if self.max_speed is not None:
+            out.append(speed_limit(self.max_speed))
+        return tuple(out)

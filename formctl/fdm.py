@@ -37,6 +37,7 @@ from .exceptions import DimensionError
 
 __all__ = [
     "BOUNDARIES",
+    "DEFAULT_BOUNDARY",
     "MIN_SAMPLES",
     "derivatives",
     "differentiation_matrices",
@@ -46,6 +47,8 @@ __all__ = [
 
 #: Boundary treatments accepted by :func:`derivatives`.
 BOUNDARIES = ("cubic", "linear", "one_sided")
+#: The boundary treatment used unless told otherwise (exact on cubics everywhere).
+DEFAULT_BOUNDARY = "cubic"
 #: Fewest samples each boundary treatment needs: two points fix the line,
 #: four the cubic, and the one-sided stencils use seven points.
 MIN_SAMPLES = {"linear": 2, "cubic": 4, "one_sided": 7}
@@ -177,7 +180,7 @@ def _derivative_fn(f: np.ndarray, h: float, boundary: str) -> Callable[[int], np
 
 
 def derivatives(
-    samples: Any, dt: float, *, boundary: str = "cubic"
+    samples: Any, dt: float, *, boundary: str = DEFAULT_BOUNDARY
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """First, second and third time derivatives of uniformly sampled data, eq. (40).
 
@@ -280,7 +283,7 @@ def _operator(n: int, h: float, boundary: str) -> np.ndarray:
 
 
 def differentiation_matrices(
-    n: int, dt: float, *, boundary: str = "cubic"
+    n: int, dt: float, *, boundary: str = DEFAULT_BOUNDARY
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Matrices ``D1, D2, D3`` (each ``n x n``) with ``D_m @ f`` = :func:`derivatives` of ``f``.
 
@@ -300,7 +303,9 @@ def differentiation_matrices(
     return op[n : 2 * n], op[2 * n : 3 * n], op[3 * n :]
 
 
-def horizontal_desired_states(positions: Any, dt: float, *, boundary: str = "cubic") -> np.ndarray:
+def horizontal_desired_states(
+    positions: Any, dt: float, *, boundary: str = DEFAULT_BOUNDARY
+) -> np.ndarray:
     """Normalised desired horizontal states of eq. (43) from desired positions.
 
     In the normalised model of eq. (44) each axis is a chain of integrators,
@@ -366,7 +371,9 @@ def horizontal_desired_states(positions: Any, dt: float, *, boundary: str = "cub
     return (_operator(n, h, boundary) @ f).reshape(4, n, 2).transpose(1, 0, 2).reshape(n, 8)
 
 
-def vertical_desired_states(altitudes: Any, dt: float, *, boundary: str = "cubic") -> np.ndarray:
+def vertical_desired_states(
+    altitudes: Any, dt: float, *, boundary: str = DEFAULT_BOUNDARY
+) -> np.ndarray:
     """Desired vertical states ``[h, w]`` of eq. (38) from desired altitudes.
 
     With ``h = -z`` the altitude and ``w`` the body z-velocity (down positive),

@@ -21,7 +21,8 @@ import numpy as np
 
 from . import fdm
 from .consensus import GAIN_SCALINGS, ConsensusGains, ConsensusRollout, Topology
-from .models import inertial_velocity, physical_moments
+from .dynamics import inertial_velocity
+from .models import physical_moments
 from .params import QuadrotorParams
 from .plan import Plan
 from .strategy import ControllerSettings, solve_horizontal
@@ -91,7 +92,7 @@ class FollowerStrategy:
         settings: ControllerSettings | None = None,
         *,
         gains: ConsensusGains | None = None,
-        fdm_boundary: str = "cubic",
+        fdm_boundary: str = fdm.DEFAULT_BOUNDARY,
         gain_scaling: str = "paper",
         initial_yaw: float | None = None,
         record_analytic: bool = False,

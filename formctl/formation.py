@@ -33,6 +33,7 @@ from .exceptions import DimensionError
 from .heading import HeadingTracker, heading, headings
 
 __all__ = [
+    "DEFAULT_SPACING",
     "FormationPattern",
     "HeadingTracker",
     "desired_positions",
@@ -40,6 +41,9 @@ __all__ = [
     "heading",
     "headings",
 ]
+
+#: Formation spacing [m] of the named patterns (not in the paper).
+DEFAULT_SPACING = 5.0
 
 #: Two slots closer than this [m] are the same point.  Far below any physical
 #: spacing and far above round-off of offsets of order 1-100 m.
@@ -139,7 +143,7 @@ class FormationPattern:
         return cls(offsets, name)
 
     @classmethod
-    def triangle(cls, spacing: float = 5.0) -> FormationPattern:
+    def triangle(cls, spacing: float = DEFAULT_SPACING) -> FormationPattern:
         """The paper's triangle (Section 7.2) for three followers.
 
         The paper gives no coordinates.  The leader is the apex; the followers

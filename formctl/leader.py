@@ -24,18 +24,22 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .dynamics import inertial_velocity
 from .formation import FormationPattern, desired_positions
 from .heading import DEFAULT_MIN_SPEED, DEFAULT_TURN_ACCEL, FormationHeading
-from .models import inertial_velocity, physical_moments
+from .models import physical_moments
 from .params import QuadrotorParams
 from .plan import Plan
 from .references import AltitudeCommand, VerticalReference, WaypointReference
 from .strategy import ControllerSettings, solve_horizontal
 
-__all__ = ["FORMATION_MODES", "LeaderOutput", "LeaderStrategy"]
+__all__ = ["DEFAULT_FORMATION_MODE", "FORMATION_MODES", "LeaderOutput", "LeaderStrategy"]
 
 #: How the leader orients the formation over the horizon.
 FORMATION_MODES = ("paper", "improved")
+#: The formation mode unless told otherwise (the paper's lets the followers fall
+#: several metres off their slots in a 90 deg turn, docs/paper-notes.md).
+DEFAULT_FORMATION_MODE = "improved"
 
 
 @dataclass(frozen=True)
@@ -124,7 +128,7 @@ class LeaderStrategy:
         altitude_events: Mapping[int, AltitudeCommand] | None = None,
         initial_command: AltitudeCommand | None = None,
         default_climb_rate: float = 1.0,
-        formation_mode: str = "improved",
+        formation_mode: str = DEFAULT_FORMATION_MODE,
         min_speed: float = DEFAULT_MIN_SPEED,
         initial_heading: float = 0.0,
         turn_accel: float = DEFAULT_TURN_ACCEL,

@@ -7,6 +7,10 @@ The paper uses it for the horizontal motion of leader and followers
 
 from __future__ import annotations
 
+import copy
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
@@ -23,12 +27,119 @@ from .plan import LinearPlanner, Plan, _read_only
 from .terminal import terminal_weight
 from .transcription import CondensedTranscription, SparseTranscription, Transcription
 
-__all__ = ["FALLBACKS", "FORMULATIONS", "CondensedMPC"]
+__all__ = ["FALLBACKS", "FORMULATIONS", "CondensedMPC", "MPCSettings"]
 
 #: Failure policies: what a closed loop gets when the backend's answer is not accepted.
 FALLBACKS = ("raise", "previous", "analytic")
 #: QP transcriptions, see :mod:`formctl.transcription`.
 FORMULATIONS = ("condensed", "sparse")
+
+
+def _check_options(
+    solver: Any,
+    formulation: Any,
+    fallback: Any,
+    accept_inaccurate: Any,
+    solver_settings: Any,
+    verify_tol: Any,
+) -> float:
+    """The one check of how an MPC's QP is solved; returns the validated ``verify_tol``."""
+    if not isinstance(solver, str):
+        raise TypeError(f"solver must be a backend name (str), got {type(solver).__name__}")
+    if not solver.strip():
+        raise ValueError("solver must be a non-empty backend name, got ''")
+    if formulation not in FORMULATIONS:
+        raise ValueError(
+            f"formulation must be one of {', '.join(FORMULATIONS)}, got {formulation!r}"
+        )
+    if fallback not in FALLBACKS:
+        raise ValueError(f"fallback must be one of {', '.join(FALLBACKS)}, got {fallback!r}")
+    if not isinstance(accept_inaccurate, bool):
+        raise TypeError(
+            f"accept_inaccurate must be a bool, got {type(accept_inaccurate).__name__}"
+        )
+    if solver_settings is not None and not isinstance(solver_settings, Mapping):
+        raise TypeError(f"solver_settings must be a dict, got {type(solver_settings).__name__}")
+    return as_positive_scalar("verify_tol", verify_tol)
+
+
+@dataclass(frozen=True)
+class MPCSettings:
+    """How a :class:`CondensedMPC`'s QP is solved: backend, transcription, failure policy.
+
+    Attributes
+    ----------
+    solver : str, default "analytic"
+        QP backend name (:func:`solvers.available`); ``"analytic"`` without
+        constraints is the paper's closed form of eq. (29).  Not checked
+        against the installed backends here (that depends on the machine):
+        :meth:`build` does, and lists them.
+    solver_settings : mapping, default {}
+        Passed to the backend (checked there); stored as a read-only copy.
+    formulation : {"condensed", "sparse"}, default "condensed"
+        QP transcription (:mod:`formctl.transcription`).
+    fallback : {"raise", "previous", "analytic"}, default "raise"
+        What the MPC does when the backend's answer is not accepted.
+    accept_inaccurate : bool, default False
+        Accept ``OPTIMAL_INACCURATE`` answers (still verified).
+    verify_tol : float, default 1e-5
+        An accepted answer satisfies every hard row and bound to this,
+        relative to ``max(1, |bound|)``.
+
+    Raises
+    ------
+    TypeError, ValueError
+        On a bad value, naming the field.
+
+    Examples
+    --------
+    >>> MPCSettings(solver="osqp", solver_settings={"eps_abs": 1e-7}).solver_settings["eps_abs"]
+    1e-07
+    """
+
+    solver: str = "analytic"
+    solver_settings: Mapping[str, Any] = field(default_factory=dict)
+    formulation: str = "condensed"
+    fallback: str = "raise"
+    accept_inaccurate: bool = False
+    verify_tol: float = 1e-5
+
+    def __post_init__(self) -> None:
+        tol = _check_options(
+            self.solver,
+            self.formulation,
+            self.fallback,
+            self.accept_inaccurate,
+            self.solver_settings,
+            self.verify_tol,
+        )
+        frozen = MappingProxyType(copy.deepcopy(dict(self.solver_settings)))
+        object.__setattr__(self, "solver_settings", frozen)
+        object.__setattr__(self, "verify_tol", tol)
+
+    def build(
+        self, sysd: Any, Q: Any, R: Any, horizon: int, *, P: Any = None, constraints: Any = ()
+    ) -> CondensedMPC:
+        """A :class:`CondensedMPC` of the problem, solved as these settings say."""
+        if self.solver not in solvers.available():
+            raise solvers.BackendNotAvailableError(
+                f"solver {self.solver!r} is not installed; installed backends: "
+                f"{', '.join(solvers.available())}"
+            )
+        return CondensedMPC(
+            sysd,
+            Q,
+            R,
+            horizon,
+            P=P,
+            solver=self.solver,
+            constraints=constraints,
+            formulation=self.formulation,
+            solver_settings=dict(self.solver_settings),
+            fallback=self.fallback,
+            accept_inaccurate=self.accept_inaccurate,
+            verify_tol=self.verify_tol,
+        )
 
 
 class CondensedMPC(LinearPlanner):
@@ -206,24 +317,13 @@ class CondensedMPC(LinearPlanner):
     def _setup_backend(
         self, solver, constraints, formulation, settings, fallback, accept_inaccurate, verify_tol
     ) -> None:
-        if not isinstance(solver, str):
-            raise TypeError(f"solver must be a backend name (str), got {type(solver).__name__}")
-        if formulation not in FORMULATIONS:
-            raise ValueError(
-                f"formulation must be one of {', '.join(FORMULATIONS)}, got {formulation!r}"
-            )
-        if fallback not in FALLBACKS:
-            raise ValueError(f"fallback must be one of {', '.join(FALLBACKS)}, got {fallback!r}")
-        if not isinstance(accept_inaccurate, bool):
-            raise TypeError(
-                f"accept_inaccurate must be a bool, got {type(accept_inaccurate).__name__}"
-            )
-        if settings is not None and not isinstance(settings, dict):
-            raise TypeError(f"solver_settings must be a dict, got {type(settings).__name__}")
+        self.verify_tol = _check_options(
+            solver, formulation, fallback, accept_inaccurate, settings, verify_tol
+        )
+        settings = None if settings is None else dict(settings)
         self.constraints = validate_constraints(constraints, self.n_states, self.n_inputs)
         self.solver, self.formulation, self.fallback = solver, formulation, fallback
         self.accept_inaccurate = accept_inaccurate
-        self.verify_tol = as_positive_scalar("verify_tol", verify_tol)
         box = next((c for c in self.constraints if isinstance(c, InputBox)), None)
         m, N = self.n_inputs, self.horizon
         self._u_lo = np.tile(box.lower, N) if box is not None else None
@@ -291,6 +391,7 @@ class CondensedMPC(LinearPlanner):
         else:
             u_prev = as_array("u_prev", u_prev, shape=(self.n_inputs,))
         tx = self.transcription
+        assert tx is not None  # a backend always comes with its transcription
         q, lo, hi = tx.data(x0, r, u_prev)
         sol = self.backend.solve(q, lo, hi, warm_start=self._warm)
         xr = np.concatenate([x0, r.ravel()])

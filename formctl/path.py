@@ -16,6 +16,8 @@ The route is parameterised by arc length ``s`` [m]; waypoint ``i`` is
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from solvers.validation import as_array, as_positive_scalar
@@ -84,7 +86,9 @@ class Route:
             if d / np.tan(abs(turn) / 2) > _MIN_RADIUS:
                 trim[i] = d
         # Segments: line, then arc, alternating; kinds 0 = line, 1 = arc.
-        seg_kind, seg_len, seg_data = [], [], []
+        seg_kind: list[int] = []
+        seg_len: list[float] = []
+        seg_data: list[tuple[Any, ...]] = []
         vertex_s = np.zeros(k)
         s = 0.0
         for i in range(k - 1):

@@ -33,6 +33,7 @@ __all__ = [
     "DEFAULT_CLIMB_RATE",
     "DEFAULT_MAX_LEAD",
     "DEFAULT_SWITCH_RADIUS",
+    "REFERENCE_MODES",
     "AltitudeCommand",
     "VerticalReference",
     "WaypointReference",
@@ -66,6 +67,9 @@ DEFAULT_ACCELERATION = 1.0
 _REVERSAL_TURN = math.pi / 2
 #: Arc-length step [m] of the carrot's speed profile.
 _PROFILE_STEP = 0.05
+
+#: Reference laws of :class:`WaypointReference`.
+REFERENCE_MODES = ("carrot", "setpoint")
 
 #: Consecutive waypoints closer than this [m] would make a leg of no direction.
 _COINCIDENT = 1e-6
@@ -228,17 +232,19 @@ class VerticalReference:
                 self._hold = h
             return self._constant(self._hold)
         self._hold = None
-        if case == "III":
-            return self._ramp(h, command.rate)
-        speed = self.default_rate if case == "II" else abs(command.rate)
-        gap = command.target - h
+        rate, target = command.rate, command.target
+        if target is None:  # case III: a rate and no target
+            assert rate is not None  # AltitudeCommand refuses neither
+            return self._ramp(h, rate)
+        speed = self.default_rate if rate is None else abs(rate)
+        gap = target - h
         if abs(gap) < speed * self.decel_time:
-            return self._constant(command.target)
+            return self._constant(target)
         rc = math.copysign(speed, gap)
         ref = self._ramp(h, rc)
         if self.clip_at_target:
-            beyond = (ref[:, 0] - command.target) * rc >= 0.0
-            ref[beyond] = (command.target, 0.0)
+            beyond = (ref[:, 0] - target) * rc >= 0.0
+            ref[beyond] = (target, 0.0)
         return ref
 
     def _constant(self, h: float) -> np.ndarray:
@@ -347,7 +353,7 @@ class WaypointReference:
         *,
         switch_radius: float = DEFAULT_SWITCH_RADIUS,
         arrival_radius: float = DEFAULT_ARRIVAL_RADIUS,
-        mode: Literal["carrot", "setpoint"] = "carrot",
+        mode: str = "carrot",
         max_lead: float = DEFAULT_MAX_LEAD,
         turn_radius: float = 0.0,
         acceleration: float | None = DEFAULT_ACCELERATION,
@@ -374,7 +380,7 @@ class WaypointReference:
         self.acceleration = (
             None if acceleration is None else as_positive_scalar("acceleration", acceleration)
         )
-        if mode not in ("carrot", "setpoint"):
+        if mode not in REFERENCE_MODES:
             raise ValueError(f"mode must be 'carrot' or 'setpoint', got {mode!r}")
         self.mode = mode
         self._t = np.arange(self.horizon + 1) * self.dt
@@ -480,10 +486,9 @@ class WaypointReference:
         """Build the route's constant data once: the route and each leg's time span."""
         self._started = True
         self._tau = 0.0
-        start = p
-        if np.linalg.norm(self.waypoints[0] - p) < _COINCIDENT:
-            start = None  # a start on waypoint 0 makes leg 0 empty
-        verts = self.waypoints if start is None else np.vstack([start, self.waypoints])
+        # A start on waypoint 0 makes leg 0 empty: the route starts there.
+        on_first = np.linalg.norm(self.waypoints[0] - p) < _COINCIDENT
+        verts = self.waypoints if on_first else np.vstack([p, self.waypoints])
         self._route = Route(verts, self.turn_radius)
         # Leg i ends where waypoint i is reached; its span of arc length and time.
         reach = self._route.vertex_s[-len(self.waypoints) :]
@@ -509,6 +514,7 @@ class WaypointReference:
         step of length ``ds`` is exactly ``2 ds / (v_k + v_k+1)``.
         """
         route, a = self._route, self.acceleration
+        assert a is not None  # only called with an acceleration
         n = max(2, math.ceil(route.length / _PROFILE_STEP) + 1)
         s = np.linspace(0.0, route.length, n)
         ds = s[1] - s[0]

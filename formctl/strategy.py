@@ -18,28 +18,104 @@ import numpy as np
 from solvers.validation import as_array, as_positive_int, as_positive_scalar
 
 from . import paper
-from .constraints import validate_constraints
+from .constraints import HorizontalLimits, validate_constraints
 from .discretization import discretize
 from .lqt import LQT
 from .measurement import VELOCITY_FRAMES, controller_states
 from .models import horizontal, vertical
-from .mpc import FALLBACKS, FORMULATIONS, CondensedMPC
+from .mpc import CondensedMPC, MPCSettings
 from .params import QuadrotorParams
 from .plan import LinearPlanner, Plan
 from .yaw import DEFAULT_YAW_RATE, YAW_MODES, YawPI, YawPISettings, YawReference
 from .yawframe import to_inertial, to_yaw_frame
 
-__all__ = ["DEFAULT_HORIZON", "ControllerSettings", "HorizontalSolve", "solve_horizontal"]
+__all__ = [
+    "DEFAULT_HORIZON",
+    "ControllerSettings",
+    "HorizontalSolve",
+    "Weights",
+    "solve_horizontal",
+]
 
 #: The paper gives no horizon; 20 steps = 2 s at 0.1 s.
 DEFAULT_HORIZON = 20
 
 
-def _diag(name: str, value: Any, n: int) -> tuple[float, ...]:
+def _diag(name: str, value: Any, n: int, *, positive: bool = False) -> tuple[float, ...]:
+    """A weight diagonal of ``n`` entries, each >= 0 (> 0 with ``positive``)."""
     arr = as_array(name, value, shape=(n,))
-    if np.any(arr < 0):
-        raise ValueError(f"{name} must be >= 0 elementwise, got {arr.tolist()}")
+    bad = np.flatnonzero(arr <= 0 if positive else arr < 0)
+    if bad.size:
+        i = int(bad[0])
+        raise ValueError(f"{name}[{i}] must be {'>' if positive else '>='} 0, got {arr[i]}")
     return tuple(float(v) for v in arr)
+
+
+@dataclass(frozen=True)
+class Weights:
+    """The weights of one vehicle's horizontal QP and vertical LQT (eqs. 45-49).
+
+    Attributes
+    ----------
+    horizontal_q : tuple of 8 floats
+        Diagonal of Q on the normalised horizontal state (eq. 43), >= 0.
+    horizontal_r : tuple of 2 floats
+        Diagonal of R on ``[M~theta, M~phi]``, > 0; P comes from the DARE
+        (Section 7.1, Ref. [18]).
+    vertical_q, vertical_p : tuple of 2 floats
+        Diagonals of Q and P on ``[h, w]`` (eqs. 46, 49), >= 0.
+    vertical_r : float
+        R on ``dT`` [1/N^2], > 0.
+
+    Examples
+    --------
+    >>> Weights.follower().horizontal_r
+    (0.3, 0.3)
+    """
+
+    horizontal_q: tuple[float, ...]
+    horizontal_r: tuple[float, ...]
+    vertical_q: tuple[float, ...]
+    vertical_r: float
+    vertical_p: tuple[float, ...]
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "horizontal_q", _diag("horizontal_q", self.horizontal_q, 8))
+        r = _diag("horizontal_r", self.horizontal_r, 2, positive=True)
+        object.__setattr__(self, "horizontal_r", r)
+        object.__setattr__(self, "vertical_q", _diag("vertical_q", self.vertical_q, 2))
+        object.__setattr__(self, "vertical_p", _diag("vertical_p", self.vertical_p, 2))
+        object.__setattr__(self, "vertical_r", as_positive_scalar("vertical_r", self.vertical_r))
+
+    @classmethod
+    def leader(cls) -> Weights:
+        """Eq. (45) horizontal, eq. (46) vertical."""
+        return cls(
+            paper.LEADER_H_Q_DIAG,
+            paper.LEADER_H_R_DIAG,
+            paper.LEADER_V_Q_DIAG,
+            paper.LEADER_V_R,
+            paper.LEADER_V_P_DIAG,
+        )
+
+    @classmethod
+    def follower(cls) -> Weights:
+        """Eq. (48) horizontal, eq. (49) vertical."""
+        return cls(
+            paper.FOLLOWER_H_Q_DIAG,
+            paper.FOLLOWER_H_R_DIAG,
+            paper.FOLLOWER_V_Q_DIAG,
+            paper.FOLLOWER_V_R,
+            paper.FOLLOWER_V_P_DIAG,
+        )
+
+    def horizontal(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(Q, R)`` of the horizontal QP as new arrays (P comes from the DARE)."""
+        return np.diag(self.horizontal_q), np.diag(self.horizontal_r)
+
+    def vertical(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(Q, R, P)`` of the vertical LQT as new arrays, ``R`` of shape (1, 1)."""
+        return np.diag(self.vertical_q), np.array([[self.vertical_r]]), np.diag(self.vertical_p)
 
 
 @dataclass(frozen=True)
@@ -48,27 +124,19 @@ class ControllerSettings:
 
     Attributes
     ----------
-    horizontal_q : tuple of 8 floats
-        Diagonal of Q on the normalised horizontal state (eq. 43).
-    horizontal_r : tuple of 2 floats
-        Diagonal of R on ``[M~theta, M~phi]``; P comes from the DARE (Ref. [18]).
-    vertical_q, vertical_p : tuple of 2 floats
-        Diagonals of Q and P on ``[h, w]`` (eqs. 46, 49).
-    vertical_r : float
-        R on ``dT`` [1/N^2].
+    weights : Weights
+        Q, R, P of the horizontal QP and the vertical LQT.
     horizon : int
         MPC / LQT horizon [steps] (default 20 = 2 s; not in the paper).
     dt : float
         Control period [s] (0.1, Section 6.1).
-    solver : str
-        Horizontal-MPC backend (:func:`solvers.available`), default ``"analytic"``.
-    solver_settings : dict
-        Backend settings.
+    mpc : MPCSettings
+        How the horizontal MPC's QP is solved (backend, transcription, fallback).
+    limits : HorizontalLimits
+        Tilt, speed and input limits of the horizontal MPC (none by default).
     constraints : tuple
-        Horizontal-MPC constraints (:mod:`formctl.constraints`).
-    formulation, fallback : str
-        See :class:`formctl.CondensedMPC`.
-    tilt_compensation : bool
+        Further :mod:`formctl.constraints` objects, beside ``limits``.
+    tilt_compensation : bool, default True
         ``T = (m g + dT) / (cos phi cos theta)`` instead of the paper's
         ``m g + dT`` (Section 6.2), removing the altitude loss in tilted
         flight that the paper reports as an oscillation (Section 8).
@@ -82,47 +150,47 @@ class ControllerSettings:
         initial yaw (the paper's) or the course over ground.
     yaw_rate_limit : float
         Largest rate of the course-following yaw reference [rad/s].
+
+    Examples
+    --------
+    >>> s = ControllerSettings.follower(mpc=MPCSettings(solver="daqp"))
+    >>> s.weights.horizontal_r, s.mpc.solver, s.tilt_compensation
+    ((0.3, 0.3), 'daqp', True)
     """
 
-    horizontal_q: tuple[float, ...]
-    horizontal_r: tuple[float, ...]
-    vertical_q: tuple[float, ...]
-    vertical_r: float
-    vertical_p: tuple[float, ...]
+    weights: Weights
     horizon: int = DEFAULT_HORIZON
     dt: float = paper.SAMPLE_TIME
-    solver: str = "analytic"
-    solver_settings: dict[str, Any] = field(default_factory=dict)
+    mpc: MPCSettings = field(default_factory=MPCSettings)
+    limits: HorizontalLimits = field(default_factory=HorizontalLimits)
     constraints: tuple = ()
-    formulation: str = "condensed"
-    fallback: str = "raise"
-    tilt_compensation: bool = False
+    tilt_compensation: bool = True
     velocity: str = "inertial"
     yaw: YawPISettings = field(default_factory=YawPISettings)
     yaw_mode: str = "hold"
     yaw_rate_limit: float = DEFAULT_YAW_RATE
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "horizontal_q", _diag("horizontal_q", self.horizontal_q, 8))
-        object.__setattr__(self, "horizontal_r", _diag("horizontal_r", self.horizontal_r, 2))
-        object.__setattr__(self, "vertical_q", _diag("vertical_q", self.vertical_q, 2))
-        object.__setattr__(self, "vertical_p", _diag("vertical_p", self.vertical_p, 2))
-        object.__setattr__(self, "vertical_r", as_positive_scalar("vertical_r", self.vertical_r))
-        if min(self.horizontal_r) <= 0:
-            raise ValueError(f"horizontal_r must be > 0 elementwise, got {self.horizontal_r}")
         object.__setattr__(self, "horizon", as_positive_int("horizon", self.horizon))
         object.__setattr__(self, "dt", as_positive_scalar("dt", self.dt))
+        for name, cls in (
+            ("weights", Weights),
+            ("mpc", MPCSettings),
+            ("limits", HorizontalLimits),
+            ("yaw", YawPISettings),
+        ):
+            if not isinstance(getattr(self, name), cls):
+                raise TypeError(
+                    f"{name} must be a {cls.__name__}, got {type(getattr(self, name)).__name__}"
+                )
         object.__setattr__(self, "constraints", validate_constraints(self.constraints, 8, 2))
-        if self.formulation not in FORMULATIONS:
-            raise ValueError(
-                f"formulation must be one of {FORMULATIONS}, got {self.formulation!r}"
+        if not isinstance(self.tilt_compensation, bool):
+            raise TypeError(
+                "tilt_compensation must be true or false, got "
+                f"{type(self.tilt_compensation).__name__}"
             )
-        if self.fallback not in FALLBACKS:
-            raise ValueError(f"fallback must be one of {FALLBACKS}, got {self.fallback!r}")
         if self.velocity not in VELOCITY_FRAMES:
             raise ValueError(f"velocity must be one of {VELOCITY_FRAMES}, got {self.velocity!r}")
-        if not isinstance(self.yaw, YawPISettings):
-            raise TypeError(f"yaw must be a YawPISettings, got {type(self.yaw).__name__}")
         if self.yaw_mode not in YAW_MODES:
             raise ValueError(f"yaw_mode must be one of {YAW_MODES}, got {self.yaw_mode!r}")
         object.__setattr__(
@@ -131,27 +199,13 @@ class ControllerSettings:
 
     @classmethod
     def leader(cls, **kwargs: Any) -> ControllerSettings:
-        """The leader's weights: eq. (45) horizontal, eq. (46) vertical."""
-        base = {
-            "horizontal_q": paper.LEADER_H_Q_DIAG,
-            "horizontal_r": paper.LEADER_H_R_DIAG,
-            "vertical_q": paper.LEADER_V_Q_DIAG,
-            "vertical_r": paper.LEADER_V_R,
-            "vertical_p": paper.LEADER_V_P_DIAG,
-        }
-        return cls(**{**base, **kwargs})
+        """The leader's weights, eq. (45) horizontal and eq. (46) vertical."""
+        return cls(Weights.leader(), **kwargs)
 
     @classmethod
     def follower(cls, **kwargs: Any) -> ControllerSettings:
-        """The followers' weights: eq. (48) horizontal, eq. (49) vertical."""
-        base = {
-            "horizontal_q": paper.FOLLOWER_H_Q_DIAG,
-            "horizontal_r": paper.FOLLOWER_H_R_DIAG,
-            "vertical_q": paper.FOLLOWER_V_Q_DIAG,
-            "vertical_r": paper.FOLLOWER_V_R,
-            "vertical_p": paper.FOLLOWER_V_P_DIAG,
-        }
-        return cls(**{**base, **kwargs})
+        """The followers' weights, eq. (48) horizontal and eq. (49) vertical."""
+        return cls(Weights.follower(), **kwargs)
 
     # --- builders --------------------------------------------------------------
     def horizontal_model(self, params: QuadrotorParams):
@@ -159,28 +213,20 @@ class ControllerSettings:
         return discretize(horizontal(params), self.dt)
 
     def build_mpc(self, params: QuadrotorParams) -> CondensedMPC:
-        """The horizontal MPC (P from the DARE)."""
-        return CondensedMPC(
+        """The horizontal MPC (P from the DARE), with ``limits`` for ``params``."""
+        Q, R = self.weights.horizontal()
+        return self.mpc.build(
             self.horizontal_model(params),
-            np.diag(self.horizontal_q),
-            np.diag(self.horizontal_r),
+            Q,
+            R,
             self.horizon,
-            solver=self.solver,
-            constraints=self.constraints,
-            formulation=self.formulation,
-            solver_settings=dict(self.solver_settings),
-            fallback=self.fallback,
+            constraints=(*self.limits.constraints(params), *self.constraints),
         )
 
     def build_lqt(self, params: QuadrotorParams) -> LQT:
         """The vertical LQT of eq. (19) on the model of eq. (38)."""
-        return LQT(
-            discretize(vertical(params), self.dt),
-            np.diag(self.vertical_q),
-            np.array([[self.vertical_r]]),
-            self.horizon,
-            P=np.diag(self.vertical_p),
-        )
+        Q, R, P = self.weights.vertical()
+        return LQT(discretize(vertical(params), self.dt), Q, R, self.horizon, P=P)
 
     def build_yaw(self) -> YawPI:
         return YawPI(self.yaw)

@@ -38,7 +38,9 @@ if TYPE_CHECKING:
 __all__ = ["CondensedTranscription", "SparseTranscription", "Transcription"]
 
 
-def _split(constraints: tuple[Constraint, ...]):
+def _split(
+    constraints: tuple[Constraint, ...],
+) -> tuple[InputBox | None, InputRateBox | None, list[StateConstraint]]:
     box = next((c for c in constraints if isinstance(c, InputBox)), None)
     rate = next((c for c in constraints if isinstance(c, InputRateBox)), None)
     states = [c for c in constraints if isinstance(c, StateConstraint)]
@@ -100,7 +102,7 @@ class Transcription:
 
     def _state_rows(
         self, EX: list[np.ndarray], nz: int
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[tuple[slice, np.ndarray]]]:
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[tuple[slice, StateConstraint]]]:
         """Rows for every state constraint, given ``EX[i]``: ``(I (x) E_i)`` times the
         map from the variables to ``x_1..x_N`` (without the ``x0`` part).
 
@@ -178,7 +180,8 @@ class CondensedTranscription(Transcription):
         self._q_slack = lin
         lb, ub = self._variable_bounds()
         D, dlo, dhi = self._rate_rows(nz)
-        EX, self._EA = [], []
+        EX: list[np.ndarray] = []
+        self._EA: list[np.ndarray] = []
         for c in self.states:
             EN = np.kron(np.eye(self.N), c.matrix)
             ex = np.zeros((EN.shape[0], nz))

@@ -63,7 +63,7 @@ __all__ = [
 DPI = 100
 _SIZE = (9.0, 5.0)
 _SIZE_TALL = (9.0, 7.0)
-_LIMIT_STYLE = {"color": "tab:red", "linestyle": ":", "linewidth": 1.0}
+_LIMIT_STYLE: dict[str, Any] = {"color": "tab:red", "linestyle": ":", "linewidth": 1.0}
 
 
 # --------------------------------------------------------------------------- data

@@ -37,10 +37,10 @@ from typing import Any
 import numpy as np
 from scipy.ndimage import uniform_filter1d
 
+from formctl.dynamics import rotation_i2b
 from formctl.exceptions import DimensionError
 from formctl.formation import FormationPattern, desired_positions
 from formctl.heading import HeadingTracker, wrap
-from formctl.models import rotation_i2b
 from formctl.paper import TILT_LIMIT_DEG
 from solvers.validation import as_array, as_positive_scalar
 

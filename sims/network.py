@@ -457,8 +457,8 @@ class Network:
         else:
             links = self._links[receiver]
             k = self._slot[receiver, sender]
-            held = links[k]
-            if held is None or sent >= held[0]:
+            last = links[k]
+            if last is None or sent >= last[0]:
                 links[k] = (sent, payload)
 
     # ------------------------------------------------------------------ receiving

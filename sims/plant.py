@@ -31,8 +31,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from formctl.dynamics import CONTROLS, STATES, _derivatives_unchecked, casadi_dynamics, mixer
 from formctl.exceptions import DimensionError
-from formctl.models import CONTROLS, STATES, _derivatives_unchecked, casadi_dynamics, mixer
 from formctl.params import QuadrotorParams
 from sims.log import ExitStatus
 from solvers.validation import as_positive_int, as_positive_scalar
@@ -40,7 +40,7 @@ from solvers.validation import as_positive_int, as_positive_scalar
 if TYPE_CHECKING:
     import casadi
 
-__all__ = ["BACKENDS", "Plant", "RunawayLimits"]
+__all__ = ["BACKENDS", "DEFAULT_INTEGRATION_STEP", "Plant", "RunawayLimits", "substeps"]
 
 #: Names accepted by :class:`Plant`'s ``backend``.
 BACKENDS = ("casadi", "numpy")
@@ -52,6 +52,11 @@ _POSITION = slice(0, 3)
 _VELOCITY = slice(3, 6)
 _TILT = slice(6, 8)  # phi, theta; psi is free to wind up
 _RATES = slice(9, 12)
+#: RK4 step of the plant [s] (not in the paper): 10 steps per 0.1 s control
+#: period, so the fastest closed-loop mode (yaw inner loop, ~5 rad/s) is resolved
+#: ~100 times over.
+DEFAULT_INTEGRATION_STEP = 0.01
+
 # control_period / integration_step may be off an integer by round-off only
 # (0.1 / 0.01 = 10.000000000000002).
 _RATIO_RTOL = 1e-9
@@ -171,7 +176,7 @@ class Plant:
         params: QuadrotorParams | None = None,
         n_vehicles: int = 4,
         *,
-        integration_step: float = 0.01,
+        integration_step: float = DEFAULT_INTEGRATION_STEP,
         control_period: float = 0.1,
         rotor_limits: tuple[float, float] | None = None,
         backend: str = "casadi",
@@ -189,7 +194,7 @@ class Plant:
         self._params = params
         self._limits = limits
         self._n = as_positive_int("n_vehicles", n_vehicles)
-        self._period, self._substeps = _substeps(control_period, integration_step)
+        self._period, self._substeps = substeps(control_period, integration_step)
         self._h = self._period / self._substeps
         self._rotor_limits = _rotor_limits(rotor_limits, params)
         self._names = _vehicle_names(vehicle_names, self._n)
@@ -209,9 +214,11 @@ class Plant:
             self._x_out = np.zeros((self._n, _N_STATES))
             function = _period_function(params, self._h, self._substeps, self._n)
             self._buffer, self._evaluate = function.buffer()
-            self._buffer.set_arg(0, memoryview(self._x_in))
-            self._buffer.set_arg(1, memoryview(self._u_in))
-            self._buffer.set_res(0, memoryview(self._x_out))
+            # CasADi's stubs declare set_arg(i, buffer, size); its Python API takes
+            # any object with the buffer protocol and reads the size from it.
+            self._buffer.set_arg(0, memoryview(self._x_in))  # type: ignore[call-arg,arg-type]
+            self._buffer.set_arg(1, memoryview(self._u_in))  # type: ignore[call-arg,arg-type]
+            self._buffer.set_res(0, memoryview(self._x_out))  # type: ignore[call-arg,arg-type]
 
     # ------------------------------------------------------------------ properties
     @property
@@ -434,15 +441,28 @@ def _as_block(name: str, value: Any, shape: tuple[int, int]) -> np.ndarray:
     return arr
 
 
-def _substeps(control_period: Any, integration_step: Any) -> tuple[float, int]:
+def substeps(control_period: Any, integration_step: Any) -> tuple[float, int]:
+    """The validated control period [s] and the RK4 steps it is integrated in.
+
+    Raises
+    ------
+    ValueError, TypeError
+        If either is not a positive number, or ``integration_step`` does not
+        divide ``control_period`` into a whole number of steps.
+
+    Examples
+    --------
+    >>> substeps(0.1, 0.01)
+    (0.1, 10)
+    """
     period = as_positive_scalar("control_period", control_period)
     h = as_positive_scalar("integration_step", integration_step)
     ratio = period / h
     n = round(ratio)
     if n < 1 or abs(ratio - n) > _RATIO_RTOL * ratio:
         raise ValueError(
-            "control_period must be an integer multiple of integration_step, got "
-            f"control_period = {period:g} s and integration_step = {h:g} s (ratio {ratio:.6g})"
+            f"integration_step must divide control_period ({period:g} s) into a whole number "
+            f"of steps, got {h:g} s ({ratio:.4g} steps)"
         )
     return period, n
 

@@ -28,7 +28,6 @@ from formctl.follower import FollowerStrategy
 from formctl.leader import LeaderStrategy
 from formctl.params import QuadrotorParams
 from formctl.references import WaypointReference
-from formctl.strategy import ControllerSettings as StrategySettings
 
 from .log import ExitStatus, SimulationLog, SolverStats
 from .network import Network
@@ -67,29 +66,9 @@ class Vehicles:
     followers: list[FollowerStrategy]
     network: Network
     plant: Plant
-
-
-def _strategy_settings(scenario: Scenario, which: str) -> StrategySettings:
-    c = scenario.controller
-    side = scenario.leader if which == "leader" else scenario.followers
-    return StrategySettings(
-        horizontal_q=side.horizontal_q,
-        horizontal_r=side.horizontal_r,
-        vertical_q=side.vertical_q,
-        vertical_r=side.vertical_r,
-        vertical_p=side.vertical_p,
-        horizon=c.horizon,
-        dt=scenario.timing.control_period,
-        solver=c.solver,
-        solver_settings=dict(c.solver_settings),
-        constraints=c.constraints(),
-        formulation=c.formulation,
-        fallback=c.fallback,
-        tilt_compensation=c.tilt_compensation,
-        velocity=c.velocity,
-        yaw_mode=c.yaw_mode,
-        yaw_rate_limit=c.yaw_rate_limit,
-    )
+    #: The run's generator, seeded with the scenario's ``seed``: every random
+    #: draw of the run (network faults, noise, ...) comes from it.
+    rng: np.random.Generator
 
 
 def build(
@@ -109,6 +88,7 @@ def build(
             f"scenario {scenario.name!r} asks for solver {scenario.controller.solver!r}, "
             f"which is not installed; installed backends: {', '.join(solvers.available())}"
         )
+    rng = scenario.rng()
     p = params or QuadrotorParams()
     c, lead = scenario.controller, scenario.leader
     turn_radius = lead.turn_radius
@@ -131,7 +111,7 @@ def build(
         route,
         scenario.formation_pattern(),
         p,
-        _strategy_settings(scenario, "leader"),
+        scenario.leader_settings(),
         altitude_events=scenario.altitude_events(),
         default_climb_rate=lead.default_climb_rate,
         formation_mode=c.formation_mode,
@@ -140,7 +120,7 @@ def build(
         initial_yaw=lead.psi,
         record_analytic=record_analytic,
     )
-    fsettings = _strategy_settings(scenario, "followers")
+    fsettings = scenario.follower_settings()
     followers = [
         FollowerStrategy(
             i,
@@ -162,7 +142,7 @@ def build(
         control_period=scenario.timing.control_period,
         vehicle_names=scenario.vehicle_names,
     )
-    return Vehicles(scenario, p, leader, followers, Network(topology), plant)
+    return Vehicles(scenario, p, leader, followers, Network(topology), plant, rng)
 
 
 def simulate(
@@ -237,6 +217,8 @@ def run(
             heading[k] = lo.formation_heading
             for i, follower in enumerate(followers):
                 inbox = net.inbox(i)
+                if inbox.horizontal is None or inbox.vertical is None:
+                    raise RuntimeError(f"follower {i + 1} has received no trajectory at step {k}")
                 fo = follower.step(
                     x[i + 1],
                     inbox.horizontal,
@@ -336,7 +318,7 @@ class _Shadow:
         self.analytic = np.full((k_max, n_vehicles, 2), np.nan)
         self.active = np.zeros((k_max, n_vehicles), dtype=int)
 
-    def record(self, k: int, v: int, plan: Any, analytic: np.ndarray) -> None:
+    def record(self, k: int, v: int, plan: Any, analytic: np.ndarray | None) -> None:
         self.moments[k, v] = plan.first
         self.analytic[k, v] = analytic
         if plan.solution is not None:

@@ -27,7 +27,7 @@ from sims.missions import MISSION_PATTERNS, random_mission, topology_adjacency
 from sims.runner import simulate
 from sims.scenario import load_scenario
 
-#: The issue's acceptance numbers (requirements, not numerical tolerances).
+#: The required numbers for missions nobody tuned on (requirements, not tolerances).
 ACCEPTANCE = {
     "recovery_s": 10.0,  # back under 1 m within 10 s after a corner of <= 90 deg
     "corner_deg": 90.0,

@@ -28,7 +28,7 @@ from nbclient.exceptions import CellExecutionError
 
 NOTEBOOK_DIR = Path(__file__).resolve().parents[1] / "notebooks"
 NOTEBOOKS = sorted(NOTEBOOK_DIR.glob("*.ipynb"))
-#: The notebooks issue 5 asks for; more may be added, none may go missing.
+#: The study notebooks the README promises; more may be added, none may go missing.
 REQUIRED = {
     "01_reproduce_paper.ipynb",
     "02_solver_comparison.ipynb",

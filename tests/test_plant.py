@@ -330,13 +330,13 @@ def test_integration_step_equal_to_the_period():
         (
             {"integration_step": 0.03},
             ValueError,
-            r"control_period must be an integer multiple of integration_step, got "
-            r"control_period = 0\.1 s and integration_step = 0\.03 s \(ratio 3\.33333\)",
+            r"integration_step must divide control_period \(0\.1 s\) into a whole number of "
+            r"steps, got 0\.03 s \(3\.333 steps\)",
         ),
         (
             {"integration_step": 0.2},
             ValueError,
-            r"control_period must be an integer multiple of integration_step.*ratio 0\.5\)",
+            r"integration_step must divide control_period.*got 0\.2 s \(0\.5 steps\)",
         ),
         ({"rotor_limits": 5.0}, ValueError, r"rotor_limits must be a pair \(t_min, t_max\)"),
         ({"rotor_limits": (1, 2, 3)}, ValueError, r"rotor_limits must be a pair"),

@@ -1,4 +1,4 @@
-"""The closed loop (sims.runner) on the shipped scenarios: issue 4's acceptance list.
+"""The closed loop (sims.runner) on the shipped scenarios: the 6DOF closed loop's requirements.
 
 The comprehensive maneuver (Section 7.2) is flown once per module and every
 acceptance item is checked on that one run, measured from the log where the
@@ -30,7 +30,7 @@ from sims.plant import Plant, RunawayLimits
 from sims.runner import SimulationResult, build, run, simulate
 from sims.scenario import load_scenario
 
-#: Issue 4's acceptance numbers (requirements, not numerical tolerances).
+#: The closed loop's required numbers (requirements, not numerical tolerances).
 ACCEPTANCE = {
     "hover_drift_m": 0.01,  # hover: drift < 1 cm over 10 s
     "tilt_deg": 25.0,  # |roll|, |pitch| (the paper's claim, Section 8)
@@ -430,3 +430,16 @@ def test_solver_override_runs_osqp_and_matches_the_analytic_run():
     scale = np.abs(a).max(axis=(0, 1))
     assert np.all(np.abs(a - o).max(axis=(0, 1)) <= TOL["closed_loop_backend_rel"] * scale)
     np.testing.assert_array_equal(osqp.log.t, analytic.log.t)
+
+
+def test_one_seed_gives_bit_identical_runs():
+    # Every random draw of a run comes from the scenario's seed (Scenario.rng),
+    # so two runs of one scenario are the same to the last bit.
+    s = load_scenario("turn").with_overrides(duration=8.0, seed=11)
+    a, b = simulate(s).log, simulate(s).log
+    np.testing.assert_array_equal(a.states, b.states)
+    np.testing.assert_array_equal(a.controls, b.controls)
+    np.testing.assert_array_equal(a.formation_heading, b.formation_heading)
+    assert s.rng().random() == s.rng().random()
+    assert s.with_overrides(seed=12).rng().random() != s.rng().random()
+    assert build(s).rng.random() == s.rng().random()

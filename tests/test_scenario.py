@@ -19,13 +19,13 @@ from formctl.constraints import InputBox, InputRateBox, StateConstraint
 from formctl.formation import FormationPattern
 from sims.scenario import (
     AltitudeEvent,
-    ControllerSettings,
-    FollowerSettings,
-    LeaderSettings,
+    ControllerSection,
+    FollowersSection,
+    LeaderSection,
     Scenario,
     ScenarioError,
     Timing,
-    TopologySettings,
+    TopologySection,
     Waypoint,
     available_scenarios,
     load_scenario,
@@ -252,7 +252,7 @@ def test_default_initial_positions_are_the_slots_for_the_leaders_heading():
 
 
 def test_constraints_from_the_controller_settings():
-    c = ControllerSettings(
+    c = ControllerSection(
         tilt_limit_deg=25.0, tilt_margin_deg=2.0, input_limit=3.0, input_rate_limit=0.5
     )
     box, rate, tilt = c.constraints()
@@ -267,21 +267,21 @@ def test_constraints_from_the_controller_settings():
     bound = paper.GRAVITY * math.radians(23.0)
     assert np.allclose(tilt.upper, bound, rtol=TOL["closed_form_rel"], atol=0)
     assert c.has_constraints
-    assert ControllerSettings().constraints() == ()
-    assert not ControllerSettings().has_constraints
-    (speed,) = ControllerSettings(max_speed=6.0).constraints()
+    assert ControllerSection().constraints() == ()
+    assert not ControllerSection().has_constraints
+    (speed,) = ControllerSection(max_speed=6.0).constraints()
     assert speed.name == "speed"
 
 
 def test_weights_default_to_eqs_45_to_49():
-    q, r = LeaderSettings().horizontal_weights()
+    q, r = LeaderSection().horizontal_weights()
     assert np.array_equal(q, paper.leader_horizontal_weights()[0])
     assert np.array_equal(r, paper.leader_horizontal_weights()[1])
     for got, want in zip(
-        FollowerSettings().vertical_weights(), paper.follower_vertical_weights(), strict=True
+        FollowersSection().vertical_weights(), paper.follower_vertical_weights(), strict=True
     ):
         assert np.array_equal(got, want)
-    assert FollowerSettings().consensus_gains().beta == paper.CONSENSUS_GAINS
+    assert FollowersSection().consensus_gains().beta == paper.CONSENSUS_GAINS
 
 
 def test_patterns_and_topologies_other_than_the_papers():
@@ -321,7 +321,7 @@ def test_with_overrides_merges_sections_and_revalidates():
 
 
 def test_dataclasses_replace_revalidates():
-    c = ControllerSettings()
+    c = ControllerSection()
     assert dataclasses.replace(c, horizon=5).horizon == 5
     with pytest.raises(ScenarioError, match=r"^horizon must be >= 1, got 0$"):
         dataclasses.replace(c, horizon=0)
@@ -335,7 +335,7 @@ def test_unknown_solver_names_are_left_to_the_runner():
 def test_scenarios_build_in_python_with_plain_sequences():
     s = Scenario(name="py", duration=5.0, waypoints=[Waypoint(3.0, 4.0, label="a")])
     assert isinstance(s.waypoints, tuple)
-    assert s.leg_speeds().tolist() == [LeaderSettings().cruise_speed]
+    assert s.leg_speeds().tolist() == [LeaderSection().cruise_speed]
     assert s.source == ""
 
 
@@ -420,7 +420,7 @@ INVALID = [
     ("name", 3, r"name must be a string, got int"),
     ("controller", 3, r"controller must be a table, got int 3"),
     ("waypoints", {"x": 1.0}, r"waypoints must be an array of tables \(\[\[waypoints\]\]\)"),
-    ("controller.solver", 3, r"controller\.solver must be a string, got int"),
+    ("controller.solver", 3, r"controller\.solver must be a backend name \(str\), got int"),
     ("controller.solver_settings", 3, r"controller\.solver_settings must be a table"),
     ("controller.tilt_soft", True, r"controller\.tilt_soft is not used without tilt_limit_deg"),
     ("followers.abreast", True, r"followers\.abreast is not used by pattern 'triangle'"),
@@ -439,9 +439,9 @@ INVALID = [
     ),
     ("controller.horizon", 0, r"controller\.horizon must be >= 1, got 0"),
     ("controller.horizon", 2, r"controller\.horizon must be >= 3 with fdm_boundary 'cubic'"),
-    ("controller.fallback", "retry", r"controller\.fallback must be one of 'raise', 'previous'"),
+    ("controller.fallback", "retry", r"controller\.fallback must be one of raise, previous, an"),
     ("controller.formation_mode", "tight", r"controller\.formation_mode must be one of 'paper'"),
-    ("controller.formulation", "dense", r"controller\.formulation must be one of 'condensed'"),
+    ("controller.formulation", "dense", r"controller\.formulation must be one of condensed, sp"),
     ("controller.fdm_boundary", "quartic", r"controller\.fdm_boundary must be one of 'cubic'"),
     ("controller.tilt_margin_deg", 2.0, r"controller\.tilt_margin_deg is not used without"),
     ("controller.tilt_limit_deg", 90.0, r"controller\.tilt_limit_deg must be < 90 deg"),
@@ -449,7 +449,7 @@ INVALID = [
     ("leader.reference_mode", "pursuit", r"leader\.reference_mode must be one of 'carrot'"),
     ("leader.vertical_r", -1.0, r"leader\.vertical_r must be > 0, got -1\.0"),
     ("leader.horizontal_r", [0.5, 0.0], r"leader\.horizontal_r\[1\] must be > 0, got 0\.0"),
-    ("leader.horizontal_q", [1.0] * 7, r"leader\.horizontal_q must be an array of 8 numbers"),
+    ("leader.horizontal_q", [1.0] * 7, r"leader\.horizontal_q must have shape \(8,\), got sha"),
     ("followers.gains", [13, 30, -60, 5], r"followers\.gains\[2\] must be >= 0, got -60\.0"),
     ("followers.pattern", "square", r"followers\.pattern must be one of 'triangle'"),
     ("followers.spacing", -1.0, r"followers\.spacing must be > 0, got -1\.0"),
@@ -540,10 +540,10 @@ def test_invalid_formations_and_networks(followers, topology, match):
 
 def test_tilt_margin_and_softness_are_checked_with_a_limit():
     with pytest.raises(ScenarioError, match=r"^tilt_margin_deg must be < tilt_limit_deg \(20\)"):
-        ControllerSettings(tilt_limit_deg=20.0, tilt_margin_deg=20.0)
+        ControllerSection(tilt_limit_deg=20.0, tilt_margin_deg=20.0)
     with pytest.raises(ScenarioError, match=r"^tilt_soft must be true or false, got int 1$"):
-        ControllerSettings(tilt_limit_deg=20.0, tilt_soft=1)
-    (tilt,) = ControllerSettings(tilt_limit_deg=20.0, tilt_soft=True).constraints()
+        ControllerSection(tilt_limit_deg=20.0, tilt_soft=1)
+    (tilt,) = ControllerSection(tilt_limit_deg=20.0, tilt_soft=True).constraints()
     assert tilt.soft
 
 
@@ -557,7 +557,7 @@ def test_errors_of_sections_built_in_python_are_located_in_the_section():
     with pytest.raises(
         ScenarioError, match=r"^adjacency must have a zero diagonal \(no self loops\)"
     ):
-        TopologySettings(adjacency=[[1, 1], [0, 0]])
+        TopologySection(adjacency=[[1, 1], [0, 0]])
     with pytest.raises(ScenarioError, match=r"^waypoints\[0\]\.altitude_event\.altitude must"):
         Scenario(
             name="x",
@@ -631,10 +631,10 @@ def test_any_valid_scenario_round_trips_through_dict_and_toml(data):
     [
         Scenario,
         Timing,
-        ControllerSettings,
-        LeaderSettings,
-        FollowerSettings,
-        TopologySettings,
+        ControllerSection,
+        LeaderSection,
+        FollowersSection,
+        TopologySection,
         Waypoint,
         AltitudeEvent,
     ],

@@ -1,0 +1,327 @@
+"""The scenario document: a mission and every setting of a closed-loop run.
+
+:class:`Scenario` is the top level of a scenario file (``name``,
+``description``, ``seed``, ``duration``, ``hold_time``) holding one section
+of :mod:`sims.scenario.sections` per table and the ``[[waypoints]]``.  It
+builds what a run needs (the controllers' settings, the pattern, the graph,
+the initial states) when it is constructed, so an invalid scenario never
+reaches the runner.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from formctl.consensus import ConsensusGains, Topology
+from formctl.formation import COINCIDENCE_TOL, FormationPattern, formation_offsets
+from formctl.references import AltitudeCommand
+from formctl.strategy import ControllerSettings
+
+from .schema import (
+    ScenarioError,
+    _at,
+    _build,
+    _describe,
+    _integer,
+    _plain,
+    _positive,
+    _set,
+    _string,
+)
+from .sections import (
+    ControllerSection,
+    FollowersSection,
+    LeaderSection,
+    Timing,
+    TopologySection,
+    Waypoint,
+)
+
+__all__ = ["DEFAULT_HOLD_TIME", "Scenario"]
+
+#: Simulated time kept after the leader reaches the last waypoint [s].
+DEFAULT_HOLD_TIME = 5.0
+
+
+_SECTIONS: dict[str, type] = {
+    "timing": Timing,
+    "controller": ControllerSection,
+    "leader": LeaderSection,
+    "followers": FollowersSection,
+    "topology": TopologySection,
+}
+
+
+@dataclass(frozen=True, kw_only=True)
+class Scenario:
+    """A mission and every setting of a closed-loop run (schema: ``docs/scenarios.md``).
+
+    Attributes
+    ----------
+    name : str
+        Scenario name (a file's stem if the file has none).
+    duration : float
+        Largest simulated time [s], > 0 and >= one control period.
+    waypoints : tuple of Waypoint
+        The leader's route, >= 1 waypoint; consecutive waypoints differ.
+    description : str, default ""
+    seed : int, default 0
+        Seed of every random draw of the run, >= 0.
+    hold_time : float, default :data:`DEFAULT_HOLD_TIME`
+        Time [s] simulated after the leader reaches the last waypoint, >= 0.
+    timing, controller, leader, followers, topology
+        The sections, each defaulting to its defaults.
+    source : str
+        Where the scenario came from (for messages); not part of the schema.
+
+    Raises
+    ------
+    ScenarioError
+        On an unknown key or a bad value, naming its location.
+    """
+
+    # Keyword-only, so the order is free: it is the order of to_dict() and to_toml().
+    name: str
+    description: str = ""
+    seed: int = 0
+    duration: float
+    hold_time: float = DEFAULT_HOLD_TIME
+    timing: Timing = field(default_factory=Timing)
+    controller: ControllerSection = field(default_factory=ControllerSection)
+    leader: LeaderSection = field(default_factory=LeaderSection)
+    followers: FollowersSection = field(default_factory=FollowersSection)
+    topology: TopologySection = field(default_factory=TopologySection)
+    waypoints: tuple[Waypoint, ...]
+    source: str = field(default="", compare=False, repr=False, metadata={"internal": True})
+    _graph: Topology = field(init=False, repr=False, compare=False)
+    _initial: np.ndarray = field(init=False, repr=False, compare=False)
+    _leader_settings: ControllerSettings = field(init=False, repr=False, compare=False)
+    _follower_settings: ControllerSettings = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        _set(
+            self,
+            name=_string("name", self.name, nonempty=True),
+            description=_string("description", self.description),
+            seed=_integer("seed", self.seed, 0),
+            duration=_positive("duration", self.duration),
+            hold_time=_positive("hold_time", self.hold_time, allow_zero=True),
+        )
+        for key, cls in _SECTIONS.items():
+            with _at(key):
+                _set(self, **{key: _build(cls, getattr(self, key))})
+        if self.duration < self.timing.control_period:
+            raise ScenarioError(
+                f"must be >= timing.control_period ({self.timing.control_period:g} s), "
+                f"got {self.duration:g}",
+                "duration",
+            )
+        _set(self, waypoints=self._route())
+        with _at("topology"):
+            graph = self.topology.build(self.followers.n_followers)
+        dt = self.timing.control_period
+        _set(
+            self,
+            _graph=graph,
+            _initial=self._start(),
+            _leader_settings=self.controller.settings(self.leader.weights, dt),
+            _follower_settings=self.controller.settings(self.followers.weights, dt),
+        )
+
+    def _route(self) -> tuple[Waypoint, ...]:
+        if not isinstance(self.waypoints, (list, tuple)):
+            raise ScenarioError(
+                f"must be an array of tables ([[waypoints]]), got {_describe(self.waypoints)}",
+                "waypoints",
+            )
+        if not self.waypoints:
+            raise ScenarioError("must hold at least one waypoint, got none", "waypoints")
+        route = []
+        for i, wp in enumerate(self.waypoints):
+            with _at(f"waypoints[{i}]"):
+                route.append(_build(Waypoint, wp))
+        for i in range(1, len(route)):
+            gap = math.hypot(route[i].x - route[i - 1].x, route[i].y - route[i - 1].y)
+            if gap < COINCIDENCE_TOL:
+                raise ScenarioError(
+                    f"must differ from waypoints[{i - 1}] (a leg needs a direction), "
+                    f"got {gap:.3g} m apart",
+                    f"waypoints[{i}]",
+                )
+        if route[-1].speed is not None:
+            raise ScenarioError(
+                "is not used on the last waypoint (no leg starts there); remove it",
+                f"waypoints[{len(route) - 1}].speed",
+            )
+        return tuple(route)
+
+    def _start(self) -> np.ndarray:
+        """Initial ``[x, y, altitude]`` of every vehicle, leader first; distinct points."""
+        f = self.followers
+        lead = self.leader.position
+        if f.initial_positions is None:
+            xy = lead[:2] + formation_offsets(f.formation_pattern, self.leader.psi)
+            follow = np.column_stack([xy, np.full(len(xy), lead[2])])
+        else:
+            follow = np.array(f.initial_positions, dtype=float)
+        points = np.vstack([lead, follow])
+        gaps = np.linalg.norm(points[:, None] - points[None, :], axis=-1)
+        gaps[np.tril_indices(len(points))] = np.inf
+        i, j = np.unravel_index(np.argmin(gaps), gaps.shape)
+        if gaps[i, j] < COINCIDENCE_TOL:
+            who = "the leader" if i == 0 else f"follower {i}"
+            raise ScenarioError(
+                f"puts follower {j} and {who} {gaps[i, j]:.3g} m apart; every vehicle must "
+                "start at its own point",
+                "followers.initial_positions",
+            )
+        points.setflags(write=False)
+        return points
+
+    # --- construction ------------------------------------------------------------------
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], source: str = "") -> Scenario:
+        """A scenario from a parsed TOML document (nested dicts and lists).
+
+        Parameters
+        ----------
+        data : mapping
+            The document; see ``docs/scenarios.md``.
+        source : str, default ""
+            Where it came from, prefixed to error messages.
+
+        Raises
+        ------
+        ScenarioError
+            On an unknown key or a bad value.
+        """
+        try:
+            return _build(cls, data, source=source)
+        except ScenarioError as exc:
+            raise exc.from_source(source) from None
+
+    def to_dict(self) -> dict[str, Any]:
+        """The scenario as plain TOML-ready data; ``from_dict`` of it equals ``self``.
+
+        Unset optional keys are left out (TOML has no null).
+        """
+        return _plain(self)
+
+    def to_toml(self) -> str:
+        """The scenario as a TOML document that :func:`load_scenario` reads back equal."""
+        from .files import dumps
+
+        return dumps(self.to_dict())
+
+    def with_overrides(self, **overrides: Any) -> Scenario:
+        """A copy with top-level keys or section keys replaced, re-validated.
+
+        A mapping given for a section is merged into it (one level: a table
+        value such as ``solver_settings`` replaces the old one); a ``None``
+        value removes the key (back to its default).  Anything else replaces
+        the top-level key.
+
+        Examples
+        --------
+        >>> from sims.scenario import load_scenario
+        >>> s = load_scenario("hover").with_overrides(seed=7, controller={"solver": "osqp"})
+        >>> s.seed, s.controller.solver
+        (7, 'osqp')
+        """
+        data = self.to_dict()
+        for key, value in overrides.items():
+            if isinstance(value, Mapping) and isinstance(data.get(key), dict):
+                merged = {**data[key], **value}
+                data[key] = {k: v for k, v in merged.items() if v is not None}
+            elif value is None:
+                data.pop(key, None)
+            else:
+                data[key] = value
+        return Scenario.from_dict(data, source=f"{self.source or self.name} (overrides)")
+
+    # --- what the runner needs ---------------------------------------------------------
+
+    @property
+    def n_followers(self) -> int:
+        """Number of followers ``N_F``."""
+        return self.followers.n_followers
+
+    @property
+    def vehicle_names(self) -> tuple[str, ...]:
+        """``("leader", "follower1", ...)``, leader first as in the run's log."""
+        return ("leader", *(f"follower{i}" for i in range(1, self.n_followers + 1)))
+
+    def waypoint_array(self) -> np.ndarray:
+        """The route ``[x, y]`` [m], shape (W, 2), a new array."""
+        return np.array([[wp.x, wp.y] for wp in self.waypoints])
+
+    def leg_speeds(self) -> np.ndarray:
+        """Cruise speed [m/s] of each leg, shape (W,); leg ``i`` *ends* at waypoint ``i``.
+
+        Leg 0 starts at the leader's initial position at ``leader.cruise_speed``;
+        a waypoint's ``speed`` applies from the leg that starts there on.  This is
+        the ``cruise_speed`` of :class:`formctl.WaypointReference`.
+        """
+        speeds = np.empty(len(self.waypoints))
+        current = self.leader.cruise_speed
+        for i, wp in enumerate(self.waypoints):
+            speeds[i] = current
+            if wp.speed is not None:
+                current = wp.speed
+        return speeds
+
+    def altitude_events(self) -> dict[int, AltitudeCommand]:
+        """``{waypoint index: command}`` for the waypoints that carry an altitude event."""
+        return {
+            i: wp.altitude_event.command
+            for i, wp in enumerate(self.waypoints)
+            if wp.altitude_event is not None
+        }
+
+    def formation_pattern(self) -> FormationPattern:
+        """The followers' slots, eq. (31)."""
+        return self.followers.formation_pattern
+
+    def network(self) -> Topology:
+        """The communication graph of eq. (15), validated against the formation."""
+        return self._graph
+
+    def consensus_gains(self) -> ConsensusGains:
+        """The followers' consensus gains, eq. (47) by default."""
+        return self.followers.consensus_gains()
+
+    def leader_settings(self) -> ControllerSettings:
+        """The leader's :class:`formctl.strategy.ControllerSettings`, from two sections.
+
+        ``[controller]`` and the weights of ``[leader]``.
+        """
+        return self._leader_settings
+
+    def follower_settings(self) -> ControllerSettings:
+        """The followers' :class:`formctl.strategy.ControllerSettings`."""
+        return self._follower_settings
+
+    def rng(self) -> np.random.Generator:
+        """A new generator seeded with ``seed``: every random draw of a run comes from it."""
+        return np.random.default_rng(self.seed)
+
+    def initial_positions(self) -> np.ndarray:
+        """Initial ``[x, y, altitude]`` [m] of every vehicle, leader first, shape (V, 3)."""
+        return self._initial.copy()
+
+    def initial_states(self) -> np.ndarray:
+        """Initial 12-states ``[x, y, z, u, v, w, phi, theta, psi, p, q, r]``, shape (V, 12).
+
+        Every vehicle starts at rest, level, at yaw ``leader.psi``, with ``z = -altitude``.
+        """
+        x = np.zeros((self._initial.shape[0], 12))
+        x[:, 0:2] = self._initial[:, 0:2]
+        x[:, 2] = -self._initial[:, 2]
+        x[:, 8] = self.leader.psi
+        return x

@@ -1,0 +1,263 @@
+"""The schema engine of scenario files: errors, leaf checks, tables to dataclasses and back.
+
+Every section of a scenario (:mod:`sims.scenario.sections`) is a frozen
+dataclass whose init fields are the keys of its TOML table.  :func:`_build`
+checks a table's keys against the fields and constructs the dataclass;
+:func:`_plain` turns a tree of them back into TOML-ready builtins.  Every
+problem is a :class:`ScenarioError` that says what is wrong and where
+(``"waypoints[3].speed must be > 0, got -1.0"``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+import numbers
+from collections.abc import Iterable, Iterator, Mapping, Sequence
+from contextlib import contextmanager
+from dataclasses import MISSING
+from typing import Any
+
+from solvers.validation import as_positive_int, as_positive_scalar
+
+__all__ = ["ScenarioError"]
+
+
+# --- errors ------------------------------------------------------------------------------
+
+
+class ScenarioError(ValueError):
+    """A scenario key is unknown or a value is bad; the message says what and where.
+
+    ``str(error)`` is ``"<source>: <location> <problem>"``, e.g.
+    ``"comprehensive.toml: waypoints[3].speed must be > 0, got -1.0"``;
+    ``source`` is empty for scenarios built in Python.
+
+    Attributes
+    ----------
+    problem : str
+        What is wrong (``"must be > 0, got -1.0"``).
+    location : str
+        Where, as a dotted path with 0-based indices (``"waypoints[3].speed"``).
+    source : str
+        The file (or ``"<name> (overrides)"``) the scenario came from.
+    """
+
+    def __init__(self, problem: str, location: str = "", source: str = "") -> None:
+        self.problem = problem
+        self.location = location
+        self.source = source
+        text = f"{location} {problem}" if location else problem
+        super().__init__(f"{source}: {text}" if source else text)
+
+    def within(self, prefix: str) -> ScenarioError:
+        """The same error, located inside ``prefix`` (a key or an index ``[i]``)."""
+        if not self.location:
+            location = prefix
+        elif not prefix or self.location.startswith("["):
+            location = prefix + self.location
+        else:
+            location = f"{prefix}.{self.location}"
+        return ScenarioError(self.problem, location, self.source)
+
+    def from_source(self, source: str) -> ScenarioError:
+        """The same error, attributed to ``source`` unless it already has one."""
+        return ScenarioError(self.problem, self.location, self.source or source)
+
+
+@contextmanager
+def _at(location: str) -> Iterator[None]:
+    """Report every error raised inside as located at ``location``."""
+    try:
+        yield
+    except ScenarioError as exc:
+        raise exc.within(location) from None
+    except (TypeError, ValueError) as exc:
+        raise _problem(location, exc) from exc
+
+
+@contextmanager
+def _fields(keys: Iterable[str], rename: Mapping[str, str] | None = None) -> Iterator[None]:
+    """Errors of a library object built from ``keys``, located at the key they name.
+
+    The library's validators name the argument first (``"fallback must be one
+    of ..."``, ``"horizontal_r[1] must be > 0"``), and the scenario's keys are
+    those arguments' names (or ``rename`` maps them), so the message is the
+    problem and its first word the location; no second check is written here.
+    """
+    try:
+        yield
+    except ScenarioError:
+        raise
+    except (TypeError, ValueError) as exc:
+        text = str(exc)
+        names = {k: k for k in keys} | dict(rename or {})
+        for arg in sorted(names, key=len, reverse=True):
+            key = names[arg]
+            if text.startswith(arg + " "):
+                raise ScenarioError(text[len(arg) + 1 :], key) from exc
+            if text.startswith(arg + "[") and "] " in text:
+                index, problem = text[len(arg) :].split(" ", 1)
+                raise ScenarioError(problem, key + index) from exc
+        raise ScenarioError(f"is invalid: {text}") from exc
+
+
+def _problem(name: str, exc: Exception) -> ScenarioError:
+    """A validator's message ``"<name> must ..."`` as a problem located at ``name``."""
+    text = str(exc)
+    head = name.rsplit(".", 1)[-1] + " "
+    if text.startswith(head):
+        return ScenarioError(text[len(head) :], name)
+    return ScenarioError(f"is invalid: {text}", name)
+
+
+def _describe(value: Any) -> str:
+    if isinstance(value, (list, tuple)):
+        return f"an array of {len(value)} item{'' if len(value) == 1 else 's'}"
+    if isinstance(value, Mapping):
+        return "a table"
+    text = repr(value)
+    return f"{type(value).__name__} {text if len(text) <= 40 else text[:37] + '...'}"
+
+
+# --- leaf checks: each raises ScenarioError located at `name` ----------------------------
+
+
+def _leaf(name: str, check: Any, *args: Any, **kwargs: Any) -> Any:
+    try:
+        return check(name, *args, **kwargs)
+    except (TypeError, ValueError) as exc:
+        raise _problem(name, exc) from None
+
+
+def _number(name: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise ScenarioError(f"must be a real number, got {_describe(value)}", name)
+    x = float(value)
+    if not math.isfinite(x):
+        raise ScenarioError(f"must be finite, got {x}", name)
+    return x
+
+
+def _positive(name: str, value: Any, *, allow_zero: bool = False) -> float:
+    return _leaf(name, as_positive_scalar, value, allow_zero=allow_zero)
+
+
+def _optional_positive(name: str, value: Any) -> float | None:
+    return None if value is None else _positive(name, value)
+
+
+def _integer(name: str, value: Any, minimum: int) -> int:
+    return _leaf(name, as_positive_int, value, minimum)
+
+
+def _choice(name: str, value: Any, options: Sequence[str]) -> str:
+    if not isinstance(value, str) or value not in options:
+        listed = ", ".join(repr(o) for o in options)
+        raise ScenarioError(f"must be one of {listed}, got {_describe(value)}", name)
+    return value
+
+
+def _flag(name: str, value: Any) -> bool:
+    if not isinstance(value, bool):
+        raise ScenarioError(f"must be true or false, got {_describe(value)}", name)
+    return value
+
+
+def _string(name: str, value: Any, *, nonempty: bool = False) -> str:
+    if not isinstance(value, str):
+        raise ScenarioError(f"must be a string, got {_describe(value)}", name)
+    if nonempty and not value.strip():
+        raise ScenarioError("must be a non-empty string, got ''", name)
+    return value
+
+
+def _array(name: str, value: Any, length: int | None = None) -> Sequence[Any]:
+    if not isinstance(value, (list, tuple)):
+        raise ScenarioError(f"must be an array, got {_describe(value)}", name)
+    if length is not None and len(value) != length:
+        raise ScenarioError(f"must be an array of {length} numbers, got {len(value)}", name)
+    return value
+
+
+def _diagonal(name: str, value: Any, n: int, *, allow_zero: bool) -> tuple[float, ...]:
+    """A weight diagonal: ``n`` entries > 0 (or >= 0, positive semidefinite)."""
+    entries = _array(name, value, n)
+    return tuple(
+        _positive(f"{name}[{i}]", v, allow_zero=allow_zero) for i, v in enumerate(entries)
+    )
+
+
+def _rows(name: str, value: Any, width: int) -> tuple[tuple[float, ...], ...]:
+    rows = _array(name, value)
+    out = []
+    for i, row in enumerate(rows):
+        where = f"{name}[{i}]"
+        if not isinstance(row, (list, tuple)) or len(row) != width:
+            raise ScenarioError(
+                f"must be an array of {width} numbers, got {_describe(row)}", where
+            )
+        out.append(tuple(_number(f"{where}[{j}]", v) for j, v in enumerate(row)))
+    return tuple(out)
+
+
+def _unused(name: str, value: Any, reason: str) -> None:
+    if value is not None:
+        raise ScenarioError(f"is not used {reason}; remove it", name)
+
+
+def _set(obj: Any, **values: Any) -> None:
+    for key, value in values.items():
+        object.__setattr__(obj, key, value)
+
+
+# --- tables -> dataclasses -------------------------------------------------------------
+
+
+def _schema(cls: type) -> dict[str, dataclasses.Field]:
+    """The keys a table of ``cls`` may hold: its init fields, internal ones excluded."""
+    return {
+        f.name: f
+        for f in dataclasses.fields(cls)
+        if f.init and not f.metadata.get("internal", False)
+    }
+
+
+def _unknown_key(key: str, known: Sequence[str]) -> ScenarioError:
+    close = difflib.get_close_matches(key, known, n=1)
+    hint = f" (did you mean {close[0]!r}?)" if close else ""
+    return ScenarioError(
+        f"is not a known key{hint}; expected one of: {', '.join(known)}", str(key)
+    )
+
+
+def _build(cls: type, table: Any, **internal: Any) -> Any:
+    """``cls(**table)`` after checking the table's keys against the schema."""
+    if isinstance(table, cls):
+        return table
+    if not isinstance(table, Mapping):
+        raise ScenarioError(f"must be a table, got {_describe(table)}")
+    known = _schema(cls)
+    for key in table:
+        if key not in known:
+            raise _unknown_key(key, list(known))
+    for name, f in known.items():
+        if name not in table and f.default is MISSING and f.default_factory is MISSING:
+            raise ScenarioError("is required", name)
+    return cls(**table, **internal)
+
+
+def _plain(value: Any) -> Any:
+    """A dataclass tree as TOML-ready builtins; ``None`` (unset) values are left out."""
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return {
+            name: _plain(v)
+            for name in _schema(type(value))
+            if (v := getattr(value, name)) is not None
+        }
+    if isinstance(value, Mapping):
+        return {str(k): _plain(v) for k, v in value.items() if v is not None}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    return value
