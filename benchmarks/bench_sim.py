@@ -19,7 +19,7 @@ condensed matrices, DARE terminal weights, the plant's CasADi function),
 ``loop`` (:func:`sims.runner.run`), ``metrics``
 (:func:`sims.metrics.compute_metrics`) and ``outputs``
 (:meth:`sims.runner.SimulationResult.write`: JSON, CSV, 11 PNGs, summary).
-The real-time factor is simulated time over loop wall time.  Issue 4's target:
+The real-time factor is simulated time over loop wall time.  The target:
 the analytic run within 3 s of wall time on the project's 2-core machine.
 
 With ``--profile`` one extra loop of the analytic configuration (or of
@@ -60,7 +60,7 @@ from sims.metrics import compute_metrics
 from sims.runner import SimulationResult, build, run
 from sims.scenario import Scenario, load_scenario
 
-#: Issue 4: the analytic comprehensive run within this wall time [s].
+#: The analytic comprehensive run (build + loop) within this wall time [s].
 TARGET_S = 3.0
 #: Configurations: name -> ``[controller]`` overrides.
 CONFIGS: dict[str, dict[str, Any]] = {
@@ -145,7 +145,7 @@ def report_timings(results: dict[str, list[Timing]]) -> None:
         run_s = t.build + t.loop
         verdict = "met" if run_s <= TARGET_S else "NOT met"
         print(
-            f"analytic run (build + loop, best): {run_s:.2f} s; issue 4 target <= "
+            f"analytic run (build + loop, best): {run_s:.2f} s; target <= "
             f"{TARGET_S:g} s: {verdict}"
         )
 
@@ -169,7 +169,7 @@ _STRATEGY_BLOCKS: dict[str, tuple[Key, ...]] = {
     "altitude reference": (("formctl/references.py", "reference"),),
     "formation, Eqs. (30)-(36)": (
         ("formctl/formation.py", "desired_positions"),
-        ("formctl/models.py", "inertial_velocity"),
+        ("formctl/dynamics.py", "inertial_velocity"),
         ("formctl/strategy.py", "inertial_states"),
     ),
     "formation heading (bounded rate)": (("formctl/heading.py", "step"),),

@@ -29,7 +29,7 @@ Next to them:
   ``(m N) x (n + q N)`` (the paper's closed form inside ``CondensedMPC``) and
   ``-H^-1``, ``(m N) x (m N)`` (``AnalyticBackend.solve``).
 
-Targets (issue 3): the wrapper adds at most 30% over raw OSQP; the analytic
+Targets: the wrapper adds at most 30% over raw OSQP; the analytic
 backend is within 3x of the plain product; the fastest exact constrained
 backend (first control within 1e-6 of the exact one) takes at most 100 us
 median per solve.
