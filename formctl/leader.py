@@ -54,6 +54,10 @@ class LeaderOutput:
     horizontal, vertical : the MPC and LQT plans (the horizontal one in the yaw frame)
     active_waypoint : index of the active waypoint; ``done`` once the last one is reached
     formation_heading : the formation's heading ``psi_F`` [rad] at this step
+    reference : (3,) the leader's own commanded reference at this step,
+        ``[x_ref, y_ref, h_ref]`` [m] (row 0 of its horizontal and vertical references)
+    altitude_target : the target altitude of the active altitude command [m]
+        (NaN when it has none: holding, or climbing at a rate)
     solve_time : wall time of the horizontal MPC solve [s]
     analytic : (2,) or None, the unconstrained closed-form first control of
         eq. (29) at the same state and reference (``record_analytic``), for
@@ -68,6 +72,8 @@ class LeaderOutput:
     active_waypoint: int
     done: bool
     formation_heading: float = 0.0
+    reference: np.ndarray | None = None
+    altitude_target: float = float("nan")
     solve_time: float = float("nan")
     analytic: np.ndarray | None = None
 
@@ -221,6 +227,10 @@ class LeaderStrategy:
             active_waypoint=self.waypoints.active,
             done=self.waypoints.done,
             formation_heading=float(np.atleast_1d(headings)[0]),
+            reference=np.array([ref_h[0, 0], ref_h[0, 1], ref_v[0, 0]]),
+            altitude_target=(
+                float("nan") if self.command.target is None else float(self.command.target)
+            ),
             solve_time=hs.solve_time,
             analytic=hs.analytic,
         )

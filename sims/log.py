@@ -84,6 +84,15 @@ class SimulationLog:
         The formation's heading ``psi_F`` [rad] the leader laid the slots out
         with at ``t_k`` (:class:`formctl.heading.FormationHeading`); the
         formation error is measured against it
+    leader_reference : (K, 3) or None
+        The leader's own commanded ``[x_ref, y_ref, h_ref]`` [m] at ``t_k``
+        (the first row of its horizontal and vertical references); the
+        leader's tracking errors are measured against it
+    altitude_target : (K,) or None
+        Target altitude [m] of the leader's active altitude command at
+        ``t_k`` (NaN while it holds or climbs at a rate with no target)
+    mission_done_s : float or None
+        When the leader reached its last waypoint (``None``: it did not)
     """
 
     t: np.ndarray
@@ -106,6 +115,9 @@ class SimulationLog:
     analytic_moments: np.ndarray | None = None
     active_constraints: np.ndarray | None = None
     formation_heading: np.ndarray | None = None
+    leader_reference: np.ndarray | None = None
+    altitude_target: np.ndarray | None = None
+    mission_done_s: float | None = None
 
     @property
     def n_followers(self) -> int:

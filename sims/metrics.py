@@ -45,6 +45,7 @@ from formctl.paper import TILT_LIMIT_DEG
 from solvers.validation import as_array, as_positive_scalar
 
 from .log import SimulationLog, SolverStats
+from .verdict import Limits, violations
 
 __all__ = [
     "HEADING_MIN_SPEED",
@@ -65,6 +66,7 @@ __all__ = [
     "log_formation_errors",
     "log_phases",
     "min_separation",
+    "mission_status",
     "phases",
     "solver_summary",
     "valid_rows",
@@ -880,6 +882,9 @@ def solver_summary(stats: SolverStats) -> dict[str, Any]:
             "count": int(sum(kinds.values())),
             "by_kind": {str(k): int(v) for k, v in sorted(kinds.items())},
         },
+        "fallback_share": (
+            _num(sum(kinds.values()) / len(stats.fallbacks)) if stats.fallbacks else None
+        ),
         "iterations": {
             "median": _num(np.median(iters)) if iters.size else None,
             "max": int(iters.max()) if iters.size else None,
@@ -901,18 +906,75 @@ def _error_stats(err: np.ndarray, t: np.ndarray, labels: np.ndarray) -> dict[str
     }
 
 
-def _vehicle_metrics(s: np.ndarray) -> dict[str, Any]:
-    """Attitude maxima of one vehicle's (K, 12) states."""
+def _vehicle_metrics(s: np.ndarray, t: np.ndarray) -> dict[str, Any]:
+    """Attitude maxima of one vehicle's (K, 12) states, and when the tilt was largest."""
     yaw = np.angle(np.exp(1j * s[:, 8]))  # wrapped to (-pi, pi]: |yaw| is about 0
     roll, pitch = _deg_max_abs(s[:, 6]), _deg_max_abs(s[:, 7])
     within = None
+    t_tilt = None
     if roll is not None and pitch is not None:
         within = bool(max(roll, pitch) <= TILT_LIMIT_DEG)
+        t_tilt = float(t[int(np.argmax(np.max(np.abs(s[:, 6:8]), axis=1)))])
     return {
         "max_abs_roll_deg": roll,
         "max_abs_pitch_deg": pitch,
         "max_abs_yaw_deg": _deg_max_abs(yaw),
         "within_tilt_limit": within,
+        "t_max_tilt_s": t_tilt,
+    }
+
+
+def _tracking(log: SimulationLog, rows: np.ndarray, t: np.ndarray) -> dict[str, Any] | None:
+    """The leader's errors against its own commanded reference (``log.leader_reference``)."""
+    if log.leader_reference is None:
+        return None
+    ref = np.asarray(log.leader_reference, dtype=float)[rows]
+    lead = np.asarray(log.states, dtype=float)[rows][:, 0]
+    ok = np.isfinite(ref).all(axis=1)
+    out = {}
+    for key, err in (
+        ("altitude", np.abs(-lead[:, 2] - ref[:, 2])),
+        ("horizontal", np.hypot(lead[:, 0] - ref[:, 0], lead[:, 1] - ref[:, 1])),
+    ):
+        e = err[ok]
+        k = int(np.argmax(e)) if e.size else None
+        out[key] = {
+            "rms": _rms(e),
+            "max": _max(e),
+            "t_max_s": float(t[ok][k]) if k is not None else None,
+        }
+    return out
+
+
+def mission_status(log: SimulationLog, rows: np.ndarray) -> dict[str, Any]:
+    """Whether the leader finished its route and its last altitude command.
+
+    Returns
+    -------
+    dict
+        ``done`` (the leader reached its last waypoint), ``done_at_s``,
+        ``last_waypoint_distance_m`` (the leader's last logged horizontal
+        distance to its last waypoint), ``altitude_target_m`` (the target of
+        its last altitude command, ``None`` if it had none),
+        ``final_altitude_m`` and ``altitude_target_gap_m``.
+    """
+    states = np.asarray(log.states, dtype=float)[rows]
+    if not states.shape[0]:
+        return {"done": False, "done_at_s": None}
+    last = states[-1, 0]
+    wp = np.asarray(log.waypoints, dtype=float)
+    target = None
+    if log.altitude_target is not None:
+        targets = np.asarray(log.altitude_target, dtype=float)[rows]
+        target = _num(targets[-1]) if targets.size and np.isfinite(targets[-1]) else None
+    final = float(-last[2])
+    return {
+        "done": log.mission_done_s is not None,
+        "done_at_s": log.mission_done_s,
+        "last_waypoint_distance_m": float(np.hypot(*(last[:2] - wp[-1]))) if wp.size else None,
+        "altitude_target_m": target,
+        "final_altitude_m": final,
+        "altitude_target_gap_m": None if target is None else abs(final - target),
     }
 
 
@@ -945,6 +1007,7 @@ def compute_metrics(
     recovery_rule: RecoveryRule | None = None,
     heading_min_speed: float = HEADING_MIN_SPEED,
     initial_heading: float = 0.0,
+    limits: Limits | None = None,
 ) -> dict[str, Any]:
     """All the numbers of a run, as a JSON-ready dict (see the module docstring).
 
@@ -960,6 +1023,9 @@ def compute_metrics(
         Leader speed [m/s] below which ``theta_VL`` is held.
     initial_heading : float, default 0.0
         ``theta_VL`` [rad] before the leader first moves.
+    limits : sims.verdict.Limits, optional
+        What the run must hold (default ``Limits()``); the broken ones are
+        ``violations``.
 
     Returns
     -------
@@ -975,7 +1041,11 @@ def compute_metrics(
         ``altitude_error_m`` {``rms``, ``max``} (``max`` of ``|h_i - h_L|``)}},
         ``segments`` (the rule, time in each phase, the turn intervals),
         ``leader_climb`` (:func:`climb_segments`), ``solver_stats``
-        (:func:`solver_summary`), ``meta``.
+        (:func:`solver_summary`), ``mission`` (:func:`mission_status`),
+        ``meta``, ``limits`` and ``violations``
+        (:func:`sims.verdict.violations`); the leader has
+        ``tracking_error_m`` {``altitude``, ``horizontal``: {``rms``, ``max``,
+        ``t_max_s``}} against its own commanded reference.
 
     Raises
     ------
@@ -1021,7 +1091,9 @@ def compute_metrics(
 
     vehicles: dict[str, Any] = {}
     for v, name in enumerate(names):
-        entry = {"role": "leader" if v == 0 else "follower", **_vehicle_metrics(states[:, v])}
+        entry = {"role": "leader" if v == 0 else "follower", **_vehicle_metrics(states[:, v], t)}
+        if v == 0 and (tracking := _tracking(log, ok, t)) is not None:
+            entry["tracking_error_m"] = tracking
         if v > 0:
             entry["formation_error_m"] = _error_stats(form[:, v - 1], t, labels)
             entry["altitude_error_m"] = {
@@ -1049,5 +1121,9 @@ def compute_metrics(
     )
     out["leader_climb"] = climb_segments(t, states[:, 0], climb) if t.size else []
     out["solver_stats"] = solver_summary(log.solver_stats)
+    out["mission"] = mission_status(log, ok)
     out["meta"] = _jsonable(log.meta)
+    checked = Limits() if limits is None else limits
+    out["limits"] = asdict(checked)
+    out["violations"] = violations(out, checked)
     return out

@@ -173,7 +173,9 @@ def simulate(
         scenario = scenario.with_overrides(controller=overrides)
     vehicles = build(scenario, params, record_analytic=record_analytic)
     log = run(vehicles, progress=progress)
-    metrics = compute_metrics(log, initial_heading=scenario.leader.psi)
+    metrics = compute_metrics(
+        log, initial_heading=scenario.leader.psi, limits=scenario.verdict_limits()
+    )
     return SimulationResult(log, metrics)
 
 
@@ -192,6 +194,8 @@ def run(
     desired = np.full((k_max, n_f, 3), np.nan)
     active = np.zeros(k_max, dtype=int)
     heading = np.zeros(k_max)
+    reference = np.full((k_max, 3), np.nan)
+    target = np.full(k_max, np.nan)
     recording = leader.record_analytic and all(f.record_analytic for f in followers)
     shadow = _Shadow(k_max, V) if recording else None
     stats = SolverStats(sc.controller.solver)
@@ -199,6 +203,7 @@ def run(
     u = np.empty((V, 4))
     status, message = ExitStatus.COMPLETED, f"reached t = {sc.duration:g} s (duration)"
     hold_until: float | None = None
+    done_at: float | None = None
     wall0 = time.perf_counter()
     k = 0
     try:
@@ -215,6 +220,9 @@ def run(
             net.send_trajectories(k, lo.formation, lo.altitude)
             active[k] = lo.active_waypoint
             heading[k] = lo.formation_heading
+            if lo.reference is not None:
+                reference[k] = lo.reference
+            target[k] = lo.altitude_target
             for i, follower in enumerate(followers):
                 inbox = net.inbox(i)
                 if inbox.horizontal is None or inbox.vertical is None:
@@ -247,6 +255,7 @@ def run(
                 break
             if lo.done and hold_until is None:
                 hold_until = t + sc.hold_time
+                done_at = t
             if hold_until is not None and t >= hold_until:
                 status = ExitStatus.COMPLETED
                 message = f"leader reached the last waypoint; held {sc.hold_time:g} s"
@@ -272,6 +281,9 @@ def run(
         waypoints=sc.waypoint_array(),
         active_waypoint=active[:k].copy(),
         formation_heading=heading[:k].copy(),
+        leader_reference=reference[:k].copy(),
+        altitude_target=target[:k].copy(),
+        mission_done_s=done_at,
         vehicle_names=tuple(sc.vehicle_names),
         exit_status=status,
         exit_message=message,

@@ -22,6 +22,7 @@ from formctl.formation import COINCIDENCE_TOL, FormationPattern, formation_offse
 from formctl.references import AltitudeCommand
 from formctl.strategy import ControllerSettings
 
+from ..verdict import Limits
 from .schema import (
     ScenarioError,
     _at,
@@ -37,6 +38,7 @@ from .sections import (
     ControllerSection,
     FollowersSection,
     LeaderSection,
+    LimitsSection,
     Timing,
     TopologySection,
     Waypoint,
@@ -54,6 +56,7 @@ _SECTIONS: dict[str, type] = {
     "leader": LeaderSection,
     "followers": FollowersSection,
     "topology": TopologySection,
+    "limits": LimitsSection,
 }
 
 
@@ -96,6 +99,7 @@ class Scenario:
     leader: LeaderSection = field(default_factory=LeaderSection)
     followers: FollowersSection = field(default_factory=FollowersSection)
     topology: TopologySection = field(default_factory=TopologySection)
+    limits: LimitsSection = field(default_factory=LimitsSection)
     waypoints: tuple[Waypoint, ...]
     source: str = field(default="", compare=False, repr=False, metadata={"internal": True})
     _graph: Topology = field(init=False, repr=False, compare=False)
@@ -306,6 +310,10 @@ class Scenario:
     def follower_settings(self) -> ControllerSettings:
         """The followers' :class:`formctl.strategy.ControllerSettings`."""
         return self._follower_settings
+
+    def verdict_limits(self) -> Limits:
+        """What a run of this scenario must hold (``[limits]``; tilt from ``[controller]``)."""
+        return self.limits.limits(self.controller.tilt_limit_deg)
 
     def rng(self) -> np.random.Generator:
         """A new generator seeded with ``seed``: every random draw of a run comes from it."""

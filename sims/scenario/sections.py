@@ -48,6 +48,7 @@ from formctl.strategy import DEFAULT_HORIZON, ControllerSettings, Weights
 from formctl.yaw import DEFAULT_YAW_RATE
 
 from ..plant import DEFAULT_INTEGRATION_STEP, substeps
+from ..verdict import Limits
 from .schema import (
     ScenarioError,
     _at,
@@ -75,6 +76,7 @@ __all__ = [
     "ControllerSection",
     "FollowersSection",
     "LeaderSection",
+    "LimitsSection",
     "Timing",
     "TopologySection",
     "Waypoint",
@@ -573,6 +575,36 @@ class TopologySection:
                 "kind",
             )
         return Topology.paper()
+
+
+@dataclass(frozen=True, kw_only=True)
+class LimitsSection:
+    """``[limits]``: what a run must hold to be a good run (:class:`sims.verdict.Limits`).
+
+    The keys are :class:`sims.verdict.Limits`' fields, with its defaults;
+    ``max_tilt_deg`` unset takes the controller's ``tilt_limit_deg``
+    (:meth:`sims.scenario.Scenario.limits`).
+    """
+
+    max_tilt_deg: float | None = None
+    min_separation_m: float = _default(Limits, "min_separation_m")
+    max_fallback_share: float = _default(Limits, "max_fallback_share")
+    max_altitude_rms_m: float = _default(Limits, "max_altitude_rms_m")
+    max_track_rms_m: float = _default(Limits, "max_track_rms_m")
+    altitude_tolerance_m: float = _default(Limits, "altitude_tolerance_m")
+    _limits: Limits = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        keys = tuple(f.name for f in dataclasses.fields(Limits))
+        with _fields(keys):
+            limits = Limits(**{k: getattr(self, k) for k in keys})
+        _set(self, **{k: getattr(limits, k) for k in keys}, _limits=limits)
+
+    def limits(self, tilt_limit_deg: float | None) -> Limits:
+        """The :class:`sims.verdict.Limits`, the tilt limit defaulting to ``tilt_limit_deg``."""
+        if self.max_tilt_deg is not None or tilt_limit_deg is None:
+            return self._limits
+        return dataclasses.replace(self._limits, max_tilt_deg=tilt_limit_deg)
 
 
 @dataclass(frozen=True, kw_only=True)
