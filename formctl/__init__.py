@@ -27,6 +27,7 @@ from .discretization import discretize
 from .exceptions import (
     DefinitenessError,
     DimensionError,
+    FormctlError,
     NonFiniteError,
     SolverError,
     TopologyError,
@@ -53,6 +54,7 @@ __all__ = [
     "DimensionError",
     "FormationHeading",
     "FormationPattern",
+    "FormctlError",
     "HeadingTracker",
     "HorizontalLimits",
     "MPCSettings",

@@ -6,16 +6,23 @@ layer) so that one ``except`` catches them wherever they were raised.
 
 from __future__ import annotations
 
-from solvers.exceptions import DefinitenessError, DimensionError, NonFiniteError, SolverError
+from solvers.exceptions import (
+    DefinitenessError,
+    DimensionError,
+    FormctlError,
+    NonFiniteError,
+    SolverError,
+)
 
 __all__ = [
     "DefinitenessError",
     "DimensionError",
+    "FormctlError",
     "NonFiniteError",
     "SolverError",
     "TopologyError",
 ]
 
 
-class TopologyError(ValueError):
+class TopologyError(FormctlError, ValueError):
     """A communication graph is malformed or leaves a follower unreachable."""

@@ -60,7 +60,29 @@ def _check_options(
         )
     if solver_settings is not None and not isinstance(solver_settings, Mapping):
         raise TypeError(f"solver_settings must be a dict, got {type(solver_settings).__name__}")
+    _check_solver_settings(solver, solver_settings or {})
     return as_positive_scalar("verify_tol", verify_tol)
+
+
+def _check_solver_settings(solver: str, settings: Mapping[str, Any]) -> None:
+    """``settings`` checked by ``solver``'s backend now (names, types, values).
+
+    A backend that is not installed here is not checked (``build`` says so);
+    the message names the setting as ``solver_settings.<name>``.
+    """
+    try:
+        solvers.check_settings(solver, dict(settings))
+    except solvers.BackendNotAvailableError:
+        return
+    except (TypeError, ValueError) as exc:
+        text = str(exc)
+        if any(text.startswith(f"{key} ") for key in settings):
+            raise type(exc)(f"solver_settings.{text}") from None
+        raise type(exc)(
+            f"solver_settings has {text}"
+            if text.startswith("unknown")
+            else (f"solver_settings are invalid: {text}")
+        ) from None
 
 
 @dataclass(frozen=True)
@@ -75,7 +97,9 @@ class MPCSettings:
         against the installed backends here (that depends on the machine):
         :meth:`build` does, and lists them.
     solver_settings : mapping, default {}
-        Passed to the backend (checked there); stored as a read-only copy.
+        Passed to the backend; checked now by an installed backend
+        (:func:`solvers.check_settings`: names, types, the solver's own
+        validation), stored as a read-only copy.
     formulation : {"condensed", "sparse"}, default "condensed"
         QP transcription (:mod:`formctl.transcription`).
     fallback : {"raise", "previous", "analytic"}, default "raise"

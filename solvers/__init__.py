@@ -16,9 +16,16 @@ changing every step.  Backends are built by name through one registry::
 """
 
 from .backend import Backend, Outcome
-from .exceptions import DefinitenessError, DimensionError, NonFiniteError, SolverError
+from .exceptions import (
+    BackendNotAvailableError,
+    DefinitenessError,
+    DimensionError,
+    FormctlError,
+    NonFiniteError,
+    SolverError,
+)
 from .problem import QP
-from .registry import BackendNotAvailableError, available, make, register
+from .registry import available, check_settings, make, register
 from .solution import QPSolution, Status
 
 __all__ = [
@@ -27,12 +34,14 @@ __all__ = [
     "BackendNotAvailableError",
     "DefinitenessError",
     "DimensionError",
+    "FormctlError",
     "NonFiniteError",
     "Outcome",
     "QPSolution",
     "SolverError",
     "Status",
     "available",
+    "check_settings",
     "make",
     "register",
 ]

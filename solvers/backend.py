@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numbers
 import time
 from collections.abc import Mapping
 from types import MappingProxyType
@@ -13,7 +14,7 @@ from .problem import ACTIVE_TOL, QP, check_bounds
 from .solution import QPSolution, Status
 from .validation import as_array
 
-__all__ = ["ACTIVE_TOL", "Backend", "Outcome"]
+__all__ = ["ACTIVE_TOL", "Backend", "Outcome", "check_setting_types"]
 
 
 class Outcome(NamedTuple):
@@ -34,6 +35,59 @@ class Outcome(NamedTuple):
 
 
 _FLOAT = np.dtype(np.float64)
+
+
+def _setting_kind(default: Any) -> tuple[str, Any] | None:
+    """What a setting with ``default`` accepts: a description and a test."""
+    if isinstance(default, (bool, np.bool_)):
+        return "a bool", lambda v: isinstance(v, (bool, np.bool_))
+    if isinstance(default, numbers.Integral):
+        return (
+            "an integer",
+            lambda v: isinstance(v, numbers.Integral) and not isinstance(v, (bool, np.bool_)),
+        )
+    if isinstance(default, numbers.Real):
+        return (
+            "a number",
+            lambda v: isinstance(v, numbers.Real) and not isinstance(v, (bool, np.bool_)),
+        )
+    if isinstance(default, str):
+        return "a string", lambda v: isinstance(v, str)
+    if isinstance(default, Mapping):
+        return "a table (dict)", lambda v: isinstance(v, Mapping)
+    return None  # None defaults ("unset") and others: the backend checks
+
+
+def check_setting_types(
+    name: str, defaults: Mapping[str, Any], settings: Mapping[str, Any]
+) -> None:
+    """Refuse unknown settings and values of the wrong type for backend ``name``.
+
+    The type a setting accepts is its default's (an integer, a number, a bool,
+    a string, a table); settings whose default is ``None`` are checked by the
+    backend.  The message names the setting first.
+
+    Examples
+    --------
+    >>> check_setting_types("osqp", {"max_iter": 100}, {"max_iter": "abc"})
+    Traceback (most recent call last):
+    ...
+    TypeError: max_iter must be an integer for backend 'osqp', got str 'abc'
+    """
+    unknown = sorted(set(settings) - set(defaults))
+    if unknown:
+        known = ", ".join(sorted(defaults)) or "none"
+        raise TypeError(
+            f"unknown setting(s) for backend {name!r}: {', '.join(unknown)}; accepted: {known}"
+        )
+    for key, value in settings.items():
+        kind = _setting_kind(defaults[key])
+        if kind is not None and value is not None and not kind[1](value):
+            shown = repr(value)
+            shown = shown if len(shown) <= 40 else shown[:37] + "..."
+            raise TypeError(
+                f"{key} must be {kind[0]} for backend {name!r}, got {type(value).__name__} {shown}"
+            )
 
 
 def _finite(v: np.ndarray) -> bool:
@@ -83,7 +137,9 @@ class Backend:
     problem : QP
         Structure (``H``, ``A``) and initial data.
     **settings
-        Backend-specific settings; unknown names raise ``TypeError``.
+        Backend-specific settings; unknown names, and values of another type
+        than the setting's default (:func:`check_setting_types`), raise
+        ``TypeError``.
     """
 
     #: Registry name, e.g. ``"osqp"`` or ``"qpsolvers:daqp"`` (families with
@@ -101,13 +157,7 @@ class Backend:
     def __init__(self, problem: QP, **settings: Any) -> None:
         if not isinstance(problem, QP):
             raise TypeError(f"problem must be a solvers.QP, got {type(problem).__name__}")
-        unknown = sorted(set(settings) - set(self.default_settings))
-        if unknown:
-            known = ", ".join(sorted(self.default_settings)) or "none"
-            raise TypeError(
-                f"unknown setting(s) for backend {self.name!r}: {', '.join(unknown)}; "
-                f"accepted: {known}"
-            )
+        check_setting_types(self.name, self.default_settings, settings)
         self.problem = problem
         self.settings: dict[str, Any] = {**self.default_settings, **settings}
         n, m = problem.n, problem.m

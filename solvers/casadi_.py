@@ -191,9 +191,6 @@ class CasadiBackend(Backend):
         options = {} if s["options"] is None else s["options"]
         if not isinstance(options, dict):
             raise TypeError(f"options must be a dict, got {type(options).__name__}")
-        for flag in ("print", "verify_infeasibility"):
-            if not isinstance(s[flag], bool):
-                raise TypeError(f"{flag} must be True or False, got {s[flag]!r}")
         return {
             "options": options,
             "tol": None if s["tol"] is None else as_positive_scalar("tol", s["tol"]),

@@ -163,9 +163,6 @@ class DaqpBackend(Backend):
         as_positive_scalar("dual_tol", s["dual_tol"])
         as_positive_int("iter_limit", s["iter_limit"])
         as_positive_scalar("time_limit", s["time_limit"], allow_zero=True)
-        for flag in ("primal_warm_start", "verify_infeasibility"):
-            if not isinstance(s[flag], bool):
-                raise TypeError(f"{flag} must be a bool, got {type(s[flag]).__name__}")
         p = self.problem
         self._n = p.n
         # C-contiguous copies: DAQP reads raw row-major memory.

@@ -70,34 +70,52 @@ def status_from_osqp(status_val: int) -> Status:
     return _status_table().get(status_val, Status.NUMERICAL_ERROR)
 
 
-def _accepts(settings: dict[str, Any]) -> osqp.OSQPException | None:
-    """Set OSQP up on a one-variable QP with ``settings``; the error, if any."""
+def _accepts(settings: dict[str, Any]) -> str | None:
+    """Set OSQP up on a one-variable QP with ``settings``; OSQP's reason, if it refuses."""
     one = sp.csc_matrix(np.ones((1, 1)))
-    try:
-        osqp.OSQP().setup(one, np.zeros(1), one, -np.ones(1), np.ones(1), **settings)
-    except osqp.OSQPException as exc:
-        return exc
-    return None
+    with Quiet(keep=True) as quiet:
+        try:
+            osqp.OSQP().setup(one, np.zeros(1), one, -np.ones(1), np.ones(1), **settings)
+        except osqp.OSQPException as exc:
+            failure: str | None = f"error code {exc}"
+        else:
+            failure = None
+    if failure is None:
+        return None
+    reasons = [
+        line.split(":", 1)[1].strip()
+        for line in quiet.output.splitlines()
+        if line.startswith("ERROR in validate_settings:")
+    ]
+    return "; ".join(reasons) or failure
 
 
 def _check_settings(settings: dict[str, Any]) -> None:
-    """Let OSQP validate ``settings`` now, naming the ones it refuses.
+    """Let OSQP validate ``settings`` now, naming the ones it refuses and why.
 
     The real setup waits for the first solve (see :class:`OSQPBackend`), but
     a bad setting is a construction error.  OSQP prints its reason ("ERROR
-    in validate_settings: ...") on the standard output; the culprits are
-    found by trying each setting alone.
+    in validate_settings: eps_abs must be nonnegative"); it is captured and
+    put in the message.  A value of a type OSQP's binding cannot convert
+    (``time_limit = "x"``) is named by trying each setting alone.
     """
-    failure = _accepts(settings)
-    if failure is None:
-        return
-    quiet = {"verbose": False}
-    bad = [k for k in settings if _accepts({**quiet, k: settings[k]}) is not None]
-    named = ", ".join(f"{k} = {settings[k]!r}" for k in bad) or "the combination given"
-    raise ValueError(
-        f"OSQP rejected the setting(s) {named} (error code {failure}; OSQP printed the "
-        "reason); see https://osqp.org/docs/interfaces/solver_settings.html"
-    )
+    try:
+        failure = _accepts(settings)
+    except TypeError:
+        for key, value in settings.items():
+            try:
+                _accepts({"verbose": False, key: value})
+            except TypeError:
+                raise TypeError(
+                    f"{key} must be a number for backend 'osqp', got {type(value).__name__} "
+                    f"{value!r:.40}"
+                ) from None
+        raise
+    if failure is not None:
+        raise ValueError(
+            f"OSQP rejected the settings: {failure}; see "
+            "https://osqp.org/docs/interfaces/solver_settings.html"
+        )
 
 
 class OSQPBackend(Backend):

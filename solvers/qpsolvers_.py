@@ -211,14 +211,7 @@ class QpsolversBackend(Backend):
     def _setup(self) -> None:
         s = self.settings
         as_positive_scalar("residual_tol", s["residual_tol"])
-        if not isinstance(s["verify_infeasibility"], bool):
-            raise TypeError(
-                "verify_infeasibility must be a bool, "
-                f"got {type(s['verify_infeasibility']).__name__}"
-            )
         extra = s["solver_kwargs"]
-        if not isinstance(extra, dict):
-            raise TypeError(f"solver_kwargs must be a dict, got {type(extra).__name__}")
         clash = sorted(set(extra) & set(self.default_settings))
         if clash:
             raise ValueError(

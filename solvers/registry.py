@@ -20,10 +20,13 @@ import importlib.util
 from collections.abc import Callable
 from typing import Any
 
+import numpy as np
+
 from .backend import Backend
+from .exceptions import BackendNotAvailableError
 from .problem import QP
 
-__all__ = ["BackendNotAvailableError", "available", "make", "register"]
+__all__ = ["BackendNotAvailableError", "available", "check_settings", "make", "register"]
 
 #: Family -> (module, class name, pip requirement for the error message).
 _FAMILIES: dict[str, tuple[str, str, str]] = {
@@ -34,10 +37,6 @@ _FAMILIES: dict[str, tuple[str, str, str]] = {
     "casadi": ("solvers.casadi_", "CasadiBackend", "casadi"),
 }
 _EXTRA: dict[str, Callable[..., Backend]] = {}
-
-
-class BackendNotAvailableError(ImportError):
-    """The requested backend is not installed (or unknown)."""
 
 
 def register(name: str, factory: Callable[..., Backend]) -> None:
@@ -102,3 +101,31 @@ def make(name: str, problem: QP, **settings: Any) -> Backend:
     if variant:
         return cls(problem, variant=variant, **settings)
     return cls(problem, **settings)
+
+
+def check_settings(name: str, settings: dict[str, Any] | None = None) -> None:
+    """Check ``settings`` for backend ``name`` before there is a problem to solve.
+
+    Builds the backend on a one-variable QP, which runs every check its
+    construction runs (unknown names, types, the solver's own validation of
+    the values), at a cost of milliseconds.  Scenario loaders and
+    :class:`formctl.MPCSettings` call it so that a bad setting is reported
+    when it is written, not when the first step is solved.
+
+    Raises
+    ------
+    BackendNotAvailableError
+        ``name`` is unknown or not installed.
+    TypeError, ValueError
+        A setting is unknown, of the wrong type, or refused by the solver;
+        the message names it.
+
+    Examples
+    --------
+    >>> check_settings("osqp", {"max_iter": 100})
+    >>> check_settings("osqp", {"max_itr": 100})
+    Traceback (most recent call last):
+    ...
+    TypeError: unknown setting(s) for backend 'osqp': max_itr; accepted: ...
+    """
+    make(name, QP(np.eye(1)), **dict(settings or {}))

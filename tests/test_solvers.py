@@ -32,7 +32,7 @@ from solvers.feasibility import check_feasibility
 from solvers.kkt import KKTResiduals, kkt_problem, kkt_residuals
 from solvers.problem import QP
 from solvers.quiet import Quiet
-from solvers.registry import BackendNotAvailableError, make
+from solvers.registry import BackendNotAvailableError, available, check_settings, make
 from solvers.solution import Status
 
 
@@ -402,17 +402,43 @@ def test_osqp_is_set_up_with_the_first_solves_data(name, rng):
 
 
 @backends(["osqp"])
+@pytest.mark.parametrize(("setting", "value"), [("eps_abs", -1.0), ("max_iter", 0), ("rho", -0.1)])
+def test_osqp_rejects_bad_settings_at_construction(name, setting, value, capsys):
+    # OSQP's own reason, captured from its printing, is in the one message.
+    with pytest.raises(ValueError, match=rf"OSQP rejected the settings: {setting} must be"):
+        make(name, _needs_iterations(), **{setting: value})
+    assert capsys.readouterr().out == ""
+
+
 @pytest.mark.parametrize(
-    ("setting", "value", "match"),
+    ("name", "setting", "value", "expected"),
     [
-        ("eps_abs", -1.0, r"eps_abs = -1\.0 \(error code"),
-        ("max_iter", 0, r"max_iter = 0 \(error code"),
-        ("rho", -0.1, r"rho = -0\.1 \(error code"),
+        ("osqp", "max_iter", "abc", "an integer"),
+        ("osqp", "max_iter", 1.5, "an integer"),
+        ("osqp", "polishing", 1, "a bool"),
+        ("osqp", "eps_abs", "1e-6", "a number"),
+        ("osqp", "time_limit", "x", "a number"),
+        ("daqp", "iter_limit", True, "an integer"),
+        ("qpsolvers:clarabel", "max_iter", "x", "an integer"),
+        ("analytic", "on_constraints", 3, "a string"),
     ],
 )
-def test_osqp_rejects_bad_settings_at_construction(name, setting, value, match):
-    with pytest.raises(ValueError, match=rf"OSQP rejected the setting\(s\) {match}"):
-        make(name, _needs_iterations(), **{setting: value})
+def test_settings_of_the_wrong_type_are_named_at_construction(name, setting, value, expected):
+    if name not in available():
+        pytest.skip(f"{name} not installed")
+    with pytest.raises(TypeError, match=rf"^{setting} must be {expected} for backend '{name}'"):
+        check_settings(name, {setting: value})
+    with pytest.raises(TypeError, match=rf"^{setting} must be {expected}"):
+        make(name, QP(np.eye(2)), **{setting: value})
+
+
+def test_check_settings_accepts_what_make_accepts():
+    # Integers where the default is a float are numbers too.
+    check_settings("osqp", {"rho": 1, "eps_abs": 1e-7, "max_iter": 10, "time_limit": 2})
+    with pytest.raises(TypeError, match=r"unknown setting.*'osqp': max_itr; accepted: "):
+        check_settings("osqp", {"max_itr": 10})
+    with pytest.raises(BackendNotAvailableError, match="unknown backend 'bogus'"):
+        check_settings("bogus", {})
 
 
 @backends(["osqp"])
@@ -601,8 +627,18 @@ def test_daqp_semidefinite_hessian(name):
         ("iter_limit", 2.5, TypeError, "iter_limit must be an integer"),
         ("primal_tol", -1e-6, ValueError, "primal_tol must be > 0"),
         ("time_limit", -1.0, ValueError, "time_limit must be >= 0"),
-        ("primal_warm_start", "yes", TypeError, "primal_warm_start must be a bool, got str"),
-        ("verify_infeasibility", 1, TypeError, "verify_infeasibility must be a bool, got int"),
+        (
+            "primal_warm_start",
+            "yes",
+            TypeError,
+            "primal_warm_start must be a bool for backend 'daqp', got str",
+        ),
+        (
+            "verify_infeasibility",
+            1,
+            TypeError,
+            "verify_infeasibility must be a bool for backend 'daqp', got int",
+        ),
     ],
 )
 def test_daqp_setting_validation(name, setting, value, error, match):
@@ -669,7 +705,11 @@ def test_quadprog_needs_definite_hessian(name):
 @pytest.mark.parametrize(
     ("settings_", "error", "match"),
     [
-        ({"solver_kwargs": [1]}, TypeError, "solver_kwargs must be a dict, got list"),
+        (
+            {"solver_kwargs": [1]},
+            TypeError,
+            r"solver_kwargs must be a table \(dict\)",
+        ),
         ({"solver_kwargs": {"primal_tol": 1e-9}}, ValueError, "pass primal_tol directly"),
         ({"residual_tol": 0.0}, ValueError, "residual_tol must be > 0"),
         ({"verify_infeasibility": "no"}, TypeError, "verify_infeasibility must be a bool"),

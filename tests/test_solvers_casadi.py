@@ -447,8 +447,8 @@ def test_opti_needs_the_box_it_is_asked_to_update():
         ({"max_iter": 0}, ValueError, "max_iter must be >= 1, got 0"),
         ({"max_iter": 2.5}, TypeError, "max_iter must be an integer, got float"),
         ({"time_limit": 0.0}, ValueError, "time_limit must be > 0, got 0.0"),
-        ({"print": 1}, TypeError, "print must be True or False, got 1"),
-        ({"verify_infeasibility": "yes"}, TypeError, "verify_infeasibility must be True or"),
+        ({"print": 1}, TypeError, "print must be a bool for backend 'casadi:.*', got int 1"),
+        ({"verify_infeasibility": "yes"}, TypeError, "verify_infeasibility must be a bool"),
     ],
 )
 def test_setting_validation(name, settings_, error, match):

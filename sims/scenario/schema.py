@@ -14,11 +14,13 @@ import dataclasses
 import difflib
 import math
 import numbers
+import re
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import MISSING
 from typing import Any
 
+from solvers.exceptions import FormctlError
 from solvers.validation import as_positive_int, as_positive_scalar
 
 __all__ = ["ScenarioError"]
@@ -27,7 +29,7 @@ __all__ = ["ScenarioError"]
 # --- errors ------------------------------------------------------------------------------
 
 
-class ScenarioError(ValueError):
+class ScenarioError(FormctlError, ValueError):
     """A scenario key is unknown or a value is bad; the message says what and where.
 
     ``str(error)`` is ``"<source>: <location> <problem>"``, e.g.
@@ -97,6 +99,9 @@ def _fields(keys: Iterable[str], rename: Mapping[str, str] | None = None) -> Ite
             key = names[arg]
             if text.startswith(arg + " "):
                 raise ScenarioError(text[len(arg) + 1 :], key) from exc
+            if text.startswith(arg + ".") and " " in text:  # a key of a table
+                path, problem = text.split(" ", 1)
+                raise ScenarioError(problem, key + path[len(arg) :]) from exc
             if text.startswith(arg + "[") and "] " in text:
                 index, problem = text[len(arg) :].split(" ", 1)
                 raise ScenarioError(problem, key + index) from exc
@@ -224,11 +229,26 @@ def _schema(cls: type) -> dict[str, dataclasses.Field]:
     }
 
 
+def _key_text(key: Any) -> str:
+    """A key as it appears in a location: bare when it is a plain name, quoted otherwise.
+
+    Examples
+    --------
+    >>> _key_text("speed"), _key_text("a b\\n")
+    ('speed', "'a b\\\\n'")
+    """
+    text = str(key)
+    if re.fullmatch(r"[A-Za-z0-9_-]{1,60}", text):
+        return text
+    shown = repr(text)
+    return shown if len(shown) <= 60 else shown[:57] + "...'"
+
+
 def _unknown_key(key: str, known: Sequence[str]) -> ScenarioError:
-    close = difflib.get_close_matches(key, known, n=1)
+    close = difflib.get_close_matches(str(key), known, n=1)
     hint = f" (did you mean {close[0]!r}?)" if close else ""
     return ScenarioError(
-        f"is not a known key{hint}; expected one of: {', '.join(known)}", str(key)
+        f"is not a known key{hint}; expected one of: {', '.join(known)}", _key_text(key)
     )
 
 
