@@ -89,6 +89,9 @@ def fly(task: tuple[int, int, str]) -> dict[str, Any]:
             {k: c[k] for k in ("label", "angle_deg", "max_error_m", "recovery_s")} for c in corners
         ],
         "min_separation_m": m["min_separation_m"],
+        "leader_altitude_rms_m": m["vehicles"]["leader"]["tracking_error_m"]["altitude"]["rms"],
+        "leader_track_rms_m": m["vehicles"]["leader"]["tracking_error_m"]["horizontal"]["rms"],
+        "violations": [v["kind"] for v in m["violations"]],
         "wall_s": time.perf_counter() - t0,
     }
 
@@ -98,6 +101,10 @@ def _pct(values: list[float], qs: tuple[float, ...] = (0, 50, 90, 99, 100)) -> s
         return "-"
     p = np.percentile(values, qs)
     return "  ".join(f"p{q:g} {v:7.2f}" for q, v in zip(qs, p, strict=True))
+
+
+def _present(runs: list[dict[str, Any]], key: str) -> list[float]:
+    return [r[key] for r in runs if r.get(key) is not None]
 
 
 def report(config: str, runs: list[dict[str, Any]]) -> tuple[list[str], bool]:
@@ -124,6 +131,10 @@ def report(config: str, runs: list[dict[str, Any]]) -> tuple[list[str], bool]:
         f"  recovery [s]   {_pct([x for x in recovery if x is not None])}; "
         f"not recovered {len(unrecovered)}, later than {a['recovery_s']:g} s {len(late)}",
         f"min separation [m] {_pct(sep)}",
+        f"leader altitude RMS vs reference [m] {_pct(_present(flown, 'leader_altitude_rms_m'))}",
+        f"leader track RMS vs its carrot [m] {_pct(_present(flown, 'leader_track_rms_m'))}",
+        f"runs with violations ([limits] defaults): "
+        f"{sum(bool(r['violations']) for r in flown)} / {len(flown)}",
     ]
     ok_straight = sum(x <= a["straight_rms_m"] for x in straight) >= a["straight_share"] * len(
         straight
@@ -137,6 +148,8 @@ def report(config: str, runs: list[dict[str, Any]]) -> tuple[list[str], bool]:
             lines.append(f"  mission {r['index']}: {r['error']}")
         elif r["exit_status"] != "completed":
             lines.append(f"  mission {r['index']}: {r['exit_message']} ({r['description']})")
+        elif r["violations"]:
+            lines.append(f"  mission {r['index']}: violations {', '.join(r['violations'])}")
     for c in unrecovered + late:
         lines.append(f"  slow recovery: {c}")
     lines.append(f"acceptance: {'met' if ok else 'NOT met'}")

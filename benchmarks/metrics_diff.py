@@ -54,17 +54,23 @@ def fly(tree: Path, names: list[str]) -> dict[str, Any]:
     return json.loads(done.stdout.splitlines()[-1])
 
 
-def differences(a: Any, b: Any, path: str = "") -> list[tuple[str, float]]:
-    """``(path, relative difference)`` of every number; inf where the structure differs."""
+def differences(
+    a: Any, b: Any, path: str = "", *, common: bool = False
+) -> list[tuple[str, float]]:
+    """``(path, relative difference)`` of every number; inf where the structure differs.
+
+    ``common``: keys on one side only (new metrics) are left out, not differences.
+    """
     if isinstance(a, dict) and isinstance(b, dict):
         out: list[tuple[str, float]] = []
         for key in sorted(set(a) | set(b)):
             if key in SKIP:
                 continue
             if key not in a or key not in b:
-                out.append((f"{path}{key}", math.inf))
+                if not common:
+                    out.append((f"{path}{key}", math.inf))
             else:
-                out += differences(a[key], b[key], f"{path}{key}.")
+                out += differences(a[key], b[key], f"{path}{key}.", common=common)
         return out
     if isinstance(a, list) and isinstance(b, list):
         if len(a) != len(b):
@@ -72,7 +78,7 @@ def differences(a: Any, b: Any, path: str = "") -> list[tuple[str, float]]:
         return [
             d
             for i, (x, y) in enumerate(zip(a, b, strict=True))
-            for d in differences(x, y, f"{path}{i}.")
+            for d in differences(x, y, f"{path}{i}.", common=common)
         ]
     if isinstance(a, bool) or isinstance(b, bool) or not isinstance(a, (int, float)):
         return [] if a == b else [(path, math.inf)]
@@ -93,6 +99,11 @@ def main(argv: list[str] | None = None) -> int:
         type=float,
         default=1e-9,
         help="largest difference allowed (relative, absolute below 1)",
+    )
+    parser.add_argument(
+        "--common",
+        action="store_true",
+        help="compare only the keys both trees write (leave new metrics out)",
     )
     args = parser.parse_args(argv)
     sys.path.insert(0, str(ROOT))
@@ -116,7 +127,7 @@ def main(argv: list[str] | None = None) -> int:
     after = fly(ROOT, names)
     bad = False
     for name in names:
-        diffs = differences(before[name], after[name])
+        diffs = differences(before[name], after[name], common=args.common)
         worst = max((d for _, d in diffs), default=0.0)
         where = max(diffs, key=lambda d: d[1])[0] if diffs else "-"
         flag = "ok" if worst <= args.rtol else "DIFFERENT"

@@ -505,30 +505,39 @@ class WaypointReference:
             )
 
     def _speed_profile(self, reach: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Arc length, speed and time of the acceleration-limited carrot, on a fine grid.
+        """Arc length, speed and time of the acceleration-limited carrot, on a grid.
 
         The speed is the legs' speed, capped by ``sqrt(v_stop^2 + 2 a d)`` at
         a distance ``d`` from every point where it must be lower (the start,
-        the end, a reversal, a slower leg): a forward and a backward pass.
-        Between grid points the acceleration is constant, so the time of a
-        step of length ``ds`` is exactly ``2 ds / (v_k + v_k+1)``.
+        the end, a reversal, a slower leg): a forward and a backward pass,
+        each a cumulative minimum of ``v^2 -/+ 2 a s`` (exact on any grid).
+        The grid is fine (:data:`_PROFILE_STEP`) within the longest
+        acceleration distance ``v_max^2 / (2 a)`` of every such point, where
+        the ramps are, and has no point in between, where the speed is the
+        leg's: its size depends on the number of waypoints, not on the
+        route's length.  Between grid points the acceleration is constant,
+        so the time of a step of length ``ds`` is exactly
+        ``2 ds / (v_k + v_k+1)``.
         """
         route, a = self._route, self.acceleration
         assert a is not None  # only called with an acceleration
-        n = max(2, math.ceil(route.length / _PROFILE_STEP) + 1)
-        s = np.linspace(0.0, route.length, n)
-        ds = s[1] - s[0]
+        length = route.length
+        sharp = ~route.corner_arc & (np.abs(route.corner_turn) > _REVERSAL_TURN)
+        stops = route.vertex_s[sharp]
+        marks = np.unique(np.concatenate([[0.0, length], reach, stops]))
+        ramp = float(np.max(self.speeds)) ** 2 / (2.0 * a) + _PROFILE_STEP
+        fine = np.arange(-ramp, ramp + _PROFILE_STEP / 2, _PROFILE_STEP)
+        s = np.unique(np.clip((marks[:, None] + fine[None, :]).ravel(), 0.0, length))
+        s = np.unique(np.concatenate([s, marks]))
         cap = self.speeds[np.minimum(np.searchsorted(reach, s, side="left"), len(reach) - 1)]
         cap[0] = cap[-1] = 0.0
-        sharp = ~route.corner_arc & (np.abs(route.corner_turn) > _REVERSAL_TURN)
-        for s_stop in route.vertex_s[sharp]:
-            cap[round(float(s_stop) / ds)] = 0.0
-        v = cap.copy()
-        reach_up = 2.0 * a * ds
-        for k in range(1, n):
-            v[k] = min(v[k], math.sqrt(v[k - 1] ** 2 + reach_up))
-        for k in range(n - 2, -1, -1):
-            v[k] = min(v[k], math.sqrt(v[k + 1] ** 2 + reach_up))
+        cap[np.searchsorted(s, stops)] = 0.0
+        # v_k^2 = min(cap_k^2, v_(k-1)^2 + 2 a (s_k - s_(k-1))) unrolled: a running minimum.
+        v2 = cap**2
+        v2 = np.minimum.accumulate(v2 - 2.0 * a * s) + 2.0 * a * s
+        v2 = (np.minimum.accumulate((v2 + 2.0 * a * s)[::-1]) - 2.0 * a * s[::-1])[::-1]
+        v = np.sqrt(np.maximum(v2, 0.0))
+        ds = np.diff(s)
         mean = np.maximum(v[:-1] + v[1:], 1e-12)
         t = np.concatenate([[0.0], np.cumsum(2.0 * ds / mean)])
         # Each cell's constant acceleration, for an exact evaluation inside it.

@@ -1,12 +1,20 @@
 """The ``formctl`` command line.
 
 formctl simulate [--scenario NAME|FILE] [--solver NAME] [--horizon N]
-                 [--formation-mode paper|improved] [--out DIR] [--no-figures]
-formctl compare [--scenario NAME|FILE] [--solvers a,b,c] [--out DIR]
-                [--margin DEG] [--soft] [--quiet]
+                 [--formation-mode paper|improved] [--out DIR] [--overwrite]
+                 [--no-figures] [--force] [-v|--quiet] [--debug]
+formctl compare [--scenario NAME|FILE] [--solvers a,b,c] [--out DIR] [--overwrite]
+                [--margin DEG] [--soft] [-v|--quiet] [--debug]
 formctl scenarios          # list the shipped scenarios
 formctl solvers            # list the installed QP backends
 formctl check              # recompute the paper's reproducible numbers
+
+Every command follows one exit-code contract (:data:`EXIT_CODES`, README):
+``0`` mission completed with no violation, ``1`` the run ended early, ``2``
+bad usage, scenario or output folder (decided before anything flies), ``3``
+the run went to its end but was incomplete or broke a limit, ``130``
+interrupted.  Every error is one line (``formctl: error: ...``);
+``--debug`` shows the traceback instead.
 """
 
 from __future__ import annotations
@@ -24,7 +32,19 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-__all__ = ["main"]
+__all__ = ["EXIT_CODES", "main"]
+
+#: The exit codes of every command (the numbers are sims.verdict's EXIT_*).
+EXIT_CODES = """\
+exit codes:
+  0    mission completed, no violation of the scenario's [limits]
+  1    the run ended early (runaway, non-finite state, solver failure)
+  2    bad usage, scenario or output folder, decided before anything flies
+       (compare: no backend could run)
+  3    the run went to its end but the mission was incomplete or a limit
+       was broken (metrics.json: violations)
+  130  interrupted (Ctrl-C); a previous output folder is left as it was
+"""
 
 
 def _check(_: argparse.Namespace) -> int:
@@ -76,14 +96,29 @@ class ProgressBar:
 
 
 def _fmt(value: Any, digits: int = 2) -> str:
+    """A number with ``digits`` decimals, ``-`` for a missing one.
+
+    Examples
+    --------
+    >>> _fmt(1.234), _fmt(None), _fmt(float("nan"), 1)
+    ('1.23', '-', 'nan')
+    """
     return "-" if value is None else f"{value:.{digits}f}"
 
 
 def summary_lines(metrics: dict[str, Any], out_dir: Path | None) -> list[str]:
     """The one-screen summary printed at the end of ``formctl simulate``."""
+    from .verdict import describe
+
     m = metrics
     rtf = m["sim_time_s"] / m["wall_time_s"] if m.get("wall_time_s") else float("nan")
-    lines = [
+    found = m.get("violations") or []
+    lines = []
+    if found:
+        lines.append(f"NOT A GOOD RUN: {len(found)} limit{'s' if len(found) > 1 else ''} broken")
+        lines += [f"  - {describe(v)}" for v in found]
+        lines.append("")
+    lines += [
         f"scenario {m['scenario']}  solver {m['solver']}  exit {m['exit_status']}",
         f"simulated {m['sim_time_s']:.1f} s in {m['wall_time_s']:.2f} s wall "
         f"(real-time factor {rtf:.0f})  min separation {_fmt(m['min_separation_m'])} m",
@@ -95,8 +130,8 @@ def summary_lines(metrics: dict[str, Any], out_dir: Path | None) -> list[str]:
     ]
     for name, v in m["vehicles"].items():
         row = (
-            f"{name:<11}{v['max_abs_roll_deg']:>7.1f}{v['max_abs_pitch_deg']:>7.1f}"
-            f"{v['max_abs_yaw_deg']:>6.2f}"
+            f"{name:<11}{_fmt(v['max_abs_roll_deg'], 1):>7}{_fmt(v['max_abs_pitch_deg'], 1):>7}"
+            f"{_fmt(v['max_abs_yaw_deg']):>6}"
         )
         f = v.get("formation_error_m")
         if f:
@@ -122,28 +157,51 @@ def summary_lines(metrics: dict[str, Any], out_dir: Path | None) -> list[str]:
 
 
 def _simulate(args: argparse.Namespace) -> int:
-    from .log import ExitStatus
-    from .runner import simulate
+    from .outdir import OutputFolder, default_folder
+    from .runlog import attach, console_level, log_header
+    from .runner import check_work, simulate
+    from .scenario import load_scenario
+    from .verdict import exit_code
 
-    bar = ProgressBar() if not args.quiet else None
-    try:
-        result = simulate(
-            args.scenario,
-            solver=args.solver,
-            horizon=args.horizon,
-            formation_mode=args.formation_mode,
-            progress=bar,
+    scenario = load_scenario(args.scenario)
+    overrides = {
+        k: v
+        for k, v in (
+            ("solver", args.solver),
+            ("horizon", args.horizon),
+            ("formation_mode", args.formation_mode),
         )
-    finally:
-        if bar is not None:
-            bar.close()
-    out = Path(args.out) if args.out else Path("runs") / result.log.scenario
-    result.write(out, figures=not args.no_figures)
-    print("\n".join(summary_lines(result.metrics, out)))
-    if result.log.exit_status is not ExitStatus.COMPLETED:
-        print(f"\nrun ended early: {result.log.exit_message}", file=sys.stderr)
-        return 1
-    return 0
+        if v is not None
+    }
+    if overrides:
+        scenario = scenario.with_overrides(controller=overrides)
+    check_work(scenario, force=args.force)
+    out = OutputFolder(args.out or default_folder(scenario.name), overwrite=args.overwrite)
+    level = console_level(args.verbose, args.quiet)
+    with out:
+        with attach(level, out.staging / "run.log") as logger:
+            log_header(args.argv, scenario.to_dict())
+            bar = None if args.quiet else ProgressBar()
+            try:
+                result = simulate(scenario, progress=bar, force=args.force)
+            finally:
+                if bar is not None:
+                    bar.close()
+            t0 = time.perf_counter()
+            result.write(out.staging, figures=not args.no_figures)
+            logger.info("outputs written in %.2f s", time.perf_counter() - t0)
+        out.commit()
+    print("\n".join(summary_lines(result.metrics, out.path)))
+    status = result.log.exit_status
+    code = exit_code(status, result.metrics["violations"])
+    if code == 1:
+        print(f"\nformctl: run ended early: {result.log.exit_message}", file=sys.stderr)
+    elif code == 130:
+        print(
+            f"\nformctl: {result.log.exit_message}; the partial run is in {out.path}/",
+            file=sys.stderr,
+        )
+    return code
 
 
 def compare_summary_lines(report: Any) -> list[str]:
@@ -174,27 +232,52 @@ def compare_summary_lines(report: Any) -> list[str]:
 
 
 def _compare(args: argparse.Namespace) -> int:
+    import solvers
+
     from .compare import DEFAULT_BACKENDS, compare
+    from .outdir import OutputFolder, safe_name
+    from .runlog import attach, console_level, log_header
+    from .scenario import load_scenario
+    from .verdict import EXIT_BAD_INPUT, EXIT_EARLY, EXIT_OK
 
     backends = DEFAULT_BACKENDS
     if args.solvers is not None:
         backends = tuple(b.strip() for b in args.solvers.split(",") if b.strip())
-    out = Path(args.out) if args.out else Path("runs") / f"compare-{Path(args.scenario).stem}"
+    installed = set(solvers.available())
+    if not any(b in installed for b in backends):
+        print(
+            f"formctl: error: none of the backends {', '.join(backends) or '(none)'} is "
+            f"installed; installed: {', '.join(solvers.available())}",
+            file=sys.stderr,
+        )
+        return EXIT_BAD_INPUT
+    scenario = load_scenario(args.scenario)
+    default = Path("runs") / f"compare-{safe_name(scenario.name)}"
+    out = OutputFolder(args.out or default, overwrite=args.overwrite)
 
     def progress(line: str) -> None:
-        print(line, file=sys.stderr, flush=True)
+        if not args.quiet:
+            print(line, file=sys.stderr, flush=True)
 
     margin = {} if args.margin is None else {"margin_deg": args.margin}
-    report = compare(
-        args.scenario,
-        list(backends),
-        out_dir=out,
-        soft=args.soft,
-        progress=None if args.quiet else progress,
-        **margin,
-    )
+    with out:
+        with attach(console_level(args.verbose, args.quiet), out.staging / "run.log"):
+            log_header(args.argv, scenario.to_dict())
+            report = compare(
+                scenario,
+                list(backends),
+                out_dir=out.staging,
+                soft=args.soft,
+                progress=progress,
+                **margin,
+            )
+        out.commit()
+    report.relocate(out.path)
     print("\n".join(compare_summary_lines(report)))
-    return 0 if all(r.completed for r in report.runs) else 1
+    if not report.runs:
+        print("formctl: error: no backend could fly the scenario (see skipped)", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    return EXIT_OK if all(r.completed for r in report.runs) else EXIT_EARLY
 
 
 def _scenarios(_: argparse.Namespace) -> int:
@@ -212,24 +295,75 @@ def _solvers(_: argparse.Namespace) -> int:
     return 0
 
 
+def _common() -> argparse.ArgumentParser:
+    """Options every command that runs something takes."""
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument(
+        "-v",
+        "--verbose",
+        action="count",
+        default=0,
+        help="more messages on the console (-v info, -vv debug)",
+    )
+    common.add_argument(
+        "--quiet", action="store_true", help="no progress, only errors on the console"
+    )
+    common.add_argument(
+        "--debug", action="store_true", help="show the traceback of an error instead of one line"
+    )
+    return common
+
+
+def _outputs() -> argparse.ArgumentParser:
+    outputs = argparse.ArgumentParser(add_help=False)
+    outputs.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace an existing run folder whole (otherwise refused)",
+    )
+    return outputs
+
+
 def build_parser() -> argparse.ArgumentParser:
+    """The ``formctl`` argument parser (exit codes in its epilog)."""
+    common, outputs = _common(), _outputs()
+    fmt = argparse.RawDescriptionHelpFormatter
     parser = argparse.ArgumentParser(
-        prog="formctl", description="Quadrotor formation control: consensus + MPC."
+        prog="formctl",
+        description="Quadrotor formation control: consensus + MPC.",
+        epilog=EXIT_CODES,
+        formatter_class=fmt,
     )
     sub = parser.add_subparsers(dest="command", required=True)
-    sim = sub.add_parser("simulate", help="run a scenario in the 6DOF closed loop")
+    sim = sub.add_parser(
+        "simulate",
+        parents=[common, outputs],
+        help="run a scenario in the 6DOF closed loop",
+        description="Fly a scenario in the 6DOF closed loop; write metrics, time series, "
+        "figures, summary.md and run.log to the output folder.",
+        epilog=EXIT_CODES,
+        formatter_class=fmt,
+    )
     sim.add_argument(
         "--scenario", default="comprehensive", help="shipped scenario name or TOML file path"
     )
     sim.add_argument("--solver", help="QP backend (see `formctl solvers`)")
     sim.add_argument("--horizon", type=int, help="MPC horizon [steps]")
     sim.add_argument("--formation-mode", choices=("paper", "improved"))
-    sim.add_argument("--out", help="output folder (default: runs/<scenario>)")
+    sim.add_argument("--out", help="output folder (default: runs/<scenario name, made safe>)")
     sim.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
-    sim.add_argument("--quiet", action="store_true", help="no progress bar")
+    sim.add_argument(
+        "--force",
+        action="store_true",
+        help="run a scenario the work estimate refuses (hours of computing, GiB of log)",
+    )
     sim.set_defaults(func=_simulate)
     comp = sub.add_parser(
-        "compare", help="fly one scenario once per QP backend and write a comparison report"
+        "compare",
+        parents=[common, outputs],
+        help="fly one scenario once per QP backend and write a comparison report",
+        epilog=EXIT_CODES,
+        formatter_class=fmt,
     )
     comp.add_argument(
         "--scenario", default="aggressive", help="shipped scenario name or TOML file path"
@@ -247,7 +381,6 @@ def build_parser() -> argparse.ArgumentParser:
         help="tilt margin [deg] taken off the 25 deg limit in the MPC (default 1.0)",
     )
     comp.add_argument("--soft", action="store_true", help="slack-penalised tilt constraint")
-    comp.add_argument("--quiet", action="store_true", help="no progress lines")
     comp.set_defaults(func=_compare)
     scen = sub.add_parser("scenarios", help="list the shipped scenarios")
     scen.set_defaults(func=_scenarios)
@@ -258,15 +391,56 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _one_line(exc: BaseException) -> str:
+    """An error as one line: its message, or its type when it has none."""
+    if isinstance(exc, OSError) and exc.strerror:
+        where = f": {exc.filename}" if exc.filename else ""
+        text = f"{exc.strerror}{where}"
+    else:
+        text = str(exc) or type(exc).__name__
+    return " ".join(text.split())
+
+
+def _exit_code_of(exc: BaseException) -> tuple[int, str]:
+    """The contract's code for an error that escaped a command, and its line."""
+    from solvers.exceptions import FormctlError, SolverError
+
+    from .verdict import EXIT_BAD_INPUT, EXIT_EARLY
+
+    text = _one_line(exc)
+    if isinstance(exc, SolverError):
+        return EXIT_EARLY, f"formctl: error: solver failure: {text}"
+    if isinstance(exc, (FormctlError, OSError, ValueError, TypeError, ImportError)):
+        return EXIT_BAD_INPUT, f"formctl: error: {text}"
+    if isinstance(exc, MemoryError):
+        return EXIT_EARLY, "formctl: error: out of memory (see the work estimate, --force)"
+    return EXIT_EARLY, (
+        f"formctl: internal error: {type(exc).__name__}: {text} "
+        "(run with --debug for the traceback, and please report it)"
+    )
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``formctl`` command."""
-    args = build_parser().parse_args(argv)
+    """Entry point of the ``formctl`` command; returns the exit code (:data:`EXIT_CODES`)."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    debug = "--debug" in argv
     try:
-        return args.func(args)
-    except (ValueError, FileNotFoundError, ImportError) as exc:
-        # Bad scenario files, unknown names, missing backends: a message, not a traceback.
-        print(f"formctl: error: {exc}", file=sys.stderr)
-        return 2
+        args = build_parser().parse_args(argv)
+        args.argv = argv
+        return int(args.func(args))
+    except KeyboardInterrupt:
+        if debug:
+            raise
+        print("\nformctl: interrupted; no output folder was written or changed", file=sys.stderr)
+        return 130
+    except SystemExit:
+        raise  # argparse: --help (0) and usage errors (2), already printed
+    except Exception as exc:
+        if debug:
+            raise
+        code, line = _exit_code_of(exc)
+        print(line, file=sys.stderr)
+        return code
 
 
 if __name__ == "__main__":

@@ -44,6 +44,9 @@ class SolverStats:
     fallbacks: list[str | None] = field(default_factory=list)
     iterations: list[int] = field(default_factory=list)
 
+    #: Fallbacks seen so far (the harness logs the first few).
+    n_fallbacks: int = 0
+
     def record(self, time_s: float, status: str, fallback: str | None, iterations: int) -> None:
         self.solve_times_s.append(time_s)
         self.statuses.append(status)
@@ -92,6 +95,9 @@ class SimulationLog:
         Target altitude [m] of the leader's active altitude command at
         ``t_k`` (NaN while it holds or climbs at a rate with no target)
     mission_done_s : float or None
+        When the leader finished its mission: on its last waypoint and at
+        its last altitude target (``None``: it did not)
+    route_done_s : float or None
         When the leader reached its last waypoint (``None``: it did not)
     """
 
@@ -118,6 +124,7 @@ class SimulationLog:
     leader_reference: np.ndarray | None = None
     altitude_target: np.ndarray | None = None
     mission_done_s: float | None = None
+    route_done_s: float | None = None
 
     @property
     def n_followers(self) -> int:

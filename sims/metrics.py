@@ -952,7 +952,9 @@ def mission_status(log: SimulationLog, rows: np.ndarray) -> dict[str, Any]:
     Returns
     -------
     dict
-        ``done`` (the leader reached its last waypoint), ``done_at_s``,
+        ``done`` (the leader finished: its last waypoint and its last
+        altitude target reached), ``done_at_s``, ``route_done`` (its last
+        waypoint reached),
         ``last_waypoint_distance_m`` (the leader's last logged horizontal
         distance to its last waypoint), ``altitude_target_m`` (the target of
         its last altitude command, ``None`` if it had none),
@@ -971,6 +973,7 @@ def mission_status(log: SimulationLog, rows: np.ndarray) -> dict[str, Any]:
     return {
         "done": log.mission_done_s is not None,
         "done_at_s": log.mission_done_s,
+        "route_done": log.route_done_s is not None,
         "last_waypoint_distance_m": float(np.hypot(*(last[:2] - wp[-1]))) if wp.size else None,
         "altitude_target_m": target,
         "final_altitude_m": final,

@@ -34,6 +34,7 @@ from .report import (
     fixed,
     to_markdown,
 )
+from .verdict import describe
 
 __all__ = [
     "CSV_COLUMNS",
@@ -129,8 +130,17 @@ def summary_document(metrics: dict[str, Any], figures: list[Path] | None = None)
     m = metrics
     ss = m["solver_stats"]
     sep_at = m.get("min_separation_at") or {}
-    blocks: list[Block] = [
-        Heading(f"Run summary: {m['scenario']}"),
+    blocks: list[Block] = [Heading(f"Run summary: {m['scenario']}")]
+    found = m.get("violations") or []
+    if found:
+        blocks += [
+            Paragraph(
+                f"**Not a good run: {len(found)} limit{'s' if len(found) > 1 else ''} "
+                "broken** (`[limits]`, `docs/scenarios.md`):"
+            ),
+            BulletList([describe(v) for v in found]),
+        ]
+    blocks += [
         BulletList(
             [
                 f"exit status: **{m['exit_status']}**: {m['exit_message']}",

@@ -9,13 +9,17 @@ One control period ``k`` reads like the paper's block diagrams (Figs. 3, 5, 6):
 4. the plant integrates all vehicles over the period (ZOH controls, RK4);
 5. the run ends on a non-finite or runaway state, a solver failure (with
    ``fallback="raise"``), the scenario's duration, or ``hold_time`` after the
-   leader reached its last waypoint.
+   leader finished its mission: reached its last waypoint and came within
+   ``limits.altitude_tolerance_m`` of its last altitude target.
 """
 
 from __future__ import annotations
 
+import logging
+import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -28,16 +32,124 @@ from formctl.follower import FollowerStrategy
 from formctl.leader import LeaderStrategy
 from formctl.params import QuadrotorParams
 from formctl.references import WaypointReference
+from solvers.exceptions import FormctlError
 
 from .log import ExitStatus, SimulationLog, SolverStats
 from .network import Network
 from .plant import Plant
 from .scenario import DEFAULT_TURN_RADIUS, Scenario, load_scenario
+from .verdict import describe
 
-__all__ = ["SimulationResult", "build", "simulate"]
+__all__ = [
+    "BuildError",
+    "SimulationResult",
+    "Work",
+    "WorkTooLargeError",
+    "build",
+    "check_work",
+    "estimate_work",
+    "simulate",
+]
+
+logger = logging.getLogger("formctl.sims.runner")
 
 #: ``progress(k, k_max)`` is called every this many control steps.
 PROGRESS_EVERY = 50
+
+#: The largest run :func:`simulate` starts without ``force``: vehicle control
+#: steps (one MPC pair each; about 0.5 ms here, so about 3 h), vehicle
+#: integration steps (RK4) and bytes of the in-memory log.
+MAX_VEHICLE_STEPS = 2e7
+MAX_INTEGRATION_STEPS = 2e9
+MAX_LOG_BYTES = 4 * 2**30
+#: Rough cost of one vehicle control step [s] for the estimate's wall time
+#: (measured on the comprehensive maneuver, analytic MPC; machines differ).
+SECONDS_PER_VEHICLE_STEP = 5e-4
+
+
+class WorkTooLargeError(FormctlError, ValueError):
+    """A run whose size (vehicles x steps, log memory) is beyond reason; ``force`` to insist."""
+
+
+class BuildError(FormctlError, ValueError):
+    """A scenario whose controllers cannot be built (e.g. weights with no stabilising DARE)."""
+
+
+@dataclass(frozen=True)
+class Work:
+    """The size of a run, known before it starts (:func:`estimate_work`).
+
+    Attributes
+    ----------
+    control_steps : int
+        Control periods to the duration.
+    vehicles : int
+        Leader and followers.
+    integration_steps : int
+        RK4 steps of one vehicle to the duration.
+    log_bytes : int
+        Memory of the run's log arrays [bytes].
+    seconds : float
+        A rough wall time [s] (:data:`SECONDS_PER_VEHICLE_STEP`).
+    """
+
+    control_steps: int
+    vehicles: int
+    integration_steps: int
+    log_bytes: int
+    seconds: float
+
+    @property
+    def too_large(self) -> str | None:
+        """Why the run is refused without ``force``, or None."""
+        vehicle_steps = self.control_steps * self.vehicles
+        if vehicle_steps > MAX_VEHICLE_STEPS:
+            return (
+                f"{self.control_steps:.3g} control steps x {self.vehicles} vehicles = "
+                f"{vehicle_steps:.3g} vehicle steps (limit {MAX_VEHICLE_STEPS:.0e}), about "
+                f"{_duration_text(self.seconds)} of computing"
+            )
+        if self.integration_steps * self.vehicles > MAX_INTEGRATION_STEPS:
+            return (
+                f"{self.integration_steps:.3g} integration steps x {self.vehicles} vehicles "
+                f"(limit {MAX_INTEGRATION_STEPS:.0e})"
+            )
+        if self.log_bytes > MAX_LOG_BYTES:
+            return (
+                f"a log of {self.log_bytes / 2**30:.3g} GiB (limit {MAX_LOG_BYTES / 2**30:g} GiB)"
+            )
+        return None
+
+
+def _duration_text(seconds: float) -> str:
+    for unit, size in (("years", 3.15e7), ("days", 86400.0), ("h", 3600.0), ("min", 60.0)):
+        if seconds >= size:
+            return f"{seconds / size:.3g} {unit}"
+    return f"{seconds:.3g} s"
+
+
+def estimate_work(scenario: Scenario) -> Work:
+    """The size of ``scenario``'s run, from its timing and formation, before allocating.
+
+    Examples
+    --------
+    >>> w = estimate_work(load_scenario("hover"))
+    >>> w.control_steps, w.vehicles, w.too_large is None
+    (100, 4, True)
+    """
+    timing = scenario.timing
+    steps = math.ceil(scenario.duration / timing.control_period)
+    vehicles = scenario.n_followers + 1
+    integration = math.ceil(scenario.duration / timing.integration_step)
+    # The per-step arrays of run(): states, controls, desired, and a few per step.
+    per_step = vehicles * (12 + 4 + 2 + 2 + 1) + scenario.n_followers * 3 + 8
+    return Work(
+        control_steps=steps,
+        vehicles=vehicles,
+        integration_steps=integration,
+        log_bytes=8 * per_step * steps,
+        seconds=steps * vehicles * SECONDS_PER_VEHICLE_STEP,
+    )
 
 
 @dataclass
@@ -107,34 +219,36 @@ def build(
         acceleration=lead.acceleration or None,
     )
     topology = scenario.network()
-    leader = LeaderStrategy(
-        route,
-        scenario.formation_pattern(),
-        p,
-        scenario.leader_settings(),
-        altitude_events=scenario.altitude_events(),
-        default_climb_rate=lead.default_climb_rate,
-        formation_mode=c.formation_mode,
-        initial_heading=lead.psi,
-        turn_accel=lead.formation_turn_accel,
-        initial_yaw=lead.psi,
-        record_analytic=record_analytic,
-    )
-    fsettings = scenario.follower_settings()
-    followers = [
-        FollowerStrategy(
-            i,
-            topology,
+    with _building("the leader", "[leader] weights and [controller] settings"):
+        leader = LeaderStrategy(
+            route,
+            scenario.formation_pattern(),
             p,
-            fsettings,
-            gains=scenario.consensus_gains(),
-            fdm_boundary=c.fdm_boundary,
-            gain_scaling=scenario.followers.gain_scaling,
+            scenario.leader_settings(),
+            altitude_events=scenario.altitude_events(),
+            default_climb_rate=lead.default_climb_rate,
+            formation_mode=c.formation_mode,
+            initial_heading=lead.psi,
+            turn_accel=lead.formation_turn_accel,
             initial_yaw=lead.psi,
             record_analytic=record_analytic,
         )
-        for i in range(scenario.n_followers)
-    ]
+    fsettings = scenario.follower_settings()
+    with _building("the followers", "[followers] weights, gains and [controller] settings"):
+        followers = [
+            FollowerStrategy(
+                i,
+                topology,
+                p,
+                fsettings,
+                gains=scenario.consensus_gains(),
+                fdm_boundary=c.fdm_boundary,
+                gain_scaling=scenario.followers.gain_scaling,
+                initial_yaw=lead.psi,
+                record_analytic=record_analytic,
+            )
+            for i in range(scenario.n_followers)
+        ]
     plant = Plant(
         p,
         scenario.n_followers + 1,
@@ -143,6 +257,17 @@ def build(
         vehicle_names=scenario.vehicle_names,
     )
     return Vehicles(scenario, p, leader, followers, Network(topology), plant, rng)
+
+
+@contextmanager
+def _building(who: str, where: str) -> Iterator[None]:
+    """Numerical failures of building ``who``'s controllers as a :class:`BuildError`."""
+    try:
+        yield
+    except SolverError as exc:
+        raise BuildError(
+            f"cannot build the controllers of {who} from the scenario's {where}: {exc}"
+        ) from exc
 
 
 def simulate(
@@ -154,11 +279,21 @@ def simulate(
     progress: Callable[[int, int], None] | None = None,
     params: QuadrotorParams | None = None,
     record_analytic: bool = False,
+    force: bool = False,
 ) -> SimulationResult:
     """Run a scenario (name, path or :class:`Scenario`) and compute its metrics.
 
     ``solver``, ``horizon`` and ``formation_mode`` override the scenario's
     ``[controller]`` keys; ``record_analytic`` see :func:`build`.
+
+    Raises
+    ------
+    WorkTooLargeError
+        Before anything is built, when the run is beyond reason
+        (:func:`estimate_work`: vehicle steps, integration steps, log memory);
+        ``force=True`` runs it anyway.
+    BuildError, formctl.TopologyError, solvers.BackendNotAvailableError
+        The controllers cannot be built from the scenario.
     """
     from .metrics import compute_metrics
 
@@ -171,12 +306,50 @@ def simulate(
     }
     if overrides:
         scenario = scenario.with_overrides(controller=overrides)
+    check_work(scenario, force=force)
+    t0 = time.perf_counter()
     vehicles = build(scenario, params, record_analytic=record_analytic)
+    logger.info("controllers built in %.2f s", time.perf_counter() - t0)
     log = run(vehicles, progress=progress)
+    logger.info(
+        "flew %.1f s in %.2f s wall: %s (%s)",
+        log.t[-1] + log.control_period if len(log.t) else 0.0,
+        log.wall_time_s,
+        log.exit_status.value,
+        log.exit_message,
+    )
+    t0 = time.perf_counter()
     metrics = compute_metrics(
         log, initial_heading=scenario.leader.psi, limits=scenario.verdict_limits()
     )
+    logger.info("metrics computed in %.2f s", time.perf_counter() - t0)
+    for v in metrics["violations"]:
+        logger.warning("violation: %s", describe(v))
     return SimulationResult(log, metrics)
+
+
+def check_work(scenario: Scenario, *, force: bool = False) -> Work:
+    """:func:`estimate_work`, refusing a run beyond reason unless ``force``."""
+    if not isinstance(force, bool):
+        raise TypeError(f"force must be a bool, got {type(force).__name__}")
+    work = estimate_work(scenario)
+    why = work.too_large
+    if why is not None:
+        if not force:
+            raise WorkTooLargeError(
+                f"scenario {scenario.name!r} is too large to run: {why}; check duration, "
+                "timing.control_period and timing.integration_step, or pass --force "
+                "(force=True) to run it anyway"
+            )
+        logger.warning("running a very large scenario (forced): %s", why)
+    logger.info(
+        "work: %d control steps x %d vehicles, %d integration steps, log %.1f MiB",
+        work.control_steps,
+        work.vehicles,
+        work.integration_steps,
+        work.log_bytes / 2**20,
+    )
+    return work
 
 
 def run(
@@ -202,8 +375,10 @@ def run(
     x = sc.initial_states()
     u = np.empty((V, 4))
     status, message = ExitStatus.COMPLETED, f"reached t = {sc.duration:g} s (duration)"
+    tol = sc.verdict_limits().altitude_tolerance_m
     hold_until: float | None = None
     done_at: float | None = None
+    route_at: float | None = None
     wall0 = time.perf_counter()
     k = 0
     try:
@@ -214,7 +389,8 @@ def run(
             net.publish_states(k, xh_f, xv_f[:, 0])
             lo = leader.step(x[0])
             u[0] = lo.controls
-            _record(stats, lo.horizontal, lo.solve_time)
+            if _record(stats, lo.horizontal, lo.solve_time):
+                _log_fallback(stats, t, sc.vehicle_names[0], lo.horizontal)
             if shadow is not None:
                 shadow.record(k, 0, lo.horizontal, lo.analytic)
             net.send_trajectories(k, lo.formation, lo.altitude)
@@ -235,7 +411,8 @@ def run(
                     measured=(xh_f[i], xv_f[i]),  # measured once, also published above
                 )
                 u[i + 1] = fo.controls
-                _record(stats, fo.horizontal, fo.solve_time)
+                if _record(stats, fo.horizontal, fo.solve_time):
+                    _log_fallback(stats, t, sc.vehicle_names[i + 1], fo.horizontal)
                 if shadow is not None:
                     shadow.record(k, i + 1, fo.horizontal, fo.analytic)
                 desired[k, i, :2] = lo.formation[i, 0]
@@ -253,7 +430,11 @@ def run(
                 status, message = bad, f"t = {t + dt:.1f} s: {why}"
                 k += 1
                 break
-            if lo.done and hold_until is None:
+            # Done: on the last waypoint *and* at the last altitude target
+            # (case III, a climb rate, has none); then the hold starts.
+            if lo.done and route_at is None:
+                route_at = t
+            if lo.done and hold_until is None and not abs(-x[0, 2] - lo.altitude_target) > tol:
                 hold_until = t + sc.hold_time
                 done_at = t
             if hold_until is not None and t >= hold_until:
@@ -284,6 +465,7 @@ def run(
         leader_reference=reference[:k].copy(),
         altitude_target=target[:k].copy(),
         mission_done_s=done_at,
+        route_done_s=route_at,
         vehicle_names=tuple(sc.vehicle_names),
         exit_status=status,
         exit_message=message,
@@ -344,9 +526,29 @@ class _Shadow:
         }
 
 
-def _record(stats: SolverStats, plan: Any, solve_time: float) -> None:
+def _record(stats: SolverStats, plan: Any, solve_time: float) -> bool:
+    """Record one solve; True when its controls came from a fallback."""
     sol = plan.solution
     if sol is None:  # the closed form: timed around the call
         stats.record(solve_time, plan.status.value, None, 0)
-    else:
-        stats.record(sol.solve_time, sol.status.value, plan.fallback, sol.iterations)
+        return False
+    stats.record(sol.solve_time, sol.status.value, plan.fallback, sol.iterations)
+    return plan.fallback is not None
+
+
+#: Fallbacks logged one by one; the rest are counted in the metrics.
+LOGGED_FALLBACKS = 5
+
+
+def _log_fallback(stats: SolverStats, t: float, vehicle: str, plan: Any) -> None:
+    stats.n_fallbacks += 1
+    n = stats.n_fallbacks
+    if n <= LOGGED_FALLBACKS:
+        logger.warning(
+            "t = %.1f s: %s's QP solve ended %s; controls from the %s fallback%s",
+            t,
+            vehicle,
+            plan.solution.status.value,
+            plan.fallback,
+            " (further fallbacks are only counted)" if n == LOGGED_FALLBACKS else "",
+        )

@@ -18,9 +18,9 @@ and lists what was broken, each as ``{kind, vehicle, value, limit, t}``:
     formation that follows a leader who does not do what it was told looks
     fine against the leader alone).
 ``incomplete``
-    The run reached its duration before the leader reached its last
-    waypoint, or ended with the leader farther than ``altitude_tolerance_m``
-    from its last altitude target.
+    The run reached its duration before the leader finished its mission:
+    reached its last waypoint and came within ``altitude_tolerance_m`` of its
+    last altitude target (the runner starts the hold only then).
 
 :func:`exit_code` turns the exit status and the violations into the one
 contract of the command line (README, ``formctl --help``).
@@ -73,17 +73,20 @@ class Limits:
         Smallest 3D distance between two vehicles [m], >= 0.
     max_fallback_share : float, default 0.05
         Largest share of QP solves whose controls came from a fallback, in [0, 1].
-    max_altitude_rms_m : float, default 2.0
+    max_altitude_rms_m : float, default 1.0
         Largest RMS of the leader's altitude minus its commanded altitude
-        reference [m], > 0.  A nominal run sits at about 0.3 m (the paper's
-        deceleration rule puts the reference on the target up to one second
-        of climb early); a leader that cannot hold its altitude, at tens of
-        metres.
-    max_track_rms_m : float, default 5.0
+        reference [m], > 0.  Nominal runs: 0.3 m at most (60 random missions,
+        the comprehensive maneuver; the paper's deceleration rule puts the
+        reference on the target up to one second of climb early); a plant
+        20 % heavier than the model: 1.8 m on a level leg, tens of metres
+        in a climb.
+    max_track_rms_m : float, default 2.0
         Largest RMS horizontal distance of the leader from its commanded
-        position (the carrot) [m], > 0; nominal runs: 0.2-0.7 m.
+        position (the carrot) [m], > 0; nominal runs: 0.1-0.4 m.
     altitude_tolerance_m : float, default 1.0
-        The leader must end within this of its last altitude target [m], > 0.
+        The leader's mission is finished (its hold starts) only within this
+        of its last altitude target [m], > 0; a run that ends farther away
+        is ``incomplete``.
 
     Examples
     --------
@@ -94,8 +97,8 @@ class Limits:
     max_tilt_deg: float | None = None
     min_separation_m: float = 1.0
     max_fallback_share: float = 0.05
-    max_altitude_rms_m: float = 2.0
-    max_track_rms_m: float = 5.0
+    max_altitude_rms_m: float = 1.0
+    max_track_rms_m: float = 2.0
     altitude_tolerance_m: float = 1.0
 
     def __post_init__(self) -> None:
@@ -114,7 +117,9 @@ class Limits:
             object.__setattr__(self, name, as_positive_scalar(name, getattr(self, name)))
 
 
-def _violation(kind: str, vehicle: str | None, value: float, limit: float, t: float | None):
+def _violation(
+    kind: str, vehicle: str | None, value: float | None, limit: float, t: float | None
+) -> dict[str, Any]:
     return {"kind": kind, "vehicle": vehicle, "value": value, "limit": limit, "t": t}
 
 
@@ -167,21 +172,15 @@ def violations(metrics: dict[str, Any], limits: Limits) -> list[dict[str, Any]]:
             out.append(_violation(kind, "leader", rms, limit, entry.get("t_max_s")))
     mission = metrics.get("mission") or {}
     status = metrics.get("exit_status")
-    if status == ExitStatus.COMPLETED.value:
-        if not mission.get("done", True):
-            gap = mission.get("last_waypoint_distance_m")
-            out.append(_violation("incomplete", "leader", gap, 0.0, metrics.get("sim_time_s")))
+    if status == ExitStatus.COMPLETED.value and not mission.get("done", True):
+        # One violation: the waypoint if the route was not flown, else the altitude.
         gap = mission.get("altitude_target_gap_m")
-        if gap is not None and gap > limits.altitude_tolerance_m:
-            out.append(
-                _violation(
-                    "incomplete",
-                    "leader",
-                    gap,
-                    limits.altitude_tolerance_m,
-                    metrics.get("sim_time_s"),
-                )
-            )
+        end = metrics.get("sim_time_s")
+        if mission.get("route_done") and gap is not None:
+            out.append(_violation("incomplete", "leader", gap, limits.altitude_tolerance_m, end))
+        else:
+            far = mission.get("last_waypoint_distance_m")
+            out.append(_violation("incomplete", "leader", far, 0.0, end))
     return out
 
 
@@ -199,7 +198,10 @@ def describe(violation: dict[str, Any]) -> str:
     if kind == "tilt":
         return f"{who} tilted to {value:.1f} deg, above the limit of {limit:g} deg{at}"
     if kind == "separation":
-        return f"{who} came {value:.3g} m close, below the limit of {limit:g} m{at}"
+        pair = " and ".join(str(who).split("/")) if who else "two vehicles"
+        return (
+            f"{pair} came within {value:.3g} m of each other, below the limit of {limit:g} m{at}"
+        )
     if kind == "fallback":
         return (
             f"{value * 100:.1f} % of the QP solves fell back, above the limit of {limit * 100:g} %"
@@ -213,11 +215,16 @@ def describe(violation: dict[str, Any]) -> str:
         )
     if kind == "incomplete":
         if limit == 0.0:
-            far = "" if value is None or not math.isfinite(value) else f", {value:.1f} m short"
-            return f"the mission was not finished: the run ended before the last waypoint{far}{at}"
+            far = "" if value is None or not math.isfinite(value) else f", {value:.3g} m short"
+            end = "" if v.get("t") is None else f" at {v['t']:.1f} s"
+            return (
+                f"the mission was not finished: the run ended{end} before the leader "
+                f"reached its last waypoint{far}"
+            )
+        end = "" if v.get("t") is None else f" at {v['t']:.1f} s"
         return (
-            f"the mission was not finished: the leader ended {value:.1f} m from its "
-            f"altitude target (tolerance {limit:g} m)"
+            f"the mission was not finished: the run ended{end} with the leader {value:.3g} m "
+            f"from its altitude target (tolerance {limit:g} m)"
         )
     return f"{kind}: {who} {value} (limit {limit}){at}"
 

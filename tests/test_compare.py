@@ -251,8 +251,11 @@ def test_a_backend_that_fails_to_build_is_skipped_with_the_error(tmp_path):
     )
     assert report.runs == []
     (skipped,) = report.skipped
-    assert skipped.reason.startswith("failed: TypeError:")
-    assert "no_such_key" in skipped.reason
+    # The settings are checked when the scenario is made for the backend.
+    assert skipped.reason.startswith("scenario overrides rejected:")
+    assert "controller.solver_settings has unknown setting(s) for backend 'daqp': no_such_key" in (
+        skipped.reason
+    )
     assert "No constrained backend completed its run." in report.outcome
     assert (tmp_path / "report.html").is_file()
     sections = _sections((tmp_path / "report.md").read_text())

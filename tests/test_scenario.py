@@ -372,9 +372,29 @@ def test_unknown_bare_name_lists_the_shipped_scenarios():
         load_scenario("nope")
 
 
-def test_missing_path_is_file_not_found(tmp_path):
-    with pytest.raises(FileNotFoundError):
-        load_scenario(tmp_path / "absent.toml")
+def test_unreadable_paths_are_scenario_errors(tmp_path):
+    absent = tmp_path / "absent.toml"
+    with pytest.raises(ScenarioError, match=r"absent\.toml: does not exist$"):
+        load_scenario(absent)
+    with pytest.raises(ScenarioError, match=r": is a folder, not a scenario file"):
+        load_scenario(tmp_path)
+    binary = tmp_path / "binary.toml"
+    binary.write_bytes(b"\xff\xfe\x00name")
+    with pytest.raises(ScenarioError, match=r"binary\.toml: is not UTF-8 text"):
+        load_scenario(binary)
+
+
+def test_a_file_without_read_permission_is_a_scenario_error(tmp_path, monkeypatch):
+    path = tmp_path / "locked.toml"
+    path.write_text('name = "x"\n')
+
+    def refuse(self, *args, **kwargs):
+        raise PermissionError(13, "Permission denied", str(self))
+
+    # Root reads files whatever their mode; the refusal is what the OS would say.
+    monkeypatch.setattr(Path, "read_text", refuse)
+    with pytest.raises(ScenarioError, match=r"locked\.toml: cannot be read: Permission denied"):
+        load_scenario(path)
 
 
 def test_scenario_error_is_a_value_error():
@@ -603,6 +623,7 @@ def scenario_dicts(draw) -> dict:
         "controller": {
             "horizon": draw(st.integers(3, 40)),
             "tilt_limit_deg": draw(st.one_of(st.none(), st.floats(5.0, 45.0))),
+            "solver": "osqp",
             "solver_settings": {"eps_abs": draw(st.floats(1e-9, 1e-3)), "verbose": False},
         },
         "leader": {"cruise_speed": draw(_speed), "psi": draw(st.floats(-3.0, 3.0))},
@@ -651,9 +672,12 @@ def test_every_schema_key_is_documented(cls):
 
 
 def test_to_dict_is_a_fresh_copy():
-    s = load_scenario("hover").with_overrides(controller={"solver_settings": {"a": [1, 2]}})
+    nested = {"solver_kwargs": {"a": [1, 2]}}
+    s = load_scenario("hover").with_overrides(
+        controller={"solver": "qpsolvers:daqp", "solver_settings": nested}
+    )
     d = s.to_dict()
     d["leader"]["x"] = 99.0
-    d["controller"]["solver_settings"]["a"].append(3)
+    d["controller"]["solver_settings"]["solver_kwargs"]["a"].append(3)
     assert s.leader.x == 0.0
-    assert s.to_dict()["controller"]["solver_settings"] == {"a": [1, 2]}
+    assert s.to_dict()["controller"]["solver_settings"] == nested

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -115,6 +116,24 @@ class ComparisonReport:
     def constrained(self) -> list[BackendRun]:
         """The runs with the tilt constraint."""
         return [r for r in self.runs if r.constrained]
+
+    def relocate(self, out_dir: str | Path) -> None:
+        """Point :attr:`out_dir`, :attr:`files` and the runs' folders at ``out_dir``.
+
+        For a report written in one folder and moved whole to another (the
+        command line writes into a temporary sibling and renames it).
+        """
+        new, old = Path(out_dir), self.out_dir
+
+        def moved(path: Path) -> Path:
+            try:
+                return new / Path(path).relative_to(old)
+            except ValueError:
+                return Path(path)
+
+        self.files = {k: moved(p) for k, p in self.files.items()}
+        self.runs[:] = [dataclasses.replace(r, folder=moved(r.folder)) for r in self.runs]
+        self.out_dir = new
 
     def add(self, item: BackendRun | SkippedBackend) -> None:
         """Append a flown run to :attr:`runs`, a skipped backend to :attr:`skipped`."""

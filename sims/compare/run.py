@@ -209,7 +209,7 @@ def compare(
     ------
     TypeError, ValueError
         On an invalid argument (the message names it).
-    ScenarioError, FileNotFoundError
+    ScenarioError
         If the scenario cannot be loaded.
 
     Notes

@@ -247,7 +247,10 @@ class Scenario:
                 data.pop(key, None)
             else:
                 data[key] = value
-        return Scenario.from_dict(data, source=f"{self.source or self.name} (overrides)")
+        source = self.source or self.name
+        if not source.endswith(" (overrides)"):
+            source += " (overrides)"
+        return Scenario.from_dict(data, source=source)
 
     # --- what the runner needs ---------------------------------------------------------
 

@@ -53,10 +53,9 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     Raises
     ------
     ScenarioError
-        If a bare name is not shipped, the file is not valid TOML, or the
-        scenario is invalid (the message starts with the file name).
-    FileNotFoundError
-        If a path does not exist.
+        If a bare name is not shipped, the path cannot be read (missing, a
+        folder, no permission, not UTF-8 text), the file is not valid TOML, or
+        the scenario is invalid (the message starts with the file name).
 
     Examples
     --------
@@ -73,13 +72,27 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
         text, source, stem = resource.read_text(encoding="utf-8"), resource.name, name_or_path
     else:
         path = Path(name_or_path)
-        text, source, stem = path.read_text(encoding="utf-8"), str(path), path.stem
+        text, source, stem = _read(path), str(path), path.stem
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"is not valid TOML: {exc}", source=source) from None
     data.setdefault("name", stem)
     return Scenario.from_dict(data, source=source)
+
+
+def _read(path: Path) -> str:
+    """The text of a scenario file, every failure a one-line :class:`ScenarioError`."""
+    if path.is_dir():
+        raise ScenarioError("is a folder, not a scenario file (.toml)", source=str(path))
+    try:
+        return path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ScenarioError("does not exist", source=str(path)) from None
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(f"is not UTF-8 text: {exc.reason}", source=str(path)) from None
+    except OSError as exc:
+        raise ScenarioError(f"cannot be read: {exc.strerror or exc}", source=str(path)) from None
 
 
 def _is_bare_name(text: str) -> bool:
