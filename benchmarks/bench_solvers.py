@@ -322,14 +322,215 @@ def scaling(horizons: list[int], steps: int) -> None:
             )
 
 
+# --------------------------------------------------------------------------- overhead
+
+#: Backends of the overhead table, each with the raw call it is compared with.
+OVERHEAD_BACKENDS = ("daqp", "osqp", "qpsolvers:daqp", "qpsolvers:quadprog")
+
+
+class RawDaqp:
+    """DAQP through its Python API, set up once, hot started: what the backend wraps."""
+
+    def __init__(self, qp: QP) -> None:
+        import daqp
+
+        n, m = qp.n, qp.m
+        self.n, self.lb, self.ub = n, qp.lb, qp.ub
+        self.bu, self.bl = np.full(n + m, np.inf), np.full(n + m, -np.inf)
+        self.model = daqp.Model()
+        self.model.setup(
+            np.ascontiguousarray(qp.H),
+            np.zeros(n),
+            np.ascontiguousarray(qp.A),
+            self.bu,
+            self.bl,
+            np.zeros(n + m, dtype=np.intc),
+        )
+
+    def __call__(self, q, l, u, warm):
+        n, bu, bl = self.n, self.bu, self.bl
+        bu[:n], bu[n:], bl[:n], bl[n:] = self.ub, u, self.lb, l
+        t0 = time.perf_counter()
+        self.model.update(f=q, bupper=bu, blower=bl)
+        x, _, _flag, info = self.model.solve()
+        return time.perf_counter() - t0, info["solve_time"], x
+
+
+class RawOsqp:
+    """OSQP through its public Python API, set up on the first call, then updated."""
+
+    def __init__(self, qp: QP, settings: dict) -> None:
+        self.qp, self.settings, self.solver, self.y = qp, settings, None, None
+        blocks = [sp.csc_matrix(qp.A)] + ([sp.identity(qp.n, format="csc")] if qp.has_box else [])
+        self.A = sp.vstack(blocks, format="csc")
+        self.P = sp.triu(sp.csc_matrix(qp.H), format="csc")
+
+    def __call__(self, q, l, u, warm):
+        import osqp
+
+        qp = self.qp
+        lo, hi = (np.concatenate([l, qp.lb]), np.concatenate([u, qp.ub])) if qp.has_box else (l, u)
+        t0 = time.perf_counter()
+        if self.solver is None:
+            self.solver = osqp.OSQP()
+            self.solver.setup(self.P, q, self.A, lo, hi, **self.settings)
+        else:
+            self.solver.update(q=q, l=lo, u=hi)
+        if warm is not None:
+            self.solver.warm_start(x=warm, y=self.y)
+        res = self.solver.solve(raise_error=False)
+        self.y = res.y
+        return time.perf_counter() - t0, res.info.solve_time, res.x
+
+
+class RawQpsolvers:
+    """``qpsolvers.solve_qp`` called directly, rows as ``G z <= h`` built once."""
+
+    def __init__(self, qp: QP, solver: str, kwargs: dict) -> None:
+        self.qp, self.solver, self.kwargs = qp, solver, kwargs
+        self.iu, self.il = np.isfinite(qp.u), np.isfinite(qp.l)
+        self.G = np.vstack([qp.A[self.iu], -qp.A[self.il]])
+
+    def __call__(self, q, l, u, warm):
+        import qpsolvers
+
+        qp = self.qp
+        h = np.concatenate([u[self.iu], -l[self.il]])
+        t0 = time.perf_counter()
+        x = qpsolvers.solve_qp(
+            qp.H,
+            q,
+            self.G,
+            h,
+            lb=qp.lb,
+            ub=qp.ub,
+            solver=self.solver,
+            initvals=warm,
+            **self.kwargs,
+        )
+        dt = time.perf_counter() - t0
+        return dt, dt, x
+
+
+def _raw_for(name: str, mpc: CondensedMPC):
+    qp, settings = mpc.qp, mpc.backend.settings
+    if name == "daqp":
+        return RawDaqp(qp)
+    if name == "osqp":
+        return RawOsqp(qp, {k: v for k, v in settings.items() if v is not None})
+    variant = name.split(":", 1)[1]
+    return RawQpsolvers(qp, variant, dict(mpc.backend._kwargs.items()))
+
+
+def overhead_cases():
+    """(label, factory(solver) -> CondensedMPC, x0, reference, plant step)."""
+    from sims.qpbench.problem_file import load_problem
+
+    sysd, Q, R = model()
+
+    def follower(solver):
+        return CondensedMPC(sysd, Q, R, HORIZON, solver=solver, constraints=[tilt_limit()])
+
+    yield "follower QP (eq. 48, tilt box)", follower, np.zeros(8), reference(HORIZON)
+    path = os.path.join(os.path.dirname(__file__), "..", "examples", "cartpole.toml")
+    cart = load_problem(path)
+
+    def cartpole(solver):
+        return cart.mpc(horizon=HORIZON, solver=solver)
+
+    yield (
+        "cart-pole (examples/cartpole.toml)",
+        cartpole,
+        np.asarray(cart.x0, float),
+        (cart.reference_rows(HORIZON)),
+    )
+
+
+def overhead(steps: int, repeats: int) -> None:
+    """Our whole per-step path against the raw solver call, interleaved on the same data.
+
+    Per step: ``CondensedMPC.solve`` (total), the solver's own timer (DAQP's
+    and OSQP's ``solve_time``; qpsolvers has none, so the native call) and the
+    raw call of the solver's Python API on the same ``q, l, u`` with its own
+    warm/hot start.  Medians over the loop, the smallest of ``repeats``.
+    """
+    out = sys.stdout
+    # Raw OSQP prints "Polishing not needed" through Python's stdout on every
+    # solve; the loops run with stdout discarded and the table goes to `out`.
+    sink = open(os.devnull, "w")  # noqa: SIM115  (closed at the end)
+    print(
+        f"per-step overhead at horizon {HORIZON}, {steps}-step closed loops, best of {repeats} "
+        "medians [us]\n"
+        "total = CondensedMPC.solve; own = the solver's own timer; raw = the solver's Python "
+        "API called directly\n",
+        file=out,
+    )
+    header = (
+        f"{'backend':<20}{'total':>8}{'own':>8}{'raw':>8}{'total-own':>11}{'raw-own':>9}"
+        f"{'total-raw':>11}{'total/raw':>11}"
+    )
+    for label, factory, x0, ref in overhead_cases():
+        print(f"== {label} ==\n{header}", file=out)
+        for name in OVERHEAD_BACKENDS:
+            if name not in solvers.available():
+                print(f"{name:<20}  not installed", file=out)
+                continue
+            best = dict.fromkeys(("total", "own", "raw"), np.inf)
+            best_d = dict.fromkeys(("total-own", "raw-own", "total-raw"), np.inf)
+            for _ in range(repeats):
+                mpc = factory(name)
+                raw = _raw_for(name, mpc)
+                sys.stdout = sink
+                x, z_raw = x0.copy(), None
+                t = {key: [] for key in best}
+                for _ in range(steps):
+                    q, l, u = mpc.transcription.data(x, ref, mpc._u_prev)
+                    dt_raw, _own_raw, z = raw(
+                        q, l, u, None if z_raw is None else mpc.transcription.shifted(z_raw)
+                    )
+                    z_raw = z
+                    t0 = time.perf_counter()
+                    plan = mpc.solve(x, ref)
+                    t["total"].append(time.perf_counter() - t0)
+                    t["own"].append(plan.solution.solver_time)
+                    t["raw"].append(dt_raw)
+                    x = mpc.A @ x + mpc.B @ plan.first
+                sys.stdout = out
+                for key in best:
+                    best[key] = min(best[key], float(np.median(t[key])))
+                tot, own, rw = (np.array(t[k]) for k in ("total", "own", "raw"))
+                for key, d in (
+                    ("total-own", tot - own),
+                    ("raw-own", rw - own),
+                    ("total-raw", tot - rw),
+                ):
+                    best_d[key] = min(best_d[key], float(np.median(d)))
+            print(
+                f"{name:<20}{best['total'] * 1e6:8.1f}{best['own'] * 1e6:8.1f}"
+                f"{best['raw'] * 1e6:8.1f}{best_d['total-own'] * 1e6:11.1f}"
+                f"{best_d['raw-own'] * 1e6:9.1f}{best_d['total-raw'] * 1e6:11.1f}"
+                f"{best['total'] / best['raw']:11.2f}",
+                file=out,
+                flush=True,
+            )
+        print(file=out)
+    sink.close()
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=100)
     parser.add_argument("--formulation", default="condensed", choices=("condensed", "sparse"))
     parser.add_argument("--scaling", action="store_true", help="time vs horizon table")
     parser.add_argument("--horizons", type=int, nargs="+", default=[10, 20, 40, 80])
+    parser.add_argument(
+        "--overhead", action="store_true", help="our per-step path against the raw solver calls"
+    )
+    parser.add_argument("--repeats", type=int, default=5)
     args = parser.parse_args()
-    if args.scaling:
+    if args.overhead:
+        overhead(args.steps, args.repeats)
+    elif args.scaling:
         scaling(args.horizons, args.steps)
     else:
         benchmark(args.steps, args.formulation)

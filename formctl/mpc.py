@@ -433,22 +433,24 @@ class CondensedMPC(LinearPlanner):
         """
         if self.backend is None:
             return super().solve(x0, reference)
-        x0, r = self._inputs(x0, reference)
+        xr, full = self._stacked(x0, reference)
         if u_prev is None:
             u_prev = self._u_prev
         else:
             u_prev = as_array("u_prev", u_prev, shape=(self.n_inputs,))
         tx = self.transcription
         assert tx is not None  # a backend always comes with its transcription
-        q, lo, hi = tx.data(x0, r, u_prev)
-        sol = self.backend.solve(q, lo, hi, warm_start=self._warm)
-        xr = np.concatenate([x0, r.ravel()])
+        q, lo, hi = tx.step_data(xr, full, u_prev)
+        # The data are this controller's own (validated x0 and reference,
+        # constant rows checked at build), so the backend's per-step path
+        # skips its validation.
+        sol = self.backend.step(q, lo, hi, warm_start=self._warm)
         if self._accepted(sol, lo, hi):
-            u = np.array(tx.controls(sol.z))
+            u = tx.controls(sol.z).copy()
             self._warm = tx.shifted(sol.z)
             used = None
         else:
-            u, used = self._fall_back(xr, sol, lo, hi)
+            u, used = self._fall_back(xr, full, sol, lo, hi)
             self._warm = None
         self._last = u
         self._u_prev = u[: self.n_inputs].copy()
@@ -468,6 +470,12 @@ class CondensedMPC(LinearPlanner):
         if not ok or sol.constraints_ignored:
             return ok
         z, tol = sol.z, self.verify_tol
+        if sol.primal_residual <= tol:
+            # The backend base class measured the violation itself, on the
+            # data passed (``lo``, ``hi`` and the QP's box), never the
+            # solver's own report; max(1, |bound|) >= 1 makes an absolute
+            # violation within tol pass every relative test below.
+            return True
         if np.count_nonzero(np.isfinite(z)) != z.size:
             return False
         if self._verify_box is not None and not _within(z, *self._verify_box, tol):
@@ -507,7 +515,7 @@ class CondensedMPC(LinearPlanner):
         return f"{head} but its solution breaks a hard bound: {worst[1]}"
 
     def _fall_back(
-        self, xr: np.ndarray, sol: QPSolution, lo: np.ndarray, hi: np.ndarray
+        self, xr: np.ndarray, full: bool, sol: QPSolution, lo: np.ndarray, hi: np.ndarray
     ) -> tuple[np.ndarray, str]:
         if self.fallback == "raise":
             raise SolverError(
@@ -525,7 +533,7 @@ class CondensedMPC(LinearPlanner):
                 f"matrices could not be built: {self.condensing_error})"
             )
         else:
-            u = self._G.dot(xr)
+            u = (self._G if full else self._Gc).dot(xr)
             used = "analytic"
         if self._u_lo is not None:
             u = np.clip(u, self._u_lo, self._u_hi)

@@ -248,13 +248,16 @@ class LinearPlanner:
         self._x0_shape = (n,)
         self._r_shape = (self.horizon + 1, q)
         self._rc_shape = (q,)
+        # Lengths of [x0; r_0..r_N] and of [x0; r] (one constant reference).
+        self._len_full = n + q * (self.horizon + 1)
+        self._len_const = n + q
 
     def _check_terminal(self, P: Any) -> np.ndarray:
         return _read_only(as_psd("P", P, self.n_outputs))
 
     def _set_gains(self, Gx: np.ndarray, Gr: np.ndarray) -> None:
         """Store ``u~ = Gx x0 + Gr [r_0; ...; r_N]`` as the gains the solve uses."""
-        n, q, N = self.n_states, self.n_outputs, self.horizon
+        q, N = self.n_outputs, self.horizon
         mN = self.n_inputs * N
         # One matrix on [x0; r_0..r_N] (a time-varying reference) and one on
         # [x0; r] (a constant one, the blocks of Gr summed) keep solve at a
@@ -262,8 +265,6 @@ class LinearPlanner:
         self._G = _read_only(np.ascontiguousarray(np.hstack([Gx, Gr])))
         Gc = Gr.reshape(mN, N + 1, q).sum(axis=1)
         self._Gc = _read_only(np.ascontiguousarray(np.hstack([Gx, Gc])))
-        self._len_full = n + q * (N + 1)
-        self._len_const = n + q
 
     def solve(self, x0: Any, reference: Any) -> Plan:
         """Minimise the tracking cost of Eq. (17) from ``x0``.
@@ -292,6 +293,12 @@ class LinearPlanner:
         TypeError
             If they are not real numeric data.
         """
+        xr, full = self._stacked(x0, reference)
+        return Plan(self, xr, (self._G if full else self._Gc).dot(xr))
+
+    def _stacked(self, x0: Any, reference: Any) -> tuple[np.ndarray, bool]:
+        """``xr = [x0; r]`` in a new buffer, validated, and whether ``r`` is the full
+        reference ``r_0..r_N`` (else one constant row); the errors of :meth:`solve`."""
         try:
             x0 = np.asarray(x0, dtype=float)
             r = np.asarray(reference, dtype=float)
@@ -302,18 +309,16 @@ class LinearPlanner:
         if x0.shape != self._x0_shape:
             raise DimensionError(f"x0 must have shape ({self.n_states},), got shape {x0.shape}")
         n = self.n_states
-        if r.shape == self._r_shape:
+        full = r.shape == self._r_shape
+        if full:
             xr = np.empty(self._len_full)
-            xr[:n] = x0
             xr[n:] = r.ravel()
-            G = self._G
         elif r.shape == self._rc_shape:
             xr = np.empty(self._len_const)
-            xr[:n] = x0
             xr[n:] = r
-            G = self._Gc
         else:
             raise DimensionError(self._reference_message(r.shape))
+        xr[:n] = x0
         # One dot product tells whether xr is finite: a NaN stays NaN and an
         # inf squares to +inf without the invalid-operation warning that
         # 0 * inf in the gain product would raise.
@@ -322,7 +327,7 @@ class LinearPlanner:
                 "x0 and reference must be finite, got NaN or inf entries (or values so large "
                 "that their squares overflow)"
             )
-        return Plan(self, xr, G.dot(xr))
+        return xr, full
 
     def _reference_message(self, shape: tuple[int, ...]) -> str:
         N, q = self.horizon, self.n_outputs

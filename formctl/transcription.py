@@ -26,6 +26,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 import numpy as np
+import scipy.sparse as sp
 from scipy.linalg import block_diag
 
 from solvers import QP
@@ -52,6 +53,12 @@ class Transcription:
 
     #: Number of decision variables that are controls (``m N``).
     n_controls: int
+    # Set by _build: the constant row bounds, and the rows that move with x0
+    # (``None``: none) with the matrix they move by (l = l0 - Mx x0 there).
+    _l0: np.ndarray
+    _u0: np.ndarray
+    _moving: slice | None
+    _Mx: np.ndarray | None
 
     def __init__(self, mpc: CondensedMPC, constraints: tuple[Constraint, ...]) -> None:
         # The MPC already holds everything a transcription needs (model,
@@ -64,6 +71,7 @@ class Transcription:
         self.box, self.rate, self.states = _split(constraints)
         self.n_slack = sum(c.rows * N for c in self.states if c.soft)
         self.qp = self._build()
+        self._prepare_step()
 
     # --- layout ------------------------------------------------------------
     def _n_state_vars(self) -> int:
@@ -140,16 +148,53 @@ class Transcription:
     def _build(self) -> QP:
         raise NotImplementedError
 
+    def _prepare_step(self) -> None:
+        """Buffers of the per-step data, allocated once.
+
+        ``l`` and ``u`` keep their constant entries from the build; a step
+        rewrites only the rows that move: the state rows ``_moving`` shift by
+        ``-_Mx x0`` and the first rate block by ``u_prev``.
+        """
+        self._q = np.empty(self.qp.n)
+        self._l, self._u = self._l0.copy(), self._u0.copy()
+
     def data(
         self, x0: np.ndarray, reference: np.ndarray, u_prev: np.ndarray | None
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(q, l, u)`` for state ``x0``, reference ``(N+1, q)`` and previous input."""
-        raise NotImplementedError
+        """``(q, l, u)`` for state ``x0``, reference ``(N+1, q)`` or ``(q,)`` and
+        previous input: new arrays, validated as :meth:`CondensedMPC.solve` does."""
+        xr, full = self.model._stacked(x0, reference)
+        return tuple(a.copy() for a in self.step_data(xr, full, u_prev))  # type: ignore[return-value]
 
-    def _shift_rate(self, l: np.ndarray, u: np.ndarray, u_prev: np.ndarray | None) -> None:
-        if self.rate is not None and u_prev is not None:
-            l[: self.m] += u_prev
-            u[: self.m] += u_prev
+    def step_data(
+        self, xr: np.ndarray, full: bool, u_prev: np.ndarray | None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`data` on the per-step path: ``(q, l, u)`` for ``xr = [x0; r]``.
+
+        ``xr`` is validated by the caller (:meth:`LinearPlanner._stacked`):
+        the full reference ``r_0..r_N`` stacked when ``full``, one constant
+        reference otherwise.  The three arrays are this transcription's
+        buffers, overwritten by the next call.
+        """
+        q, l, u = self._q, self._l, self._u
+        self._gradient(xr, full, q)
+        moving = self._moving
+        if moving is not None and self._Mx is not None:
+            shift = self._Mx.dot(xr[: self.n])
+            np.subtract(self._l0[moving], shift, out=l[moving])
+            np.subtract(self._u0[moving], shift, out=u[moving])
+        if self.rate is not None:
+            m = self.m
+            if u_prev is None:  # no previous input: the rate rows bound u_0 itself
+                l[:m], u[:m] = self._l0[:m], self._u0[:m]
+            else:
+                np.add(self._l0[:m], u_prev, out=l[:m])
+                np.add(self._u0[:m], u_prev, out=u[:m])
+        return q, l, u
+
+    def _gradient(self, xr: np.ndarray, full: bool, out: np.ndarray) -> None:
+        """Write ``q`` for ``xr`` into ``out``."""
+        raise NotImplementedError
 
     def controls(self, z: np.ndarray) -> np.ndarray:
         """The stacked controls ``u~`` (``m N``) inside a solution ``z``."""
@@ -188,26 +233,37 @@ class CondensedTranscription(Transcription):
             ex[:, :nu] = EN @ mdl.B_pred
             EX.append(ex)
         S, slo, shi, shifts = self._state_rows(EX, nz)
-        self._shifts = [(sl, np.kron(np.eye(self.N), c.matrix) @ mdl.A_pred) for sl, c in shifts]
         self._n_rate = D.shape[0]
+        # Every state row moves with x0: row block sl of constraint c by
+        # -(I (x) E_c) A~ x0, all of them stacked into one matrix.
+        self._moving = slice(self._n_rate, self._n_rate + S.shape[0]) if shifts else None
+        self._Mx = (
+            np.vstack([np.kron(np.eye(self.N), c.matrix) @ mdl.A_pred for _, c in shifts])
+            if shifts
+            else None
+        )
         A = np.vstack([D, S])
         self._l0, self._u0 = np.concatenate([dlo, slo]), np.concatenate([dhi, shi])
-        self._FT = np.ascontiguousarray(mdl.F.T)
+        # q = F' xbar of eq. (27) as one product on [x0; r]: the block of r_0
+        # (not in xbar) is zero in the full form; the constant form sums the
+        # blocks of r_1..r_N.  The slack rows hold their linear penalties.
+        FT = mdl.F.T
+        n, q_out, N = self.n, mdl.n_outputs, self.N
+        self._F_full = np.ascontiguousarray(
+            np.hstack([FT[:, :n], np.zeros((nu, q_out)), FT[:, n:]])
+        )
+        self._F_const = np.ascontiguousarray(
+            np.hstack([FT[:, :n], FT[:, n:].reshape(nu, N, q_out).sum(axis=1)])
+        )
         return QP(H, np.zeros(nz), A, self._l0, self._u0, lb, ub)
 
-    def data(self, x0, reference, u_prev):
-        xbar = np.concatenate([x0, reference[1:].ravel()])
-        q = self._FT @ xbar
-        if self.n_slack:
-            q = np.concatenate([q, self._q_slack])
-        l, u = self._l0.copy(), self._u0.copy()
-        self._shift_rate(l, u, u_prev)
-        off = self._n_rate
-        for sl, M in self._shifts:
-            shift = M @ x0
-            l[off + sl.start : off + sl.stop] -= shift
-            u[off + sl.start : off + sl.stop] -= shift
-        return q, l, u
+    def _prepare_step(self) -> None:
+        super()._prepare_step()
+        self._q[self.n_controls :] = self._q_slack
+        self._q_controls = self._q[: self.n_controls]
+
+    def _gradient(self, xr: np.ndarray, full: bool, out: np.ndarray) -> None:
+        np.dot(self._F_full if full else self._F_const, xr, out=self._q_controls)
 
 
 class SparseTranscription(Transcription):
@@ -226,7 +282,7 @@ class SparseTranscription(Transcription):
         H = block_diag(*([mdl.R] * N), *([CQC] * (N - 1)), CPC, np.diag(quad))
         self._q_slack = lin
         # q = [0; -C'Q r_1; ...; -C'P r_N; lin]: a fixed map from the reference.
-        self._Qr = block_diag(*([mdl.C.T @ mdl.Q] * (N - 1)), mdl.C.T @ mdl.P)
+        self._Qr_dense = block_diag(*([mdl.C.T @ mdl.Q] * (N - 1)), mdl.C.T @ mdl.P)
         lb, ub = self._variable_bounds()
         D, dlo, dhi = self._rate_rows(nz)
         EX = []
@@ -239,21 +295,31 @@ class SparseTranscription(Transcription):
         dyn = np.zeros((nx, nz))
         dyn[:, nu : nu + nx] = np.eye(nx) - np.kron(np.eye(N, k=-1), mdl.A)
         dyn[:, :nu] = -np.kron(np.eye(N), mdl.B)
-        self._dyn0 = D.shape[0] + S.shape[0]
+        dyn0 = D.shape[0] + S.shape[0]
         A = np.vstack([D, S, dyn])
         self._l0 = np.concatenate([dlo, slo, np.zeros(nx)])
         self._u0 = np.concatenate([dhi, shi, np.zeros(nx)])
-        self._A = mdl.A
+        # Only the first dynamics block moves with x0 (l = u = A x0 there).
+        self._moving = slice(dyn0, dyn0 + n)
+        self._Mx = -mdl.A
+        # q = [0; -C'Q r_1; ...; -C'P r_N; lin]: a fixed (block-diagonal, so
+        # sparse) map from r_1..r_N, or the sum of its blocks for a constant r.
+        q_out = mdl.n_outputs
+        self._Qr = sp.csr_matrix(-self._Qr_dense)
+        self._Qr_const = np.ascontiguousarray(-self._Qr_dense.reshape(nx, N, q_out).sum(axis=1))
+        del self._Qr_dense
         return QP(H, np.zeros(nz), A, self._l0, self._u0, lb, ub)
 
-    def data(self, x0, reference, u_prev):
+    def _prepare_step(self) -> None:
+        super()._prepare_step()
         nu, nx = self.n_controls, self.n * self.N
-        q = np.zeros(self.qp.n)
-        q[nu : nu + nx] = -(self._Qr @ reference[1:].ravel())
-        q[nu + nx :] = self._q_slack
-        l, u = self._l0.copy(), self._u0.copy()
-        self._shift_rate(l, u, u_prev)
-        Ax0 = self._A @ x0
-        l[self._dyn0 : self._dyn0 + self.n] = Ax0
-        u[self._dyn0 : self._dyn0 + self.n] = Ax0
-        return q, l, u
+        self._q[:nu] = 0.0
+        self._q[nu + nx :] = self._q_slack
+        self._q_states = self._q[nu : nu + nx]
+
+    def _gradient(self, xr: np.ndarray, full: bool, out: np.ndarray) -> None:
+        n, q_out = self.n, self.model.n_outputs
+        if full:
+            self._q_states[:] = self._Qr.dot(xr[n + q_out :])
+        else:
+            np.dot(self._Qr_const, xr[n:], out=self._q_states)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numbers
 import time
 from collections.abc import Mapping
+from math import isfinite
 from types import MappingProxyType
 from typing import Any, ClassVar, NamedTuple
 
@@ -150,9 +151,15 @@ class Backend:
     #: Settings accepted by the backend, with defaults (per instance where
     #: they depend on the variant).
     default_settings: Mapping[str, Any] = MappingProxyType({})
+    #: Order of the stacked bounds: ``[lb; l]`` when True, ``[l; lb]`` otherwise.
+    _box_first: ClassVar[bool] = False
     #: True when the backend solves the problem without its constraints
     #: (reported as :attr:`QPSolution.constraints_ignored`).
     _ignores_constraints: bool = False
+    #: Largest constraint violation a found solution may have; beyond it the
+    #: solve is reported as ``NUMERICAL_ERROR`` (``None``: no limit).  For
+    #: backends whose solver reports success without a certificate of it.
+    _residual_limit: float | None = None
 
     def __init__(self, problem: QP, **settings: Any) -> None:
         if not isinstance(problem, QP):
@@ -163,15 +170,29 @@ class Backend:
         n, m = problem.n, problem.m
         self._n, self._m = n, m
         self.q = problem.q.copy()
-        self._lo = np.concatenate([problem.l, problem.lb])
-        self._hi = np.concatenate([problem.u, problem.ub])
-        self.l, self.lb = self._lo[:m], self._lo[m:]
-        self.u, self.ub = self._hi[:m], self._hi[m:]
+        # Rows first ([A; I], OSQP's order) or the box first ([I; A], DAQP's):
+        # the backend then hands the stacked buffers to its solver as they are.
+        if self._box_first:
+            self._lo = np.concatenate([problem.lb, problem.l])
+            self._hi = np.concatenate([problem.ub, problem.u])
+            self.lb, self.l = self._lo[:n], self._lo[n:]
+            self.ub, self.u = self._hi[:n], self._hi[n:]
+            rows, box = slice(n, n + m), slice(0, n)
+        else:
+            self._lo = np.concatenate([problem.l, problem.lb])
+            self._hi = np.concatenate([problem.u, problem.ub])
+            self.l, self.lb = self._lo[:m], self._lo[m:]
+            self.u, self.ub = self._hi[:m], self._hi[m:]
+            rows, box = slice(0, m), slice(m, m + n)
+        self._rows, self._box_slice = rows, box
         # Matrices for the per-step products (objective, residual), CSR when
         # large and sparse (the sparse MPC formulation), dense otherwise.
         self._H_op, self._A_op = problem.H_operator, problem.A_operator
         # Work arrays of _check: [A z; z] and two gaps.
         self._v, self._g1, self._g2 = np.empty(m + n), np.empty(m + n), np.empty(m + n)
+        self._b = np.empty(m + n, dtype=bool)
+        self._v_rows, self._v_box = self._v[rows], self._v[box]
+        self._A_dense = type(self._A_op) is np.ndarray and self._A_op.flags.c_contiguous
         self._last_z: np.ndarray | None = None
         self._box_bounds_changed()
         self._setup()
@@ -260,6 +281,57 @@ class Backend:
             outcome = Outcome(*outcome)  # a subclass's plain 4-tuple
         return self._finish(t0, outcome, native)
 
+    def step(
+        self,
+        q: np.ndarray,
+        l: np.ndarray,
+        u: np.ndarray,
+        *,
+        warm_start: np.ndarray | None = None,
+    ) -> QPSolution:
+        """:meth:`solve` for a caller that guarantees its data: the per-step path.
+
+        A controller that builds ``q``, ``l`` and ``u`` itself from
+        validated inputs and constant, checked data (formctl's
+        transcriptions) knows what :meth:`solve` would check.  This call
+        skips that: the arrays are copied into the stored data and solved,
+        and the answer is checked as by :meth:`solve` (objective, largest
+        violation of the rows and bounds, active set).  The box ``lb``,
+        ``ub`` keeps its current value.
+
+        Parameters
+        ----------
+        q : numpy.ndarray, shape (n,)
+            Finite, float64.
+        l, u : numpy.ndarray, shape (m,)
+            Float64 with ``l <= u`` (infinite entries allowed).
+        warm_start : numpy.ndarray, shape (n,), optional
+            Finite, float64.
+
+        Returns
+        -------
+        QPSolution
+            As from :meth:`solve`.
+
+        Notes
+        -----
+        Nothing is validated, so data that break the contract give the
+        solver's own answer to them (or an exception from NumPy on a shape
+        mismatch); :meth:`solve` is the call for data from elsewhere.
+        """
+        t0 = time.perf_counter()
+        np.copyto(self.q, q)
+        if self._m:
+            np.copyto(self.l, l)
+            np.copyto(self.u, u)
+            self._bounds_changed(True, False)
+        t_native = time.perf_counter()
+        outcome = self._solve(warm_start)
+        native = time.perf_counter() - t_native
+        if type(outcome) is not Outcome:
+            outcome = Outcome(*outcome)
+        return self._finish(t0, outcome, native)
+
     @staticmethod
     def _pair(
         name_lo: str,
@@ -279,13 +351,18 @@ class Backend:
     def _box_bounds_changed(self) -> None:
         # The box part of the check is skipped while no variable bound is
         # finite; the views the check works on are cut here, not per solve.
-        m = self._m
         self._box_bounded = bool(np.isfinite(self.lb).any() or np.isfinite(self.ub).any())
-        stop = m + self._n if self._box_bounded else m
+        part = slice(0, self._m + self._n) if self._box_bounded else self._rows
+        if part.stop == part.start:
+            self._check_views = None
+            return
         self._check_views = (
-            (self._v[:stop], self._lo[:stop], self._hi[:stop], self._g1[:stop], self._g2[:stop])
-            if stop
-            else None
+            self._v[part],
+            self._lo[part],
+            self._hi[part],
+            self._g1[part],
+            self._g2[part],
+            self._b[part],
         )
 
     def _check(self, z: np.ndarray) -> tuple[float, int]:
@@ -301,12 +378,14 @@ class Backend:
         views = self._check_views
         if views is None:
             return 0.0, 0
-        v, lo, hi, gap, other = views
-        m = self._m
-        if m:
-            v[:m] = self._A_op.dot(z)
-        if v.size > m:
-            v[m:] = z
+        v, lo, hi, gap, other, below = views
+        if self._m:
+            if self._A_dense:
+                np.dot(self._A_op, z, out=self._v_rows)
+            else:
+                self._v_rows[:] = self._A_op.dot(z)
+        if self._box_bounded:
+            self._v_box[:] = z
         np.subtract(v, lo, out=gap)
         np.subtract(hi, v, out=other)
         np.minimum(gap, other, out=gap)
@@ -315,22 +394,35 @@ class Backend:
         other += 1.0
         other *= ACTIVE_TOL
         # max(0.0, .) so that a feasible point reports 0.0, not -0.0.
-        return max(0.0, violation), int(np.count_nonzero(gap <= other))
+        return max(0.0, violation), int(np.count_nonzero(np.less_equal(gap, other, out=below)))
 
     def _finish(self, t0: float, outcome: Outcome, native: float = float("nan")) -> QPSolution:
         z, status, iterations, extras, y, y_box = outcome
-        if status.found and not _finite(z):
-            extras = {**extras, "reason": "backend reported success with non-finite z"}
-            status = Status.NUMERICAL_ERROR
-        if status.found:
-            self._last_z = z
+        found = status is Status.OPTIMAL or status is Status.OPTIMAL_INACCURATE
+        if found:
             objective = float(0.5 * z.dot(self._H_op.dot(z)) + self.q.dot(z))
+            # A non-finite z gives a non-finite objective; only then is z
+            # itself looked at (a finite z can overflow the objective).
+            if not isfinite(objective) and not _finite(z):
+                extras = {**extras, "reason": "backend reported success with non-finite z"}
+                status, found = Status.NUMERICAL_ERROR, False
+        if found:
             residual, active = self._check(z)
+            limit = self._residual_limit
+            if limit is not None and residual > limit:
+                extras = {
+                    **extras,
+                    "reason": f"solver reported {status.value} but the constraint violation "
+                    f"{residual:.3g} exceeds residual_tol = {limit:.3g}",
+                }
+                status, found = Status.NUMERICAL_ERROR, False
+        if found:
+            self._last_z = z
         else:
             z = np.full(self._n, np.nan)
             objective, residual, active = float("nan"), float("nan"), 0
             y = y_box = None
-        return QPSolution(
+        return QPSolution._fast(
             z=z,
             status=status,
             backend=self.name,

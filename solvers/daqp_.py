@@ -97,8 +97,11 @@ def status_from_daqp(exitflag: int) -> Status:
     return EXIT_FLAGS.get(int(exitflag), (Status.NUMERICAL_ERROR, ""))[0]
 
 
+_UNKNOWN = (Status.NUMERICAL_ERROR, "unknown exit flag")
+
+
 def _meaning(exitflag: int) -> str:
-    return EXIT_FLAGS.get(int(exitflag), (None, "unknown exit flag"))[1]
+    return EXIT_FLAGS.get(int(exitflag), _UNKNOWN)[1]
 
 
 class DaqpBackend(Backend):
@@ -156,6 +159,7 @@ class DaqpBackend(Backend):
 
     name = "daqp"
     default_settings = _DEFAULTS
+    _box_first = True
 
     def _setup(self) -> None:
         s = self.settings
@@ -167,8 +171,9 @@ class DaqpBackend(Backend):
         self._n = p.n
         # C-contiguous copies: DAQP reads raw row-major memory.
         self._A = np.ascontiguousarray(p.A, dtype=float)
-        self._bu = np.full(p.n + p.m, np.inf)
-        self._bl = np.full(p.n + p.m, -np.inf)
+        # DAQP's bounds are the base class's stacked buffers, box first.
+        self._bu, self._bl = self._hi, self._lo
+        unbounded = np.full(p.n + p.m, np.inf)
         self._model = daqp.Model()
         self._model.settings = {k: s[k] for k in _DAQP_KEYS}
         # Set up with every bound infinite: the setup then depends on H only,
@@ -178,8 +183,8 @@ class DaqpBackend(Backend):
             np.ascontiguousarray(p.H),
             self.q.copy(),
             self._A,
-            self._bu,
-            self._bl,
+            unbounded,
+            -unbounded,
             np.zeros(p.n + p.m, dtype=np.intc),
         )
         if flag < 0:
@@ -190,7 +195,10 @@ class DaqpBackend(Backend):
                 )
             raise SolverError(message)
         self._eq = np.zeros(p.n + p.m, dtype=bool)
+        self._eq_now = np.empty(p.n + p.m, dtype=bool)
+        self._no_eq = True
         self._cold = True
+        self._bounds_changed(True, True)
 
     def _sense(self, active: np.ndarray | None = None) -> np.ndarray:
         sense = np.zeros(self._bu.size, dtype=np.intc)
@@ -210,16 +218,21 @@ class DaqpBackend(Backend):
         active[np.isfinite(bl) & (v - bl <= tol * np.maximum(1.0, np.abs(bl)))] = -1
         return active
 
+    def _bounds_changed(self, rows: bool, box: bool) -> None:
+        # The equality pattern is read only when the bounds change.
+        super()._bounds_changed(rows, box)
+        eq = np.equal(self._bl, self._bu, out=self._eq_now)
+        if self._no_eq and not np.count_nonzero(eq):
+            return  # no equality before or now: one count settles it
+        if not np.array_equal(eq, self._eq):
+            self._eq[:] = eq
+            self._cold = True
+        self._no_eq = not self._eq.any()
+
     def _solve(self, warm_start: np.ndarray | None) -> Outcome:
         n, bu, bl = self._n, self._bu, self._bl
-        bu[:n] = self.ub
-        bu[n:] = self.u
-        bl[:n] = self.lb
-        bl[n:] = self.l
-        eq = bl == bu
         sense = None
-        if self._cold or not np.array_equal(eq, self._eq):
-            self._eq = eq
+        if self._cold:
             sense = self._sense()
         if warm_start is not None and self.settings["primal_warm_start"]:
             sense = self._sense(self._active_at(warm_start))
@@ -241,11 +254,13 @@ class DaqpBackend(Backend):
             lam = info["lam"]  # a new array every solve
             iterations = info["iterations"]
             y, y_box = lam[n:], lam[:n]
-            extras = {"daqp_solve_time": info["solve_time"], "solver_time": info["solve_time"]}
-        extras["raw_status"] = int(flag)
-        extras["raw_status_text"] = _meaning(flag)
-        status = status_from_daqp(flag)
-        self._cold = not status.found
+            t = info["solve_time"]
+            extras = {"daqp_solve_time": t, "solver_time": t}
+        entry = EXIT_FLAGS.get(flag, _UNKNOWN)
+        extras["raw_status"] = flag
+        extras["raw_status_text"] = entry[1]
+        status = entry[0]
+        self._cold = status is not Status.OPTIMAL
         if status is Status.NUMERICAL_ERROR and self.settings["verify_infeasibility"]:
             status = self._verify(extras)
         return Outcome(x, status, iterations, extras, y, y_box)

@@ -42,6 +42,10 @@ _DEFAULTS: dict[str, Any] = {
 }
 
 
+# What the per-step path calls on OSQP's compiled solver (see OSQPBackend._start).
+_EXT_CALLS = ("update_data_vec", "warm_start", "solve", "info", "solution")
+
+
 @functools.cache
 def _status_table() -> dict[int, Status]:
     S = osqp.SolverStatus
@@ -166,6 +170,7 @@ class OSQPBackend(Backend):
         self._solver: osqp.OSQP | None = None
         self._bounds_dirty = False
         self._y: np.ndarray | None = None
+        self._ext: Any = None
 
     def _bounds_changed(self, rows: bool, box: bool) -> None:
         super()._bounds_changed(rows, box)
@@ -180,6 +185,8 @@ class OSQPBackend(Backend):
                 "were infinite); build it from a QP with the bounds to update them"
             )
         self._bounds_dirty = self._has_rows
+        if self._ext is not None and self._has_rows:
+            self._clip()
 
     def _start(self) -> tuple[osqp.OSQP | None, dict]:
         """The setup of the first solve, with the current data."""
@@ -193,7 +200,23 @@ class OSQPBackend(Backend):
             # Not kept: the next solve tries the setup again.
             return None, {"raw_status": "setup failed", "reason": f"OSQP setup failed ({exc})"}
         self._bounds_dirty = False
+        # The per-step calls go to OSQP's compiled solver object, which the
+        # public wrapper forwards to: its `update` clips the bounds to
+        # OSQP_INFTY (done here in _bounds_changed) and its `solve` copies
+        # all 18 fields of `info` into a new namespace (~40 us a step, more
+        # than OSQP's own solve on an MPC of horizon 20).  Another wrapper
+        # layout (a future osqp) falls back to the public calls.
+        ext = getattr(solver, "_solver", None)
+        self._ext = ext if all(hasattr(ext, a) for a in _EXT_CALLS) else None
+        if self._ext is not None:
+            self._infty = float(solver.constant("OSQP_INFTY"))
+            self._l_clip, self._u_clip = np.empty_like(self._l_osqp), np.empty_like(self._u_osqp)
+            self._clip()
         return solver, {}
+
+    def _clip(self) -> None:
+        np.maximum(self._l_osqp, -self._infty, out=self._l_clip)
+        np.minimum(self._u_osqp, self._infty, out=self._u_clip)
 
     def _solve(self, warm_start: np.ndarray | None) -> Outcome:
         solver = self._solver
@@ -202,6 +225,8 @@ class OSQPBackend(Backend):
             if solver is None:
                 return Outcome(np.full(self._n, np.nan), Status.NUMERICAL_ERROR, 0, extras)
             self._solver = solver
+        elif self._ext is not None:
+            return self._solve_ext(warm_start)
         elif self._bounds_dirty:
             # OSQP clips infinities to its own OSQP_INFTY internally.
             solver.update(q=self.q, l=self._l_osqp, u=self._u_osqp)
@@ -214,7 +239,24 @@ class OSQPBackend(Backend):
         # every solve without an active set, whatever `verbose` says.
         with Quiet():
             res = solver.solve(raise_error=False)
-        info = res.info
+        return self._outcome(res.info, res.x, res.y)
+
+    def _solve_ext(self, warm_start: np.ndarray | None) -> Outcome:
+        """The same calls as :meth:`_solve`, on OSQP's compiled solver object."""
+        ext = self._ext
+        if self._bounds_dirty:
+            ext.update_data_vec(q=self.q, l=self._l_clip, u=self._u_clip)
+            self._bounds_dirty = False
+        else:
+            ext.update_data_vec(q=self.q, l=None, u=None)
+        if warm_start is not None:
+            ext.warm_start(warm_start, self._y)
+        with Quiet():
+            ext.solve()
+        solution = ext.solution  # x and y are new arrays on every access
+        return self._outcome(ext.info, solution.x, solution.y)
+
+    def _outcome(self, info: Any, x: np.ndarray, y: np.ndarray) -> Outcome:
         status = _status_table().get(info.status_val, Status.NUMERICAL_ERROR)
         extras = {
             "raw_status": info.status,
@@ -223,12 +265,11 @@ class OSQPBackend(Backend):
             "solver_time": info.solve_time,
             "osqp_run_time": info.run_time,
             "dual_residual": info.dual_res,
-            "z_raw": res.x,
+            "z_raw": x,
         }
         if not status.found:
-            return Outcome(res.x, status, info.iter, extras)
-        # OSQP returns fresh arrays every solve: the slices are never overwritten.
-        self._y = y = res.y
+            return Outcome(x, status, info.iter, extras)
+        self._y = y
         m = self._m
         y_box = y[m:] if self._box else np.zeros(self._n)
-        return Outcome(res.x, status, info.iter, extras, y[:m], y_box)
+        return Outcome(x, status, info.iter, extras, y[:m], y_box)

@@ -210,7 +210,7 @@ class QpsolversBackend(Backend):
 
     def _setup(self) -> None:
         s = self.settings
-        as_positive_scalar("residual_tol", s["residual_tol"])
+        self._residual_limit = as_positive_scalar("residual_tol", s["residual_tol"])
         extra = s["solver_kwargs"]
         clash = sorted(set(extra) & set(self.default_settings))
         if clash:
@@ -301,9 +301,9 @@ class QpsolversBackend(Backend):
         x = sol.x if sol.x is not None else np.full(self.problem.n, np.nan)
         duals: tuple[np.ndarray, np.ndarray] | tuple[None, None] = (None, None)
         if status.found:
-            status = self._check_residual(x, status, extras)
-            if status.found:
-                duals = self._duals(sol)
+            # The residual is checked against residual_tol by the base class
+            # (Backend._residual_limit), on the same data.
+            duals = self._duals(sol)
         elif status is Status.NUMERICAL_ERROR:
             status = self._verify_infeasible(extras)
         return Outcome(x, status, _iterations(sol), extras, *duals)
@@ -321,18 +321,6 @@ class QpsolversBackend(Backend):
         if sol.found:
             return Status.OPTIMAL, "found"
         return Status.NUMERICAL_ERROR, "not found"
-
-    def _check_residual(self, x: np.ndarray, status: Status, extras: dict) -> Status:
-        if not np.all(np.isfinite(x)):
-            return status  # the base class turns this into NUMERICAL_ERROR
-        residual = self.problem.primal_residual(x, self.l, self.u, self.lb, self.ub)
-        if residual > self.settings["residual_tol"]:
-            extras["reason"] = (
-                f"solver reported {status.value} but the constraint violation {residual:.3g} "
-                f"exceeds residual_tol = {self.settings['residual_tol']:.3g}"
-            )
-            return Status.NUMERICAL_ERROR
-        return status
 
     def _verify_infeasible(self, extras: dict) -> Status:
         if not self.settings["verify_infeasibility"]:

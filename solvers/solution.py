@@ -124,6 +124,19 @@ class QPSolution:
     y: np.ndarray | None = None
     y_box: np.ndarray | None = None
 
+    @classmethod
+    def _fast(cls, **values: Any) -> QPSolution:
+        """Build from every field by name, as the per-step path does.
+
+        The frozen dataclass's ``__init__`` sets each of the 13 fields
+        through ``object.__setattr__`` (about 2 us a solve, as much as DAQP's
+        own solve); filling the instance dictionary at once gives the same
+        object.  Every field must be given (tested against ``__init__``).
+        """
+        obj = object.__new__(cls)
+        obj.__dict__.update(values)
+        return obj
+
     @property
     def found(self) -> bool:
         """True when ``status`` carries a usable solution."""

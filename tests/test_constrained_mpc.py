@@ -178,7 +178,7 @@ def kkt(qp, q, z, act) -> tuple[float, float]:
 
 
 def step_data(mpc: CondensedMPC, x0, reference, u_prev=None):
-    r = np.broadcast_to(reference, (N + 1, mpc.n_outputs)).copy()
+    r = np.broadcast_to(reference, (mpc.horizon + 1, mpc.n_outputs)).copy()
     previous = np.zeros(mpc.n_inputs) if u_prev is None else u_prev
     return mpc.transcription.data(np.asarray(x0, float), r, previous)
 

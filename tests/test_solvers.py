@@ -401,6 +401,59 @@ def test_osqp_is_set_up_with_the_first_solves_data(name, rng):
     assert again.status is Status.OPTIMAL
 
 
+def test_fast_solution_is_the_dataclass():
+    """``QPSolution._fast`` (the per-step constructor) builds what ``__init__`` does."""
+    import dataclasses
+
+    from solvers.solution import QPSolution
+
+    values = {f.name: object() for f in dataclasses.fields(QPSolution)}
+    a, b = QPSolution(**values), QPSolution._fast(**values)
+    assert vars(a) == vars(b)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        b.z = None
+
+
+def _sequence(qp: QP, rng: np.random.Generator, steps: int = 6):
+    """Per-step data of a receding-horizon-like sequence: q and the row bounds move."""
+    for _ in range(steps):
+        shift = rng.standard_normal(qp.m) * 0.05
+        yield qp.q + rng.standard_normal(qp.n) * 0.3, qp.l + shift, qp.u + shift
+
+
+@backends(CONSTRAINED)
+@settings(max_examples=10, deadline=None, derandomize=True)
+@given(qp=constrained_problems(), seed=st.integers(0, 2**32 - 1))
+def test_step_is_solve_without_the_checks(name, qp, seed):
+    """``step`` (the controller's trusted per-step path) returns what ``solve`` does."""
+    checked, trusted = build(name, qp), build(name, qp)
+    for q, l, u in _sequence(qp, np.random.default_rng(seed)):
+        a, b = checked.solve(q, l, u), trusted.step(q, l, u)
+        assert a.status is b.status
+        assert np.array_equal(a.z, b.z, equal_nan=True)
+        assert np.array_equal([a.primal_residual], [b.primal_residual], equal_nan=True)
+        assert a.active_constraints == b.active_constraints
+        assert a.objective == b.objective or (np.isnan(a.objective) and np.isnan(b.objective))
+
+
+@backends(["osqp"])
+@settings(max_examples=10, deadline=None, derandomize=True)
+@given(qp=constrained_problems(), seed=st.integers(0, 2**32 - 1))
+def test_osqp_compiled_path_is_the_public_api(name, qp, seed):
+    """The calls on OSQP's compiled solver give bit for bit what its public wrapper does."""
+    fast, public = build(name, qp), build(name, qp)
+    rng = np.random.default_rng(seed)
+    for k, (q, l, u) in enumerate(_sequence(qp, rng)):
+        warm = rng.standard_normal(qp.n) if k % 2 else None
+        a = fast.solve(q, l, u, warm_start=warm)
+        public._ext = None  # after the first solve's setup: the public calls from now on
+        b = public.solve(q, l, u, warm_start=warm)
+        assert fast._ext is not None
+        assert a.status is b.status
+        assert a.iterations == b.iterations
+        assert np.array_equal(a.z, b.z, equal_nan=True)
+
+
 @backends(["osqp"])
 @pytest.mark.parametrize(("setting", "value"), [("eps_abs", -1.0), ("max_iter", 0), ("rho", -0.1)])
 def test_osqp_rejects_bad_settings_at_construction(name, setting, value, capsys):
