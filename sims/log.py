@@ -54,6 +54,14 @@ class SolverStats:
         self.fallbacks.append(fallback)
         self.iterations.append(iterations)
 
+    def record_many(self, n: int, time_s: float, status: str) -> None:
+        """``n`` fallback-free solves of ``time_s`` each, in zero iterations (the
+        closed form, batched over a fleet of followers)."""
+        self.solve_times_s.extend([time_s] * n)
+        self.statuses.extend([status] * n)
+        self.fallbacks.extend([None] * n)
+        self.iterations.extend([0] * n)
+
 
 @dataclass
 class SimulationLog:

@@ -28,6 +28,7 @@ import numpy as np
 
 import solvers
 from formctl.exceptions import SolverError
+from formctl.fleet import FleetOutput, FollowerFleet
 from formctl.follower import FollowerStrategy
 from formctl.leader import LeaderStrategy
 from formctl.params import QuadrotorParams
@@ -184,6 +185,9 @@ class Vehicles:
     #: (:meth:`Scenario.rng`), so adding noise does not change the losses drawn.
     rng: np.random.Generator
     sensors: Sensors
+    #: The followers stepped together (:class:`formctl.fleet.FollowerFleet`),
+    #: or ``None``: each steps on its own (a faulty network, mixed designs).
+    fleet: FollowerFleet | None = None
 
 
 def build(
@@ -191,12 +195,18 @@ def build(
     params: QuadrotorParams | None = None,
     *,
     record_analytic: bool = False,
+    batch: bool = True,
 ) -> Vehicles:
     """Build every block of ``scenario`` (the MPCs' QPs are set up here, once).
 
     With ``record_analytic`` every strategy also returns the closed-form first
     control of eq. (29) at its own state and reference, and :func:`run` logs
     it beside the applied one (``SimulationLog.analytic_moments``).
+
+    With ``batch`` (the default) the followers are stepped together as a
+    :class:`formctl.fleet.FollowerFleet` where that gives the same run: on
+    the paper's network (``[network]`` ideal: every message arrives in the
+    step it is sent).  ``batch=False`` steps each follower on its own.
     """
     if scenario.controller.solver not in solvers.available():
         raise solvers.BackendNotAvailableError(
@@ -266,7 +276,10 @@ def build(
     network = Network(topology, scenario.channel(rng))
     dt = scenario.timing.control_period
     sensors = Sensors(scenario.sensors, dt, scenario.rng("sensors"))
-    return Vehicles(scenario, p, leader, followers, network, plant, rng, sensors)
+    fleet = None
+    if batch and scenario.network.ideal and FollowerFleet.mismatch(followers) is None:
+        fleet = FollowerFleet(followers)
+    return Vehicles(scenario, p, leader, followers, network, plant, rng, sensors, fleet)
 
 
 @contextmanager
@@ -367,7 +380,7 @@ def run(
 ) -> SimulationLog:
     """Fly the closed loop until it ends; everything up to the end is logged."""
     sc, plant, net = vehicles.scenario, vehicles.plant, vehicles.network
-    leader, followers = vehicles.leader, vehicles.followers
+    leader, followers, fleet = vehicles.leader, vehicles.followers, vehicles.fleet
     dt = sc.timing.control_period
     n_f = len(followers)
     V = n_f + 1
@@ -400,6 +413,7 @@ def run(
     hold_until: float | None = None
     done_at: float | None = None
     route_at: float | None = None
+    follower_names = sc.vehicle_names[1:]
     wall0 = time.perf_counter()
     k = 0
     try:
@@ -409,7 +423,9 @@ def run(
             if k in switch_at:  # instantaneous: every rollout was built before flight
                 which = switch_at[k]
                 net.switch_topology(graphs[which])
-                for f in followers:
+                if fleet is not None:
+                    fleet.switch_topology(which)  # and every follower's own
+                for f in () if fleet is not None else followers:
                     f.switch_topology(which)
                 switched.append({"t_s": t, "topology": which, "edges": _edges(graphs[which])})
                 logger.info("t = %.1f s: topology switched to %r", t, graphs[which])
@@ -417,10 +433,14 @@ def run(
             if seen is not None:
                 seen[k] = y
             xh_f, xv_f = _measure_followers(followers, y[1:])
-            published = xh_f.copy()
-            for i, follower in enumerate(followers):  # what each publishes: its estimate
-                xh_f[i], xv_f[i] = follower.estimate(y[i + 1], (xh_f[i], xv_f[i]))
-                published[i] = follower.published_state(y[i + 1])
+            if fleet is not None:
+                xh_f, xv_f = fleet.estimate(xh_f, xv_f)
+                published = fleet.published_states()
+            else:
+                published = xh_f.copy()
+                for i, follower in enumerate(followers):  # what each publishes: its estimate
+                    xh_f[i], xv_f[i] = follower.estimate(y[i + 1], (xh_f[i], xv_f[i]))
+                    published[i] = follower.published_state(y[i + 1])
             net.publish_states(k, published, xv_f[:, 0])
             lo = leader.step(y[0])
             u[0] = lo.controls
@@ -434,7 +454,15 @@ def run(
             if lo.reference is not None:
                 reference[k] = lo.reference
             target[k] = lo.altitude_target
-            for i, follower in enumerate(followers):
+            if fleet is not None:
+                # The paper's network: each follower holds what was just sent.
+                fl = fleet.step(y[1:], lo.formation, lo.altitude, published)
+                u[1:] = fl.controls
+                ages[k] = 0
+                _record_fleet(stats, fl, shadow, k, t, follower_names)
+                desired[k, :, :2] = lo.formation[:, 0]
+                desired[k, :, 2] = lo.altitude[0]
+            for i, follower in enumerate(() if fleet is not None else followers):
                 inbox = net.inbox(i)
                 age = inbox.trajectory_age
                 ages[k, i] = -1 if age is None else age
@@ -458,10 +486,13 @@ def run(
                 desired[k, i, 2] = lo.altitude[0]
             controls[k] = u
             if disturbance is not None:
-                for v, of in enumerate(observers):
+                for v, of in enumerate(observers[:1] if fleet is not None else observers):
                     assert of is not None
                     disturbance[k, v, :2] = of.horizontal_disturbance
                     disturbance[k, v, 2] = of.vertical_disturbance
+                if fleet is not None:
+                    disturbance[k, 1:, :2] = fleet.horizontal_disturbances
+                    disturbance[k, 1:, 2] = fleet.vertical_disturbances
             bad, why = plant.check(x, u)
             if bad is not None:
                 status, message = bad, f"t = {t:.1f} s: {why}"
@@ -628,6 +659,33 @@ def _record(stats: SolverStats, plan: Any, solve_time: float) -> bool:
         return False
     stats.record(sol.solve_time, sol.status.value, plan.fallback, sol.iterations)
     return plan.fallback is not None
+
+
+def _record_fleet(
+    stats: SolverStats,
+    out: FleetOutput,
+    shadow: _Shadow | None,
+    k: int,
+    t: float,
+    names: tuple[str, ...],
+) -> None:
+    """The fleet's solves, one record per follower (the closed form's batched product
+    shared out equally: one product served them all)."""
+    n = len(out.controls)
+    if out.plans is None:
+        stats.record_many(n, out.solve_time / n, "optimal")
+    else:
+        for plan, name in zip(out.plans, names, strict=True):
+            if _record(stats, plan, float("nan")):
+                _log_fallback(stats, t, name, plan)
+    if shadow is not None:
+        shadow.moments[k, 1:] = out.moments
+        if out.analytic is not None:
+            shadow.analytic[k, 1:] = out.analytic
+        if out.plans is not None:
+            shadow.active[k, 1:] = [
+                0 if pl.solution is None else pl.solution.active_constraints for pl in out.plans
+            ]
 
 
 #: Fallbacks logged one by one; the rest are counted in the metrics.

@@ -126,19 +126,26 @@ def assert_clean_log(log, rows: int) -> None:
     np.testing.assert_allclose(log.t, np.arange(rows) * log.control_period)
 
 
-def test_nan_controls_end_the_run_as_non_finite_before_the_plant_sees_them():
-    vehicles = build(short("straight", 10.0))
-    follower = vehicles.followers[1]
-    step, calls = follower.step, []
+@pytest.mark.parametrize("batch", [False, True], ids=["one by one", "fleet"])
+def test_nan_controls_end_the_run_as_non_finite_before_the_plant_sees_them(batch):
+    vehicles = build(short("straight", 10.0), batch=batch)
+    # follower2's controls turn NaN from the 21st step on.
+    block = vehicles.fleet if batch else vehicles.followers[1]
+    assert block is not None
+    step, calls = block.step, []
 
     def poisoned(*args, **kwargs):
         out = step(*args, **kwargs)
         calls.append(None)
-        if len(calls) > 20:
+        if len(calls) <= 20:
+            return out
+        if not batch:
             return dataclasses.replace(out, controls=np.full(4, np.nan))
-        return out
+        controls = out.controls.copy()
+        controls[1] = np.nan
+        return dataclasses.replace(out, controls=controls)
 
-    follower.step = poisoned
+    block.step = poisoned
     log = run(vehicles)
     assert log.exit_status is ExitStatus.NON_FINITE
     assert log.exit_message == "t = 2.0 s: follower2 controls not finite: T_total = nan"

@@ -1,0 +1,387 @@
+"""The followers of one formation stepped together: Fig. 5 on stacked arrays.
+
+:class:`~formctl.follower.FollowerStrategy` is one follower's block diagram,
+written for one vehicle; a formation of a hundred runs it a hundred times per
+control period, each call a few dozen small NumPy operations whose cost is
+their Python overhead, not their arithmetic.  The followers of a formation
+usually share one design (settings, parameters, gains), so every block of
+their step is the *same* linear map applied to different data:
+
+- eq. (40), FDM: one product for every follower's formation trajectory;
+- eq. (15), the consensus rollouts: the flight paths of all followers with
+  the same rollout matrices in one matrix product (a star topology: one
+  group; in general one product per group of equal matrices);
+- eq. (29), the closed-form MPC, and eq. (19), the LQT: one product of the
+  gain with the stacked ``[x0; r]`` of every follower;
+- the offset-free observers, the thrust, the yaw reference and the yaw PI:
+  element-wise on stacked states.
+
+:class:`FollowerFleet` does that, and gives what stepping every follower's
+:class:`FollowerStrategy` would give, to round-off (``tests/test_fleet.py``
+flies both).  It serves the paper's network, on which every message arrives
+in the step it is sent (:attr:`sims.scenario.NetworkSection.ideal`): each
+follower then holds the leader's newest trajectories and its neighbours'
+newest states, which are the arrays the leader and the followers just
+produced.  A QP backend's MPC is still solved per follower (each keeps its
+warm start); everything around it is batched.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import fdm
+from .dynamics import inertial_velocity
+from .exceptions import NonFiniteError
+from .follower import FollowerStrategy
+from .models import control_transform
+from .plan import Plan
+from .yawframe import to_inertial, to_yaw_frame
+
+__all__ = ["FleetOutput", "FollowerFleet"]
+
+_TILT = slice(4, 6)
+
+
+@dataclass(frozen=True)
+class FleetOutput:
+    """What one step of the fleet produces, follower ``i`` in row ``i``.
+
+    Attributes
+    ----------
+    controls : (F, 4) ``[T_total, M_phi, M_theta, M_psi]`` [N, N m]
+    moments : (F, 2) the MPCs' first controls ``[M~theta, M~phi]`` (yaw frame)
+    plans : tuple of Plan or None
+        The horizontal plans of a QP backend (per follower); ``None`` for the
+        closed form, whose plans are the rows of :attr:`moments`.
+    solve_time : float
+        Wall time of the horizontal solves of all followers [s].
+    analytic : (F, 2) or None
+        The closed-form first controls (``record_analytic``).
+    """
+
+    controls: np.ndarray
+    moments: np.ndarray
+    plans: tuple[Plan, ...] | None
+    solve_time: float
+    analytic: np.ndarray | None = None
+
+
+class _Rollouts:
+    """Every follower's consensus rollout of one topology, grouped by equal matrices."""
+
+    def __init__(self, followers: Sequence[FollowerStrategy], which: int) -> None:
+        groups: dict[bytes, list[int]] = {}
+        plans = []
+        for i, f in enumerate(followers):
+            plan = f.rollouts[which]._plans[i]
+            plans.append(plan)
+            key = len(plan.nodes).to_bytes(4, "little") + plan.Phi.tobytes() + plan.Psi.tobytes()
+            groups.setdefault(key, []).append(i)
+        # (members, known nodes (G, n), Phi^T, Psi^T) per group
+        self.groups = []
+        for members in groups.values():
+            plan = plans[members[0]]
+            nodes = np.array([plans[i].nodes for i in members])
+            self.groups.append(
+                (np.array(members), nodes, np.ascontiguousarray(plan.Phi.T), plan.Psi.T.copy())
+            )
+
+    def flight_paths(self, states: np.ndarray, desired: np.ndarray) -> np.ndarray:
+        """Flight paths (F, N+1, 8) from every follower's state (F, 8) and desired (F, N+1, 8).
+
+        Follower ``i`` reads the rows of its known nodes, itself first; a
+        neighbour whose state is not finite is put on its slot (its desired
+        state now), as :meth:`FollowerStrategy._neighbours` does.
+        """
+        F, M, ns = desired.shape
+        view = states
+        if np.count_nonzero(np.isfinite(states)) != states.size:
+            bad = ~np.isfinite(states).all(axis=1)
+            view = states.copy()
+            view[bad] = desired[bad, 0]
+        out = np.empty((F, M * ns))
+        for members, nodes, PhiT, PsiT in self.groups:
+            s0 = view[nodes]  # (G, n, 8)
+            s0[:, 0] = states[members]  # a follower's own state as it is
+            d = desired[nodes].reshape(len(members), -1)
+            out[members] = s0.reshape(len(members), -1) @ PhiT + d @ PsiT
+        return out.reshape(F, M, ns)
+
+
+class FollowerFleet:
+    """Followers that share one design, stepped together (see the module docstring).
+
+    Parameters
+    ----------
+    followers : sequence of FollowerStrategy
+        Followers ``0 .. F-1`` in order, built with the same settings and
+        parameters objects, FDM boundary and message handling, and as yet
+        unstepped; their own state (observers, yaw integrators) is not used
+        or changed: the fleet keeps its own.
+
+    Raises
+    ------
+    ValueError
+        If the followers are not one design (:meth:`mismatch` says why).
+    """
+
+    def __init__(self, followers: Sequence[FollowerStrategy]) -> None:
+        why = self.mismatch(followers)
+        if why is not None:
+            raise ValueError(f"followers cannot be stepped as one fleet: {why}")
+        self.followers = tuple(followers)
+        f0 = self.followers[0]
+        self.settings, self.params = f0.settings, f0.params
+        s, p = self.settings, self.params
+        F = self.n = len(self.followers)
+        self.record_analytic = f0.record_analytic
+        self._boundary = f0.fdm_boundary
+        self._rollouts = [_Rollouts(self.followers, w) for w in range(len(f0.topologies))]
+        self.switch_topology(f0.active_topology)
+        mpc = f0.mpc
+        self._closed = mpc.backend is None
+        self._G = mpc._G  # closed form of eq. (29) on [x0; r_0..r_N]
+        self._lqt_G = f0.lqt._G
+        self._tu = np.diag(control_transform(p))
+        # Offset-free observers: one design, stacked estimates (x^, x^-) per loop.
+        of = f0.offset_free
+        self._of = of
+        self._obs = {} if of is None else {"h": of.horizontal, "v": of.vertical}
+        self._x: dict[str, np.ndarray] = {}
+        self._prior: dict[str, np.ndarray] = {}
+        if of is not None:
+            self._of_G = of._G
+        # Yaw: reference and the dual-loop PI, element-wise.
+        self._yaw_mode = s.yaw_mode
+        ref0 = f0.yaw_reference
+        self._yaw_ref: np.ndarray | None = (
+            None if ref0.reference is None else np.full(F, ref0.reference)
+        )
+        self._yaw_step = ref0.max_rate * ref0.dt
+        self._yaw_min_speed = ref0.min_speed
+        self._yaw = f0.yaw.settings
+        self._z_angle = np.zeros(F)
+        self._z_rate = np.zeros(F)
+        self._budget = s.rotor_budget(p)
+        self._estimated: tuple[np.ndarray, np.ndarray] | None = None
+
+    @staticmethod
+    def mismatch(followers: Sequence[FollowerStrategy]) -> str | None:
+        """Why ``followers`` cannot be one fleet (``None``: they can)."""
+        if not followers:
+            return "there are no followers"
+        f0 = followers[0]
+        for i, f in enumerate(followers):
+            if not isinstance(f, FollowerStrategy):
+                return f"follower {i} is a {type(f).__name__}, not a FollowerStrategy"
+            if f.index != i:
+                return f"follower {i} has index {f.index}"
+            if f.settings is not f0.settings or f.params is not f0.params:
+                return "the followers do not share one settings and parameters object"
+            if (f.fdm_boundary, f.stale, f.record_analytic, f.topologies) != (
+                f0.fdm_boundary,
+                f0.stale,
+                f0.record_analytic,
+                f0.topologies,
+            ):
+                return "the followers differ in FDM boundary, message handling or topologies"
+            if f._step:
+                return f"follower {i} has already been stepped"
+        return None
+
+    def switch_topology(self, which: int) -> None:
+        """Make topology ``which`` active (as :meth:`FollowerStrategy.switch_topology`)."""
+        for f in self.followers:
+            f.switch_topology(which)
+        self._active = self._rollouts[which]
+
+    # ------------------------------------------------------------------ estimates
+    def estimate(self, xh: np.ndarray, xv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Every follower's controller states (F, 8), (F, 2) from the measured ones.
+
+        With offset-free tracking the observers' filtered estimates
+        (:meth:`formctl.offset_free.DisturbanceObserver.update`, stacked).
+        Call once per step, before :meth:`published_states` and :meth:`step`.
+        """
+        if self._of is not None:
+            xh = self._update("h", xh)
+            xv = self._update("v", xv)
+        self._estimated = (xh, xv)
+        return xh, xv
+
+    def _update(self, which: str, y: np.ndarray) -> np.ndarray:
+        """:meth:`DisturbanceObserver.update` of every follower at once."""
+        obs = self._obs[which]
+        prior = self._prior.pop(which, None)
+        if prior is None:
+            x = np.concatenate([y, np.zeros((len(y), obs.nd))], axis=1)
+        else:
+            x = prior + (y - prior[:, : obs.n]) @ obs.gain.T
+        self._x[which] = x
+        return x[:, : obs.n].copy()
+
+    def _predict(self, which: str, u: np.ndarray) -> None:
+        """:meth:`DisturbanceObserver.predict` of every follower at once."""
+        obs = self._obs[which]
+        self._prior[which] = self._x[which] @ obs.A.T + u @ obs.B.T
+
+    @property
+    def horizontal_disturbances(self) -> np.ndarray:
+        """Estimated horizontal acceleration biases (F, 2) [m/s^2] (zeros without observers)."""
+        if "h" not in self._x:
+            return np.zeros((self.n, 2))
+        return self._x["h"][:, 8:].copy()
+
+    @property
+    def vertical_disturbances(self) -> np.ndarray:
+        """Estimated vertical force biases (F,) [N] (zeros without observers)."""
+        if "v" not in self._x:
+            return np.zeros(self.n)
+        return self._x["v"][:, 2].copy()
+
+    def published_states(self) -> np.ndarray:
+        """What each follower tells its neighbours (F, 8).
+
+        :meth:`FollowerStrategy.published_state` of every follower.
+        """
+        xh, _ = self._current()
+        if self._of is None:
+            return xh
+        out = xh.copy()
+        out[:, _TILT] += self._x["h"][:, 8:]
+        return out
+
+    def _current(self) -> tuple[np.ndarray, np.ndarray]:
+        if self._estimated is None:
+            raise RuntimeError("estimate() must be called before the step")
+        return self._estimated
+
+    # ------------------------------------------------------------------ the step
+    def step(
+        self,
+        states: np.ndarray,
+        formation: np.ndarray,
+        altitude: np.ndarray,
+        published: np.ndarray,
+    ) -> FleetOutput:
+        """One control period of every follower.
+
+        Parameters
+        ----------
+        states : (F, 12)
+            The followers' measured states.
+        formation : (F, N+1, 2)
+            The leader's desired formation positions of every follower.
+        altitude : (N+1,)
+            The leader's desired altitude.
+        published : (F, 8)
+            What the followers published this step (:meth:`published_states`).
+        """
+        s, p = self.settings, self.params
+        xh, xv = self._current()
+        self._estimated = None
+        dt = s.dt
+        desired = fdm.horizontal_desired_states(formation, dt, boundary=self._boundary)
+        path = self._active.flight_paths(published, desired)
+        if self._of is not None:
+            d = self._x["h"][:, 8:]
+            path = path - np.einsum("kij,fj->fki", self._of_G[: path.shape[1]], d)
+            path[:, :, _TILT] -= d[:, None, :]
+        psi = states[:, 8]
+        x_yaw = to_yaw_frame(xh, psi)
+        r_yaw = to_yaw_frame(path, psi[:, None])
+        t0 = time.perf_counter()
+        plans: tuple[Plan, ...] | None = None
+        analytic = None
+        if self._closed:
+            xr = np.concatenate([x_yaw, r_yaw.reshape(self.n, -1)], axis=1)
+            if not math.isfinite(float(np.einsum("ij,ij->", xr, xr))):
+                raise NonFiniteError(
+                    "x0 and reference must be finite, got NaN or inf entries (or values so "
+                    "large that their squares overflow)"
+                )
+            first = xr @ self._G[:2].T
+            solve_time = time.perf_counter() - t0
+            if self.record_analytic:
+                analytic = first.copy()
+        else:
+            plans = tuple(f.mpc.solve(x_yaw[i], r_yaw[i]) for i, f in enumerate(self.followers))
+            solve_time = time.perf_counter() - t0
+            first = np.array([pl.first for pl in plans])
+            if self.record_analytic:
+                xr = np.concatenate([x_yaw, r_yaw.reshape(self.n, -1)], axis=1)
+                analytic = xr @ self._G[:2].T
+        ref_v = fdm.vertical_desired_states(altitude, dt, boundary=self._boundary)
+        xrv = np.empty((self.n, 2 + ref_v.size))
+        xrv[:, :2] = xv
+        xrv[:, 2:] = ref_v.ravel()
+        dT = xrv @ self._lqt_G[0]
+        m = first * self._tu
+        m_theta, m_phi = m[:, 0], m[:, 1]
+        if self._of is not None:
+            dT = dT - self._x["v"][:, 2]
+        thrust = p.hover_thrust + dT
+        if s.tilt_compensation:
+            tilt = np.maximum(np.cos(states[:, 6]) * np.cos(states[:, 7]), 0.5)
+            thrust = thrust / tilt
+        if self._budget is not None:
+            lo, hi = self._budget.thrust
+            thrust = np.clip(thrust, lo, hi)
+        velocity = xh[:, 2:4] if s.velocity == "inertial" else inertial_velocity(states)[:, :2]
+        psi_ref = self._yaw_reference(psi, velocity)
+        m_psi = self._yaw_pi(psi, states[:, 11], psi_ref)
+        if self._budget is not None:
+            y = self._budget.yaw_moment
+            m_psi = np.clip(m_psi, -y, y)
+        if self._of is not None:
+            applied = thrust * tilt if s.tilt_compensation else thrust
+            self._predict("h", to_inertial(first, psi))
+            self._predict("v", (applied - p.hover_thrust)[:, None])
+        controls = np.column_stack([thrust, m_phi, m_theta, m_psi])
+        return FleetOutput(controls, first, plans, solve_time, analytic)
+
+    def _yaw_reference(self, psi: np.ndarray, velocity: np.ndarray) -> np.ndarray:
+        if self._yaw_ref is None:
+            self._yaw_ref = psi.copy()
+        if self._yaw_mode == "hold":
+            return self._yaw_ref
+        moving = np.hypot(velocity[:, 0], velocity[:, 1]) >= self._yaw_min_speed
+        turn = _wrap(np.arctan2(velocity[:, 1], velocity[:, 0]) - self._yaw_ref)
+        step = self._yaw_step
+        new = _wrap(self._yaw_ref + np.clip(turn, -step, step))
+        self._yaw_ref = np.where(moving, new, self._yaw_ref)
+        return self._yaw_ref
+
+    def _yaw_pi(self, psi: np.ndarray, r: np.ndarray, psi_ref: np.ndarray) -> np.ndarray:
+        s = self._yaw
+        e = _wrap(psi_ref - psi)
+        self._z_angle, r_c = _pi(e, self._z_angle, s.kp_angle, s.ki_angle, s.dt, s.rate_limit)
+        self._z_rate, moment = _pi(
+            r_c - r, self._z_rate, s.kp_rate, s.ki_rate, s.dt, s.moment_limit
+        )
+        return moment
+
+
+def _wrap(a: np.ndarray) -> np.ndarray:
+    """Angles into ``(-pi, pi]``, element-wise :func:`formctl.yaw._wrap` (floor modulo)."""
+    return np.pi - np.mod(np.pi - a, 2.0 * np.pi)
+
+
+def _pi(
+    error: np.ndarray, z: np.ndarray, kp: float, ki: float, dt: float, limit: float | None
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`formctl.yaw._pi` element-wise (clamping anti-windup)."""
+    z_new = z + dt * error
+    out = kp * error + ki * z_new
+    if limit is None:
+        return z_new, out
+    frozen = (np.abs(out) > limit) & (error * out > 0.0)
+    z_new = np.where(frozen, z, z_new)
+    out = np.where(frozen, kp * error + ki * z_new, out)
+    return z_new, np.clip(out, -limit, limit)

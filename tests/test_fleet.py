@@ -1,0 +1,94 @@
+"""The batched followers (formctl.fleet) fly exactly as the followers one by one.
+
+Reference: the same scenario built with ``batch=False``, every follower a
+:class:`FollowerStrategy` stepped on its own.  The two runs may differ only
+by the order of floating-point operations (a batched product against a
+matrix-vector product), so their states agree to ~1e-12 over tens of seconds
+of closed loop; a wrong block (a missed correction, a transposed gather)
+moves them by centimetres within a step.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from formctl.fleet import FollowerFleet
+from sims.runner import build, run
+from sims.scenario import load_scenario
+
+#: States [m, m/s, rad, rad/s] and controls [N, N m] of the two runs.
+TOL = 1e-9
+
+CASES = {
+    "paper topology, offset-free": ("comprehensive", 25.0, {}),
+    "star, V of 6, course yaw, no offset-free": (
+        "turn",
+        20.0,
+        {
+            "followers": {"pattern": "v", "count": 6, "initial_positions": None},
+            "topology": {"kind": "star"},
+            "controller": {"yaw_mode": "course", "offset_free": False},
+        },
+    ),
+    "daqp with the tilt box, body velocities": (
+        "turn",
+        15.0,
+        {"controller": {"solver": "daqp", "tilt_limit_deg": 25.0, "velocity": "body"}},
+    ),
+    "switch to star, wind, noise, heavier vehicle": (
+        "comprehensive",
+        20.0,
+        {
+            "network": {"switches": [{"at": 8.0, "kind": "star"}]},
+            "sensors": {"position_noise": 0.05},
+            "wind": {"mean": [2.0, 1.0, 0.0], "turbulence": "light"},
+            "plant": {"drag": [0.1, 0.1, 0.2], "mass_scale": 1.1, "rotor_limits": [0.0, 9.0]},
+        },
+    ),
+}
+
+
+def _runs(name: str, duration: float, overrides: dict, **kwargs):
+    sc = load_scenario(name).with_overrides(duration=duration, **overrides)
+    per_vehicle = build(sc, batch=False, **kwargs)
+    batched = build(sc, **kwargs)
+    assert per_vehicle.fleet is None
+    assert batched.fleet is not None
+    return run(per_vehicle), run(batched)
+
+
+@pytest.mark.parametrize("case", list(CASES), ids=list(CASES))
+def test_fleet_flies_as_the_followers_one_by_one(case):
+    a, b = _runs(*CASES[case])
+    assert a.exit_status is b.exit_status
+    assert len(a.t) == len(b.t) > 100
+    assert np.max(np.abs(a.states - b.states)) <= TOL
+    assert np.max(np.abs(a.controls - b.controls)) <= TOL
+    if a.disturbance is not None:
+        assert np.max(np.abs(a.disturbance - b.disturbance)) <= TOL
+    assert a.solver_stats.statuses == b.solver_stats.statuses
+    assert np.array_equal(a.trajectory_age, b.trajectory_age)
+    assert np.array_equal(a.desired, b.desired)
+
+
+def test_fleet_records_the_closed_form_beside_the_moments():
+    a, b = _runs("turn", 10.0, {}, record_analytic=True)
+    for field in ("moments", "analytic_moments"):
+        assert np.max(np.abs(getattr(a, field) - getattr(b, field))) <= TOL
+    assert np.array_equal(a.active_constraints, b.active_constraints)
+
+
+def test_a_faulty_network_steps_the_followers_one_by_one():
+    """Aged and lost messages are each follower's own: no fleet then."""
+    sc = load_scenario("turn").with_overrides(network={"loss": 0.2})
+    assert build(sc).fleet is None
+
+
+def test_followers_of_different_designs_are_not_a_fleet():
+    vehicles = build(load_scenario("hover"), batch=False)
+    followers = list(vehicles.followers)
+    assert FollowerFleet.mismatch(followers) is None
+    assert "index" in FollowerFleet.mismatch(followers[::-1])
+    with pytest.raises(ValueError, match="cannot be stepped as one fleet: there are no followers"):
+        FollowerFleet([])
