@@ -280,6 +280,68 @@ def run_profile(scenario: Scenario, top: int) -> None:
 
 
 # --------------------------------------------------------------------------- main
+# --------------------------------------------------------------------------- side by side
+#: Build and loop of one analytic run, printed as JSON; run in a child process
+#: whose import path starts with another checkout (``--against``).
+_CHILD = """
+import json, os, sys, time
+sys.path.insert(0, sys.argv[1])
+import control  # imported before the clock starts in both trees: a checkout that
+# imports it lazily (inside build) would otherwise pay for the import in "build"
+from sims.runner import build, run
+from sims.scenario import load_scenario
+sc = load_scenario(sys.argv[2])
+t0 = time.perf_counter()
+vehicles = build(sc)
+t1 = time.perf_counter()
+log = run(vehicles)
+t2 = time.perf_counter()
+print(json.dumps({"build": t1 - t0, "loop": t2 - t1, "flown": len(log.t) * log.control_period,
+                  "exit": log.exit_status.value}))
+"""
+
+
+def _child_run(tree: Path, scenario: str) -> dict[str, Any]:
+    import json
+    import subprocess
+
+    env = {**os.environ, "PYTHONPATH": str(tree)}
+    out = subprocess.run(
+        [sys.executable, "-c", _CHILD, str(tree), scenario],
+        capture_output=True,
+        text=True,
+        env=env,
+        check=True,
+        cwd=tree,
+    )
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def side_by_side(other: Path, scenario: str, repeat: int) -> None:
+    """This checkout against ``other``, the analytic run, alternating, each in a fresh process.
+
+    Per run: build + loop per flown second; the best of ``repeat`` of each is
+    compared (other processes only ever add time).
+    """
+    trees = {"this checkout": _REPO, f"{other}": other}
+    runs: dict[str, list[dict[str, Any]]] = {name: [] for name in trees}
+    for _ in range(repeat):
+        for name, tree in trees.items():
+            runs[name].append(_child_run(tree, scenario))
+    print(f"\nside by side, {scenario!r}, analytic, {repeat} alternating run(s) each:")
+    print(f"{'checkout':<34}{'build s':>9}{'loop s':>9}{'flown s':>9}{'(build+loop)/flown':>20}")
+    best = {}
+    for name, rs in runs.items():
+        r = min(rs, key=lambda r: (r["build"] + r["loop"]) / r["flown"])
+        best[name] = (r["build"] + r["loop"]) / r["flown"]
+        print(
+            f"{name:<34}{r['build']:9.3f}{r['loop']:9.3f}{r['flown']:9.1f}"
+            f"{1e3 * best[name]:17.2f} ms  {r['exit']}"
+        )
+    ours, theirs = best["this checkout"], best[f"{other}"]
+    print(f"speed-up per flown second: {theirs / ours:.2f}x (target >= 3)")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenario", default="comprehensive", help="name or TOML path")
@@ -290,10 +352,19 @@ def main(argv: Sequence[str] | None = None) -> int:
         "--profile-config", choices=tuple(CONFIGS), default="analytic", help="what to profile"
     )
     parser.add_argument("--top", type=int, default=25, help="functions listed per profile")
+    parser.add_argument(
+        "--against",
+        type=Path,
+        default=None,
+        help="another checkout (e.g. a git worktree of an older commit): time both side by side",
+    )
     args = parser.parse_args(argv)
     if args.repeat < 1:
         parser.error(f"--repeat must be >= 1, got {args.repeat}")
 
+    if args.against is not None:
+        side_by_side(args.against.resolve(), args.scenario, args.repeat)
+        return 0
     base = load_scenario(args.scenario)
     names = [n for n in CONFIGS if not (args.no_osqp and n != "analytic")]
     missing = [n for n in names if CONFIGS[n].get("solver", "analytic") not in solvers.available()]

@@ -44,6 +44,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "BACKENDS",
+    "COMPILE_FROM",
     "DEFAULT_INTEGRATION_STEP",
     "Plant",
     "PlantSettings",
@@ -61,6 +62,11 @@ _POSITION = slice(0, 3)
 _VELOCITY = slice(3, 6)
 _TILT = slice(6, 8)  # phi, theta; psi is free to wind up
 _RATES = slice(9, 12)
+#: From this many vehicles on, ``native=None`` compiles the period function to
+#: native code (:mod:`sims.compiled`; ~7x faster, the same numbers): the one-off
+#: compilation (~1 s, then cached on disk) pays for itself within a minute of
+#: flight of a large formation, and small ones do not need it.
+COMPILE_FROM = 16
 #: RK4 step of the plant [s] (not in the paper): 10 steps per 0.1 s control
 #: period, so the fastest closed-loop mode (yaw inner loop, ~5 rad/s) is resolved
 #: ~100 times over.
@@ -156,6 +162,11 @@ class Plant:
     vehicle_names : sequence of str, optional
         Names used in :meth:`check`'s messages, leader first; default
         ``("leader", "follower 1", ...)``.
+    native : bool, optional
+        Evaluate the period function as native code compiled by the system's
+        C compiler (:mod:`sims.compiled`; the same numbers, ~7x faster),
+        falling back on CasADi's virtual machine where none works.  Default:
+        from :data:`COMPILE_FROM` vehicles on.  ``backend="casadi"`` only.
     truth : PlantSettings, optional
         The flown vehicle where it differs from ``params``
         (:mod:`sims.airframe`: mass, inertia, thrust and arm scales, drag,
@@ -197,6 +208,7 @@ class Plant:
         limits: RunawayLimits = _DEFAULT_LIMITS,
         vehicle_names: Sequence[str] | None = None,
         truth: PlantSettings | None = None,
+        native: bool | None = None,
     ) -> None:
         if params is None:
             params = QuadrotorParams()
@@ -230,6 +242,9 @@ class Plant:
         if backend not in BACKENDS:
             raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
         self._backend = backend
+        if native is not None and not isinstance(native, bool):
+            raise TypeError(f"native must be a bool or None, got {type(native).__name__}")
+        native = self._n >= COMPILE_FROM if native is None else native
 
         self._mixer = mixer(params)
         self._mixer_inv = np.linalg.inv(self._mixer)
@@ -242,7 +257,9 @@ class Plant:
             self._w_in = np.zeros((self._n, 3))
             self._x_out = np.zeros((self._n, _N_STATES))
             self._r_out = np.zeros((self._n, 4))
-            function = _true_period_function(self._vehicle, self._h, self._substeps, self._n)
+            function = _mapped(
+                _true_period_function(self._vehicle, self._h, self._substeps), self._n, native
+            )
             self._buffer, self._evaluate = function.buffer()
             for i, arr in enumerate((self._x_in, self._r_in, self._c_in, self._w_in)):
                 self._buffer.set_arg(i, memoryview(arr))  # type: ignore[call-arg,arg-type]
@@ -254,7 +271,7 @@ class Plant:
             self._x_in = np.zeros((self._n, _N_STATES))
             self._u_in = np.zeros((self._n, _N_CONTROLS))
             self._x_out = np.zeros((self._n, _N_STATES))
-            function = _period_function(params, self._h, self._substeps, self._n)
+            function = _mapped(_period_function(params, self._h, self._substeps), self._n, native)
             self._buffer, self._evaluate = function.buffer()
             # CasADi's stubs declare set_arg(i, buffer, size); its Python API takes
             # any object with the buffer protocol and reads the size from it.
@@ -598,11 +615,20 @@ def _safe_bounds(lim: RunawayLimits) -> np.ndarray:
     return safe
 
 
+@functools.lru_cache(maxsize=32)
+def _mapped(function: casadi.Function, n_vehicles: int, native: bool) -> casadi.Function:
+    """``function`` of one vehicle mapped over ``n_vehicles`` (columns), compiled if
+    ``native`` and a C compiler is at hand (:mod:`sims.compiled`)."""
+    if native:
+        from .compiled import compiled
+
+        function = compiled(function) or function
+    return function.map(n_vehicles)
+
+
 @functools.lru_cache(maxsize=16)
-def _period_function(
-    params: QuadrotorParams, h: float, substeps: int, n_vehicles: int
-) -> casadi.Function:
-    """``(X[12 x V], U[4 x V]) -> X(t + substeps h)``: RK4 unrolled, controls constant.
+def _period_function(params: QuadrotorParams, h: float, substeps: int) -> casadi.Function:
+    """``(x[12], u[4]) -> x(t + substeps h)`` of one vehicle: RK4 unrolled, controls constant.
 
     Cached: building costs ~20 ms (a graph of ~360 operations per substep).
     """
@@ -619,8 +645,7 @@ def _period_function(
         k4 = f(x + h * k3, u)
         x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
     # cse merges the repeated subexpressions (sin/cos of the same angles) of the unrolled graph.
-    period = ca.Function("plant_period", [x0, u], [ca.cse(x)], ["x", "u"], ["x_next"])
-    return period.map(n_vehicles)
+    return ca.Function("plant_period", [x0, u], [ca.cse(x)], ["x", "u"], ["x_next"])
 
 
 def _rk4_pair(f: Any, x: Any, r: Any, h: float, substeps: int) -> tuple[Any, Any]:
@@ -636,13 +661,11 @@ def _rk4_pair(f: Any, x: Any, r: Any, h: float, substeps: int) -> tuple[Any, Any
 
 
 @functools.lru_cache(maxsize=16)
-def _true_period_function(
-    vehicle: TrueVehicle, h: float, substeps: int, n_vehicles: int
-) -> casadi.Function:
-    """``(X, R, C, W) -> (X, R)`` after ``substeps`` RK4 steps of :func:`sims.airframe.rhs`.
+def _true_period_function(vehicle: TrueVehicle, h: float, substeps: int) -> casadi.Function:
+    """``(x, r, c, w) -> (x, r)`` after ``substeps`` RK4 steps of :func:`sims.airframe.rhs`.
 
-    ``X`` 12 x V states, ``R`` 4 x V rotor thrusts, ``C`` 4 x V commanded
-    rotor thrusts and ``W`` 3 x V wind, both held over the period.
+    One vehicle: ``x`` its 12 states, ``r`` its 4 rotor thrusts, ``c`` the 4
+    commanded rotor thrusts and ``w`` the wind (3), both held over the period.
     """
     import casadi as ca
 
@@ -655,11 +678,10 @@ def _true_period_function(
         return ca.vertcat(*xd), ca.vertcat(*rd)
 
     x, r = _rk4_pair(f, x0, r0, h, substeps)
-    period = ca.Function(
+    return ca.Function(
         "true_plant_period",
         [x0, r0, c, w],
         [ca.cse(x), ca.cse(r)],
         ["x", "r", "c", "w"],
         ["x_next", "r_next"],
     )
-    return period.map(n_vehicles)
