@@ -73,7 +73,14 @@ class FleetOutput:
 
 
 class _Rollouts:
-    """Every follower's consensus rollout of one topology, grouped by equal matrices."""
+    """Every follower's consensus rollout of one topology, grouped by equal matrices.
+
+    A group's flight paths are rolled forward with eq. (15)'s one-step map,
+    ``S(k+1) = M S(k) + G D(k)`` for all its followers at once: ``N`` small
+    products, where the closed form ``Phi S(0) + Psi D`` of
+    :meth:`formctl.ConsensusRollout.flight_path` reads a dense
+    ``8 (N+1) x 8 n (N+1)`` matrix (0.7 MB for three known nodes) every step.
+    """
 
     def __init__(self, followers: Sequence[FollowerStrategy], which: int) -> None:
         groups: dict[bytes, list[int]] = {}
@@ -81,16 +88,14 @@ class _Rollouts:
         for i, f in enumerate(followers):
             plan = f.rollouts[which]._plans[i]
             plans.append(plan)
-            key = len(plan.nodes).to_bytes(4, "little") + plan.Phi.tobytes() + plan.Psi.tobytes()
+            key = len(plan.nodes).to_bytes(4, "little") + plan.M.tobytes() + plan.G.tobytes()
             groups.setdefault(key, []).append(i)
-        # (members, known nodes (G, n), Phi^T, Psi^T) per group
+        # (members, known nodes (G, n), M^T, G^T) per group
         self.groups = []
         for members in groups.values():
             plan = plans[members[0]]
             nodes = np.array([plans[i].nodes for i in members])
-            self.groups.append(
-                (np.array(members), nodes, np.ascontiguousarray(plan.Phi.T), plan.Psi.T.copy())
-            )
+            self.groups.append((np.array(members), nodes, plan.M.T.copy(), plan.G.T.copy()))
 
     def flight_paths(self, states: np.ndarray, desired: np.ndarray) -> np.ndarray:
         """Flight paths (F, N+1, 8) from every follower's state (F, 8) and desired (F, N+1, 8).
@@ -100,18 +105,27 @@ class _Rollouts:
         state now), as :meth:`FollowerStrategy._neighbours` does.
         """
         F, M, ns = desired.shape
+        N = M - 1
         view = states
         if np.count_nonzero(np.isfinite(states)) != states.size:
             bad = ~np.isfinite(states).all(axis=1)
             view = states.copy()
             view[bad] = desired[bad, 0]
-        out = np.empty((F, M * ns))
-        for members, nodes, PhiT, PsiT in self.groups:
-            s0 = view[nodes]  # (G, n, 8)
-            s0[:, 0] = states[members]  # a follower's own state as it is
-            d = desired[nodes].reshape(len(members), -1)
-            out[members] = s0.reshape(len(members), -1) @ PhiT + d @ PsiT
-        return out.reshape(F, M, ns)
+        out = np.empty((F, M, ns))
+        for members, nodes, MT, GT in self.groups:
+            g, n = nodes.shape
+            s = view[nodes]  # (g, n, 8)
+            s[:, 0] = states[members]  # a follower's own state as it is
+            s = s.reshape(g, n * ns)
+            # D(k) time-major, (g, N, 8 n), through G once for the whole horizon.
+            drive = desired[nodes][:, :, :N].transpose(0, 2, 1, 3).reshape(g, N, n * ns) @ GT
+            path = out[members]
+            path[:, 0] = s[:, :ns]
+            for k in range(N):
+                s = s @ MT + drive[:, k]
+                path[:, k + 1] = s[:, :ns]
+            out[members] = path
+        return out
 
 
 class FollowerFleet:

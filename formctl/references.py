@@ -458,6 +458,7 @@ class WaypointReference:
         self._passed: list[int] = []
         self._newly: tuple[int, ...] = ()
         self._tau = 0.0
+        self._last_path: tuple[float, np.ndarray] | None = None
 
     # --- state -----------------------------------------------------------------------
 
@@ -518,6 +519,7 @@ class WaypointReference:
         if self.mode == "carrot":
             self._sync_carrot_passes()
             pos, vel = self._path(self._tau + self._t)
+            self._last_path = (self._tau, pos)
         else:
             self._switch(p)
             pos = np.broadcast_to(self.waypoints[self._active], (self.horizon + 1, 2))
@@ -634,7 +636,12 @@ class WaypointReference:
         the route may be curved).
         """
         t0, t1 = self._tau, min(self._tau + self.dt, float(self._times[-1]))
-        ends = self._path(np.array([t0, t1]))[0] - p
+        last = self._last_path
+        if last is not None and last[0] == t0 and t1 == t0 + self.dt and len(last[1]) > 1:
+            # The previous step's horizon already holds both ends (rows 0 and 1).
+            ends = last[1][:2] - p
+        else:
+            ends = self._path(np.array([t0, t1]))[0] - p
         d0, d1 = math.hypot(*ends[0]), math.hypot(*ends[1])
         lead = max(self.max_lead, d0)
         if t1 <= t0 or d1 <= lead:

@@ -123,6 +123,12 @@ class Work:
         return None
 
 
+#: Vehicle-steps (control steps x vehicles) from which a run's plant is compiled to
+#: native code (:mod:`sims.compiled`): the comprehensive maneuver's 13 640 save
+#: about 0.5 s a run against a one-off compilation of ~1 s (then cached on disk).
+NATIVE_FROM = 10_000
+
+
 def _duration_text(seconds: float) -> str:
     for unit, size in (("years", 3.15e7), ("days", 86400.0), ("h", 3600.0), ("min", 60.0)):
         if seconds >= size:
@@ -264,6 +270,7 @@ def build(
             )
             for i in range(scenario.n_followers)
         ]
+    work = estimate_work(scenario)
     with _building("the plant", "[plant]"):
         plant = Plant(
             p,
@@ -272,6 +279,9 @@ def build(
             control_period=scenario.timing.control_period,
             vehicle_names=scenario.vehicle_names,
             truth=scenario.plant,
+            # Native code where the run is long enough to repay a first compilation
+            # (then cached; sims.compiled): ~40 us saved per vehicle and step.
+            native=True if work.control_steps * work.vehicles >= NATIVE_FROM else None,
         )
     network = Network(topology, scenario.channel(rng))
     dt = scenario.timing.control_period
