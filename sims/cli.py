@@ -5,6 +5,7 @@ formctl simulate [--scenario NAME|FILE] [--solver NAME] [--horizon N]
                  [--no-figures] [--force] [-v|--quiet] [--debug]
 formctl compare [--scenario NAME|FILE] [--solvers a,b,c] [--out DIR] [--overwrite]
                 [--margin DEG] [--soft] [-v|--quiet] [--debug]
+formctl campaign FILE --out DIR [--workers N | --scheduler ADDRESS] [--quiet]
 formctl scenarios          # list the shipped scenarios
 formctl solvers            # list the installed QP backends
 formctl check              # recompute the paper's reproducible numbers
@@ -93,29 +94,48 @@ def _check(_: argparse.Namespace) -> int:
 
 
 class ProgressBar:
-    """A one-line text progress bar on a stream (no dependency)."""
+    """A one-line text progress bar on a stream (no dependency).
 
-    def __init__(self, stream: Any = None, width: int = 30) -> None:
+    ``unit`` names what is counted (``"step"``, ``"run"``); with ``eta`` the
+    line also says how long the rest should take, from the mean pace so far.
+    """
+
+    def __init__(
+        self, stream: Any = None, width: int = 30, *, unit: str = "step", eta: bool = False
+    ) -> None:
         self.stream = stream or sys.stderr
         self.width = width
+        self.unit = unit
+        self.eta = eta
         self.t0 = time.perf_counter()
         self.interactive = bool(getattr(self.stream, "isatty", lambda: False)())
         self._last_decile = -1
 
+    def _eta(self, k: int, k_max: int, elapsed: float) -> str:
+        if not self.eta:
+            return ""
+        if k <= 0:
+            return "  ETA -"
+        return f"  ETA {elapsed / k * max(k_max - k, 0):5.0f} s"
+
     def __call__(self, k: int, k_max: int) -> None:
         frac = min(k / k_max, 1.0) if k_max else 1.0
+        elapsed = time.perf_counter() - self.t0
         if not self.interactive:  # a log file: one line per 10 %, no carriage returns
             decile = int(frac * 10)
             if decile <= self._last_decile:
                 return
             self._last_decile = decile
-            self.stream.write(f"{frac * 100:5.1f}%  step {k}/{k_max}\n")
+            eta = self._eta(k, k_max, elapsed)
+            self.stream.write(f"{frac * 100:5.1f}%  {self.unit} {k}/{k_max}{eta}\n")
             self.stream.flush()
             return
         filled = round(frac * self.width)
         bar = "#" * filled + "-" * (self.width - filled)
-        elapsed = time.perf_counter() - self.t0
-        self.stream.write(f"\r[{bar}] {frac * 100:5.1f}%  step {k}/{k_max}  {elapsed:5.1f} s")
+        self.stream.write(
+            f"\r[{bar}] {frac * 100:5.1f}%  {self.unit} {k}/{k_max}  {elapsed:5.1f} s"
+            f"{self._eta(k, k_max, elapsed)}"
+        )
         self.stream.flush()
 
     def close(self) -> None:
@@ -359,6 +379,50 @@ def _compare_problem(args: argparse.Namespace) -> int:
     return EXIT_OK if flown else EXIT_BAD_INPUT
 
 
+def _campaign(args: argparse.Namespace) -> int:
+    """``formctl campaign FILE --out DIR``: every run of a study, resumable (sims.campaign)."""
+    from .campaign import Engine, load_campaign, run_campaign
+    from .campaign.execute import require_dependencies
+    from .verdict import EXIT_INTERRUPTED, EXIT_OK
+
+    spec = load_campaign(args.file)
+    require_dependencies()
+    if args.scheduler is not None:
+        engine = Engine(scheduler=args.scheduler)
+    else:
+        workers = args.workers if args.workers is not None else (os.cpu_count() or 1)
+        if workers < 1:
+            print(f"formctl: error: --workers must be >= 1, got {workers}", file=sys.stderr)
+            return 2
+        engine = Engine(workers=workers)
+    bar = None if args.quiet else ProgressBar(unit="run", eta=True)
+    try:
+        outcome = run_campaign(spec, args.out, engine, progress=bar)
+    except KeyboardInterrupt:
+        print(
+            f"\nformctl: campaign interrupted; the finished runs are kept in {args.out}/runs/, "
+            "run the same command again to resume",
+            file=sys.stderr,
+        )
+        return EXIT_INTERRUPTED
+    finally:
+        if bar is not None:
+            bar.close()
+    o = outcome
+    print(
+        f"campaign {spec.name}: {o.total} runs: {o.skipped} already done, {o.flown} flown now "
+        f"on {engine.describe()} in {o.wall_time_s:.1f} s; {o.failed} of the table's runs "
+        "failed (exit code != 0; see the report)"
+    )
+    if o.duplicates:
+        print(f"  {o.duplicates} combinations coincide with another run and were flown once")
+    for rid, why in o.lost.items():
+        print(f"  not finished: run {rid}: {why} (rerun the campaign to try again)")
+    print(f"results in {o.files['results.parquet']} and {o.files['results.csv']}; "
+          f"report {o.files['report.html']}")  # fmt: skip
+    return EXIT_OK
+
+
 def _scenarios(_: argparse.Namespace) -> int:
     from .scenario import available_scenarios, load_scenario
 
@@ -511,6 +575,33 @@ def build_parser() -> argparse.ArgumentParser:
         help="with --problem: QP transcription",
     )
     comp.set_defaults(func=_compare)
+    camp = sub.add_parser(
+        "campaign",
+        parents=[common],
+        help="fly every run of a study (grid x random samples x seeds) on Dask, resumable",
+        description="Fly every run of a campaign file (docs/campaign.md) on a local process "
+        "cluster or an existing Dask cluster; write results.parquet, results.csv and "
+        "report.md/report.html to the output folder.  Runs already in DIR/runs/ (same "
+        "scenario, same code) are not flown again.  Exit 0 when the campaign ran, even if "
+        "some runs failed (they are rows of the table); 2 on a bad campaign file.",
+        formatter_class=fmt,
+    )
+    camp.add_argument("file", help="campaign TOML file")
+    camp.add_argument(
+        "--out", required=True, help="campaign folder (created, or reused to resume)"
+    )
+    where = camp.add_mutually_exclusive_group()
+    where.add_argument(
+        "--workers",
+        type=int,
+        help="local worker processes (default: every core, os.cpu_count())",
+    )
+    where.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="an existing dask.distributed scheduler, e.g. tcp://HOST:8786 (`dask scheduler`)",
+    )
+    camp.set_defaults(func=_campaign)
     scen = sub.add_parser("scenarios", help="list the shipped scenarios")
     scen.set_defaults(func=_scenarios)
     solv = sub.add_parser("solvers", help="list the installed QP backends")
