@@ -163,9 +163,8 @@ class Distribution:
             close = difflib.get_close_matches(extra[0], [*DISTRIBUTIONS, "direction_deg"], n=1)
             hint = f" (did you mean {close[0]!r}?)" if close else ""
             raise CampaignError(
-                f"{extra[0]!r} is not a distribution{hint}; expected one of "
-                f"{', '.join(DISTRIBUTIONS)}",
-                where,
+                f"is not a distribution{hint}; expected one of {', '.join(DISTRIBUTIONS)}",
+                f"{where}.{extra[0]}",
             )
         if len(kinds) != 1:
             raise CampaignError(
