@@ -71,6 +71,9 @@ def _groups(
     x = np.array([float(r[column]) for r in rows if r.get(column) is not None])
     if x.size == 0:
         return []
+    distinct = sorted(set(x.tolist()))
+    if len(distinct) <= BINS:  # few samples: one group per value says more than bins
+        return [(f"{v:.3g}", [r for r in rows if r.get(column) == v]) for v in distinct]
     edges = _bins(x)
     out = []
     for i in range(edges.size - 1):
@@ -181,6 +184,13 @@ def write_report(
         blocks.append(_failure_table([{**r, "all": "all"} for r in rows], "all", True))
     for column, categorical in axes:
         blocks.append(_failure_table(rows, column, categorical))
+    kinds = Counter(k for r in rows for k in (r.get("violation_kinds") or "").split(",") if k)
+    if kinds:
+        blocks += [
+            Heading("Limits broken", 2),
+            Paragraph("Runs that broke each limit (`docs/scenarios.md`, `[limits]`)."),
+            Table(("limit", "runs"), [(k, str(n)) for k, n in kinds.most_common()]),
+        ]
     errors = Counter(r["error"] for r in rows if r.get("error"))
     if errors:
         listed = [f"{count} x `{text}`" for text, count in errors.most_common(20)]
