@@ -7,8 +7,9 @@
 32 s simulated and 0.5-1 s of computing per run; ``--duration`` shortens it).
 Each campaign starts in a fresh folder, so every run is flown; the times are
 whole campaigns (cluster start, worker imports, runs, table, report), as a
-user sees them.  The load average before and after is printed: on a shared
-machine another user's work takes cores from the workers.
+user sees them.  On a shared machine another user's work takes cores from the
+workers, so each line also says how many cores the rest of the machine kept
+busy meanwhile (Linux: /proc/stat minus this process tree's CPU time).
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ import os
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import argparse
+import resource
 import tempfile
 import time
 from pathlib import Path
@@ -41,6 +43,22 @@ def spec(duration: float | None) -> CampaignSpec:
     )
 
 
+def _machine_busy_s() -> float | None:
+    """CPU seconds the whole machine has been busy (all cores), or None off Linux."""
+    try:
+        with open("/proc/stat") as f:
+            ticks = [int(v) for v in f.readline().split()[1:]]
+    except OSError:
+        return None
+    return (sum(ticks) - ticks[3] - ticks[4]) / os.sysconf("SC_CLK_TCK")  # minus idle, iowait
+
+
+def _ours_s() -> float:
+    """CPU seconds of this process and its finished descendants (the workers)."""
+    me, kids = (resource.getrusage(w) for w in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN))
+    return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--workers", default="1,2", help="comma-separated worker counts")
@@ -53,13 +71,16 @@ def main() -> None:
     times = {}
     with tempfile.TemporaryDirectory() as tmp:
         for n in counts:
-            load = os.getloadavg()[0]
-            t0 = time.perf_counter()
+            busy0, ours0, t0 = _machine_busy_s(), _ours_s(), time.perf_counter()
             out = run_campaign(s, Path(tmp) / f"w{n}", Engine(workers=n))
-            times[n] = time.perf_counter() - t0
+            times[n] = wall = time.perf_counter() - t0
+            busy1, ours = _machine_busy_s(), _ours_s() - ours0
+            others = "" if busy0 is None or busy1 is None else (
+                f", others kept {max(busy1 - busy0 - ours, 0.0) / wall:.2f} cores busy"
+            )  # fmt: skip
             print(
-                f"--workers {n}: {times[n]:6.1f} s ({out.flown} runs flown, {out.failed} "
-                f"failed); load average {load:.2f} before, {os.getloadavg()[0]:.2f} after"
+                f"--workers {n}: {wall:6.1f} s ({out.flown} runs flown, {out.failed} failed); "
+                f"the campaign used {ours / wall:.2f} cores{others}"
             )
     base = times[counts[0]]
     for n in counts[1:]:

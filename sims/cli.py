@@ -97,7 +97,8 @@ class ProgressBar:
     """A one-line text progress bar on a stream (no dependency).
 
     ``unit`` names what is counted (``"step"``, ``"run"``); with ``eta`` the
-    line also says how long the rest should take, from the mean pace so far.
+    line also says how long the rest should take, from the pace since the
+    first report (a campaign's first run also pays for starting the workers).
     """
 
     def __init__(
@@ -110,13 +111,17 @@ class ProgressBar:
         self.t0 = time.perf_counter()
         self.interactive = bool(getattr(self.stream, "isatty", lambda: False)())
         self._last_decile = -1
+        self._first: tuple[int, float] | None = None
 
     def _eta(self, k: int, k_max: int, elapsed: float) -> str:
         if not self.eta:
             return ""
-        if k <= 0:
+        if self._first is None:
+            self._first = (k, elapsed)
+        k0, t0 = self._first
+        if k <= k0:
             return "  ETA -"
-        return f"  ETA {elapsed / k * max(k_max - k, 0):5.0f} s"
+        return f"  ETA {(elapsed - t0) / (k - k0) * max(k_max - k, 0):5.0f} s"
 
     def __call__(self, k: int, k_max: int) -> None:
         frac = min(k / k_max, 1.0) if k_max else 1.0
@@ -124,6 +129,7 @@ class ProgressBar:
         if not self.interactive:  # a log file: one line per 10 %, no carriage returns
             decile = int(frac * 10)
             if decile <= self._last_decile:
+                self._eta(k, k_max, elapsed)  # the pace starts at the first report, shown or not
                 return
             self._last_decile = decile
             eta = self._eta(k, k_max, elapsed)

@@ -122,7 +122,10 @@ def client(engine: Engine) -> Iterator[Any]:
             threads_per_worker=1,
             processes=True,
             dashboard_address=None,
-            silence_logs=logging.ERROR,
+            # Every failure that matters comes back through the futures (on_lost); what
+            # is left are shutdown races (a heartbeat to a scheduler that just closed,
+            # results forgotten on Ctrl-C) logged as errors with tracebacks.
+            silence_logs=logging.CRITICAL,
         ) as cluster,
         Client(cluster) as c,
     ):

@@ -322,14 +322,38 @@ class CampaignSpec:
                 where = "random.samples" if field == "samples" else field
                 raise CampaignError(f"must be an integer >= 0, got {_describe(value)}", where,
                                     self.source)  # fmt: skip
+        try:
+            self._check_tables()
+        except CampaignError as exc:
+            raise CampaignError(exc.problem, exc.location, self.source) from None
+
+    def _check_tables(self) -> None:
+        """Keys dotted and set once; grid values of one type, no repeats; distributions."""
+        overrides = tuple((_dotted(key_location("overrides", k), k), v) for k, v in self.overrides)
+        grid = []
+        for key, values in self.grid:
+            where = key_location("grid", key)
+            _dotted(where, key)
+            if not isinstance(values, (list, tuple)) or not values:
+                raise CampaignError(
+                    f"must be a non-empty array of values, got {_describe(values)}", where
+                )
+            grid.append((key, tuple(_axis_values(where, list(values)))))
+        for key, dist in self.random:
+            where = key_location("random", key)
+            _dotted(where, key)
+            if not isinstance(dist, Distribution):
+                raise CampaignError(f"must be a Distribution, got {type(dist).__name__}", where)
         seen: dict[str, str] = {}
-        for table, entries in (("overrides", self.overrides), ("grid", self.grid),
-                               ("random", self.random)):  # fmt: skip
+        for table, entries in (("overrides", overrides), ("grid", grid), ("random", self.random)):
             for key, _ in entries:
-                where = key_location(table, key)
                 if key in seen:
-                    raise CampaignError(f"is already set in [{seen[key]}]", where, self.source)
+                    where = key_location(table, key)
+                    raise CampaignError(f"is already set in [{seen[key]}]", where)
                 seen[key] = table
+        object.__setattr__(self, "overrides", overrides)
+        object.__setattr__(self, "grid", tuple(grid))
+        object.__setattr__(self, "random", tuple(self.random))
 
     @property
     def axes(self) -> tuple[str, ...]:
@@ -371,30 +395,19 @@ def _from_dict(data: Mapping[str, Any], source: str, name: str) -> CampaignSpec:
             )
     if "scenario" not in data:
         raise CampaignError("is required (a shipped scenario name or a file)", "scenario")
-    overrides = []
-    for key, value in _table(data, "overrides").items():
-        overrides.append((_dotted(key_location("overrides", key), key), value))
-    grid = []
-    for key, values in _table(data, "grid").items():
-        where = key_location("grid", key)
-        _dotted(where, key)
-        if not isinstance(values, list) or not values:
-            raise CampaignError(f"must be a non-empty array of values, got {_describe(values)}",
-                                where)  # fmt: skip
-        grid.append((key, tuple(_axis_values(where, values))))
     rand = dict(_table(data, "random"))
     samples = rand.pop("samples", 0)
-    drawn = []
-    for key, table in rand.items():
-        where = key_location("random", key)
-        drawn.append((_dotted(where, key), Distribution.from_table(where, table)))
+    drawn = [
+        (key, Distribution.from_table(key_location("random", key), table))
+        for key, table in rand.items()
+    ]
     return CampaignSpec(
         name=data.get("name", name or "campaign"),
         description=data.get("description", ""),
         scenario=data["scenario"],
         seeds=data.get("seeds", [0]),
-        overrides=tuple(overrides),
-        grid=tuple(grid),
+        overrides=tuple(_table(data, "overrides").items()),
+        grid=tuple(_table(data, "grid").items()),
         samples=samples,
         random=tuple(drawn),
         random_seed=data.get("random_seed", 0),
