@@ -9,6 +9,8 @@ those workers mid-campaign loses no run and counts none twice.
 
 from __future__ import annotations
 
+import dataclasses
+import io
 import os
 import shutil
 import signal
@@ -30,7 +32,7 @@ from sims.campaign import (
     run_id,
 )
 from sims.campaign.results import is_timing
-from sims.cli import main
+from sims.cli import ProgressBar, main
 
 pytest.importorskip("distributed")
 pq = pytest.importorskip("pyarrow.parquet")
@@ -368,6 +370,8 @@ def cluster(tmp_path_factory):
             "--port",
             address.rsplit(":")[-1],
             "--no-dashboard",
+            "--dashboard-address",  # its HTTP routes still bind one: any free port
+            "127.0.0.1:0",
         )
         workers = [
             start(
@@ -421,3 +425,49 @@ def test_a_worker_killed_mid_campaign_loses_no_run_and_counts_none_twice(cluster
     assert [r["run_id"] for r in rows] == ids  # each run once, in campaign order
     assert sorted(p.stem for p in (tmp_path / "out" / "runs").glob("*.json")) == sorted(ids)
     assert all(r["status"] == "completed" for r in rows)
+
+
+def test_a_task_that_raises_is_retried_then_reported_not_finished_and_not_stored(
+    tmp_path, monkeypatch
+):
+    import sims.campaign.run as campaign_run
+
+    def other_code(spec):  # as if the workers ran another version of formctl
+        resolved = resolve(spec)
+        return dataclasses.replace(resolved, code_version=resolved.code_version + "-other")
+
+    monkeypatch.setattr(campaign_run, "resolve", other_code)
+    spec = _spec(seeds=[0, 1], overrides={"duration": 1.0})
+    outcome = run_campaign(spec, tmp_path / "out", Engine(workers=1, retries=1))
+    assert (outcome.total, outcome.flown) == (2, 0)
+    assert len(outcome.lost) == 2
+    assert all(why.startswith("CodeVersionError: worker ") for why in outcome.lost.values())
+    assert list((tmp_path / "out" / "runs").iterdir()) == []
+    assert _table(tmp_path / "out") == []
+    assert "Not finished" in (tmp_path / "out" / "report.md").read_text()
+
+
+def test_an_unreachable_scheduler_is_a_one_line_error(tmp_path, monkeypatch, capsys):
+    import sims.campaign.execute as execute
+
+    monkeypatch.setattr(execute, "CONNECT_TIMEOUT_S", 1)
+    path = _write(tmp_path, CAMPAIGN)
+    address = f"tcp://127.0.0.1:{_free_port()}"
+    assert (
+        main(["campaign", str(path), "--out", str(tmp_path / "out"), "--scheduler", address]) == 2
+    )
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"formctl: error: cannot reach the scheduler at {address} within 1 s")
+    assert "\n" not in err
+
+
+def test_workers_and_scheduler_exclude_each_other(tmp_path):
+    with pytest.raises(SystemExit) as info:
+        main(["campaign", "c.toml", "--out", "o", "--workers", "2", "--scheduler", "tcp://h:1"])
+    assert info.value.code == 2
+
+
+def test_the_progress_bar_gives_an_eta_from_the_pace_after_the_first_run():
+    bar = ProgressBar(io.StringIO(), unit="run", eta=True)
+    bar._first = (1, 10.0)  # the first run came after 10 s of start-up
+    assert bar._eta(3, 10, 14.0) == "  ETA    14 s"  # 2 s per run since, 7 runs to go

@@ -14,7 +14,7 @@ One module per job:
 * :mod:`~sims.campaign.runs`: the resolved runs and their ids (:func:`resolve`);
 * :mod:`~sims.campaign.version`: the code version in the ids;
 * :mod:`~sims.campaign.task`: one run on a worker (:func:`fly`);
-* :mod:`~sims.campaign.execute`: Dask (:class:`Engine`, :func:`execute`);
+* :mod:`~sims.campaign.execute`: Dask (:class:`Engine`, :func:`~sims.campaign.execute.execute`);
 * :mod:`~sims.campaign.results`: stored runs and the result tables;
 * :mod:`~sims.campaign.report`: the report;
 * :mod:`~sims.campaign.run`: all of it (:func:`run_campaign`).
@@ -33,7 +33,8 @@ Examples
 [({'network.loss': 0.0}, 0), ({'network.loss': 0.0}, 1)]
 """
 
-from .execute import Engine, MissingDependencyError, SchedulerError, execute
+# Not the function execute: sims.campaign.execute stays the module.
+from .execute import Engine, MissingDependencyError, SchedulerError
 from .run import CampaignOutcome, run_campaign
 from .runs import Resolved, Run, resolve, run_id
 from .spec import DISTRIBUTIONS, CampaignError, CampaignSpec, Distribution, load_campaign
@@ -53,7 +54,6 @@ __all__ = [
     "RunTask",
     "SchedulerError",
     "code_version",
-    "execute",
     "fly",
     "load_campaign",
     "resolve",

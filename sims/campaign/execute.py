@@ -121,7 +121,9 @@ def client(engine: Engine) -> Iterator[Any]:
             n_workers=engine.workers,
             threads_per_worker=1,
             processes=True,
-            dashboard_address=None,
+            # Any free port: the scheduler's HTTP routes bind it even without a dashboard,
+            # and 8787 may be another cluster's (Dask then warns and moves).
+            dashboard_address="127.0.0.1:0",
             # Every failure that matters comes back through the futures (on_lost); what
             # is left are shutdown races (a heartbeat to a scheduler that just closed,
             # results forgotten on Ctrl-C) logged as errors with tracebacks.
