@@ -173,7 +173,7 @@ def write_report(
             f"{f', {spec.samples} random samples' if spec.samples else ''}); "
             f"{codes.get(0, 0)} good, {codes.get(1, 0)} ended early, {codes.get(2, 0)} could "
             f"not run, {codes.get(3, 0)} broke a limit. One row per run in `results.parquet` "
-            f"and `results.csv`{f'; flown on {engine}' if engine else ''}."
+            f"and `results.csv`{f'; the latest start flew on {engine}' if engine else ''}."
         ),
     ]
     if spec.description:

@@ -144,9 +144,18 @@ class Distribution:
     def __post_init__(self) -> None:
         if self.kind not in DISTRIBUTIONS:
             raise ValueError(f"kind must be one of {DISTRIBUTIONS}, got {self.kind!r}")
-        problem = _args_problem(self.kind, tuple(self.args))
+        try:
+            args = tuple(self.args)
+            if self.kind != "choice":
+                args = _pair("args", args, ordered=self.kind != "normal")
+            direction = _pair("direction_deg", self.direction_deg)
+        except CampaignError as exc:
+            raise ValueError(f"{exc.location} {exc.problem}") from None
+        problem = _args_problem(self.kind, args)
         if problem:
             raise ValueError(f"{self.kind} {problem}")
+        object.__setattr__(self, "args", args)
+        object.__setattr__(self, "direction_deg", direction)
 
     @classmethod
     def from_table(cls, where: str, table: Any) -> Distribution:
