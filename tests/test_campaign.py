@@ -154,6 +154,16 @@ def test_a_relative_scenario_path_is_taken_from_the_campaign_folder(tmp_path):
     assert len(resolve(spec).runs) == 1
 
 
+@pytest.mark.parametrize(
+    "path",
+    sorted((Path(__file__).parents[1] / "examples" / "campaigns").glob("*.toml")),
+    ids=lambda p: p.stem,
+)
+def test_every_shipped_campaign_resolves(path):
+    spec = load_campaign(path)
+    assert len(resolve(spec).runs) == spec.n_runs > 0
+
+
 def test_the_runs_are_every_combination_of_grid_samples_and_seeds():
     spec = _spec(
         seeds=[0, 1, 2],
