@@ -583,7 +583,6 @@ def build_parser() -> argparse.ArgumentParser:
     comp.set_defaults(func=_compare)
     camp = sub.add_parser(
         "campaign",
-        parents=[common],
         help="fly every run of a study (grid x random samples x seeds) on Dask, resumable",
         description="Fly every run of a campaign file (docs/campaign.md) on a local process "
         "cluster or an existing Dask cluster; write results.parquet, results.csv and "
@@ -594,12 +593,20 @@ def build_parser() -> argparse.ArgumentParser:
     )
     camp.add_argument("file", help="campaign TOML file")
     camp.add_argument(
-        "--out", required=True, help="campaign folder (created, or reused to resume)"
+        "--out",
+        required=True,
+        metavar="DIR",
+        help="campaign folder (created, or reused to resume)",
+    )
+    camp.add_argument("--quiet", action="store_true", help="no progress bar, only the summary")
+    camp.add_argument(
+        "--debug", action="store_true", help="show the traceback of an error instead of one line"
     )
     where = camp.add_mutually_exclusive_group()
     where.add_argument(
         "--workers",
         type=int,
+        metavar="N",
         help="local worker processes (default: every core, os.cpu_count())",
     )
     where.add_argument(
