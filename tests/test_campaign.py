@@ -481,3 +481,13 @@ def test_the_progress_bar_gives_an_eta_from_the_pace_after_the_first_run():
     bar = ProgressBar(io.StringIO(), unit="run", eta=True)
     bar._first = (1, 10.0)  # the first run came after 10 s of start-up
     assert bar._eta(3, 10, 14.0) == "  ETA    14 s"  # 2 s per run since, 7 runs to go
+
+
+def test_a_run_found_from_another_campaign_takes_this_campaigns_parameters(tmp_path):
+    first = _spec(seeds=[0], overrides={"duration": 1.0, "network.loss": 0.2})
+    again = _spec(seeds=[0], overrides={"duration": 1.0}, grid={"network.loss": [0.2]})
+    assert run_campaign(first, tmp_path / "out", Engine(workers=1)).flown == 1
+    outcome = run_campaign(again, tmp_path / "out", Engine(workers=1))
+    assert (outcome.skipped, outcome.flown) == (1, 0)  # the same scenario: already flown
+    [row] = _table(tmp_path / "out")
+    assert row["network.loss"] == 0.2

@@ -133,15 +133,20 @@ def _cell(value: Any) -> Any:
 
 
 def table_rows(runs: Sequence[Run], records: Mapping[str, Mapping[str, Any]]) -> list[dict]:
-    """One flat row per run of ``runs`` that has a record, in campaign order."""
+    """One flat row per run of ``runs`` that has a record, in campaign order.
+
+    The parameters are this campaign's (``run.params``): a record found under
+    the same id may come from another campaign that reached the same scenario
+    by other keys; only its outcome is taken.
+    """
     rows = []
     for run in runs:
         rec = records.get(run.run_id)
         if rec is None:
             continue
         row: dict[str, Any] = {"run_id": run.run_id}
-        row.update({k: _cell(v) for k, v in rec["params"].items()})
-        row.update(seed=rec["seed"], sample=rec["sample"])
+        row.update({k: _cell(v) for k, v in run.params.items()})
+        row.update(seed=run.seed, sample=run.sample)
         row.update(rec["outcome"])
         rows.append(row)
     return rows

@@ -150,6 +150,8 @@ def run_campaign(
     manifest = {
         "name": spec.name,
         "source": spec.source,
+        # Another campaign with the same runs (other keys, other text) needs its own table.
+        "spec_digest": hashlib.sha256(repr(spec).encode()).hexdigest(),
         "code_version": resolved.code_version,
         "runs": len(resolved.runs),
         "rows": len(rows),
