@@ -24,7 +24,8 @@ A dotted key names a key of the scenario (``docs/scenarios.md``) at any depth
 (``duration``).  ``seed`` is set by ``seeds`` only.  :func:`load_campaign`
 reads and checks a file into a :class:`CampaignSpec`; every problem is a
 :class:`CampaignError` located in the file, e.g.
-``camp.toml: grid."network.loss"[2] network.loss must be <= 1, got 2.0``.
+``camp.toml: grid."network.loss"[2] gives a scenario that is refused: network.loss must
+be a probability in [0, 1], got 2.0``.
 """
 
 from __future__ import annotations
