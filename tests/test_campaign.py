@@ -491,3 +491,12 @@ def test_a_run_found_from_another_campaign_takes_this_campaigns_parameters(tmp_p
     assert (outcome.skipped, outcome.flown) == (1, 0)  # the same scenario: already flown
     [row] = _table(tmp_path / "out")
     assert row["network.loss"] == 0.2
+
+
+def test_without_dask_the_command_says_how_to_install_it(tmp_path, monkeypatch, capsys):
+    monkeypatch.setitem(sys.modules, "distributed", None)  # import distributed now fails
+    path = _write(tmp_path, CAMPAIGN)
+    assert main(["campaign", str(path), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert "formctl campaign needs distributed" in err
+    assert "pip install 'formctl[campaign]'" in err
