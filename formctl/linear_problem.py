@@ -229,14 +229,22 @@ class LinearMPCProblem:
         )
 
     def default_soft_penalty(self) -> float:
-        """Linear penalty of the soft state bounds: 10x the largest weight, at least 10.
+        """Penalty of the soft state bounds: 10x the largest weight of ``Q``, ``P``, at least 10.
 
-        A linear (exact) penalty larger than the bound's Lagrange multiplier
-        keeps the soft bound exact wherever the hard one is feasible; the
-        multipliers scale with the cost, so the penalty does too.  The
-        quadratic part is the same number: large enough to be exact in
-        practice, small enough that ``H``'s condition number (which breaks
-        first-order solvers such as OSQP) grows by no more than it must.
+        The slack of a soft bound costs ``rho s + rho s^2 / 2`` per step.  The
+        linear part makes the penalty exact (the soft problem's solution is
+        the hard one's wherever that is feasible) once ``rho`` exceeds the
+        bound's Lagrange multiplier, the price of the bound in units of the
+        cost, so ``rho`` scales with the weights.  Measured on
+        ``examples/cartpole.toml`` (soft velocity bound, ``formctl compare
+        --horizons 10,20,40``, 100 closed-loop steps warm and cold): every
+        penalty from 1 to 1e5 is exact (DAQP's soft and hard controls agree to
+        1e-15); with this rule (5219 there) all 14 backends solve every step at
+        N = 10 and 20, while 10x ``Q`` alone (100) loses OSQP 4 steps at
+        N = 20 (solutions off their bounds by more than ``verify_tol``).  At
+        N = 40 the condensed ``H`` is too ill-conditioned for the first-order
+        solvers with any penalty (hard bounds too; ``--formulation sparse``).
+        ``tests/test_linear_problem.py`` checks exactness and every backend.
         """
         scale = max(float(np.abs(self.Q).max()), float(np.abs(self._P).max()), 1.0)
         return 10.0 * scale

@@ -200,3 +200,59 @@ def test_a_backend_past_the_time_budget_is_stopped_and_its_rows_kept():
     assert "exceeds the time budget of 1e-09 s" in r.skipped[key]
     with pytest.raises(ValueError, match="time_budget_s must be > 0"):
         BenchmarkSettings(time_budget_s=0.0)
+
+
+# --------------------------------------------------------------------------- soft bounds
+def _soft(p: LinearMPCProblem) -> LinearMPCProblem:
+    import dataclasses
+
+    return dataclasses.replace(p, soft=True)
+
+
+def test_default_soft_penalty_is_exact_where_the_hard_bound_is_feasible():
+    """An exact penalty: the soft cart-pole flies the hard one's controls, slacks zero.
+
+    The closed loop of the hard problem (DAQP) pushes the cart against its
+    velocity bound; at each of its states the soft problem with the default
+    penalty (10x the largest weight) must give the same first control, which
+    it does only if the penalty exceeds every bound's multiplier.
+    """
+    hard = load_problem(EXAMPLES / "cartpole.toml")
+    soft = _soft(hard)
+    N = 20
+    mh, ms = hard.mpc("daqp", N), soft.mpc("daqp", N)
+    ref, x = hard.reference_rows(N), np.asarray(hard.x0, float)
+    active = 0
+    for _ in range(hard.steps):
+        ph, ps = mh.solve(x, ref), ms.solve(x, ref)
+        assert ph.status.value == ps.status.value == "optimal"
+        np.testing.assert_allclose(ps.first, ph.first, atol=1e-7)
+        slacks = ps.solution.z[mh.transcription.n_controls :]
+        assert np.max(slacks, initial=0.0) <= 1e-9
+        active += ph.solution.active_constraints > 0
+        x = hard.step(x, ph.first)
+    assert active > 0  # the bounds did bind: the test tests the penalty
+
+
+def _worst_error(p: LinearMPCProblem, name: str, N: int, steps: int) -> float:
+    """Largest first-control error of ``name`` against DAQP's exact one over a closed loop,
+    every step accepted (no fallback)."""
+    mpc, exact = p.mpc(name, N), p.mpc("daqp", N)
+    ref, x = p.reference_rows(N), np.asarray(p.x0, float)
+    worst = 0.0
+    for k in range(steps):
+        plan = mpc.solve(x, ref)
+        assert plan.fallback is None, f"step {k}: {plan.status}"
+        worst = max(worst, float(np.max(np.abs(plan.first - exact.solve(x, ref).first))))
+        x = p.step(x, plan.first)
+    return worst
+
+
+@pytest.mark.parametrize("name", [n for n in solvers.available() if n != "analytic"])
+def test_every_backend_solves_the_soft_cartpole_at_every_step(name):
+    """Soft bounds with the default penalty break no backend: every step is accepted (no
+    fallback) and its first control is within 1 % of the input range (|F| <= 2 N) of the
+    exact one.  OSQP's ADMM reaches ~5e-3 N on this ill-conditioned problem, soft or hard;
+    the active-set and interior-point solvers ~1e-8."""
+    p = _soft(load_problem(EXAMPLES / "cartpole.toml"))
+    assert _worst_error(p, name, 20, 40) <= 0.01 * float(p.u_max[0] - p.u_min[0])
