@@ -9,7 +9,6 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from scipy.linalg import cho_factor, cho_solve
 
 from .exceptions import SolverError
 from .plan import LinearPlanner, Plan, _read_only
@@ -93,6 +92,8 @@ class LQT(LinearPlanner):
         self._linear_map()
 
     def _riccati(self) -> None:
+        from scipy.linalg import cho_factor, cho_solve  # lazy: `import formctl` stays light
+
         A, B, C, R = self.A, self.B, self.C, self.R
         N, n, m = self.horizon, self.n_states, self.n_inputs
         CQC = C.T @ self.Q @ C

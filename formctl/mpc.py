@@ -14,7 +14,6 @@ from types import MappingProxyType
 from typing import Any
 
 import numpy as np
-from scipy.linalg import block_diag
 
 import solvers
 from solvers import QP, QPSolution, Status
@@ -333,6 +332,8 @@ class CondensedMPC(LinearPlanner):
         )
 
     def _condense(self) -> None:
+        from scipy.linalg import block_diag  # lazy: `import formctl` stays light
+
         C, Q, P, R = self.C, self.Q, self.P, self.R
         N, n = self.horizon, self.n_states
         Q1 = block_diag(*([C.T @ Q @ C] * (N - 1) + [C.T @ P @ C]))

@@ -26,8 +26,6 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 import numpy as np
-import scipy.sparse as sp
-from scipy.linalg import block_diag
 
 from solvers import QP
 
@@ -217,6 +215,8 @@ class CondensedTranscription(Transcription):
     """Variables ``[u~; s]``; ``H`` of eq. (27) plus the slack penalties."""
 
     def _build(self) -> QP:
+        from scipy.linalg import block_diag  # lazy: `import formctl` stays light
+
         mdl = self.model
         nu = self.n_controls
         nz = nu + self.n_slack
@@ -273,6 +273,9 @@ class SparseTranscription(Transcription):
         return self.n * self.N
 
     def _build(self) -> QP:
+        import scipy.sparse as sp
+        from scipy.linalg import block_diag  # lazy: `import formctl` stays light
+
         mdl = self.model
         n, N = self.n, self.N
         nu, nx = self.n_controls, n * N

@@ -9,7 +9,6 @@ from __future__ import annotations
 from typing import Any, ClassVar
 
 import numpy as np
-import scipy.linalg
 
 from .backend import Backend, Outcome
 from .exceptions import DefinitenessError
@@ -45,6 +44,8 @@ class AnalyticBackend(Backend):
     default_settings = _DEFAULTS
 
     def _setup(self) -> None:
+        import scipy.linalg  # lazy: `import solvers` stays light
+
         policy = self.settings["on_constraints"]
         if policy not in _POLICIES:
             raise ValueError(

@@ -16,13 +16,16 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property
+from typing import TYPE_CHECKING
 
 import numpy as np
-import scipy.sparse as sp
 from numpy.typing import ArrayLike
 
 from .exceptions import DimensionError
 from .validation import as_array, as_matrix, as_psd
+
+if TYPE_CHECKING:
+    import scipy.sparse as sp
 
 #: A row or bound counts as active within ``ACTIVE_TOL * (1 + |value|)`` of it.
 ACTIVE_TOL = 1e-7
@@ -51,6 +54,8 @@ def product_operator(M: np.ndarray) -> np.ndarray | sp.csr_matrix:
     'csr'
     """
     if M.size >= _SPARSE_MIN_ENTRIES and np.count_nonzero(M) <= _SPARSE_MAX_DENSITY * M.size:
+        import scipy.sparse as sp  # lazy: `import formctl` / `import solvers` stay light
+
         return sp.csr_matrix(M)
     return M
 

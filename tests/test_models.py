@@ -332,11 +332,13 @@ def test_import_formctl_does_not_import_casadi() -> None:
 
 
 def test_import_formctl_does_not_import_python_control_or_matplotlib() -> None:
-    # python-control imports matplotlib.pyplot and scipy.signal: ~1.4 s of a 1.5 s import.
-    # It is imported where a model is built (lazily), not by `import formctl`.
+    # python-control imports matplotlib.pyplot and scipy.signal: ~1.4 s of a 1.5 s import;
+    # scipy.linalg and scipy.sparse another ~0.25 s.  They are imported where a model or a
+    # QP is built (lazily), not by `import formctl`.
     code = (
         "import sys, formctl, formctl.strategy, formctl.leader, formctl.follower; "
-        "bad = [m for m in ('control', 'matplotlib', 'scipy.signal') if m in sys.modules]; "
+        "bad = [m for m in ('control', 'matplotlib', 'scipy.signal', 'scipy.linalg', "
+        "'scipy.sparse') if m in sys.modules]; "
         "sys.exit(', '.join(bad) or None)"
     )
     run = subprocess.run([sys.executable, "-c", code], check=False, capture_output=True, text=True)
