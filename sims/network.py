@@ -337,6 +337,14 @@ class Network:
                 f"horizontal must have shape ({self._n_f}, N+1, 2), got shape {h.shape}"
             )
         payload = (h, _frozen_copy("vertical", vertical, (h.shape[1],)))
+        if self._ideal:
+            # Every follower holds it at once (what _send and _deliver would do one
+            # by one: sent, delivered, newest kept); a formation of hundreds sends a
+            # message per follower every step.
+            self._sent += self._n_f
+            self._delivered += self._n_f
+            self._trajectories = [(step, payload)] * self._n_f
+            return
         leader = self._topology.leader
         for receiver in range(self._n_f):
             self._send(_TRAJECTORY, leader, receiver, step, payload)

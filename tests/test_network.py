@@ -460,3 +460,29 @@ def test_inbox_is_immutable():
     assert isinstance(box, Inbox)
     with pytest.raises(AttributeError):
         box.step = 3  # type: ignore[misc]
+
+
+class _AlwaysOnTime:
+    """A channel that delivers everything at once but is not the IdealChannel class:
+    the network takes its general, message-by-message path."""
+
+    def delay(self, sender: int, receiver: int, step: int) -> int:
+        return 0
+
+
+@pytest.mark.parametrize("topology", [Topology.paper(), Topology.star(5)], ids=["paper", "star"])
+def test_the_ideal_channels_shortcut_delivers_what_message_by_message_delivery_does(topology):
+    n_f = topology.n_followers
+    fast, slow = Network(topology), Network(topology, _AlwaysOnTime())
+    for step in range(4):
+        for net in (fast, slow):
+            net.publish_states(step, states_at(step, n_f))
+            net.send_trajectories(step, horizontal_at(step, n_f), vertical_at(step))
+        for i in range(n_f):
+            a, b = fast.inbox(i), slow.inbox(i)
+            assert np.array_equal(a.horizontal, b.horizontal)
+            assert np.array_equal(a.vertical, b.vertical)
+            assert a.trajectory_step == b.trajectory_step == step
+            assert np.array_equal(a.neighbour_states, b.neighbour_states)
+    for count in ("messages_sent", "messages_delivered", "messages_lost", "messages_late"):
+        assert getattr(fast, count) == getattr(slow, count), count
