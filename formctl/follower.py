@@ -29,7 +29,10 @@ import numpy as np
 from . import fdm
 from .consensus import GAIN_SCALINGS, ConsensusGains, ConsensusRollout, Topology
 from .dynamics import inertial_velocity
+from .lqt import LQT
 from .models import physical_moments
+from .mpc import CondensedMPC
+from .offset_free import OffsetFree
 from .params import QuadrotorParams
 from .plan import Plan
 from .stale import StaleMessages, TrajectoryAger, hold_path, shift_profile
@@ -95,6 +98,11 @@ class FollowerStrategy:
     stale : StaleMessages, optional
         What to make of aged and missing messages (default: ``"shift"``
         compensation, :class:`formctl.stale.StaleMessages`).
+    template : FollowerStrategy, optional
+        Another follower built with the same ``settings`` and ``params``
+        objects: its designs that hold no per-vehicle state are shared (the
+        closed-form MPC, the LQT, the observers' filters) instead of built
+        again; a follower of a hundred costs one design, not a hundred.
     """
 
     def __init__(
@@ -110,6 +118,7 @@ class FollowerStrategy:
         initial_yaw: float | None = None,
         record_analytic: bool = False,
         stale: StaleMessages | None = None,
+        template: FollowerStrategy | None = None,
     ) -> None:
         graphs = (topology,) if isinstance(topology, Topology) else tuple(topology)
         if not graphs or not all(isinstance(g, Topology) for g in graphs):
@@ -147,9 +156,25 @@ class FollowerStrategy:
             for g in graphs
         )
         self.topologies = graphs
-        self.mpc = self.settings.build_mpc(self.params)
-        self.lqt = self.settings.build_lqt(self.params)
-        self.offset_free = self.settings.build_offset_free(self.params)
+        self.mpc: CondensedMPC
+        self.lqt: LQT
+        self.offset_free: OffsetFree | None
+        if (
+            template is not None
+            and template.settings is self.settings
+            and template.params is self.params
+        ):
+            # The same design: the stateless closed forms are shared, the observers
+            # copied without their estimates (a QP backend keeps per-vehicle warm starts).
+            closed = template.mpc.backend is None
+            self.mpc = template.mpc if closed else self.settings.build_mpc(self.params)
+            self.lqt = template.lqt
+            of = template.offset_free
+            self.offset_free = None if of is None else of.fresh()
+        else:
+            self.mpc = self.settings.build_mpc(self.params)
+            self.lqt = self.settings.build_lqt(self.params)
+            self.offset_free = self.settings.build_offset_free(self.params)
         self._estimated: tuple[int, np.ndarray, np.ndarray] | None = None
         self.yaw = self.settings.build_yaw()
         self.yaw_reference = self.settings.build_yaw_reference(initial_yaw)

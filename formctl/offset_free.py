@@ -43,6 +43,7 @@ offset-free model predictive control", Automatica 45(10), 2009.
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
@@ -374,6 +375,19 @@ class OffsetFree:
         """Forget both estimates."""
         self.horizontal.reset()
         self.vertical.reset()
+
+    def fresh(self) -> OffsetFree:
+        """A new layer of the same design (filters, gains, corrections) with no estimate yet.
+
+        The matrices are shared, read-only by use; only the estimates are
+        per vehicle.  Building one costs two Kalman designs (``dlqe``), so a
+        formation of identical vehicles builds it once.
+        """
+        out = copy.copy(self)
+        out.horizontal = copy.copy(self.horizontal)
+        out.vertical = copy.copy(self.vertical)
+        out.reset()
+        return out
 
 
 def _horizontal_augmented(params: QuadrotorParams, dt: float) -> tuple[Any, np.ndarray]:

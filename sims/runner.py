@@ -255,21 +255,23 @@ def build(
         )
     fsettings = scenario.follower_settings()
     with _building("the followers", "[followers] weights, gains and [controller] settings"):
-        followers = [
-            FollowerStrategy(
-                i,
-                graphs,
-                p,
-                fsettings,
-                gains=scenario.consensus_gains(),
-                fdm_boundary=c.fdm_boundary,
-                gain_scaling=scenario.followers.gain_scaling,
-                initial_yaw=lead.psi,
-                record_analytic=record_analytic,
-                stale=scenario.stale_messages(),
+        followers: list[FollowerStrategy] = []
+        for i in range(scenario.n_followers):
+            followers.append(
+                FollowerStrategy(
+                    i,
+                    graphs,
+                    p,
+                    fsettings,
+                    gains=scenario.consensus_gains(),
+                    fdm_boundary=c.fdm_boundary,
+                    gain_scaling=scenario.followers.gain_scaling,
+                    initial_yaw=lead.psi,
+                    record_analytic=record_analytic,
+                    stale=scenario.stale_messages(),
+                    template=followers[0] if followers else None,
+                )
             )
-            for i in range(scenario.n_followers)
-        ]
     work = estimate_work(scenario)
     with _building("the plant", "[plant]"):
         plant = Plant(

@@ -92,3 +92,46 @@ def test_followers_of_different_designs_are_not_a_fleet():
     assert "index" in FollowerFleet.mismatch(followers[::-1])
     with pytest.raises(ValueError, match="cannot be stepped as one fleet: there are no followers"):
         FollowerFleet([])
+
+
+def test_a_follower_built_from_a_template_is_the_follower_built_alone():
+    """Shared designs (closed-form MPC, LQT, observer filters), own state."""
+    from formctl import ControllerSettings, QuadrotorParams, Topology
+    from formctl.follower import FollowerStrategy
+
+    topology, params = Topology.paper(), QuadrotorParams()
+    for settings in (ControllerSettings.follower(), _daqp_settings()):
+        first = FollowerStrategy(0, topology, params, settings)
+        alone = FollowerStrategy(1, topology, params, settings)
+        shared = FollowerStrategy(1, topology, params, settings, template=first)
+        assert shared.lqt is first.lqt
+        assert (shared.mpc is first.mpc) == (first.mpc.backend is None)
+        assert shared.offset_free is not first.offset_free
+        assert shared.offset_free.horizontal.gain is first.offset_free.horizontal.gain
+        rng = np.random.default_rng(3)
+        for _ in range(15):
+            state = np.zeros(12)
+            state[:2], state[2] = rng.normal(0.0, 1.0, 2), -10.0
+            n = len(alone.known)
+            formation = rng.normal(0.0, 5.0, (n, settings.horizon + 1, 2))
+            altitude = np.full(settings.horizon + 1, 10.0)
+            neighbours = rng.normal(0.0, 0.5, (n - 1, 8))
+            a = alone.step(state, formation, altitude, neighbours)
+            b = shared.step(state, formation, altitude, neighbours)
+            assert np.array_equal(a.controls, b.controls)
+            # The template flies on: its own state must not leak into the others.
+            first.step(
+                state,
+                rng.normal(0.0, 5.0, (len(first.known), settings.horizon + 1, 2)),
+                altitude,
+                rng.normal(0.0, 0.5, (len(first.known) - 1, 8)),
+            )
+
+
+def _daqp_settings():
+    import dataclasses
+
+    from formctl import ControllerSettings
+
+    s = ControllerSettings.follower()
+    return dataclasses.replace(s, mpc=dataclasses.replace(s.mpc, solver="daqp"))
