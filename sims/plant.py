@@ -48,6 +48,8 @@ __all__ = [
     "Plant",
     "PlantSettings",
     "RunawayLimits",
+    "check_runaway",
+    "safe_bounds",
     "substeps",
 ]
 
@@ -226,14 +228,14 @@ class Plant:
         self._rotors: np.ndarray | None = None  # actual rotor thrusts, with motor lag
         self._calm = np.zeros((self._n, 3))  # the wind when none is given (read only)
         self._calm.setflags(write=False)
-        self._names = _vehicle_names(vehicle_names, self._n)
+        self._names = validated_names(vehicle_names, self._n)
         if backend not in BACKENDS:
             raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
         self._backend = backend
 
         self._mixer = mixer(params)
         self._mixer_inv = np.linalg.inv(self._mixer)
-        self._safe = _safe_bounds(limits)
+        self._safe = safe_bounds(limits)
         self._applied = np.full((self._n, _N_CONTROLS), np.nan)
         if backend == "casadi" and self._vehicle is not None:
             self._x_in = np.zeros((self._n, _N_STATES))
@@ -361,11 +363,11 @@ class Plant:
         :meth:`check` turns them into :attr:`ExitStatus.NON_FINITE` with
         the vehicle and the quantity named, so the run keeps its log.
         """
-        x = _as_block("states", states, (self._n, _N_STATES))
+        x = as_block("states", states, (self._n, _N_STATES))
         if self._vehicle is not None:
-            u_cmd = _as_block("controls", controls, (self._n, _N_CONTROLS))
+            u_cmd = as_block("controls", controls, (self._n, _N_CONTROLS))
             return self._step_true(x, u_cmd, wind)
-        u = self._saturate(_as_block("controls", controls, (self._n, _N_CONTROLS)))
+        u = self._saturate(as_block("controls", controls, (self._n, _N_CONTROLS)))
         self._applied = u
         if self._backend == "casadi":
             self._x_in[...] = x
@@ -470,46 +472,9 @@ class Plant:
         >>> status.value, message
         ('runaway', 'follower 1 tilted past 80 deg: phi = 85 deg')
         """
-        x = _as_block("states", states, (self._n, _N_STATES))
-        u = _as_block("controls", controls, (self._n, _N_CONTROLS))
-        # Per-component bounds inside the norm limits: one comparison settles the
-        # usual case; NaN fails it too and falls through to the exact checks.
-        if (np.abs(x) <= self._safe).all() and np.isfinite(u).all():
-            return None, ""
-        return self._diagnose(x, u)
-
-    def _diagnose(self, x: np.ndarray, u: np.ndarray) -> tuple[ExitStatus | None, str]:
-        for name, block, labels in (("controls", u, CONTROLS), ("state", x, STATES)):
-            bad = ~np.isfinite(block)
-            if bad.any():
-                v, c = np.argwhere(bad)[0]
-                return ExitStatus.NON_FINITE, (
-                    f"{self._names[v]} {name} not finite: {labels[c]} = {block[v, c]}"
-                )
-        lim = self._limits
-        tilt = np.degrees(np.abs(x[:, _TILT]))
-        over = tilt > lim.max_tilt_deg
-        if over.any():
-            v, c = np.argwhere(over)[0]
-            angle = STATES[6 + c]
-            return ExitStatus.RUNAWAY, (
-                f"{self._names[v]} tilted past {lim.max_tilt_deg:g} deg: "
-                f"{angle} = {np.degrees(x[v, 6 + c]):.3g} deg"
-            )
-        norms = (
-            ("speed", _VELOCITY, lim.max_speed, "m/s", "max_speed"),
-            ("distance from the origin", _POSITION, lim.max_distance, "m", "max_distance"),
-            ("body angular speed", _RATES, lim.max_rate, "rad/s", "max_rate"),
-        )
-        for label, part, bound, unit, field in norms:
-            size = np.linalg.norm(x[:, part], axis=1)
-            if (size > bound).any():
-                v = int(np.argmax(size > bound))
-                return ExitStatus.RUNAWAY, (
-                    f"{self._names[v]} {label} {size[v]:.2f} {unit} exceeds "
-                    f"{field} = {bound:g} {unit}"
-                )
-        return None, ""
+        x = as_block("states", states, (self._n, _N_STATES))
+        u = as_block("controls", controls, (self._n, _N_CONTROLS))
+        return check_runaway(x, u, self._limits, self._safe, self._names)
 
     def __repr__(self) -> str:
         return (
@@ -522,7 +487,7 @@ class Plant:
 
 
 # --------------------------------------------------------------------------- helpers
-def _as_block(name: str, value: Any, shape: tuple[int, int]) -> np.ndarray:
+def as_block(name: str, value: Any, shape: tuple[int, int]) -> np.ndarray:
     """A float array of exactly ``shape``; finiteness is :meth:`Plant.check`'s job."""
     if isinstance(value, (str, bytes)) or np.iscomplexobj(value):
         raise TypeError(f"{name} must be a real numeric array, got {type(value).__name__}")
@@ -575,7 +540,7 @@ def _rotor_limits(value: Any, params: QuadrotorParams) -> tuple[float, float] | 
     return t_min, t_max
 
 
-def _vehicle_names(names: Sequence[str] | None, n: int) -> tuple[str, ...]:
+def validated_names(names: Sequence[str] | None, n: int) -> tuple[str, ...]:
     if names is None:
         return ("leader", *(f"follower {i}" for i in range(1, n)))
     if isinstance(names, str) or not all(isinstance(s, str) for s in names):
@@ -586,7 +551,54 @@ def _vehicle_names(names: Sequence[str] | None, n: int) -> tuple[str, ...]:
     return out
 
 
-def _safe_bounds(lim: RunawayLimits) -> np.ndarray:
+def check_runaway(
+    x: np.ndarray,
+    u: np.ndarray,
+    limits: RunawayLimits,
+    safe: np.ndarray,
+    names: Sequence[str],
+) -> tuple[ExitStatus | None, str]:
+    """:meth:`Plant.check` on validated (V, 12) states and (V, 4) controls, for every plant.
+
+    ``safe`` is :func:`safe_bounds` of ``limits`` and ``names`` the vehicles' names.
+    """
+    # Per-component bounds inside the norm limits: one comparison settles the
+    # usual case; NaN fails it too and falls through to the exact checks.
+    if (np.abs(x) <= safe).all() and np.isfinite(u).all():
+        return None, ""
+    for name, block, labels in (("controls", u, CONTROLS), ("state", x, STATES)):
+        bad = ~np.isfinite(block)
+        if bad.any():
+            v, c = np.argwhere(bad)[0]
+            return ExitStatus.NON_FINITE, (
+                f"{names[v]} {name} not finite: {labels[c]} = {block[v, c]}"
+            )
+    lim = limits
+    tilt = np.degrees(np.abs(x[:, _TILT]))
+    over = tilt > lim.max_tilt_deg
+    if over.any():
+        v, c = np.argwhere(over)[0]
+        angle = STATES[6 + c]
+        return ExitStatus.RUNAWAY, (
+            f"{names[v]} tilted past {lim.max_tilt_deg:g} deg: "
+            f"{angle} = {np.degrees(x[v, 6 + c]):.3g} deg"
+        )
+    norms = (
+        ("speed", _VELOCITY, lim.max_speed, "m/s", "max_speed"),
+        ("distance from the origin", _POSITION, lim.max_distance, "m", "max_distance"),
+        ("body angular speed", _RATES, lim.max_rate, "rad/s", "max_rate"),
+    )
+    for label, part, bound, unit, field in norms:
+        size = np.linalg.norm(x[:, part], axis=1)
+        if (size > bound).any():
+            v = int(np.argmax(size > bound))
+            return ExitStatus.RUNAWAY, (
+                f"{names[v]} {label} {size[v]:.2f} {unit} exceeds {field} = {bound:g} {unit}"
+            )
+    return None, ""
+
+
+def safe_bounds(lim: RunawayLimits) -> np.ndarray:
     """Per-component bounds that imply every limit of :meth:`Plant.check`."""
     safe = np.full(_N_STATES, np.finfo(float).max)  # psi: any finite value
     root3 = math.sqrt(3.0)

@@ -36,7 +36,7 @@ from solvers.exceptions import FormctlError
 
 from .log import ExitStatus, SimulationLog, SolverStats
 from .network import Network
-from .plant import Plant
+from .plant_interface import PlantInterface, make_plant, nominal_params
 from .scenario import DEFAULT_TURN_RADIUS, Scenario, load_scenario
 from .sensors import Sensors
 from .verdict import describe
@@ -178,7 +178,7 @@ class Vehicles:
     leader: LeaderStrategy
     followers: list[FollowerStrategy]
     network: Network
-    plant: Plant
+    plant: PlantInterface
     #: The network's generator, seeded with the scenario's ``seed``; the wind
     #: and the sensors draw from their own streams of the same seed
     #: (:meth:`Scenario.rng`), so adding noise does not change the losses drawn.
@@ -204,7 +204,7 @@ def build(
             f"which is not installed; installed backends: {', '.join(solvers.available())}"
         )
     rng = scenario.rng()
-    p = params or QuadrotorParams()
+    p = params or nominal_params(scenario.plant)  # the flown vehicle's own numbers
     c, lead = scenario.controller, scenario.leader
     turn_radius = lead.turn_radius
     if turn_radius is None:
@@ -255,13 +255,13 @@ def build(
             for i in range(scenario.n_followers)
         ]
     with _building("the plant", "[plant]"):
-        plant = Plant(
+        plant = make_plant(
+            scenario.plant,
             p,
             scenario.n_followers + 1,
             integration_step=scenario.timing.integration_step,
             control_period=scenario.timing.control_period,
             vehicle_names=scenario.vehicle_names,
-            truth=scenario.plant,
         )
     network = Network(topology, scenario.channel(rng))
     dt = scenario.timing.control_period
