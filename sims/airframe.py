@@ -34,7 +34,14 @@ from formctl.dynamics import _eom, _inertial_to_body, _plant, mixer
 from formctl.params import QuadrotorParams
 from solvers.validation import as_positive_scalar
 
-__all__ = ["PlantSettings", "TrueVehicle", "rhs"]
+from .rotorpy_vehicles import VEHICLES
+
+__all__ = ["DEFAULT_VEHICLE", "PLANT_MODELS", "PlantSettings", "TrueVehicle", "rhs"]
+
+#: Names of ``plant.model``: our EOM (eqs. 3-12) or RotorPy's multirotor.
+PLANT_MODELS = ("formctl", "rotorpy")
+#: RotorPy vehicle flown when ``plant.vehicle`` is not given.
+DEFAULT_VEHICLE = "hummingbird"
 
 
 @dataclass(frozen=True)
@@ -54,6 +61,24 @@ class PlantSettings:
         0: the thrust follows the command at once.
     rotor_limits : (t_min, t_max), optional
         Each rotor's thrust range [N].  Default: unlimited.
+    model : {"formctl", "rotorpy"}, default "formctl"
+        Whose dynamics fly: ours (eqs. 3-12, :class:`sims.plant.Plant`) or
+        RotorPy's multirotor (:class:`sims.rotorpy_plant.RotorPyPlant`, the
+        optional extra ``formctl[rotorpy]``; ``docs/rotorpy.md``).  With
+        ``"rotorpy"`` the controllers are designed from the vehicle's
+        parameter file, ``mass_scale`` and ``inertia_scale`` make the flown
+        vehicle differ from it, and ``thrust_scale``, ``arm_scale``, ``drag``,
+        ``motor_time_constant`` and ``rotor_limits`` must keep their defaults
+        (RotorPy allocates with the flown vehicle's own coefficients and
+        models its own drag, motor dynamics and rotor speed limits).
+    vehicle : {"hummingbird", "crazyflie"}, optional
+        RotorPy's parameter file (AscTec Hummingbird, 0.5 kg; Crazyflie 2.0,
+        30 g); only with ``model = "rotorpy"``, where it defaults to
+        ``"hummingbird"``.
+    aero : bool, default True
+        RotorPy's aerodynamics (parasitic frame drag, rotor drag, induced
+        inflow, translational lift); only with ``model = "rotorpy"``, where
+        the wind acts through them.
 
     Raises
     ------
@@ -75,6 +100,9 @@ class PlantSettings:
     drag: tuple[float, float, float] = (0.0, 0.0, 0.0)
     motor_time_constant: float = 0.0
     rotor_limits: tuple[float, float] | None = None
+    model: str = "formctl"
+    vehicle: str | None = None
+    aero: bool = True
 
     def __post_init__(self) -> None:
         for name in ("mass_scale", "inertia_scale", "thrust_scale", "arm_scale"):
@@ -93,6 +121,47 @@ class PlantSettings:
         object.__setattr__(self, "motor_time_constant", tau)
         if self.rotor_limits is not None:
             object.__setattr__(self, "rotor_limits", rotor_pair(self.rotor_limits))
+        self._check_model()
+
+    def _check_model(self) -> None:
+        if not isinstance(self.model, str) or self.model not in PLANT_MODELS:
+            raise ValueError(f"model must be one of {', '.join(PLANT_MODELS)}, got {self.model!r}")
+        if not isinstance(self.aero, bool):
+            raise TypeError(f"aero must be true or false, got {type(self.aero).__name__}")
+        if self.model == "formctl":
+            if self.vehicle is not None:
+                raise ValueError(
+                    f"vehicle names a RotorPy vehicle, only used with model = 'rotorpy', "
+                    f"got {self.vehicle!r} with model = 'formctl'"
+                )
+            if not self.aero:
+                raise ValueError("aero is RotorPy's switch, only used with model = 'rotorpy'")
+            return
+        if self.vehicle is not None and (
+            not isinstance(self.vehicle, str) or self.vehicle not in VEHICLES
+        ):
+            raise ValueError(f"vehicle must be one of {', '.join(VEHICLES)}, got {self.vehicle!r}")
+        why = {
+            "thrust_scale": "RotorPy allocates with the flown vehicle's own k_eta",
+            "arm_scale": "RotorPy allocates with the flown vehicle's own rotor positions",
+            "drag": "RotorPy models its own drag (aero)",
+            "motor_time_constant": "RotorPy models its own motor dynamics (tau_m)",
+            "rotor_limits": "RotorPy's limits are the vehicle's rotor speed range",
+        }
+        defaults = PlantSettings()
+        for name, reason in why.items():
+            if getattr(self, name) != getattr(defaults, name):
+                raise ValueError(
+                    f"{name} must keep its default with model = 'rotorpy' ({reason}), "
+                    f"got {getattr(self, name)!r}"
+                )
+
+    @property
+    def vehicle_name(self) -> str | None:
+        """The RotorPy vehicle flown (``vehicle`` or its default), ``None`` for our plant."""
+        if self.model != "rotorpy":
+            return None
+        return self.vehicle or DEFAULT_VEHICLE
 
     @property
     def is_nominal(self) -> bool:

@@ -174,7 +174,13 @@ class Scenario:
             _graph=graph,
             _initial=self._start(),
         )
-        if not self.wind.is_calm and not any(self.plant.drag):
+        if not self.wind.is_calm and self.plant.model == "rotorpy" and not self.plant.aero:
+            raise ScenarioError(
+                "has no effect with plant.aero = false: the wind acts on RotorPy's "
+                "vehicles through its aerodynamics",
+                "wind",
+            )
+        if not self.wind.is_calm and self.plant.model == "formctl" and not any(self.plant.drag):
             raise ScenarioError(
                 "has no effect without drag: the wind acts on the vehicles through "
                 "[plant] drag; set plant.drag, e.g. [0.1, 0.1, 0.2] N s/m",
