@@ -71,7 +71,10 @@ from solvers.validation import as_positive_int, as_positive_scalar
 if TYPE_CHECKING:
     from scipy import signal
 
-__all__ = ["TURBULENCE_LEVELS", "Gust", "WindSettings", "dryden_parameters"]
+__all__ = ["TURBULENCE_LEVELS", "WIND_SOURCES", "Gust", "WindSettings", "dryden_parameters"]
+
+#: Whose models make the wind: ours or RotorPy's (:mod:`sims.rotorpy_wind`).
+WIND_SOURCES = ("formctl", "rotorpy")
 
 #: Turbulence severities; ``"none"`` switches the turbulence off.
 TURBULENCE_LEVELS = ("none", "light", "moderate", "severe")
@@ -444,6 +447,11 @@ class WindSettings:
         Speed ``V`` [m/s] at which the frozen turbulence field passes the
         vehicles (Taylor's hypothesis), > 0; sets the time scales ``L/V``.
         ``None``: the horizontal mean wind speed, at least 5 m/s.
+    source : {"formctl", "rotorpy"}, default "formctl"
+        Whose models make the mean and the turbulence: ours (this module) or
+        RotorPy's ``ConstantWind`` and Dryden model (:mod:`sims.rotorpy_wind`,
+        the optional extra ``formctl[rotorpy]``; ``airspeed`` is then not
+        used).  Gusts are ours either way.
 
     Raises
     ------
@@ -467,6 +475,7 @@ class WindSettings:
     turbulence: str = "none"
     altitude: float = 50.0
     airspeed: float | None = None
+    source: str = "formctl"
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "mean", _vector3("wind.mean", self.mean))
@@ -476,6 +485,15 @@ class WindSettings:
         if self.airspeed is not None:
             object.__setattr__(
                 self, "airspeed", as_positive_scalar("wind.airspeed", self.airspeed)
+            )
+        if not isinstance(self.source, str) or self.source not in WIND_SOURCES:
+            raise ValueError(
+                f"wind.source must be one of {', '.join(WIND_SOURCES)}, got {self.source!r}"
+            )
+        if self.source == "rotorpy" and self.airspeed is not None:
+            raise ValueError(
+                "wind.airspeed is not used by RotorPy's Dryden model (wind.source = 'rotorpy'); "
+                "remove it"
             )
 
     @property
@@ -538,6 +556,13 @@ class WindSettings:
         if not isinstance(rng, np.random.Generator):
             raise TypeError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
         t = dt * np.arange(n)
+        if self.source == "rotorpy":
+            from sims.rotorpy_wind import rotorpy_wind_series
+
+            out = rotorpy_wind_series(self, n, dt, rng)
+            for gust in self.gusts:
+                out += gust.velocity(t)
+            return out
         out = np.tile(np.asarray(self.mean), (n, 1))
         for gust in self.gusts:
             out += gust.velocity(t)
