@@ -56,11 +56,31 @@ def _given(args: argparse.Namespace, *names: str) -> dict[str, Any]:
 QUICK_DRAG = (0.1, 0.1, 0.2)
 
 
+def _plant_model(scenario: Any, args: argparse.Namespace) -> Any:
+    """``--plant`` and ``--vehicle`` as overrides; RotorPy missing is a usage error (exit 2)."""
+    plant = _given(args, "plant", "vehicle")
+    if "plant" in plant:
+        plant["model"] = plant.pop("plant")
+    if plant.get("model") == "formctl" and "vehicle" in plant:
+        raise SystemExit("formctl simulate: error: --vehicle needs --plant rotorpy")
+    if "vehicle" in plant and scenario.plant.model != "rotorpy":
+        plant.setdefault("model", "rotorpy")
+    if plant:
+        scenario = scenario.with_overrides(plant=plant)
+    if scenario.plant.model == "rotorpy" or scenario.wind.source == "rotorpy":
+        from .rotorpy_vehicles import require_rotorpy
+
+        require_rotorpy()  # before any folder is made: exit 2 with the install hint
+    return scenario
+
+
 def _environment(scenario: Any, args: argparse.Namespace) -> Any:
-    """``--wind``, ``--wind-direction``, ``--turbulence``, ``--mass-scale`` as overrides."""
+    """``--wind``, ``--wind-direction``, ``--turbulence``, ``--wind-source``, ``--mass-scale``."""
     import math
 
     wind: dict[str, Any] = {}
+    if args.wind_source is not None:
+        wind["source"] = args.wind_source
     if args.wind is not None:
         heading = math.radians(args.wind_direction or 0.0)
         wind["mean"] = [args.wind * math.cos(heading), args.wind * math.sin(heading), 0.0]
@@ -69,7 +89,9 @@ def _environment(scenario: Any, args: argparse.Namespace) -> Any:
     if args.turbulence is not None:
         wind["turbulence"] = args.turbulence
     if wind:
-        plant = {} if any(scenario.plant.drag) else {"plant": {"drag": list(QUICK_DRAG)}}
+        # RotorPy's vehicles feel the wind through their own aerodynamics.
+        has_drag = any(scenario.plant.drag) or scenario.plant.model == "rotorpy"
+        plant = {} if has_drag else {"plant": {"drag": list(QUICK_DRAG)}}
         scenario = scenario.with_overrides(wind=wind, **plant)
     if args.mass_scale is not None:
         scenario = scenario.with_overrides(plant={"mass_scale": args.mass_scale})
@@ -204,7 +226,7 @@ def _simulate(args: argparse.Namespace) -> int:
     network = _given(args, "loss", "delay", "jitter", "compensation")
     if network:
         scenario = scenario.with_overrides(network=network)
-    scenario = _environment(scenario, args)
+    scenario = _environment(_plant_model(scenario, args), args)
     check_work(scenario, force=args.force)
     out = OutputFolder(args.out or default_folder(scenario.name), overwrite=args.overwrite)
     level = console_level(args.verbose, args.quiet)
@@ -462,7 +484,23 @@ def build_parser() -> argparse.ArgumentParser:
         "drag plant.drag = [0.1, 0.1, 0.2] N s/m, through which the wind acts",
     )
     sim.add_argument(
+        "--wind-source",
+        choices=("formctl", "rotorpy"),  # sims.wind.WIND_SOURCES
+        help="whose wind models make --wind/--turbulence and [wind] (wind.source)",
+    )
+    sim.add_argument(
         "--mass-scale", type=float, metavar="RATIO", help="true / nominal mass (plant.mass_scale)"
+    )
+    sim.add_argument(
+        "--plant",
+        choices=("formctl", "rotorpy"),  # sims.airframe.PLANT_MODELS
+        help='whose dynamics fly (plant.model); rotorpy needs pip install "formctl[rotorpy]"; '
+        "the controllers are then designed from the vehicle's parameter file",
+    )
+    sim.add_argument(
+        "--vehicle",
+        choices=("hummingbird", "crazyflie"),  # sims.rotorpy_vehicles.VEHICLES
+        help="RotorPy vehicle (plant.vehicle; implies --plant rotorpy), default hummingbird",
     )
     sim.add_argument(
         "--force",
