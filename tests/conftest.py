@@ -204,6 +204,26 @@ TOL = {
     # amplify it (measured 1.6e-6 over the 30 s run); a different QP (a wrong
     # weight or reference) shows at >= 1e-2.
     "closed_loop_backend_rel": 1e-5,
+    # --- RotorPy plant (tests/test_rotorpy.py) --------------------------------
+    # Frame and quaternion round trips: a few rotations and sums of O(1)
+    # numbers (positions <= 1e3 m), so round-off ~1e-12; a swapped axis or a
+    # missing sign shows at O(1).
+    "frames_roundtrip_abs": 1e-9,
+    # RotorPy (aero off, rtol 1e-7) against our plant with the same
+    # parameters and a thrust lag of RotorPy's tau_m, attitude doublets and a
+    # yaw step [rad, m]: both are linear in the differential rotor thrust to
+    # first order, measured <= 1e-7; with the lag unmatched the difference is
+    # 1e-3 rad (Hummingbird), a wrong sign or axis the size of the excursion.
+    "rotorpy_attitude_abs": 1e-5,
+    # ... a 10 % collective-thrust doublet: RotorPy lags the rotor *speed*,
+    # thrust k omega^2 lags like ours only to first order; the second-order
+    # difference is a fraction of the speed change (4.9 %), measured 0.5 % of
+    # the altitude excursion (Hummingbird) and 2.7 % (Crazyflie, tau_m 72 ms);
+    # unmatched lag gives 12 % and 160 %.
+    "rotorpy_thrust_rel": {"hummingbird": 0.01, "crazyflie": 0.04},
+    # Hover with RotorPy's aerodynamics on, calm air, 2 s: every aero term is
+    # zero at zero airspeed and zero body rates; integration noise only.
+    "rotorpy_hover_abs": 1e-9,
     # --- solver comparison (tests/test_compare.py) ----------------------------
     # A QP backend's first control against the closed form of eq. (29) at the
     # same state and reference, on steps where no constraint is active, relative
