@@ -266,6 +266,17 @@ class ControllerSettings:
             return None
         return OffsetFree(params, self.dt, self.horizon, self.observer)
 
+    def for_vehicle(self, params: QuadrotorParams) -> ControllerSettings:
+        """These settings for a vehicle with ``params``: the yaw rate gains scaled to its ``Izz``.
+
+        The yaw PI's gains are the only absolute ones (the MPC and LQT work
+        on the normalised models of eqs. 38 and 44, built from ``params``);
+        :meth:`formctl.yaw.YawPISettings.for_inertia`.  Table 4's vehicle
+        gets these settings unchanged.
+        """
+        yaw = self.yaw.for_inertia(params.Izz)
+        return self if yaw is self.yaw else dataclasses.replace(self, yaw=yaw)
+
     def build_yaw(self) -> YawPI:
         return YawPI(self.yaw)
 

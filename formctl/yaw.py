@@ -34,7 +34,7 @@ vehicle multiply ``kp_rate`` and ``ki_rate`` by ``I_zz / 0.0018``.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -122,6 +122,36 @@ class YawPISettings:
         for name in ("rate_limit", "moment_limit"):
             if getattr(self, name) is not None:
                 object.__setattr__(self, name, as_positive_scalar(name, getattr(self, name)))
+
+    def for_inertia(self, Izz: float) -> YawPISettings:
+        """These gains moved from Table 4's ``I_zz`` to a vehicle with ``Izz`` [kg m^2].
+
+        The inner loop's plant is ``r' = M_psi / I_zz``: scaling ``kp_rate``
+        and ``ki_rate`` (and ``moment_limit``) by ``Izz / 0.0018`` keeps every
+        closed-loop pole, margin and step response of the module docstring.
+        Without it a vehicle with 3.9 times the inertia (RotorPy's
+        Hummingbird, 7.03e-3) runs the loop at gain factor 0.26, outside the
+        stable 0.28 .. 2.5, and one with 1/62 of it (Crazyflie) at 62.
+
+        Raises
+        ------
+        ValueError, TypeError
+            If ``Izz`` is not a finite positive number.
+
+        Examples
+        --------
+        >>> YawPISettings().for_inertia(0.0036).kp_rate
+        0.026
+        >>> YawPISettings().for_inertia(0.0018) == YawPISettings()
+        True
+        """
+        f = as_positive_scalar("Izz", Izz) / paper.IZZ
+        if f == 1.0:
+            return self
+        limit = None if self.moment_limit is None else self.moment_limit * f
+        return replace(
+            self, kp_rate=self.kp_rate * f, ki_rate=self.ki_rate * f, moment_limit=limit
+        )
 
 
 class YawPI:

@@ -228,7 +228,7 @@ def build(
             route,
             scenario.formation_pattern(),
             p,
-            scenario.leader_settings(),
+            scenario.leader_settings().for_vehicle(p),
             altitude_events=scenario.altitude_events(),
             default_climb_rate=lead.default_climb_rate,
             formation_mode=c.formation_mode,
@@ -237,7 +237,7 @@ def build(
             initial_yaw=lead.psi,
             record_analytic=record_analytic,
         )
-    fsettings = scenario.follower_settings()
+    fsettings = scenario.follower_settings().for_vehicle(p)
     with _building("the followers", "[followers] weights, gains and [controller] settings"):
         followers = [
             FollowerStrategy(

@@ -269,3 +269,13 @@ def test_yaw_reference_validation():
         YawReference("north")
     with pytest.raises(ValueError, match=r"max_rate must be > 0"):
         YawReference("course", max_rate=0.0)
+
+
+@pytest.mark.parametrize("izz", [2.89e-5, 7.03e-3])  # RotorPy's Crazyflie and Hummingbird
+def test_gains_moved_to_another_inertia_keep_the_poles(izz):
+    s = YawPISettings()
+    moved = np.sort_complex(np.linalg.eigvals(closed_loop_matrix(s.for_inertia(izz), izz)))
+    design = np.sort_complex(np.linalg.eigvals(closed_loop_matrix(s)))
+    assert np.allclose(moved, design, atol=ROUNDOFF)
+    # ... while the unmoved gains leave the documented stable range on both vehicles.
+    assert np.max(np.abs(np.linalg.eigvals(closed_loop_matrix(s, izz)))) > 1.0
