@@ -342,3 +342,30 @@ def test_short_scenario_flies_on_rotorpy():
     tilt = np.degrees(np.abs(log.states[:, :, 6:8])).max()
     assert 1.0 < tilt < 25.0  # it flew, within the paper's tilt
     assert np.abs(-log.states[:, :, 2] - 10.0).max() < 0.1  # altitude held
+
+
+@needs_rotorpy
+@pytest.mark.parametrize(
+    ("argv", "model", "vehicle"),
+    [
+        (["--plant", "rotorpy"], "rotorpy", "hummingbird"),
+        (["--vehicle", "crazyflie"], "rotorpy", "crazyflie"),  # implies --plant rotorpy
+        (["--plant", "formctl"], "formctl", None),
+    ],
+)
+def test_plant_options_map_to_the_plant_section(argv, model, vehicle):
+    from sims.cli import _plant_model, build_parser
+    from sims.scenario import load_scenario
+
+    args = build_parser().parse_args(["simulate", *argv])
+    plant = _plant_model(load_scenario("hover"), args).plant
+    assert (plant.model, plant.vehicle_name) == (model, vehicle)
+
+
+def test_vehicle_with_our_plant_is_a_usage_error():
+    from sims.cli import _plant_model, build_parser
+    from sims.scenario import load_scenario
+
+    args = build_parser().parse_args(["simulate", "--plant", "formctl", "--vehicle", "crazyflie"])
+    with pytest.raises(SystemExit, match="--vehicle needs --plant rotorpy"):
+        _plant_model(load_scenario("hover"), args)
