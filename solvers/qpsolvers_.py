@@ -72,6 +72,9 @@ _SOLVER_DEFAULTS: dict[str, dict[str, Any]] = {
         "max_iter": 200,
         "time_limit": float("inf"),
     },
+    # CVXOPT arrives with RotorPy (formctl[rotorpy]); its own defaults (abstol 1e-7,
+    # reltol 1e-6, feastol 1e-7) leave MPC solutions ~1e-4 off the exact active set.
+    "cvxopt": {"abstol": 1e-10, "reltol": 1e-10, "feastol": 1e-10, "maxiters": 100},
     "daqp": {"primal_tol": 1e-6, "dual_tol": 1e-12, "iter_limit": 10000, "time_limit": 0.0},
     "osqp": {
         "eps_abs": 1e-6,
@@ -128,7 +131,8 @@ class QpsolversBackend(Backend):
     **settings
         The common settings below, plus the solver's own settings known here
         (clarabel: ``tol_gap_abs``, ``tol_gap_rel``, ``tol_feas``,
-        ``max_iter``, ``time_limit`` [s]; daqp: ``primal_tol``, ``dual_tol``,
+        ``max_iter``, ``time_limit`` [s]; cvxopt: ``abstol``, ``reltol``,
+        ``feastol``, ``maxiters``; daqp: ``primal_tol``, ``dual_tol``,
         ``iter_limit``, ``time_limit`` [s, 0 = none]; osqp: ``eps_abs``,
         ``eps_rel``, ``eps_prim_inf``, ``eps_dual_inf``, ``max_iter``,
         ``polishing``, ``time_limit`` [s, None = none]; quadprog: none).  Unknown
