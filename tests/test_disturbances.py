@@ -280,7 +280,9 @@ def test_wind_without_drag_is_refused_and_the_cli_gives_it_drag():
 
     from sims.cli import QUICK_DRAG, _environment
 
-    args = argparse.Namespace(wind=5.0, wind_direction=90.0, turbulence=None, mass_scale=1.1)
+    args = argparse.Namespace(
+        wind=5.0, wind_direction=90.0, turbulence=None, wind_source=None, mass_scale=1.1
+    )
     s = _environment(load_scenario("hover"), args)
     np.testing.assert_allclose(s.wind.mean, [0.0, 5.0, 0.0], atol=1e-12)  # toward the east
     assert s.plant.drag == QUICK_DRAG
