@@ -150,7 +150,9 @@ def euler_from_quaternion(quaternion: Any, psi_near: float = 0.0) -> np.ndarray:
     return np.array([phi, theta, psi])
 
 
-def rotorpy_state(state: Any, rotor_speeds: Any, wind_ned: Any = (0.0, 0.0, 0.0)) -> dict:
+def rotorpy_state(
+    state: Any, rotor_speeds: Any, wind_ned: Any = (0.0, 0.0, 0.0)
+) -> dict[str, np.ndarray]:
     """RotorPy's state dict from our 12-state (:data:`formctl.dynamics.STATES`).
 
     Parameters
@@ -181,7 +183,7 @@ def rotorpy_state(state: Any, rotor_speeds: Any, wind_ned: Any = (0.0, 0.0, 0.0)
     }
 
 
-def state_from_rotorpy(rotorpy: dict, psi_near: float = 0.0) -> np.ndarray:
+def state_from_rotorpy(rotorpy: dict[str, Any], psi_near: float = 0.0) -> np.ndarray:
     """Our 12-state from RotorPy's state dict (the inverse of :func:`rotorpy_state`).
 
     ``psi`` is returned within ``pi`` of ``psi_near`` (:func:`euler_from_quaternion`).
@@ -196,7 +198,7 @@ def state_from_rotorpy(rotorpy: dict, psi_near: float = 0.0) -> np.ndarray:
     return out
 
 
-def ctbm_from_controls(controls: Any) -> dict:
+def ctbm_from_controls(controls: Any) -> dict[str, Any]:
     """RotorPy's ``cmd_ctbm`` control dict from our ``[T_total, M_phi, M_theta, M_psi]``.
 
     The collective thrust [N] is the same number; the moments [N m] are FRD

@@ -26,6 +26,7 @@ the aerodynamic wrench are plant internals, as in the paper's block diagram.
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Sequence
 from typing import Any
 
@@ -39,7 +40,6 @@ from sims.plant import (
     as_block,
     check_runaway,
     safe_bounds,
-    substeps,
     validated_names,
 )
 from sims.rotorpy_frames import (
@@ -54,7 +54,8 @@ from sims.rotorpy_vehicles import (
     rotor_thrust_limits,
     vehicle_params,
 )
-from solvers.validation import as_positive_int
+from solvers.exceptions import DimensionError
+from solvers.validation import as_positive_int, as_positive_scalar
 
 __all__ = ["DEFAULT_INTEGRATOR", "TIGHT_INTEGRATOR", "RotorPyPlant", "flown_quad_params"]
 
@@ -88,6 +89,16 @@ def flown_quad_params(settings: PlantSettings) -> dict[str, Any]:
     for axis in ("Ixx", "Iyy", "Izz"):
         quad[axis] *= settings.inertia_scale
     return quad
+
+
+def _as_wind(wind: Any, n: int) -> np.ndarray:
+    """``wind`` [m/s, NED] of shape (3,) or (n, 3) as an (n, 3) float array."""
+    if isinstance(wind, (str, bytes)):
+        raise TypeError(f"wind must be a real numeric array, got {type(wind).__name__}")
+    w = np.asarray(wind, dtype=float)
+    if w.shape not in ((3,), (n, 3)):
+        raise DimensionError(f"wind must have shape (3,) or ({n}, 3), got shape {w.shape}")
+    return np.broadcast_to(w, (n, 3))
 
 
 class RotorPyPlant:
@@ -147,7 +158,7 @@ class RotorPyPlant:
         self._params = params
         self._settings = settings
         self._n = as_positive_int("n_vehicles", n_vehicles)
-        self._period, _ = substeps(control_period, control_period)
+        self._period = as_positive_scalar("control_period", control_period)
         self._limits = limits
         self._safe = safe_bounds(limits)
         self._names = validated_names(vehicle_names, self._n)
@@ -181,8 +192,6 @@ class RotorPyPlant:
     @property
     def quad_params(self) -> dict[str, Any]:
         """The flown vehicle's RotorPy parameter dict (a copy)."""
-        import copy
-
         return copy.deepcopy(self._quad)
 
     @property
@@ -252,8 +261,7 @@ class RotorPyPlant:
         """
         x = as_block("states", states, (self._n, _N_STATES))
         u = as_block("controls", controls, (self._n, _N_CONTROLS))
-        w = np.zeros((self._n, 3)) if wind is None else np.asarray(wind, dtype=float)
-        w = np.broadcast_to(w, (self._n, 3))
+        w = np.zeros((self._n, 3)) if wind is None else _as_wind(wind, self._n)
         if self._speeds is None:  # spun up to the first command, as our plant's rotors
             self._speeds = np.array(
                 [self._commanded_speeds(v, x[i], u[i]) for i, v in enumerate(self._vehicles)]

@@ -369,3 +369,13 @@ def test_vehicle_with_our_plant_is_a_usage_error():
     args = build_parser().parse_args(["simulate", "--plant", "formctl", "--vehicle", "crazyflie"])
     with pytest.raises(SystemExit, match="--vehicle needs --plant rotorpy"):
         _plant_model(load_scenario("hover"), args)
+
+
+@needs_rotorpy
+def test_malformed_wind_is_refused_by_name():
+    from solvers.exceptions import DimensionError
+
+    p, theirs, _ = _pair("hummingbird", n=2)
+    x, u = np.zeros((2, 12)), np.tile([p.hover_thrust, 0.0, 0.0, 0.0], (2, 1))
+    with pytest.raises(DimensionError, match=r"wind must have shape \(3,\) or \(2, 3\)"):
+        theirs.step(x, u, wind=[1.0, 2.0])
