@@ -220,7 +220,7 @@ def _simulate(args: argparse.Namespace) -> int:
     from .verdict import exit_code
 
     scenario = load_scenario(args.scenario)
-    overrides = _given(args, "solver", "horizon", "formation_mode")
+    overrides = _given(args, "solver", "horizon", "formation_mode", "tilt_limit_deg")
     if overrides:
         scenario = scenario.with_overrides(controller=overrides)
     network = _given(args, "loss", "delay", "jitter", "compensation")
@@ -451,6 +451,14 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--solver", help="QP backend (see `formctl solvers`)")
     sim.add_argument("--horizon", type=int, help="MPC horizon [steps]")
     sim.add_argument("--formation-mode", choices=("paper", "improved"))
+    sim.add_argument(
+        "--tilt-limit",
+        dest="tilt_limit_deg",
+        type=float,
+        metavar="DEG",
+        help="tilt bound of the horizontal MPC [deg] (controller.tilt_limit_deg; a constrained "
+        "--solver such as daqp)",
+    )
     sim.add_argument("--out", help="output folder (default: runs/<scenario name, made safe>)")
     sim.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     sim.add_argument(

@@ -80,3 +80,10 @@ def test_progress_bar_writes_plain_lines_to_a_file():
     assert "\r" not in stream.getvalue()
     assert len(lines) == 11  # 0 %, 10 %, ..., 100 %
     assert lines[-1].strip().startswith("100.0%")
+
+
+def test_tilt_limit_option_sets_the_controller_bound(tmp_path):
+    out = tmp_path / "run"
+    argv = ["simulate", "--scenario", "hover", "--solver", "daqp", "--tilt-limit", "20"]
+    assert main([*argv, "--out", str(out), "--no-figures", "--quiet"]) == 0
+    assert "tilt_limit_deg = 20.0" in (out / "run.log").read_text(encoding="utf-8")
