@@ -18,6 +18,10 @@ clipped, lag, and act through the *true* mixer (arm ``L * arm_scale``).
 
 The right-hand side :func:`rhs` is written once, generic over NumPy and
 CasADi, on top of :func:`formctl.dynamics._eom`.
+
+``model = "rotorpy"`` flies RotorPy's multirotor instead of these equations
+(:mod:`sims.rotorpy_plant`, chosen by :func:`sims.plant_interface.make_plant`);
+of the fields above only the mass and inertia scales apply there.
 """
 
 from __future__ import annotations
