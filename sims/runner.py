@@ -37,7 +37,7 @@ from solvers.exceptions import FormctlError
 
 from .log import ExitStatus, SimulationLog, SolverStats
 from .network import Network
-from .plant import Plant
+from .plant_interface import PlantInterface, make_plant, nominal_params
 from .scenario import DEFAULT_TURN_RADIUS, Scenario, load_scenario
 from .sensors import Sensors
 from .verdict import describe
@@ -185,7 +185,7 @@ class Vehicles:
     leader: LeaderStrategy
     followers: list[FollowerStrategy]
     network: Network
-    plant: Plant
+    plant: PlantInterface
     #: The network's generator, seeded with the scenario's ``seed``; the wind
     #: and the sensors draw from their own streams of the same seed
     #: (:meth:`Scenario.rng`), so adding noise does not change the losses drawn.
@@ -220,7 +220,7 @@ def build(
             f"which is not installed; installed backends: {', '.join(solvers.available())}"
         )
     rng = scenario.rng()
-    p = params or QuadrotorParams()
+    p = params or nominal_params(scenario.plant)  # the flown vehicle's own numbers
     c, lead = scenario.controller, scenario.leader
     turn_radius = lead.turn_radius
     if turn_radius is None:
@@ -244,7 +244,7 @@ def build(
             route,
             scenario.formation_pattern(),
             p,
-            scenario.leader_settings(),
+            scenario.leader_settings().for_vehicle(p),
             altitude_events=scenario.altitude_events(),
             default_climb_rate=lead.default_climb_rate,
             formation_mode=c.formation_mode,
@@ -253,7 +253,7 @@ def build(
             initial_yaw=lead.psi,
             record_analytic=record_analytic,
         )
-    fsettings = scenario.follower_settings()
+    fsettings = scenario.follower_settings().for_vehicle(p)
     with _building("the followers", "[followers] weights, gains and [controller] settings"):
         followers: list[FollowerStrategy] = []
         for i in range(scenario.n_followers):
@@ -274,13 +274,13 @@ def build(
             )
     work = estimate_work(scenario)
     with _building("the plant", "[plant]"):
-        plant = Plant(
+        plant = make_plant(
+            scenario.plant,
             p,
             scenario.n_followers + 1,
             integration_step=scenario.timing.integration_step,
             control_period=scenario.timing.control_period,
             vehicle_names=scenario.vehicle_names,
-            truth=scenario.plant,
             # Native code where the run is long enough to repay a first compilation
             # (then cached; sims.compiled): ~40 us saved per vehicle and step.
             native=True if work.control_steps * work.vehicles >= NATIVE_FROM else None,

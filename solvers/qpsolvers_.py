@@ -72,6 +72,9 @@ _SOLVER_DEFAULTS: dict[str, dict[str, Any]] = {
         "max_iter": 200,
         "time_limit": float("inf"),
     },
+    # CVXOPT arrives with RotorPy (formctl[rotorpy]); its own defaults (abstol 1e-7,
+    # reltol 1e-6, feastol 1e-7) leave MPC solutions ~1e-4 off the exact active set.
+    "cvxopt": {"abstol": 1e-10, "reltol": 1e-10, "feastol": 1e-10, "maxiters": 100},
     "daqp": {"primal_tol": 1e-6, "dual_tol": 1e-12, "iter_limit": 10000, "time_limit": 0.0},
     "osqp": {
         "eps_abs": 1e-6,
@@ -87,6 +90,11 @@ _SOLVER_DEFAULTS: dict[str, dict[str, Any]] = {
 # Passed to the solver always: qpsolvers' OSQP interface otherwise warns that
 # its default will change to raising on failure; we want a status, not a raise.
 _FIXED: dict[str, dict[str, Any]] = {"osqp": {"raise_error": False}}
+# Solvers whose qpsolvers interface turns lb/ub into inequality rows entry by
+# entry, infinite ones included: CVXOPT's interior point then carries rows with
+# h = inf and diverges (gap 3e82 on the soft cart-pole, whose slacks have no
+# upper bound).  These get their finite bounds as rows of G from us instead.
+_BOX_AS_ROWS = frozenset({"cvxopt"})
 
 _CLARABEL: dict[str, Status] = {
     "Solved": Status.OPTIMAL,
@@ -128,7 +136,8 @@ class QpsolversBackend(Backend):
     **settings
         The common settings below, plus the solver's own settings known here
         (clarabel: ``tol_gap_abs``, ``tol_gap_rel``, ``tol_feas``,
-        ``max_iter``, ``time_limit`` [s]; daqp: ``primal_tol``, ``dual_tol``,
+        ``max_iter``, ``time_limit`` [s]; cvxopt: ``abstol``, ``reltol``,
+        ``feastol``, ``maxiters``; daqp: ``primal_tol``, ``dual_tol``,
         ``iter_limit``, ``time_limit`` [s, 0 = none]; osqp: ``eps_abs``,
         ``eps_rel``, ``eps_prim_inf``, ``eps_dual_inf``, ``max_iter``,
         ``polishing``, ``time_limit`` [s, None = none]; quadprog: none).  Unknown
@@ -236,6 +245,7 @@ class QpsolversBackend(Backend):
         self._sparse = self.variant in qps.sparse_solvers and self.variant not in qps.dense_solvers
         self._H = sp.csc_matrix(p.H) if self._sparse else p.H
         self._pattern = np.zeros(0, dtype=bool)
+        self._ibu = self._ibl = np.zeros(0, dtype=int)
         self._qp: qpsolvers.Problem | None = None
 
     def _matrix(self, rows: list[np.ndarray]) -> np.ndarray | sp.csc_matrix | None:
@@ -249,17 +259,23 @@ class QpsolversBackend(Backend):
         eq = self.l == self.u
         up = np.isfinite(self.u) & ~eq
         lo = np.isfinite(self.l) & ~eq
-        pattern = np.concatenate([eq, up, lo])
+        rows = self.variant in _BOX_AS_ROWS
+        box_up = np.isfinite(self.ub) if rows else np.zeros(0, dtype=bool)
+        box_lo = np.isfinite(self.lb) if rows else np.zeros(0, dtype=bool)
+        pattern = np.concatenate([eq, up, lo, box_up, box_lo])
         if self._qp is not None and np.array_equal(pattern, self._pattern):
             return self._qp
         A = self.problem.A
         self._pattern = pattern
         self._iu, self._il, self._ie = np.flatnonzero(up), np.flatnonzero(lo), np.flatnonzero(eq)
-        G = self._matrix([A[self._iu], -A[self._il]])
+        self._ibu, self._ibl = np.flatnonzero(box_up), np.flatnonzero(box_lo)
+        eye = np.eye(self.problem.n)
+        G = self._matrix([A[self._iu], -A[self._il], eye[self._ibu], -eye[self._ibl]])
         A_eq = self._matrix([A[self._ie]])
-        # Box always passed, infinite entries included: without any constraint
-        # qpsolvers hands clarabel (and others) to SciPy's LSQR, which is
-        # neither that solver nor accurate to 1e-6.
+        # Box passed as qpsolvers' lb/ub, infinite entries included: without any
+        # constraint qpsolvers hands clarabel (and others) to SciPy's LSQR, which is
+        # neither that solver nor accurate to 1e-6.  The solvers of _BOX_AS_ROWS
+        # get the finite bounds as rows instead.
         self._qp = self._qpsolvers.Problem(
             self._H,
             self.q,
@@ -267,16 +283,20 @@ class QpsolversBackend(Backend):
             np.zeros(0) if G is not None else None,
             A_eq,
             np.zeros(0) if A_eq is not None else None,
-            self.lb,
-            self.ub,
+            None if rows else self.lb,
+            None if rows else self.ub,
         )
         return self._qp
 
     def _solve(self, warm_start: np.ndarray | None) -> Outcome:
         qp = self._refresh_structure()
-        qp.q, qp.lb, qp.ub = self.q, self.lb, self.ub
+        qp.q = self.q
+        if self.variant not in _BOX_AS_ROWS:
+            qp.lb, qp.ub = self.lb, self.ub
         if qp.G is not None:
-            qp.h = np.concatenate([self.u[self._iu], -self.l[self._il]])
+            qp.h = np.concatenate(
+                [self.u[self._iu], -self.l[self._il], self.ub[self._ibu], -self.lb[self._ibl]]
+            )
         if qp.A is not None:
             qp.b = self.u[self._ie]
         extras: dict[str, Any] = {}
@@ -348,6 +368,12 @@ class QpsolversBackend(Backend):
         z, y_eq, z_box = (
             None if v is None else np.asarray(v, float) for v in (sol.z, sol.y, sol.z_box)
         )
+        nbu, nbl = self._ibu.size, self._ibl.size
+        if self.variant in _BOX_AS_ROWS and z is not None and z.size == nu + nl + nbu + nbl:
+            z_box = np.zeros(n)  # the bounds' multipliers are those of their rows
+            z_box[self._ibu] += z[nu + nl : nu + nl + nbu]
+            z_box[self._ibl] -= z[nu + nl + nbu :]
+            z = z[: nu + nl]
         if z_box is None or z_box.size != n:
             return None, None
         y = np.zeros(m)
