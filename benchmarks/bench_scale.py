@@ -77,14 +77,17 @@ def plot(rows: list[dict[str, float]], out: Path) -> None:
     import matplotlib.pyplot as plt
 
     n = [r["followers"] for r in rows]
-    fig, ax = plt.subplots(figsize=(6, 4))
-    ax.loglog(n, [r["wall_per_flown_s"] for r in rows], "o-", label="loop wall per flown second")
-    ax.axhline(1 / 30, color="k", ls="--", lw=0.8, label="30x real time")
-    ax.set_xlabel("followers N")
-    ax.set_ylabel("wall time per flown second [s]")
-    ax.set_title("Cost of a run against the formation's size (V, star topology)")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend()
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 4))
+    ax1.loglog(n, [r["wall_per_flown_s"] for r in rows], "o-", label="loop wall per flown second")
+    ax1.axhline(1 / 30, color="k", ls="--", lw=0.8, label="30x real time")
+    ax1.set_ylabel("wall time per flown second [s]")
+    ax2.loglog(n, [r["us_per_follower_step"] for r in rows], "o-", color="C1")
+    ax2.set_ylabel("loop wall per follower-step [us]")
+    for ax in (ax1, ax2):
+        ax.set_xlabel("followers N")
+        ax.grid(True, which="both", alpha=0.3)
+    ax1.legend()
+    fig.suptitle("Cost of a run against the formation's size (V pattern, star topology)")
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=120)

@@ -114,17 +114,18 @@ class _Rollouts:
         out = np.empty((F, M, ns))
         for members, nodes, MT, GT in self.groups:
             g, n = nodes.shape
-            s = view[nodes]  # (g, n, 8)
-            s[:, 0] = states[members]  # a follower's own state as it is
-            s = s.reshape(g, n * ns)
-            # D(k) time-major, (g, N, 8 n), through G once for the whole horizon.
-            drive = desired[nodes][:, :, :N].transpose(0, 2, 1, 3).reshape(g, N, n * ns) @ GT
-            path = out[members]
-            path[:, 0] = s[:, :ns]
+            s0 = view[nodes]  # (g, n, 8)
+            s0[:, 0] = states[members]  # a follower's own state as it is
+            # Time-major, so that each step's (g, 8 n) block is contiguous: the
+            # recursion writes it in place.  D(k) goes through G once for the horizon.
+            d = desired[nodes][:, :, :N].transpose(2, 0, 1, 3).reshape(N, g, n * ns)
+            drive = d @ GT
+            S = np.empty((M, g, n * ns))
+            S[0] = s0.reshape(g, n * ns)
             for k in range(N):
-                s = s @ MT + drive[:, k]
-                path[:, k + 1] = s[:, :ns]
-            out[members] = path
+                np.dot(S[k], MT, out=S[k + 1])
+                S[k + 1] += drive[k]
+            out[members] = S[:, :, :ns].transpose(1, 0, 2)
         return out
 
 
