@@ -67,6 +67,9 @@ MAX_LOG_BYTES = 4 * 2**30
 #: Rough cost of one vehicle control step [s] for the estimate's wall time
 #: (measured on the comprehensive maneuver, analytic MPC; machines differ).
 SECONDS_PER_VEHICLE_STEP = 5e-4
+#: The same on RotorPy's plant (``plant.model = "rotorpy"``: its ``solve_ivp``
+#: per vehicle and period): 137 s for the comprehensive maneuver's 13 840.
+SECONDS_PER_VEHICLE_STEP_ROTORPY = 1e-2
 
 
 class WorkTooLargeError(FormctlError, ValueError):
@@ -156,7 +159,13 @@ def estimate_work(scenario: Scenario) -> Work:
         vehicles=vehicles,
         integration_steps=integration,
         log_bytes=8 * per_step * steps,
-        seconds=steps * vehicles * SECONDS_PER_VEHICLE_STEP,
+        seconds=steps
+        * vehicles
+        * (
+            SECONDS_PER_VEHICLE_STEP_ROTORPY
+            if scenario.plant.model == "rotorpy"
+            else SECONDS_PER_VEHICLE_STEP
+        ),
     )
 
 
@@ -582,6 +591,9 @@ def run(
             "yaw_mode": sc.controller.yaw_mode,
             "gain_scaling": sc.followers.gain_scaling,
             "offset_free": sc.controller.offset_free,
+            # Which plant flew: our EOM or RotorPy's multirotor (and which vehicle).
+            "plant": sc.plant.model,
+            "vehicle": sc.plant.vehicle_name,
         },
         **({} if shadow is None else shadow.fields(k)),
     )

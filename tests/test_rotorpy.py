@@ -342,6 +342,11 @@ def test_short_scenario_flies_on_rotorpy():
     tilt = np.degrees(np.abs(log.states[:, :, 6:8])).max()
     assert 1.0 < tilt < 25.0  # it flew, within the paper's tilt
     assert np.abs(-log.states[:, :, 2] - 10.0).max() < 0.1  # altitude held
+    # The outputs say which plant and vehicle flew.
+    assert (result.metrics["meta"]["plant"], result.metrics["meta"]["vehicle"]) == (
+        "rotorpy",
+        "hummingbird",
+    )
 
 
 @needs_rotorpy

@@ -379,6 +379,7 @@ def test_paper_formation_mode_loses_the_formation_in_the_turn(turn_modes):
     paper, improved = turn_modes["paper"], turn_modes["improved"]
     for result in (paper, improved):
         assert result.log.exit_status is ExitStatus.COMPLETED
+    assert (paper.log.meta["plant"], paper.log.meta["vehicle"]) == ("formctl", None)
     assert paper.log.meta["formation_mode"] == "paper"
     assert paper.log.meta["turn_radius_m"] == 0.0  # the paper's sharp corner
     assert improved.log.meta["formation_mode"] == "improved"
@@ -450,3 +451,20 @@ def test_one_seed_gives_bit_identical_runs():
     assert s.rng().random() == s.rng().random()
     assert s.with_overrides(seed=12).rng().random() != s.rng().random()
     assert build(s).rng.random() == s.rng().random()
+
+
+def test_the_work_estimate_knows_rotorpy_is_slower():
+    from sims.runner import (
+        SECONDS_PER_VEHICLE_STEP,
+        SECONDS_PER_VEHICLE_STEP_ROTORPY,
+        estimate_work,
+    )
+
+    sc = load_scenario("straight")
+    ours = estimate_work(sc)
+    theirs = estimate_work(sc.with_overrides(plant={"model": "rotorpy"}))
+    assert theirs.control_steps == ours.control_steps
+    assert theirs.seconds / ours.seconds == pytest.approx(
+        SECONDS_PER_VEHICLE_STEP_ROTORPY / SECONDS_PER_VEHICLE_STEP
+    )
+    assert theirs.seconds > 10 * ours.seconds
