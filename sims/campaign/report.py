@@ -127,10 +127,13 @@ def _figure(rows: Sequence[Mapping[str, Any]], column: str, categorical: bool) -
             x = np.array([float(r[column]) for r in have])
             y = np.array([float(r[metric]) for r in have])
             ax.plot(x, y, ".", alpha=0.5)
-            edges = _bins(x)
+            distinct = np.unique(x)
+            if len(distinct) <= BINS:  # few values: one cell per value, as in the table
+                cells = [x == v for v in distinct]
+            else:
+                cells = [(x >= lo) & (x <= hi) for lo, hi in itertools.pairwise(_bins(x))]
             mids, med, q1, q3 = [], [], [], []
-            for lo, hi in itertools.pairwise(edges):
-                inside = (x >= lo) & (x <= hi)
+            for inside in cells:
                 if inside.any():
                     mids.append(np.median(x[inside]))
                     q = np.percentile(y[inside], [25, 50, 75])
