@@ -378,25 +378,29 @@ class FormationHeading:
         w_n = 4.0 / SPIN_UP_TIME
         psi, rate, accel = self._psi, self._rate, self._accel
         out = [0.0] * n
+        # The loop runs every control step over the horizon: wrap (see _wrap) is
+        # written out and the names it uses are locals; the arithmetic is the same.
+        pi, tau, sqrt, copysign = math.pi, 2.0 * math.pi, math.sqrt, math.copysign
+        w_dt, lead2, w_n2, w_n_2 = w_max * dt, lead * lead, w_n * w_n, 2.0 * w_n
         for j in range(n):
             goal = theta[j]
-            out[j] = _wrap(psi)
+            out[j] = pi - (pi - psi) % tau
             if j == 1 and advance:
                 self._psi, self._rate, self._accel, self._target = psi, rate, accel, theta[0]
             # The target's own rate (feed-forward); a target that moves faster
             # than the limit has jumped (the leader started, or reversed): that
             # is reached by feedback, not followed.
-            ahead = _wrap(theta[j + 1] - goal) if j + 1 < n else 0.0
-            feed = ahead / dt if abs(ahead) <= w_max * dt else 0.0
-            err = _wrap(goal - psi)
+            ahead = pi - (pi - (theta[j + 1] - goal)) % tau if j + 1 < n else 0.0
+            feed = ahead / dt if abs(ahead) <= w_dt else 0.0
+            err = pi - (pi - (goal - psi)) % tau
             size = abs(err)
-            stop = a_max * (math.sqrt(lead * lead + 2.0 * size / a_max) - lead)
-            push = math.copysign(min(stop, size / CATCH_UP_TIME), err)
+            stop = a_max * (sqrt(lead2 + 2.0 * size / a_max) - lead)
+            push = copysign(min(stop, size / CATCH_UP_TIME), err)
             want = max(-w_max, min(w_max, feed + push))
             # The rate follows the wanted one as a critically damped second-order
             # system (natural frequency 4 / SPIN_UP_TIME: a 90 deg jump is
             # overshot by < 1 deg), its acceleration and jerk clipped to the limits.
-            jerk = w_n * w_n * (want - rate) - 2.0 * w_n * accel
+            jerk = w_n2 * (want - rate) - w_n_2 * accel
             accel = max(-a_max, min(a_max, accel + max(-j_max, min(j_max, jerk)) * dt))
             rate = max(-w_max, min(w_max, rate + accel * dt))
             psi += rate * dt
