@@ -23,6 +23,8 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from solvers.validation import as_positive_scalar
 
 from .params import QuadrotorParams
@@ -54,14 +56,19 @@ class RotorBudget:
     yaw_moment: float
     rotor_limits: tuple[float, float]
 
-    def clip_thrust(self, thrust: float) -> float:
-        """``thrust`` [N] clipped to :attr:`thrust`."""
+    def clip_thrust(self, thrust: Any) -> Any:
+        """``thrust`` [N] (a number or an array) clipped to :attr:`thrust`."""
         lo, hi = self.thrust
+        if isinstance(thrust, np.ndarray):
+            return np.minimum(np.maximum(thrust, lo), hi)
         return min(max(thrust, lo), hi)
 
-    def clip_yaw(self, m_psi: float) -> float:
-        """``m_psi`` [N m] clipped to ``+-`` :attr:`yaw_moment`."""
-        return min(max(m_psi, -self.yaw_moment), self.yaw_moment)
+    def clip_yaw(self, m_psi: Any) -> Any:
+        """``m_psi`` [N m] (a number or an array) clipped to ``+-`` :attr:`yaw_moment`."""
+        y = self.yaw_moment
+        if isinstance(m_psi, np.ndarray):
+            return np.minimum(np.maximum(m_psi, -y), y)
+        return min(max(m_psi, -y), y)
 
 
 def rotor_pair(rotor_limits: Any) -> tuple[float, float]:

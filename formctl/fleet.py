@@ -39,13 +39,11 @@ from . import fdm
 from .dynamics import inertial_velocity
 from .exceptions import NonFiniteError
 from .follower import FollowerStrategy
-from .models import control_transform
+from .models import physical_moments
 from .plan import Plan
-from .yawframe import to_inertial, to_yaw_frame
+from .yawframe import to_yaw_frame
 
 __all__ = ["FleetOutput", "FollowerFleet"]
-
-_TILT = slice(4, 6)
 
 
 @dataclass(frozen=True)
@@ -153,8 +151,8 @@ class FollowerFleet:
         self.followers = tuple(followers)
         f0 = self.followers[0]
         self.settings, self.params = f0.settings, f0.params
-        s, p = self.settings, self.params
-        F = self.n = len(self.followers)
+        s = self.settings
+        self.n = len(self.followers)
         self.record_analytic = f0.record_analytic
         self._boundary = f0.fdm_boundary
         self._rollouts = [_Rollouts(self.followers, w) for w in range(len(f0.topologies))]
@@ -163,27 +161,12 @@ class FollowerFleet:
         self._closed = mpc.backend is None
         self._G = mpc._G  # closed form of eq. (29) on [x0; r_0..r_N]
         self._lqt_G = f0.lqt._G
-        self._tu = np.diag(control_transform(p))
-        # Offset-free observers: one design, stacked estimates (x^, x^-) per loop.
+        # One layer of each per-vehicle block, holding every follower's state
+        # (stacked rows): the observers, the yaw reference and the yaw PI.
         of = f0.offset_free
-        self._of = of
-        self._obs = {} if of is None else {"h": of.horizontal, "v": of.vertical}
-        self._x: dict[str, np.ndarray] = {}
-        self._prior: dict[str, np.ndarray] = {}
-        if of is not None:
-            self._of_G = of._G
-        # Yaw: reference and the dual-loop PI, element-wise.
-        self._yaw_mode = s.yaw_mode
-        ref0 = f0.yaw_reference
-        self._yaw_ref: np.ndarray | None = (
-            None if ref0.reference is None else np.full(F, ref0.reference)
-        )
-        self._yaw_step = ref0.max_rate * ref0.dt
-        self._yaw_min_speed = ref0.min_speed
-        self._yaw = f0.yaw.settings
-        self._z_angle = np.zeros(F)
-        self._z_rate = np.zeros(F)
-        self._budget = s.rotor_budget(p)
+        self._of = None if of is None else of.fresh()
+        self._yaw_ref = s.build_yaw_reference(f0.yaw_reference.reference)
+        self._yaw = s.build_yaw()
         self._estimated: tuple[np.ndarray, np.ndarray] | None = None
 
     @staticmethod
@@ -221,44 +204,27 @@ class FollowerFleet:
         """Every follower's controller states (F, 8), (F, 2) from the measured ones.
 
         With offset-free tracking the observers' filtered estimates
-        (:meth:`formctl.offset_free.DisturbanceObserver.update`, stacked).
+        (:meth:`formctl.offset_free.OffsetFree.estimate`, stacked).
         Call once per step, before :meth:`published_states` and :meth:`step`.
         """
         if self._of is not None:
-            xh = self._update("h", xh)
-            xv = self._update("v", xv)
+            xh, xv = self._of.estimate(xh, xv)
         self._estimated = (xh, xv)
         return xh, xv
-
-    def _update(self, which: str, y: np.ndarray) -> np.ndarray:
-        """:meth:`DisturbanceObserver.update` of every follower at once."""
-        obs = self._obs[which]
-        prior = self._prior.pop(which, None)
-        if prior is None:
-            x = np.concatenate([y, np.zeros((len(y), obs.nd))], axis=1)
-        else:
-            x = prior + (y - prior[:, : obs.n]) @ obs.gain.T
-        self._x[which] = x
-        return x[:, : obs.n].copy()
-
-    def _predict(self, which: str, u: np.ndarray) -> None:
-        """:meth:`DisturbanceObserver.predict` of every follower at once."""
-        obs = self._obs[which]
-        self._prior[which] = self._x[which] @ obs.A.T + u @ obs.B.T
 
     @property
     def horizontal_disturbances(self) -> np.ndarray:
         """Estimated horizontal acceleration biases (F, 2) [m/s^2] (zeros without observers)."""
-        if "h" not in self._x:
+        if self._of is None:
             return np.zeros((self.n, 2))
-        return self._x["h"][:, 8:].copy()
+        return np.broadcast_to(self._of.horizontal_disturbance, (self.n, 2)).copy()
 
     @property
     def vertical_disturbances(self) -> np.ndarray:
         """Estimated vertical force biases (F,) [N] (zeros without observers)."""
-        if "v" not in self._x:
+        if self._of is None:
             return np.zeros(self.n)
-        return self._x["v"][:, 2].copy()
+        return np.broadcast_to(self._of.vertical_disturbance, (self.n,)).copy()
 
     def published_states(self) -> np.ndarray:
         """What each follower tells its neighbours (F, 8).
@@ -266,11 +232,7 @@ class FollowerFleet:
         :meth:`FollowerStrategy.published_state` of every follower.
         """
         xh, _ = self._current()
-        if self._of is None:
-            return xh
-        out = xh.copy()
-        out[:, _TILT] += self._x["h"][:, 8:]
-        return out
+        return xh if self._of is None else self._of.compensated(xh)
 
     def _current(self) -> tuple[np.ndarray, np.ndarray]:
         if self._estimated is None:
@@ -304,10 +266,9 @@ class FollowerFleet:
         dt = s.dt
         desired = fdm.horizontal_desired_states(formation, dt, boundary=self._boundary)
         path = self._active.flight_paths(published, desired)
-        if self._of is not None:
-            d = self._x["h"][:, 8:]
-            path = path - np.einsum("kij,fj->fki", self._of_G[: path.shape[1]], d)
-            path[:, :, _TILT] -= d[:, None, :]
+        of = self._of
+        if of is not None:
+            path = of.reference(path)
         psi = states[:, 8]
         x_yaw = to_yaw_frame(xh, psi)
         r_yaw = to_yaw_frame(path, psi[:, None])
@@ -337,66 +298,12 @@ class FollowerFleet:
         xrv[:, :2] = xv
         xrv[:, 2:] = ref_v.ravel()
         dT = xrv @ self._lqt_G[0]
-        m = first * self._tu
-        m_theta, m_phi = m[:, 0], m[:, 1]
-        if self._of is not None:
-            dT = dT - self._x["v"][:, 2]
-        thrust = p.hover_thrust + dT
-        if s.tilt_compensation:
-            tilt = np.maximum(np.cos(states[:, 6]) * np.cos(states[:, 7]), 0.5)
-            thrust = thrust / tilt
-        if self._budget is not None:
-            lo, hi = self._budget.thrust
-            thrust = np.clip(thrust, lo, hi)
+        m_theta, m_phi = physical_moments(first, p)
+        thrust = s.thrust(states, p, dT if of is None else of.thrust(dT))
         velocity = xh[:, 2:4] if s.velocity == "inertial" else inertial_velocity(states)[:, :2]
-        psi_ref = self._yaw_reference(psi, velocity)
-        m_psi = self._yaw_pi(psi, states[:, 11], psi_ref)
-        if self._budget is not None:
-            y = self._budget.yaw_moment
-            m_psi = np.clip(m_psi, -y, y)
-        if self._of is not None:
-            applied = thrust * tilt if s.tilt_compensation else thrust
-            self._predict("h", to_inertial(first, psi))
-            self._predict("v", (applied - p.hover_thrust)[:, None])
+        psi_ref = self._yaw_ref.step_many(psi, velocity)
+        m_psi = s.yaw_moment(p, self._yaw.step_many(psi, states[:, 11], psi_ref))
+        if of is not None:
+            of.applied(first, psi, s.applied_dT(states, p, thrust))
         controls = np.column_stack([thrust, m_phi, m_theta, m_psi])
         return FleetOutput(controls, first, plans, solve_time, analytic)
-
-    def _yaw_reference(self, psi: np.ndarray, velocity: np.ndarray) -> np.ndarray:
-        if self._yaw_ref is None:
-            self._yaw_ref = psi.copy()
-        if self._yaw_mode == "hold":
-            return self._yaw_ref
-        moving = np.hypot(velocity[:, 0], velocity[:, 1]) >= self._yaw_min_speed
-        turn = _wrap(np.arctan2(velocity[:, 1], velocity[:, 0]) - self._yaw_ref)
-        step = self._yaw_step
-        new = _wrap(self._yaw_ref + np.clip(turn, -step, step))
-        self._yaw_ref = np.where(moving, new, self._yaw_ref)
-        return self._yaw_ref
-
-    def _yaw_pi(self, psi: np.ndarray, r: np.ndarray, psi_ref: np.ndarray) -> np.ndarray:
-        s = self._yaw
-        e = _wrap(psi_ref - psi)
-        self._z_angle, r_c = _pi(e, self._z_angle, s.kp_angle, s.ki_angle, s.dt, s.rate_limit)
-        self._z_rate, moment = _pi(
-            r_c - r, self._z_rate, s.kp_rate, s.ki_rate, s.dt, s.moment_limit
-        )
-        return moment
-
-
-def _wrap(a: np.ndarray) -> np.ndarray:
-    """Angles into ``(-pi, pi]``, element-wise :func:`formctl.yaw._wrap` (floor modulo)."""
-    return np.pi - np.mod(np.pi - a, 2.0 * np.pi)
-
-
-def _pi(
-    error: np.ndarray, z: np.ndarray, kp: float, ki: float, dt: float, limit: float | None
-) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`formctl.yaw._pi` element-wise (clamping anti-windup)."""
-    z_new = z + dt * error
-    out = kp * error + ki * z_new
-    if limit is None:
-        return z_new, out
-    frozen = (np.abs(out) > limit) & (error * out > 0.0)
-    z_new = np.where(frozen, z, z_new)
-    out = np.where(frozen, kp * error + ki * z_new, out)
-    return z_new, np.clip(out, -limit, limit)

@@ -220,12 +220,12 @@ class DisturbanceObserver:
     @property
     def state(self) -> np.ndarray:
         """The current estimate of ``x`` (a copy); zeros before :meth:`update`."""
-        return np.zeros(self.n) if self._x is None else self._x[: self.n].copy()
+        return np.zeros(self.n) if self._x is None else self._x[..., : self.n].copy()
 
     @property
     def disturbance(self) -> np.ndarray:
         """The current estimate of ``d`` (a copy); zeros before :meth:`update`."""
-        return np.zeros(self.nd) if self._x is None else self._x[self.n :].copy()
+        return np.zeros(self.nd) if self._x is None else self._x[..., self.n :].copy()
 
     def reset(self) -> None:
         """Forget the estimate: the next :meth:`update` starts from its measurement."""
@@ -234,21 +234,23 @@ class DisturbanceObserver:
     def update(self, y: Any) -> np.ndarray:
         """Correct with measurement ``y`` (n,); returns the state estimate (a new array).
 
-        The first call (or the first after :meth:`reset` or a step with no
-        :meth:`predict`) takes the measurement as the state and ``d = 0``.
+        ``y`` may be stacked, ``(k, n)``: ``k`` vehicles of this one design
+        (:mod:`formctl.fleet`), each its own estimate.  The first call (or the
+        first after :meth:`reset` or a step with no :meth:`predict`) takes the
+        measurement as the state and ``d = 0``.
         """
         y = np.asarray(y, dtype=float)
         if self._prior is None:
-            self._x = np.concatenate([y, np.zeros(self.nd)])
+            self._x = np.concatenate([y, np.zeros((*y.shape[:-1], self.nd))], axis=-1)
         else:
-            self._x = self._prior + self.gain @ (y - self._prior[: self.n])
+            self._x = self._prior + (y - self._prior[..., : self.n]) @ self.gain.T
         self._prior = None
-        return self._x[: self.n].copy()
+        return self._x[..., : self.n].copy()
 
     def predict(self, u: Any) -> None:
-        """Propagate the estimate over one step with the applied input ``u`` (m,)."""
+        """Propagate the estimate over one step with the applied input ``u`` (m,) or ``(k, m)``."""
         if self._x is not None:
-            self._prior = self.A @ self._x + self.B @ np.asarray(u, dtype=float)
+            self._prior = self._x @ self.A.T + np.asarray(u, dtype=float) @ self.B.T
 
 
 def _sigmas(name: str, value: Any, n: int) -> np.ndarray:
@@ -325,9 +327,11 @@ class OffsetFree:
         return self.horizontal.disturbance
 
     @property
-    def vertical_disturbance(self) -> float:
-        """Estimated vertical force bias ``d`` [N] (``w' = -(dT + d)/m``)."""
-        return float(self.vertical.disturbance[0])
+    def vertical_disturbance(self) -> Any:
+        """Estimated vertical force bias ``d`` [N] (``w' = -(dT + d)/m``): a float, or
+        one per vehicle (k,) when the layer estimates stacked vehicles."""
+        d = self.vertical.disturbance[..., 0]
+        return float(d) if d.ndim == 0 else d
 
     def estimate(self, xh: np.ndarray, xv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Filtered controller states from measured ones (both new arrays)."""
@@ -336,8 +340,9 @@ class OffsetFree:
     def reference(self, reference: np.ndarray) -> np.ndarray:
         """The horizontal reference (N+1, 8), inertial, corrected for the disturbance."""
         d = self.horizontal.disturbance
-        out = reference - self._G[: len(reference)] @ d
-        out[:, _TILT_ROWS] -= d
+        # G_k d for every k (and every vehicle of a stacked layer, (k, N+1, 8)).
+        out = reference - (self._G[: reference.shape[-2]] @ d[..., None, :, None])[..., 0]
+        out[..., _TILT_ROWS] -= d[..., None, :]
         return out
 
     def compensated(self, xh: np.ndarray) -> np.ndarray:
@@ -356,11 +361,11 @@ class OffsetFree:
         """The MPC's nominal predicted states (N+1, 8), inertial, plus ``G_k d^``."""
         return states + self._G[: len(states)] @ self.horizontal.disturbance
 
-    def thrust(self, dT: float) -> float:
+    def thrust(self, dT: Any) -> Any:
         """The vertical command ``dT - d^`` [N] that cancels the force bias."""
         return dT - self.vertical_disturbance
 
-    def applied(self, moments: np.ndarray, psi: float, dT: float) -> None:
+    def applied(self, moments: np.ndarray, psi: Any, dT: Any) -> None:
         """Propagate both observers with what was commanded.
 
         ``moments`` are the body ``[M~theta, M~phi]`` of the MPC's plan (the yaw
@@ -369,7 +374,7 @@ class OffsetFree:
         ``dT`` is the vertical command actually sent [N].
         """
         self.horizontal.predict(to_inertial(moments, psi))
-        self.vertical.predict([dT])
+        self.vertical.predict(np.asarray(dT, dtype=float)[..., None])
 
     def reset(self) -> None:
         """Forget both estimates."""

@@ -288,25 +288,28 @@ class ControllerSettings:
         """The horizontal and vertical controller states of a measured 12-state."""
         return controller_states(state, params, self.velocity)
 
-    def thrust(self, state: np.ndarray, params: QuadrotorParams, dT: float) -> float:
+    def thrust(self, state: np.ndarray, params: QuadrotorParams, dT: Any) -> Any:
         """``T_total = m g + dT`` (Section 6.2), divided by ``cos phi cos theta``
-        with tilt compensation."""
+        with tilt compensation.
+
+        One vehicle (``state`` (12,), ``dT`` a number) or several of this
+        design at once (``state`` (k, 12), ``dT`` (k,); :mod:`formctl.fleet`).
+        """
         thrust = params.hover_thrust + dT
         if self.tilt_compensation:
-            # Below 60 deg of combined tilt the correction is capped (factor 2).
-            thrust /= max(np.cos(state[6]) * np.cos(state[7]), 0.5)
+            thrust = thrust / _tilt_factor(state)
         budget = self.rotor_budget(params)
         if budget is not None:
             thrust = budget.clip_thrust(thrust)
         return thrust
 
-    def applied_dT(self, state: np.ndarray, params: QuadrotorParams, thrust: float) -> float:
+    def applied_dT(self, state: np.ndarray, params: QuadrotorParams, thrust: Any) -> Any:
         """The inverse of :meth:`thrust`: the ``dT`` [N] a (possibly clipped) thrust amounts to."""
         if self.tilt_compensation:
-            thrust *= max(np.cos(state[6]) * np.cos(state[7]), 0.5)
+            thrust = thrust * _tilt_factor(state)
         return thrust - params.hover_thrust
 
-    def yaw_moment(self, params: QuadrotorParams, m_psi: float) -> float:
+    def yaw_moment(self, params: QuadrotorParams, m_psi: Any) -> Any:
         """The yaw PI's moment [N m], clipped to the rotor budget if there is one."""
         budget = self.rotor_budget(params)
         return m_psi if budget is None else budget.clip_yaw(m_psi)
@@ -316,6 +319,13 @@ class ControllerSettings:
         if self.rotor_limits is None:
             return None
         return _budget(params, self.rotor_limits)
+
+
+def _tilt_factor(state: np.ndarray) -> Any:
+    """``cos phi cos theta``, capped below at 0.5 (60 deg of combined tilt: factor 2)."""
+    if state.ndim == 1:
+        return max(np.cos(state[6]) * np.cos(state[7]), 0.5)
+    return np.maximum(np.cos(state[..., 6]) * np.cos(state[..., 7]), 0.5)
 
 
 @functools.lru_cache(maxsize=32)

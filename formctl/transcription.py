@@ -285,7 +285,7 @@ class SparseTranscription(Transcription):
         H = block_diag(*([mdl.R] * N), *([CQC] * (N - 1)), CPC, np.diag(quad))
         self._q_slack = lin
         # q = [0; -C'Q r_1; ...; -C'P r_N; lin]: a fixed map from the reference.
-        self._Qr_dense = block_diag(*([mdl.C.T @ mdl.Q] * (N - 1)), mdl.C.T @ mdl.P)
+        Qr = block_diag(*([mdl.C.T @ mdl.Q] * (N - 1)), mdl.C.T @ mdl.P)
         lb, ub = self._variable_bounds()
         D, dlo, dhi = self._rate_rows(nz)
         EX = []
@@ -308,9 +308,8 @@ class SparseTranscription(Transcription):
         # q = [0; -C'Q r_1; ...; -C'P r_N; lin]: a fixed (block-diagonal, so
         # sparse) map from r_1..r_N, or the sum of its blocks for a constant r.
         q_out = mdl.n_outputs
-        self._Qr = sp.csr_matrix(-self._Qr_dense)
-        self._Qr_const = np.ascontiguousarray(-self._Qr_dense.reshape(nx, N, q_out).sum(axis=1))
-        del self._Qr_dense
+        self._Qr = sp.csr_matrix(-Qr)
+        self._Qr_const = np.ascontiguousarray(-Qr.reshape(nx, N, q_out).sum(axis=1))
         return QP(H, np.zeros(nz), A, self._l0, self._u0, lb, ub)
 
     def _prepare_step(self) -> None:

@@ -77,6 +77,11 @@ def _wrap(angle: float) -> float:
     return math.pi - (math.pi - angle) % (2.0 * math.pi)
 
 
+def _wrap_many(angles: np.ndarray) -> np.ndarray:
+    """:func:`_wrap` element-wise (the same floor modulo)."""
+    return np.pi - np.mod(np.pi - angles, 2.0 * np.pi)
+
+
 @dataclass(frozen=True)
 class YawPISettings:
     """Gains and limits of :class:`YawPI` (not in the paper; see the module notes).
@@ -185,9 +190,10 @@ class YawPI:
 
     def reset(self) -> None:
         """Zero both integrators."""
-        self._z_angle = 0.0
-        self._z_rate = 0.0
-        self._rate_command = 0.0
+        # Floats, or arrays (k,) for a stack of PIs (:meth:`step_many`).
+        self._z_angle: Any = 0.0
+        self._z_rate: Any = 0.0
+        self._rate_command: Any = 0.0
 
     @property
     def rate_command(self) -> float:
@@ -228,6 +234,24 @@ class YawPI:
         )
         return moment
 
+    def step_many(self, psi: np.ndarray, r: np.ndarray, psi_ref: np.ndarray) -> np.ndarray:
+        """:meth:`step` of ``k`` vehicles with these settings at once, each its own PI.
+
+        ``psi``, ``r`` and ``psi_ref`` are arrays (k,) of validated finite
+        values (:mod:`formctl.fleet`); the integrators become arrays (k,).
+        Returns the yaw moments (k,) [N m].
+        """
+        s = self.settings
+        e_angle = _wrap_many(psi_ref - psi)
+        self._z_angle, r_c = _pi_many(
+            e_angle, self._z_angle, s.kp_angle, s.ki_angle, s.dt, s.rate_limit
+        )
+        self._rate_command = r_c
+        self._z_rate, moment = _pi_many(
+            r_c - r, self._z_rate, s.kp_rate, s.ki_rate, s.dt, s.moment_limit
+        )
+        return moment
+
 
 def _scalar(name: str, value: Any) -> float:
     """A finite real number; Python and NumPy floats take the cheap path (every step)."""
@@ -251,6 +275,20 @@ def _pi(
         z_new = z
         out = kp * error + ki * z_new
     return z_new, max(-limit, min(limit, out))
+
+
+def _pi_many(
+    error: np.ndarray, z: Any, kp: float, ki: float, dt: float, limit: float | None
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_pi` element-wise (clamping anti-windup)."""
+    z_new = z + dt * error
+    out = kp * error + ki * z_new
+    if limit is None:
+        return z_new, out
+    frozen = (np.abs(out) > limit) & (error * out > 0.0)
+    z_new = np.where(frozen, z, z_new)
+    out = np.where(frozen, kp * error + ki * z_new, out)
+    return z_new, np.clip(out, -limit, limit)
 
 
 class YawReference:
@@ -338,3 +376,20 @@ class YawReference:
             turn = _wrap(math.atan2(ve, vn) - self._ref)
             self._ref = _wrap(self._ref + max(-step, min(step, turn)))
         return self._ref
+
+    def step_many(self, psi: np.ndarray, velocity: np.ndarray) -> np.ndarray:
+        """:meth:`step` of ``k`` vehicles at once: ``psi`` (k,), ``velocity`` (k, 2).
+
+        Each vehicle its own reference (an array (k,) from the first call on);
+        the arrays are validated by the caller (:mod:`formctl.fleet`).
+        """
+        ref: np.ndarray = (
+            psi.copy() if self._ref is None else np.broadcast_to(self._ref, psi.shape).copy()
+        )
+        if self.mode == "course":
+            moving = np.hypot(velocity[:, 0], velocity[:, 1]) >= self.min_speed
+            step = self.max_rate * self.dt
+            turn = _wrap_many(np.arctan2(velocity[:, 1], velocity[:, 0]) - ref)
+            ref = np.where(moving, _wrap_many(ref + np.clip(turn, -step, step)), ref)
+        self._ref = ref  # type: ignore[assignment]  # a stack of references from now on
+        return ref

@@ -497,6 +497,13 @@ def _outputs() -> argparse.ArgumentParser:
 
 def build_parser() -> argparse.ArgumentParser:
     """The ``formctl`` argument parser (exit codes in its epilog)."""
+    # The choices are the schema's own names (set before numpy is imported: above).
+    from formctl.leader import FORMATION_MODES
+
+    from .airframe import PLANT_MODELS
+    from .rotorpy_vehicles import VEHICLES
+    from .wind import TURBULENCE_LEVELS, WIND_SOURCES
+
     common, outputs = _common(), _outputs()
     fmt = argparse.RawDescriptionHelpFormatter
     parser = argparse.ArgumentParser(
@@ -520,7 +527,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sim.add_argument("--solver", help="QP backend (see `formctl solvers`)")
     sim.add_argument("--horizon", type=int, help="MPC horizon [steps]")
-    sim.add_argument("--formation-mode", choices=("paper", "improved"))
+    sim.add_argument("--formation-mode", choices=FORMATION_MODES)
     sim.add_argument(
         "--tilt-limit",
         dest="tilt_limit_deg",
@@ -557,13 +564,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sim.add_argument(
         "--turbulence",
-        choices=("none", "light", "moderate", "severe"),  # sims.wind.TURBULENCE_LEVELS
+        choices=TURBULENCE_LEVELS,
         help="Dryden turbulence (wind.turbulence); with --wind, gives a scenario without "
         "drag plant.drag = [0.1, 0.1, 0.2] N s/m, through which the wind acts",
     )
     sim.add_argument(
         "--wind-source",
-        choices=("formctl", "rotorpy"),  # sims.wind.WIND_SOURCES
+        choices=WIND_SOURCES,
         help="whose wind models make --wind/--turbulence and [wind] (wind.source)",
     )
     sim.add_argument(
@@ -571,13 +578,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sim.add_argument(
         "--plant",
-        choices=("formctl", "rotorpy"),  # sims.airframe.PLANT_MODELS
+        choices=PLANT_MODELS,
         help='whose dynamics fly (plant.model); rotorpy needs pip install "formctl[rotorpy]"; '
         "the controllers are then designed from the vehicle's parameter file",
     )
     sim.add_argument(
         "--vehicle",
-        choices=("hummingbird", "crazyflie"),  # sims.rotorpy_vehicles.VEHICLES
+        choices=tuple(VEHICLES),
         help="RotorPy vehicle (plant.vehicle; implies --plant rotorpy), default hummingbird",
     )
     sim.add_argument(

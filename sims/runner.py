@@ -475,36 +475,35 @@ def run(
             if lo.reference is not None:
                 reference[k] = lo.reference
             target[k] = lo.altitude_target
+            desired[k, :, :2] = lo.formation[:, 0]
+            desired[k, :, 2] = lo.altitude[0]
             if fleet is not None:
                 # The paper's network: each follower holds what was just sent.
                 fl = fleet.step(y[1:], lo.formation, lo.altitude, published)
                 u[1:] = fl.controls
                 ages[k] = 0
                 _record_fleet(stats, fl, shadow, k, t, follower_names)
-                desired[k, :, :2] = lo.formation[:, 0]
-                desired[k, :, 2] = lo.altitude[0]
-            for i, follower in enumerate(() if fleet is not None else followers):
-                inbox = net.inbox(i)
-                age = inbox.trajectory_age
-                ages[k, i] = -1 if age is None else age
-                state_ages = inbox.state_ages
-                fresh = all(a == 0 for a in state_ages)
-                fo = follower.step(
-                    y[i + 1],
-                    inbox.horizontal,
-                    inbox.vertical,
-                    inbox.neighbour_states,
-                    measured=(xh_f[i], xv_f[i]),  # measured once, also published above
-                    trajectory_age=age,
-                    state_ages=None if fresh else state_ages,
-                )
-                u[i + 1] = fo.controls
-                if _record(stats, fo.horizontal, fo.solve_time):
-                    _log_fallback(stats, t, sc.vehicle_names[i + 1], fo.horizontal)
-                if shadow is not None:
-                    shadow.record(k, i + 1, fo.horizontal, fo.analytic)
-                desired[k, i, :2] = lo.formation[i, 0]
-                desired[k, i, 2] = lo.altitude[0]
+            else:
+                for i, follower in enumerate(followers):
+                    inbox = net.inbox(i)
+                    age = inbox.trajectory_age
+                    ages[k, i] = -1 if age is None else age
+                    state_ages = inbox.state_ages
+                    fresh = all(a == 0 for a in state_ages)
+                    fo = follower.step(
+                        y[i + 1],
+                        inbox.horizontal,
+                        inbox.vertical,
+                        inbox.neighbour_states,
+                        measured=(xh_f[i], xv_f[i]),  # measured once, also published above
+                        trajectory_age=age,
+                        state_ages=None if fresh else state_ages,
+                    )
+                    u[i + 1] = fo.controls
+                    if _record(stats, fo.horizontal, fo.solve_time):
+                        _log_fallback(stats, t, follower_names[i], fo.horizontal)
+                    if shadow is not None:
+                        shadow.record(k, i + 1, fo.horizontal, fo.analytic)
             controls[k] = u
             if disturbance is not None:
                 for v, of in enumerate(observers[:1] if fleet is not None else observers):

@@ -274,12 +274,7 @@ class Backend:
             np.copyto(self.ub, ub_new)
         if rows or box:
             self._bounds_changed(rows, box)
-        t_native = time.perf_counter()
-        outcome = self._solve(warm_start)
-        native = time.perf_counter() - t_native
-        if type(outcome) is not Outcome:
-            outcome = Outcome(*outcome)  # a subclass's plain 4-tuple
-        return self._finish(t0, outcome, native)
+        return self._solve_and_finish(t0, warm_start)
 
     def step(
         self,
@@ -325,11 +320,15 @@ class Backend:
             np.copyto(self.l, l)
             np.copyto(self.u, u)
             self._bounds_changed(True, False)
+        return self._solve_and_finish(t0, warm_start)
+
+    def _solve_and_finish(self, t0: float, warm_start: np.ndarray | None) -> QPSolution:
+        """The native solve, timed, and its answer checked (the data are stored)."""
         t_native = time.perf_counter()
         outcome = self._solve(warm_start)
         native = time.perf_counter() - t_native
         if type(outcome) is not Outcome:
-            outcome = Outcome(*outcome)
+            outcome = Outcome(*outcome)  # a subclass's plain 4-tuple
         return self._finish(t0, outcome, native)
 
     @staticmethod

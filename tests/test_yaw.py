@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 from formctl import paper
 from formctl.discretization import discretize
 from formctl.exceptions import NonFiniteError
-from formctl.yaw import YawPI, YawPISettings, wrap_angle
+from formctl.yaw import YawPI, YawPISettings, YawReference, wrap_angle
 
 SETTLED = TOL["yaw_settled_abs"]
 ROUNDOFF = TOL["yaw_roundoff_abs"]
@@ -279,3 +279,30 @@ def test_gains_moved_to_another_inertia_keep_the_poles(izz):
     assert np.allclose(moved, design, atol=ROUNDOFF)
     # ... while the unmoved gains leave the documented stable range on both vehicles.
     assert np.max(np.abs(np.linalg.eigvals(closed_loop_matrix(s, izz)))) > 1.0
+
+
+def test_a_stack_of_pis_is_the_pis_one_by_one():
+    """step_many (the fleet's) gives each vehicle what its own YawPI.step gives, limits and
+    anti-windup included; the same for the course reference."""
+    rng = np.random.default_rng(5)
+    settings = YawPISettings(rate_limit=0.3, moment_limit=0.004)
+    k = 6
+    stack, alone = YawPI(settings), [YawPI(settings) for _ in range(k)]
+    refs = (
+        YawReference("course", 0.0, max_rate=0.4),
+        [YawReference("course", 0.0, max_rate=0.4) for _ in range(k)],
+    )
+    for _ in range(60):
+        psi, r = rng.uniform(-4, 4, k), rng.normal(0.0, 0.5, k)
+        velocity = rng.normal(0.0, 2.0, (k, 2))
+        psi_ref = refs[0].step_many(psi, velocity)
+        expected_ref = [
+            ref.step(float(a), v) for ref, a, v in zip(refs[1], psi, velocity, strict=True)
+        ]
+        assert np.array_equal(psi_ref, expected_ref)
+        moments = stack.step_many(psi, r, psi_ref)
+        expected = [
+            pi.step(float(a), float(b), float(c))
+            for pi, a, b, c in zip(alone, psi, r, psi_ref, strict=True)
+        ]
+        assert np.array_equal(moments, expected)
