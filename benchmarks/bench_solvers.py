@@ -29,10 +29,10 @@ Next to them:
   ``(m N) x (n + q N)`` (the paper's closed form inside ``CondensedMPC``) and
   ``-H^-1``, ``(m N) x (m N)`` (``AnalyticBackend.solve``).
 
-Targets: the wrapper adds at most 30% over raw OSQP; the analytic
-backend is within 3x of the plain product; the fastest exact constrained
-backend (first control within 1e-6 of the exact one) takes at most 100 us
-median per solve.
+Targets: the wrapper adds at most 30% over raw OSQP; ``CondensedMPC.solve``
+on the closed form within 2x of the product of its gain (issue 13); the
+fastest exact constrained backend (first control within 1e-6 of the exact
+one) takes at most 100 us median per solve.
 
 ``--scaling`` prints, with the tilt box active, the median ``backend.solve``
 time of OSQP on the condensed and the sparse formulation (and DAQP on the
@@ -112,6 +112,39 @@ def closed_loop(mpc: CondensedMPC, steps: int, exact: CondensedMPC | None):
     return np.array(solve_t), np.array(whole_t), (max(errors) if errors else np.nan), statuses
 
 
+class RawOsqp:
+    """OSQP through its public Python API, set up on the first call, then updated and warm
+    started (primal: the given start, dual: the previous solution), as the backend does."""
+
+    def __init__(self, qp: QP, settings: dict) -> None:
+        self.qp, self.settings, self.solver, self.y = qp, settings, None, None
+        blocks = [sp.csc_matrix(qp.A)] + ([sp.identity(qp.n, format="csc")] if qp.has_box else [])
+        self.A = sp.vstack(blocks, format="csc")
+        self.P = sp.triu(sp.csc_matrix(qp.H), format="csc")
+        self.result = None  # the latest osqp result
+
+    def __call__(self, q, l, u, warm):
+        """Time [s] of one solve, OSQP's own solve time [s] and the solution."""
+        import osqp
+
+        qp = self.qp
+        lo, hi = (np.concatenate([l, qp.lb]), np.concatenate([u, qp.ub])) if qp.has_box else (l, u)
+        t0 = time.perf_counter()
+        if self.solver is None:
+            self.solver = osqp.OSQP()
+            self.solver.setup(self.P, q, self.A, lo, hi, **self.settings)
+        elif self.A.shape[0]:
+            self.solver.update(q=q, l=lo, u=hi)
+        else:
+            self.solver.update(q=q)
+        if warm is not None:
+            self.solver.warm_start(x=warm, y=self.y)
+        res = self.solver.solve(raise_error=False)
+        dt = time.perf_counter() - t0
+        self.y, self.result = res.y, res
+        return dt, res.info.solve_time, res.x
+
+
 def osqp_overhead(make_mpc, steps: int) -> tuple[float, float, float]:
     """Wrapper vs raw OSQP, interleaved on the same data [s].
 
@@ -120,42 +153,21 @@ def osqp_overhead(make_mpc, steps: int) -> tuple[float, float, float]:
     iterations each step: pairing removes the spread of the iteration counts
     over the loop), each the smallest over the repeats.
     """
-    import osqp
-
     best_w, best_r, best_d = np.inf, np.inf, np.inf
     for _ in range(OSQP_REPEATS):
         mpc = make_mpc()
         backend, tx = mpc.backend, mpc.transcription
-        qp = tx.qp
-        settings = {k: v for k, v in backend.settings.items() if v is not None}
-        blocks = [sp.csc_matrix(qp.A)] + ([sp.identity(qp.n, format="csc")] if qp.has_box else [])
-        A = sp.vstack(blocks, format="csc")
-        P = sp.triu(sp.csc_matrix(qp.H), format="csc")
-        has_rows = A.shape[0] > 0
-        raw, z_raw, y_raw, z_w = None, None, None, None
+        raw = RawOsqp(tx.qp, {k: v for k, v in backend.settings.items() if v is not None})
+        z_raw, z_w = None, None
         x, ref, u_prev = np.zeros(8), reference(mpc.horizon), np.zeros(2)
         t_w, t_r = [], []
         for _ in range(steps):
             q, l, u = tx.data(x, ref, u_prev)
-            lo, hi = (
-                (np.concatenate([l, qp.lb]), np.concatenate([u, qp.ub])) if qp.has_box else (l, u)
-            )
-            t0 = time.perf_counter()
-            if raw is None:
-                raw = osqp.OSQP()
-                raw.setup(P, q, A, lo, hi, **settings)
-            elif has_rows:
-                raw.update(q=q, l=lo, u=hi)
-            else:
-                raw.update(q=q)
-            if z_raw is not None:
-                raw.warm_start(x=tx.shifted(z_raw), y=y_raw)
-            res = raw.solve(raise_error=False)
-            t_r.append(time.perf_counter() - t0)
-            z_raw, y_raw = res.x, res.y
+            dt, _, z_raw = raw(q, l, u, None if z_raw is None else tx.shifted(z_raw))
+            t_r.append(dt)
             sol = backend.solve(q, l, u, warm_start=None if z_w is None else tx.shifted(z_w))
             t_w.append(sol.solve_time)
-            if sol.iterations != res.info.iter:
+            if sol.iterations != raw.result.info.iter:
                 raise RuntimeError("wrapper and raw OSQP diverged: not the same solve")
             z_w = sol.z
             u_prev = z_w[:2]
@@ -258,7 +270,7 @@ def benchmark(steps: int, formulation: str) -> None:
                     f"{'  interleaved:':<22}CondensedMPC.solve {t_a['closed_form'] * 1e6:.2f} us "
                     f"= {t_a['closed_form'] / t_a['gain']:.2f}x the product G @ v of its gain "
                     f"{mpc._G.shape[0]}x{mpc._G.shape[1]} ({t_a['gain'] * 1e6:.2f} us; "
-                    "target <= 3)"
+                    "target <= 2)"
                 )
                 lines.append(
                     f"{'':<22}AnalyticBackend.solve {t_a['backend'] * 1e6:.2f} us = "
@@ -354,33 +366,6 @@ class RawDaqp:
         self.model.update(f=q, bupper=bu, blower=bl)
         x, _, _flag, info = self.model.solve()
         return time.perf_counter() - t0, info["solve_time"], x
-
-
-class RawOsqp:
-    """OSQP through its public Python API, set up on the first call, then updated."""
-
-    def __init__(self, qp: QP, settings: dict) -> None:
-        self.qp, self.settings, self.solver, self.y = qp, settings, None, None
-        blocks = [sp.csc_matrix(qp.A)] + ([sp.identity(qp.n, format="csc")] if qp.has_box else [])
-        self.A = sp.vstack(blocks, format="csc")
-        self.P = sp.triu(sp.csc_matrix(qp.H), format="csc")
-
-    def __call__(self, q, l, u, warm):
-        import osqp
-
-        qp = self.qp
-        lo, hi = (np.concatenate([l, qp.lb]), np.concatenate([u, qp.ub])) if qp.has_box else (l, u)
-        t0 = time.perf_counter()
-        if self.solver is None:
-            self.solver = osqp.OSQP()
-            self.solver.setup(self.P, q, self.A, lo, hi, **self.settings)
-        else:
-            self.solver.update(q=q, l=lo, u=hi)
-        if warm is not None:
-            self.solver.warm_start(x=warm, y=self.y)
-        res = self.solver.solve(raise_error=False)
-        self.y = res.y
-        return time.perf_counter() - t0, res.info.solve_time, res.x
 
 
 class RawQpsolvers:
