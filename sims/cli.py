@@ -200,15 +200,15 @@ def summary_lines(metrics: dict[str, Any], out_dir: Path | None) -> list[str]:
         f"simulated {m['sim_time_s']:.1f} s in {m['wall_time_s']:.2f} s wall "
         f"(real-time factor {rtf:.0f})  min separation {_fmt(m['min_separation_m'])} m",
         "",
-        f"{'vehicle':<11}{'roll':>7}{'pitch':>7}{'yaw':>6}   formation error [m]"
+        f"{'vehicle':<11}{'roll':>7}{'pitch':>7}{'yaw':>8}   formation error [m]"
         f"{'':<18}altitude error [m]",
-        f"{'':<11}{'[deg]':>7}{'[deg]':>7}{'[deg]':>6}   rms  max  straight rms/max  turn max"
+        f"{'':<11}{'[deg]':>7}{'[deg]':>7}{'[deg]':>8}   rms  max  straight rms/max  turn max"
         "   rms    max",
     ]
     for name, v in m["vehicles"].items():
         row = (
             f"{name:<11}{_fmt(v['max_abs_roll_deg'], 1):>7}{_fmt(v['max_abs_pitch_deg'], 1):>7}"
-            f"{_fmt(v['max_abs_yaw_deg']):>6}"
+            f"{_fmt(v['max_abs_yaw_deg']):>8}"
         )
         f = v.get("formation_error_m")
         if f:
