@@ -431,6 +431,39 @@ def overhead_cases():
     )
 
 
+def numpy_floor(
+    mpc: CondensedMPC, states: list[np.ndarray], ref: np.ndarray, z: np.ndarray
+) -> float:
+    """Median time [s] of the least Python/NumPy work one checked MPC step needs.
+
+    Without any solver call: validate ``x0`` and the reference
+    (``LinearPlanner._stacked``: shapes, one finiteness product), write ``q``
+    and the bounds that move with ``x0`` (the transcription's ``step_data``:
+    one product for ``q``, one for the state rows, two subtractions), and
+    test an answer ``z`` against the rows and the box (one product, four
+    subtractions and maxima).  Every wrapper, ours or another, does at
+    least this per step unless it skips validating its input or checking
+    its output; the solver's own timer and its Python API come on top.
+    """
+    tx = mpc.transcription
+    qp = tx.qp
+    A, lb, ub = qp.A, qp.lb, qp.ub
+    box = bool(np.isfinite(lb).any() or np.isfinite(ub).any())
+    v = np.empty(qp.m)
+    times = []
+    for _ in range(OSQP_REPEATS):
+        for x in states:
+            t0 = time.perf_counter()
+            xr, full = mpc._stacked(x, ref)
+            _q, lo, hi = tx.step_data(xr, full, mpc._u_prev)
+            np.dot(A, z, out=v)
+            worst = max((v - hi).max(), (lo - v).max())
+            if box:
+                worst = max(worst, (z - ub).max(), (lb - z).max())
+            times.append(time.perf_counter() - t0)
+    return float(np.median(times))
+
+
 def overhead(steps: int, repeats: int) -> None:
     """Our whole per-step path against the raw solver call, interleaved on the same data.
 
@@ -455,7 +488,19 @@ def overhead(steps: int, repeats: int) -> None:
         f"{'total-raw':>11}{'total/raw':>11}"
     )
     for label, factory, x0, ref in overhead_cases():
-        print(f"== {label} ==\n{header}", file=out)
+        print(f"== {label} ==", file=out)
+        mpc = factory("daqp" if "daqp" in solvers.available() else "osqp")
+        states, x = [], x0.copy()
+        for _ in range(steps):
+            states.append(x)
+            plan = mpc.solve(x, ref)
+            x = mpc.A @ x + mpc.B @ plan.first
+        floor = numpy_floor(mpc, states, ref, plan.solution.z)
+        print(
+            f"numpy floor of a checked step (validate x0 and r, q and the moving bounds, "
+            f"check rows and box; no solver call): {floor * 1e6:.1f} us\n{header}",
+            file=out,
+        )
         for name in OVERHEAD_BACKENDS:
             if name not in solvers.available():
                 print(f"{name:<20}  not installed", file=out)

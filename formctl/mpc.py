@@ -432,8 +432,8 @@ class CondensedMPC(LinearPlanner):
         SolverError
             If the backend's solution is not accepted and ``fallback="raise"``.
         """
-        if self.backend is None:
-            return super().solve(x0, reference)
+        if self.backend is None:  # the closed form (LinearPlanner's, without super()'s lookup)
+            return LinearPlanner.solve(self, x0, reference)
         xr, full = self._stacked(x0, reference)
         if u_prev is None:
             u_prev = self._u_prev
