@@ -777,6 +777,7 @@ class ConsensusRollout:
         Psi = Psi.reshape((N + 1) * ns, N + 1, n, ns).transpose(0, 2, 1, 3)
         return _Plan(
             nodes=nodes,
+            L=_readonly(L),
             M=_readonly(M),
             G=_readonly(G),
             Phi=_readonly(R.reshape((N + 1) * ns, width)),
@@ -884,9 +885,14 @@ class ConsensusRollout:
 
 @dataclass(frozen=True)
 class _Plan:
-    """Per-follower constants: stacked one-step maps and the flight-path maps."""
+    """Per-follower constants: stacked one-step maps and the flight-path maps.
+
+    ``L`` is the coupling matrix of eq. (15) between the known nodes (``G = L
+    kron B K_c``).
+    """
 
     nodes: tuple[int, ...]
+    L: np.ndarray
     M: np.ndarray
     G: np.ndarray
     Phi: np.ndarray

@@ -32,6 +32,7 @@ import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -73,11 +74,16 @@ class FleetOutput:
 class _Rollouts:
     """Every follower's consensus rollout of one topology, grouped by equal matrices.
 
-    A group's flight paths are rolled forward with eq. (15)'s one-step map,
-    ``S(k+1) = M S(k) + G D(k)`` for all its followers at once: ``N`` small
-    products, where the closed form ``Phi S(0) + Psi D`` of
-    :meth:`formctl.ConsensusRollout.flight_path` reads a dense
-    ``8 (N+1) x 8 n (N+1)`` matrix (0.7 MB for three known nodes) every step.
+    Eq. (15) is linear, so a follower's own flight path is a fixed linear map
+    of its known nodes' states ``S(0)`` and desired trajectories ``D``
+    (:class:`formctl.ConsensusRollout` builds it as ``Phi S(0) + Psi D``).
+    The desired trajectories enter only through ``G D(t) = (L kron B)
+    (K_c d_j(t))_j``, two numbers per node and step instead of eight, so the
+    map is stored on those: ``s_i(0..N) = Phi S(0) + Gamma V`` with ``V`` the
+    nodes' ``K_c d_j(t)``, ``t < N``.  For a group of followers with equal
+    matrices that is two matrix products per step (a few hundred kB for three
+    known nodes at ``N = 20``), where rolling eq. (15) forward takes ``N``
+    dependent small products.
     """
 
     def __init__(self, followers: Sequence[FollowerStrategy], which: int) -> None:
@@ -88,12 +94,17 @@ class _Rollouts:
             plans.append(plan)
             key = len(plan.nodes).to_bytes(4, "little") + plan.M.tobytes() + plan.G.tobytes()
             groups.setdefault(key, []).append(i)
-        # (members, known nodes (G, n), M^T, G^T) per group
+        rollout = followers[0].rollouts[which]
+        #: K_c^T (8, 2): a desired state's consensus input.
+        self.gain_t = rollout.gains.matrix.T.copy()
+        # (members, known nodes (g, n), Phi^T (8 n, 8 (N+1)), Gamma^T (2 n N, 8 (N+1))) per group
         self.groups = []
         for members in groups.values():
             plan = plans[members[0]]
             nodes = np.array([plans[i].nodes for i in members])
-            self.groups.append((np.array(members), nodes, plan.M.T.copy(), plan.G.T.copy()))
+            self.groups.append(
+                (np.array(members), nodes, plan.Phi.T.copy(), _gamma(plan, rollout.B).T.copy())
+            )
 
     def flight_paths(self, states: np.ndarray, desired: np.ndarray) -> np.ndarray:
         """Flight paths (F, N+1, 8) from every follower's state (F, 8) and desired (F, N+1, 8).
@@ -103,28 +114,37 @@ class _Rollouts:
         state now), as :meth:`FollowerStrategy._neighbours` does.
         """
         F, M, ns = desired.shape
-        N = M - 1
         view = states
-        if np.count_nonzero(np.isfinite(states)) != states.size:
+        if not math.isfinite(float(states.sum())):
             bad = ~np.isfinite(states).all(axis=1)
             view = states.copy()
             view[bad] = desired[bad, 0]
+        drive = desired[:, : M - 1] @ self.gain_t  # (F, N, 2): K_c d_j(t)
         out = np.empty((F, M, ns))
-        for members, nodes, MT, GT in self.groups:
-            g, n = nodes.shape
+        for members, nodes, phi_t, gamma_t in self.groups:
+            g = len(members)
             s0 = view[nodes]  # (g, n, 8)
             s0[:, 0] = states[members]  # a follower's own state as it is
-            # Time-major, so that each step's (g, 8 n) block is contiguous: the
-            # recursion writes it in place.  D(k) goes through G once for the horizon.
-            d = desired[nodes][:, :, :N].transpose(2, 0, 1, 3).reshape(N, g, n * ns)
-            drive = d @ GT
-            S = np.empty((M, g, n * ns))
-            S[0] = s0.reshape(g, n * ns)
-            for k in range(N):
-                np.dot(S[k], MT, out=S[k + 1])
-                S[k + 1] += drive[k]
-            out[members] = S[:, :, :ns].transpose(1, 0, 2)
+            path = s0.reshape(g, -1) @ phi_t
+            path += drive[nodes].reshape(g, -1) @ gamma_t
+            out[members] = path.reshape(g, M, ns)
         return out
+
+
+def _gamma(plan: Any, B: np.ndarray) -> np.ndarray:
+    """``Gamma`` (8 (N+1), 2 n N): the own flight path from the nodes' ``K_c d_j(t)``.
+
+    Row block ``k``, column block ``(j, t)``: ``[M^(k-1-t) (L kron B)]`` (own rows,
+    node ``j``'s columns) for ``t < k``, else zero; node-major like ``Psi``.
+    """
+    n, ns = len(plan.nodes), B.shape[0]
+    N = plan.Phi.shape[0] // ns - 1
+    R = plan.Phi.reshape(N + 1, ns, n * ns)  # own rows of M^k
+    RB = (R[:N] @ np.kron(plan.L, B)).reshape(N, ns, n, -1)  # (N, 8, n, 2)
+    gamma = np.zeros((N + 1, ns, n, N, B.shape[1]))
+    for k in range(1, N + 1):
+        gamma[k, :, :, :k] = RB[k - 1 :: -1].transpose(1, 2, 0, 3)
+    return gamma.reshape((N + 1) * ns, n * N * B.shape[1])
 
 
 class FollowerFleet:

@@ -326,5 +326,12 @@ def desired_positions(
             f"headings must be a scalar or have shape ({r.shape[0]},) to match "
             f"leader_positions, got shape {th.shape}"
         )
-    offsets = formation_offsets(pattern, np.broadcast_to(th, (r.shape[0],)))
-    return r[None, :, :] + offsets
+    pattern = _check_pattern(pattern)
+    # Eq. (36) with the offsets of formation_offsets written out per component
+    # (every control step: a handful of products instead of its stacked arrays).
+    c, s = np.cos(th), np.sin(th)
+    rho_par, rho_perp = pattern.offsets[:, :1], pattern.offsets[:, 1:]
+    out = np.empty((pattern.n_followers, r.shape[0], 2))
+    out[..., 0] = r[:, 0] + (rho_par * c - rho_perp * s)
+    out[..., 1] = r[:, 1] + (rho_par * s + rho_perp * c)
+    return out

@@ -395,14 +395,21 @@ class FormationHeading:
             err = pi - (pi - (goal - psi)) % tau
             size = abs(err)
             stop = a_max * (sqrt(lead2 + 2.0 * size / a_max) - lead)
-            push = copysign(min(stop, size / CATCH_UP_TIME), err)
-            want = max(-w_max, min(w_max, feed + push))
+            catch = size / CATCH_UP_TIME
+            push = copysign(stop if stop < catch else catch, err)
+            # The clips below are max(-c, min(c, x)) written as comparisons (the
+            # same values for finite x, without two builtin calls each).
+            want = feed + push
+            want = -w_max if want < -w_max else (w_max if want > w_max else want)
             # The rate follows the wanted one as a critically damped second-order
             # system (natural frequency 4 / SPIN_UP_TIME: a 90 deg jump is
             # overshot by < 1 deg), its acceleration and jerk clipped to the limits.
             jerk = w_n2 * (want - rate) - w_n_2 * accel
-            accel = max(-a_max, min(a_max, accel + max(-j_max, min(j_max, jerk)) * dt))
-            rate = max(-w_max, min(w_max, rate + accel * dt))
+            jerk = -j_max if jerk < -j_max else (j_max if jerk > j_max else jerk)
+            accel += jerk * dt
+            accel = -a_max if accel < -a_max else (a_max if accel > a_max else accel)
+            rate += accel * dt
+            rate = -w_max if rate < -w_max else (w_max if rate > w_max else rate)
             psi += rate * dt
         if advance and n == 1:
             self._psi, self._rate, self._accel, self._target = psi, rate, accel, theta[0]

@@ -15,15 +15,17 @@ error from 2.3 m to 0.8 m.
 
 from __future__ import annotations
 
+import functools
+import math
 from typing import Any
 
 import numpy as np
 
 from solvers.validation import as_array
 
-from .dynamics import _inertial_velocity_one, inertial_velocity
+from .dynamics import _body_to_inertial, _inertial_velocity_one
 from .exceptions import DimensionError
-from .models import _horizontal_unchecked
+from .models import _HORIZONTAL_IDX, _derived, _horizontal_unchecked
 from .params import QuadrotorParams
 from .yawframe import to_inertial
 
@@ -71,17 +73,20 @@ def controller_states(
     """
     if velocity not in VELOCITY_FRAMES:
         raise ValueError(f"velocity must be one of {VELOCITY_FRAMES}, got {velocity!r}")
+    p = params or _DEFAULT
+    if velocity == "inertial" and type(state12) is np.ndarray and state12.shape == (12,):
+        return _inertial_one(state12, p)  # one vehicle, every control step
     x = as_array("state12", state12)
     if x.shape[-1:] != (12,) or x.ndim > 2:
         raise DimensionError(f"state12 must have shape (12,) or (n, 12), got shape {x.shape}")
-    xh = _horizontal_unchecked(x, params or _DEFAULT)  # T_s^-1 of eq. (43)
+    if velocity == "inertial" and x.ndim == 2:
+        return _inertial_many(x, p)
+    xh = _horizontal_unchecked(x, p)  # T_s^-1 of eq. (43)
     xv = np.empty((*x.shape[:-1], 2))
     xv[..., 0] = -x[..., 2]
     psi = x[..., 8]
     if velocity == "inertial":
-        # x is validated above; a single state goes straight to the scalar kernel
-        # (every vehicle, every control step) instead of being validated again.
-        v = _inertial_velocity_one(x) if x.ndim == 1 else inertial_velocity(x)
+        v = _inertial_velocity_one(x)
         xh[..., 2:4] = v[..., :2]
         xv[..., 1] = v[..., 2]
         xh[..., 4:8] = to_inertial(xh[..., 4:8], psi)
@@ -89,3 +94,71 @@ def controller_states(
         xv[..., 1] = x[..., 5]
         xh[..., 2:8] = to_inertial(xh[..., 2:8], psi)
     return xh, xv
+
+
+#: Up to this many stacked states are measured one by one: a formation's few
+#: followers cost less in floats than in the ~30 array operations of the
+#: vectorised kernel (which wins from about eight).
+_ROW_BY_ROW = 8
+
+
+# The two kernels below are the ``velocity="inertial"`` branch written out for
+# the control loop (a few dozen small NumPy calls cost more than their
+# arithmetic): eq. (43)'s scaling, eqs. (7)-(8) and the yaw-frame turn of
+# :mod:`formctl.yawframe`, the same operations in the same order.
+def _inertial_one(x: np.ndarray, p: QuadrotorParams) -> tuple[np.ndarray, np.ndarray]:
+    """One 12-state (12,) in Python floats."""
+    values = x.tolist()
+    if not math.isfinite(sum(values)):  # NaN or inf, or a sum that overflowed
+        as_array("state12", x)  # raises NonFiniteError on the former
+    n, e, d, u, v, w, phi, theta, psi, p_rate, q_rate, _ = values
+    k0, k1, _, _, k4, k5, k6, k7 = _scale(p)
+    c_psi, s_psi = math.cos(psi), math.sin(psi)
+    vn, ve, vd = _body_to_inertial(
+        u, v, w, math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta), s_psi, c_psi
+    )
+    th, ph, q, pr = theta * k4, phi * k5, q_rate * k6, p_rate * k7
+    xh = np.array(
+        [
+            n * k0,
+            e * k1,
+            vn,
+            ve,
+            th * c_psi - ph * s_psi,
+            th * s_psi + ph * c_psi,
+            q * c_psi - pr * s_psi,
+            q * s_psi + pr * c_psi,
+        ]
+    )
+    return xh, np.array([-d, vd])
+
+
+def _inertial_many(x: np.ndarray, p: QuadrotorParams) -> tuple[np.ndarray, np.ndarray]:
+    """Stacked 12-states (k, 12), validated."""
+    k = len(x)
+    if k <= _ROW_BY_ROW:
+        xh, xv = np.empty((k, 8)), np.empty((k, 2))
+        for i, row in enumerate(x):
+            xh[i], xv[i] = _inertial_one(row, p)
+        return xh, xv
+    xh = x[:, _HORIZONTAL_IDX] * _derived(p).horizontal_scale
+    s, c = np.sin(x[:, 6:9]), np.cos(x[:, 6:9])
+    s_psi, c_psi = s[:, 2:3], c[:, 2:3]
+    vn, ve, vd = _body_to_inertial(
+        x[:, 3], x[:, 4], x[:, 5], s[:, 0], c[:, 0], s[:, 1], c[:, 1], s_psi[:, 0], c_psi[:, 0]
+    )
+    xh[:, 2] = vn
+    xh[:, 3] = ve
+    even, odd = xh[:, 4::2].copy(), xh[:, 5::2].copy()
+    xh[:, 4::2] = c_psi * even - s_psi * odd
+    xh[:, 5::2] = s_psi * even + c_psi * odd
+    xv = np.empty((k, 2))
+    xv[:, 0] = -x[:, 2]
+    xv[:, 1] = vd
+    return xh, xv
+
+
+@functools.lru_cache(maxsize=64)
+def _scale(p: QuadrotorParams) -> tuple[float, ...]:
+    """The horizontal scaling of eq. (43) as floats, ``s_0 .. s_7`` of ``_HORIZONTAL_IDX``."""
+    return tuple(_derived(p).horizontal_scale.tolist())
