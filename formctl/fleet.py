@@ -180,6 +180,7 @@ class FollowerFleet:
         mpc = f0.mpc
         self._closed = mpc.backend is None
         self._G = mpc._G  # closed form of eq. (29) on [x0; r_0..r_N]
+        self._first_t = mpc._G[:2].T.copy()  # its first control, for xr @ _first_t
         self._lqt_G = f0.lqt._G
         # One layer of each per-vehicle block, holding every follower's state
         # (stacked rows): the observers, the yaw reference and the yaw PI.
@@ -302,7 +303,7 @@ class FollowerFleet:
                     "x0 and reference must be finite, got NaN or inf entries (or values so "
                     "large that their squares overflow)"
                 )
-            first = xr @ self._G[:2].T
+            first = xr @ self._first_t
             solve_time = time.perf_counter() - t0
             if self.record_analytic:
                 analytic = first.copy()
@@ -312,7 +313,7 @@ class FollowerFleet:
             first = np.array([pl.first for pl in plans])
             if self.record_analytic:
                 xr = np.concatenate([x_yaw, r_yaw.reshape(self.n, -1)], axis=1)
-                analytic = xr @ self._G[:2].T
+                analytic = xr @ self._first_t
         ref_v = fdm.vertical_desired_states(altitude, dt, boundary=self._boundary)
         xrv = np.empty((self.n, 2 + ref_v.size))
         xrv[:, :2] = xv

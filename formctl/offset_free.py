@@ -320,6 +320,7 @@ class OffsetFree:
         for k in range(horizon):
             G[k + 1] = A @ G[k] + Bd
         self._G = G
+        self._G_t = G.reshape(-1, 2).T.copy()  # (2, 8 (N+1)), for _forced
 
     @property
     def horizontal_disturbance(self) -> np.ndarray:
@@ -341,9 +342,15 @@ class OffsetFree:
         """The horizontal reference (N+1, 8), inertial, corrected for the disturbance."""
         d = self.horizontal.disturbance
         # G_k d for every k (and every vehicle of a stacked layer, (k, N+1, 8)).
-        out = reference - (self._G[: reference.shape[-2]] @ d[..., None, :, None])[..., 0]
+        out = reference - self._forced(d, reference.shape[-2])
         out[..., _TILT_ROWS] -= d[..., None, :]
         return out
+
+    def _forced(self, d: np.ndarray, samples: int) -> np.ndarray:
+        """``G_k d`` for ``k < samples``, (samples, 8), or (v, samples, 8) for stacked ``d``."""
+        # One product with G as a (8 (N+1), 2) matrix rather than N+1 broadcast ones.
+        flat = d @ self._G_t[:, : 8 * samples]
+        return flat.reshape(*d.shape[:-1], samples, 8)
 
     def compensated(self, xh: np.ndarray) -> np.ndarray:
         """``xh`` (8,) with its tilt pair replaced by the net acceleration ``th~ + d^``.
@@ -359,7 +366,7 @@ class OffsetFree:
 
     def predicted(self, states: np.ndarray) -> np.ndarray:
         """The MPC's nominal predicted states (N+1, 8), inertial, plus ``G_k d^``."""
-        return states + self._G[: len(states)] @ self.horizontal.disturbance
+        return states + self._forced(self.horizontal.disturbance, len(states))
 
     def thrust(self, dT: Any) -> Any:
         """The vertical command ``dT - d^`` [N] that cancels the force bias."""

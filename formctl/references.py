@@ -79,6 +79,8 @@ _COINCIDENT = 1e-6
 
 
 def _real(name: str, value: Any) -> float:
+    if type(value) is float and math.isfinite(value):
+        return value  # every control step: nothing to convert or check
     return float(as_array(name, value, shape=()))
 
 
@@ -301,7 +303,10 @@ class VerticalReference:
 
     def _ramp(self, h: float, rc: float) -> np.ndarray:
         """Eq. (39): ``h + RC k dt`` with ``w = -RC`` (w is down positive)."""
-        return np.column_stack([h + rc * self._t, np.full(self._t.shape, -rc)])
+        ref = np.empty((self.horizon + 1, 2))
+        ref[:, 0] = h + rc * self._t
+        ref[:, 1] = -rc
+        return ref
 
 
 # --- horizontal: waypoints, Section 6.2 -----------------------------------------------
@@ -676,7 +681,8 @@ class WaypointReference:
     def _check_arrival(self, p: np.ndarray) -> None:
         last = len(self.waypoints) - 1
         on_last = self._active == last if self.mode == "setpoint" else self._tau >= self._times[-1]
-        near = np.linalg.norm(p - self.waypoints[last]) < self.arrival_radius
+        gap = p - self.waypoints[last]
+        near = math.hypot(gap[0], gap[1]) < self.arrival_radius
         if not self._done and on_last and near:
             self._done = True
             self._passed.append(last)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import math
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -323,8 +324,8 @@ class ControllerSettings:
 
 def _tilt_factor(state: np.ndarray) -> Any:
     """``cos phi cos theta``, capped below at 0.5 (60 deg of combined tilt: factor 2)."""
-    if state.ndim == 1:
-        return max(np.cos(state[6]) * np.cos(state[7]), 0.5)
+    if state.ndim == 1:  # one vehicle, every control step: float math
+        return max(math.cos(state[6]) * math.cos(state[7]), 0.5)
     return np.maximum(np.cos(state[..., 6]) * np.cos(state[..., 7]), 0.5)
 
 

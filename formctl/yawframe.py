@@ -54,8 +54,9 @@ def _rotate(x: np.ndarray, psi: Any, sign: float) -> np.ndarray:
     c = np.cos(psi)[..., None]
     s = sign * np.sin(psi)[..., None]
     even, odd = x[..., 0::2], x[..., 1::2]
-    out = np.empty(np.broadcast_shapes(x.shape, (*np.shape(psi), x.shape[-1])))
-    out[..., 0::2] = c * even - s * odd
+    first = c * even - s * odd  # already of the broadcast shape
+    out = np.empty((*first.shape[:-1], x.shape[-1]))
+    out[..., 0::2] = first
     out[..., 1::2] = s * even + c * odd
     return out
 
