@@ -238,14 +238,18 @@ class FollowerFleet:
         """Estimated horizontal acceleration biases (F, 2) [m/s^2] (zeros without observers)."""
         if self._of is None:
             return np.zeros((self.n, 2))
-        return np.broadcast_to(self._of.horizontal_disturbance, (self.n, 2)).copy()
+        d = self._of.horizontal_disturbance  # a copy; one row for all before the first step
+        return d if d.shape == (self.n, 2) else np.broadcast_to(d, (self.n, 2)).copy()
 
     @property
     def vertical_disturbances(self) -> np.ndarray:
         """Estimated vertical force biases (F,) [N] (zeros without observers)."""
         if self._of is None:
             return np.zeros(self.n)
-        return np.broadcast_to(self._of.vertical_disturbance, (self.n,)).copy()
+        d = self._of.vertical_disturbance
+        if isinstance(d, np.ndarray) and d.shape == (self.n,):
+            return d.copy()
+        return np.broadcast_to(d, (self.n,)).copy()
 
     def published_states(self) -> np.ndarray:
         """What each follower tells its neighbours (F, 8).
@@ -326,5 +330,7 @@ class FollowerFleet:
         m_psi = s.yaw_moment(p, self._yaw.step_many(psi, states[:, 11], psi_ref))
         if of is not None:
             of.applied(first, psi, s.applied_dT(states, p, thrust))
-        controls = np.column_stack([thrust, m_phi, m_theta, m_psi])
+        controls = np.empty((self.n, 4))
+        for column, values in enumerate((thrust, m_phi, m_theta, m_psi)):
+            controls[:, column] = values
         return FleetOutput(controls, first, plans, solve_time, analytic)

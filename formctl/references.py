@@ -553,6 +553,8 @@ class WaypointReference:
         self._profile = None
         if self.acceleration is not None and self._route.length > 0:
             self._profile = self._speed_profile(reach)
+            s_grid, v_grid, t_grid = self._profile
+            self._cells = np.column_stack((t_grid, s_grid, v_grid, self._cell_accel))
             # The time at which the carrot reaches each waypoint (and the end).
             self._times = np.concatenate(
                 [[0.0], np.interp(reach, self._profile[0], self._profile[2])]
@@ -608,13 +610,14 @@ class WaypointReference:
     def _path(self, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Position and velocity of the carrot schedule at path times ``tau``."""
         if self._profile is not None:
-            s_grid, v_grid, t_grid = self._profile
+            s_grid, _, t_grid = self._profile
             k = np.minimum(np.searchsorted(t_grid, tau, side="right") - 1, len(t_grid) - 1)
             k = np.maximum(k, 0)
-            dt = np.minimum(tau - t_grid[k], t_grid[-1] - t_grid[k])
-            acc = self._cell_accel[k]
-            speed = np.maximum(v_grid[k] + acc * dt, 0.0)
-            s = np.minimum(s_grid[k] + v_grid[k] * dt + 0.5 * acc * dt * dt, s_grid[-1])
+            # One gather of each point's cell (every control step) instead of six.
+            t_k, s_k, v_k, acc = self._cells[k].T
+            dt = np.minimum(tau - t_k, t_grid[-1] - t_k)
+            speed = np.maximum(v_k + acc * dt, 0.0)
+            s = np.minimum(s_k + v_k * dt + 0.5 * acc * dt * dt, s_grid[-1])
             pos, tangent = self._route.evaluate(s)
             return pos, tangent * speed[:, None]
         i = self._leg(tau)
