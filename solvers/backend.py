@@ -172,15 +172,20 @@ class Backend:
         self.q = problem.q.copy()
         # Rows first ([A; I], OSQP's order) or the box first ([I; A], DAQP's):
         # the backend then hands the stacked buffers to its solver as they are.
+        # Both stacked buffers are halves of one array (_bounds = [lo; hi]), so
+        # that a backend can gather from both with one ``np.take``.
+        k = n + m
+        self._bounds = np.empty(2 * k)
+        self._lo, self._hi = self._bounds[:k], self._bounds[k:]
         if self._box_first:
-            self._lo = np.concatenate([problem.lb, problem.l])
-            self._hi = np.concatenate([problem.ub, problem.u])
+            self._lo[:] = np.concatenate([problem.lb, problem.l])
+            self._hi[:] = np.concatenate([problem.ub, problem.u])
             self.lb, self.l = self._lo[:n], self._lo[n:]
             self.ub, self.u = self._hi[:n], self._hi[n:]
             rows, box = slice(n, n + m), slice(0, n)
         else:
-            self._lo = np.concatenate([problem.l, problem.lb])
-            self._hi = np.concatenate([problem.u, problem.ub])
+            self._lo[:] = np.concatenate([problem.l, problem.lb])
+            self._hi[:] = np.concatenate([problem.u, problem.ub])
             self.l, self.lb = self._lo[:m], self._lo[m:]
             self.u, self.ub = self._hi[:m], self._hi[m:]
             rows, box = slice(0, m), slice(m, m + n)
@@ -189,7 +194,7 @@ class Backend:
         # large and sparse (the sparse MPC formulation), dense otherwise.
         self._H_op, self._A_op = problem.H_operator, problem.A_operator
         # Work arrays of _check: [A z; z] and two gaps.
-        self._v, self._g1, self._g2 = np.empty(m + n), np.empty(m + n), np.empty(m + n)
+        self._v, self._g1, self._g2 = np.zeros(m + n), np.empty(m + n), np.empty(m + n)
         self._b = np.empty(m + n, dtype=bool)
         self._v_rows, self._v_box = self._v[rows], self._v[box]
         self._A_dense = type(self._A_op) is np.ndarray and self._A_op.flags.c_contiguous

@@ -179,7 +179,7 @@ class OSQPBackend(Backend):
             # solve cannot ignore the refused bounds silently.
             self.lb.fill(-np.inf)
             self.ub.fill(np.inf)
-            self._box_bounded = False
+            self._box_bounds_changed()  # no box again: the check's views without it
             raise ValueError(
                 "this OSQP backend was built without variable bounds (the problem's lb/ub "
                 "were infinite); build it from a QP with the bounds to update them"

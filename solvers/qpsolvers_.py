@@ -244,7 +244,7 @@ class QpsolversBackend(Backend):
         qps = self._qpsolvers
         self._sparse = self.variant in qps.sparse_solvers and self.variant not in qps.dense_solvers
         self._H = sp.csc_matrix(p.H) if self._sparse else p.H
-        self._pattern = np.zeros(0, dtype=bool)
+        self._pattern = b""
         self._ibu = self._ibl = np.zeros(0, dtype=int)
         self._qp: qpsolvers.Problem | None = None
 
@@ -255,20 +255,42 @@ class QpsolversBackend(Backend):
         return sp.csc_matrix(M) if self._sparse else M
 
     def _refresh_structure(self) -> qpsolvers.Problem:
-        """The qpsolvers problem, rebuilt only when the pattern of finite bounds changed."""
+        """The qpsolvers problem, rebuilt only when the pattern of finite bounds changed.
+
+        The pattern (which bounds are finite, which rows are equalities) is
+        compared as bytes: three array operations per solve, where the
+        rows it selects (``G`` and ``A``) are rebuilt
+        only when it changes.
+        """
+        lo, hi = self._lo, self._hi
+        pattern = (
+            np.isfinite(lo).tobytes() + np.isfinite(hi).tobytes() + np.equal(lo, hi).tobytes()
+        )
+        if self._qp is not None and pattern == self._pattern:
+            return self._qp
+        self._pattern = pattern
         eq = self.l == self.u
         up = np.isfinite(self.u) & ~eq
-        lo = np.isfinite(self.l) & ~eq
+        low = np.isfinite(self.l) & ~eq
         rows = self.variant in _BOX_AS_ROWS
         box_up = np.isfinite(self.ub) if rows else np.zeros(0, dtype=bool)
         box_lo = np.isfinite(self.lb) if rows else np.zeros(0, dtype=bool)
-        pattern = np.concatenate([eq, up, lo, box_up, box_lo])
-        if self._qp is not None and np.array_equal(pattern, self._pattern):
-            return self._qp
         A = self.problem.A
-        self._pattern = pattern
-        self._iu, self._il, self._ie = np.flatnonzero(up), np.flatnonzero(lo), np.flatnonzero(eq)
+        self._iu, self._il, self._ie = np.flatnonzero(up), np.flatnonzero(low), np.flatnonzero(eq)
         self._ibu, self._ibl = np.flatnonzero(box_up), np.flatnonzero(box_lo)
+        # h = [u[iu]; -l[il]; ub[ibu]; -lb[ibl]] gathered from the base class's
+        # one bounds buffer [l; lb; u; ub] with one take and one sign product.
+        m, k = self.problem.m, self._lo.size
+        self._h_take = np.concatenate([k + self._iu, self._il, k + m + self._ibu, m + self._ibl])
+        self._h_sign = np.concatenate(
+            [
+                np.ones(self._iu.size),
+                -np.ones(self._il.size),
+                np.ones(self._ibu.size),
+                -np.ones(self._ibl.size),
+            ]
+        )
+        self._h = np.empty(self._h_take.size)
         eye = np.eye(self.problem.n)
         G = self._matrix([A[self._iu], -A[self._il], eye[self._ibu], -eye[self._ibl]])
         A_eq = self._matrix([A[self._ie]])
@@ -294,9 +316,9 @@ class QpsolversBackend(Backend):
         if self.variant not in _BOX_AS_ROWS:
             qp.lb, qp.ub = self.lb, self.ub
         if qp.G is not None:
-            qp.h = np.concatenate(
-                [self.u[self._iu], -self.l[self._il], self.ub[self._ibu], -self.lb[self._ibl]]
-            )
+            np.take(self._bounds, self._h_take, out=self._h)
+            np.multiply(self._h, self._h_sign, out=self._h)
+            qp.h = self._h
         if qp.A is not None:
             qp.b = self.u[self._ie]
         extras: dict[str, Any] = {}
