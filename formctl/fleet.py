@@ -147,6 +147,92 @@ def _gamma(plan: Any, B: np.ndarray) -> np.ndarray:
     return gamma.reshape((N + 1) * ns, n * N * B.shape[1])
 
 
+def _quarter_turned(W: np.ndarray) -> np.ndarray:
+    """``J W_j`` for every 2-row block ``W_j`` of ``W``, ``J = [[0, -1], [1, 0]]``.
+
+    A planar pair ``p`` turned into the yaw frame is ``cos(psi) p + sin(psi) p J``
+    (:func:`formctl.yawframe.to_yaw_frame`), so ``to_yaw_frame(p) W_j`` is
+    ``cos(psi) (p W_j) + sin(psi) (p J W_j)``.
+    """
+    out = np.empty_like(W)
+    out[0::2] = -W[1::2]
+    out[1::2] = W[0::2]
+    return out
+
+
+class _ClosedForm:
+    """Every follower's first controls of eqs. (29) and (19) as one linear map of the inputs.
+
+    With the closed form, the horizontal chain of a follower's step -- FDM of
+    eq. (40) on the leader's formation trajectories, the consensus rollout of
+    eq. (15) (:class:`_Rollouts`), the offset-free correction, the turn into
+    the yaw frame and the gain of eq. (29) -- is linear in the followers'
+    estimates ``xh``, their published states, the formation trajectories and
+    the estimated disturbances, except for the turn, whose ``cos psi`` and
+    ``sin psi`` are the follower's own.  The turn moves past the gain
+    (:func:`_quarter_turned`): with ``K = [W | J W]`` the map gives four
+    numbers ``Y`` per follower and ``u_0 = cos(psi) Y[:2] + sin(psi) Y[2:]``.
+    The vertical chain (FDM of the altitude, the LQT gain) is linear outright.
+
+    The matrices are the chain's responses to unit inputs, computed by the
+    readable blocks themselves (as :func:`formctl.fdm._operator` is), so the
+    map is that chain to round-off; ``tests/test_fleet.py`` checks both.
+    """
+
+    def __init__(self, fleet: FollowerFleet, rollouts: _Rollouts) -> None:
+        F, N = fleet.n, fleet.settings.horizon
+        M, dt, boundary, of = N + 1, fleet.settings.dt, fleet._boundary, fleet._of
+        W = fleet._first_t  # (8 + 8 M, 2): u_0 of eq. (29) on [x0; r_0..r_N], yaw frame
+        K = np.hstack([W, _quarter_turned(W)])
+        self.K_x = K[:8].copy()  # (8, 4) on the own estimate
+        K_r = K[8:]  # (8 M, 4) on the own reference
+        # The reference chain's response to each unit input z = [published; formation].
+        n_z = 8 * F + 2 * M * F
+        unit = np.eye(n_z)
+        chain = np.empty((n_z, F, 8 * M))
+        for k in range(n_z):
+            published = unit[k, : 8 * F].reshape(F, 8)
+            formation = unit[k, 8 * F :].reshape(F, M, 2)
+            desired = fdm.horizontal_desired_states(formation, dt, boundary=boundary)
+            chain[k] = rollouts.flight_paths(published, desired).reshape(F, 8 * M)
+        self.K_z = (chain @ K_r).reshape(n_z, 4 * F)  # (n_z, 4 F): follower-major
+        self.K_d = None
+        if of is not None:  # the correction's response to each unit disturbance
+            zero = np.zeros((M, 8))
+            self.K_d = np.array([of.corrected(zero, e).ravel() for e in np.eye(2)]) @ K_r
+        G_v = fleet._lqt_G[0]  # dT of eq. (19) on [xv; h_0, w_0, ..., h_N, w_N]
+        self.k_xv = G_v[:2].copy()
+        ref_v = [fdm.vertical_desired_states(e, dt, boundary=boundary) for e in np.eye(M)]
+        self.k_altitude = np.array([r.ravel() for r in ref_v]) @ G_v[2:]
+
+    def first_controls(
+        self,
+        xh: np.ndarray,
+        xv: np.ndarray,
+        psi: np.ndarray,
+        formation: np.ndarray,
+        altitude: np.ndarray,
+        published: np.ndarray,
+        d: np.ndarray | None,
+    ) -> tuple[np.ndarray, np.ndarray] | None:
+        """``(u_0 (F, 2), dT (F,))``, or ``None`` when a result is not finite.
+
+        ``None`` leaves the step to the readable chain, which puts a
+        non-finite neighbour on its slot or raises, as a follower would.
+        """
+        z = np.concatenate([published.ravel(), formation.ravel()])
+        Y = xh @ self.K_x
+        Y += (z @ self.K_z).reshape(Y.shape)
+        if d is not None and self.K_d is not None:
+            Y += d @ self.K_d
+        c, s = np.cos(psi)[:, None], np.sin(psi)[:, None]
+        first = c * Y[:, :2] + s * Y[:, 2:]
+        dT = xv @ self.k_xv + altitude @ self.k_altitude
+        if not math.isfinite(float(first.sum() + dT.sum())):
+            return None
+        return first, dT
+
+
 class FollowerFleet:
     """Followers that share one design, stepped together (see the module docstring).
 
@@ -176,6 +262,7 @@ class FollowerFleet:
         self.record_analytic = f0.record_analytic
         self._boundary = f0.fdm_boundary
         self._rollouts = [_Rollouts(self.followers, w) for w in range(len(f0.topologies))]
+        self._closed_forms: dict[int, _ClosedForm] = {}
         self.switch_topology(f0.active_topology)
         mpc = f0.mpc
         self._closed = mpc.backend is None
@@ -219,6 +306,7 @@ class FollowerFleet:
         for f in self.followers:
             f.switch_topology(which)
         self._active = self._rollouts[which]
+        self._active_index = which
 
     # ------------------------------------------------------------------ estimates
     def estimate(self, xh: np.ndarray, xv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -288,13 +376,59 @@ class FollowerFleet:
         s, p = self.settings, self.params
         xh, xv = self._current()
         self._estimated = None
+        psi = states[:, 8]
+        of = self._of
+        fast = None
+        if self._closed:
+            t0 = time.perf_counter()
+            d = None if of is None else self.horizontal_disturbances
+            fast = self._closed_form().first_controls(
+                xh, xv, psi, formation, altitude, published, d
+            )
+            solve_time = time.perf_counter() - t0
+        if fast is None:
+            first, dT, plans, solve_time, analytic = self._chain(
+                xh, xv, psi, formation, altitude, published
+            )
+        else:
+            first, dT = fast
+            plans, analytic = None, first.copy() if self.record_analytic else None
+        m_theta, m_phi = physical_moments(first, p)
+        thrust = s.thrust(states, p, dT if of is None else of.thrust(dT))
+        velocity = xh[:, 2:4] if s.velocity == "inertial" else inertial_velocity(states)[:, :2]
+        psi_ref = self._yaw_ref.step_many(psi, velocity)
+        m_psi = s.yaw_moment(p, self._yaw.step_many(psi, states[:, 11], psi_ref))
+        if of is not None:
+            of.applied(first, psi, s.applied_dT(states, p, thrust))
+        controls = np.empty((self.n, 4))
+        for column, values in enumerate((thrust, m_phi, m_theta, m_psi)):
+            controls[:, column] = values
+        return FleetOutput(controls, first, plans, solve_time, analytic)
+
+    def _closed_form(self) -> _ClosedForm:
+        """The closed form of the active topology (built at its first use)."""
+        which = self._active_index
+        if which not in self._closed_forms:
+            self._closed_forms[which] = _ClosedForm(self, self._active)
+        return self._closed_forms[which]
+
+    def _chain(
+        self,
+        xh: np.ndarray,
+        xv: np.ndarray,
+        psi: np.ndarray,
+        formation: np.ndarray,
+        altitude: np.ndarray,
+        published: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray, tuple[Plan, ...] | None, float, np.ndarray | None]:
+        """The step's MPC and LQT block by block: ``(u_0, dT, plans, solve time, analytic)``."""
+        s = self.settings
         dt = s.dt
         desired = fdm.horizontal_desired_states(formation, dt, boundary=self._boundary)
         path = self._active.flight_paths(published, desired)
         of = self._of
         if of is not None:
             path = of.reference(path)
-        psi = states[:, 8]
         x_yaw = to_yaw_frame(xh, psi)
         r_yaw = to_yaw_frame(path, psi[:, None])
         t0 = time.perf_counter()
@@ -323,14 +457,4 @@ class FollowerFleet:
         xrv[:, :2] = xv
         xrv[:, 2:] = ref_v.ravel()
         dT = xrv @ self._lqt_G[0]
-        m_theta, m_phi = physical_moments(first, p)
-        thrust = s.thrust(states, p, dT if of is None else of.thrust(dT))
-        velocity = xh[:, 2:4] if s.velocity == "inertial" else inertial_velocity(states)[:, :2]
-        psi_ref = self._yaw_ref.step_many(psi, velocity)
-        m_psi = s.yaw_moment(p, self._yaw.step_many(psi, states[:, 11], psi_ref))
-        if of is not None:
-            of.applied(first, psi, s.applied_dT(states, p, thrust))
-        controls = np.empty((self.n, 4))
-        for column, values in enumerate((thrust, m_phi, m_theta, m_psi)):
-            controls[:, column] = values
-        return FleetOutput(controls, first, plans, solve_time, analytic)
+        return first, dT, plans, solve_time, analytic

@@ -347,7 +347,11 @@ class OffsetFree:
 
     def reference(self, reference: np.ndarray) -> np.ndarray:
         """The horizontal reference (N+1, 8), inertial, corrected for the disturbance."""
-        d = self.horizontal.disturbance
+        return self.corrected(reference, self.horizontal.disturbance)
+
+    def corrected(self, reference: np.ndarray, d: np.ndarray) -> np.ndarray:
+        """``reference`` (N+1, 8) corrected for a disturbance ``d`` (2,) [m/s^2]:
+        :meth:`reference` at a given estimate (linear in both)."""
         # G_k d for every k (and every vehicle of a stacked layer, (k, N+1, 8)).
         out = reference - self._forced(d, reference.shape[-2])
         out[..., _TILT_ROWS] -= d[..., None, :]

@@ -135,3 +135,41 @@ def _daqp_settings():
 
     s = ControllerSettings.follower()
     return dataclasses.replace(s, mpc=dataclasses.replace(s.mpc, solver="daqp"))
+
+
+@pytest.mark.parametrize("scenario", ["comprehensive", "turn"])
+def test_the_closed_form_map_is_the_chain_block_by_block(scenario):
+    """The fleet's one linear map gives the controls of FDM, rollouts, correction, turn
+    and gains applied one after the other, at any inputs and yaws (to round-off)."""
+    fleet = build(load_scenario(scenario)).fleet
+    rng = np.random.default_rng(3)
+    F, M = fleet.n, fleet.settings.horizon + 1
+    fleet.estimate(rng.normal(size=(F, 8)), rng.normal(size=(F, 2)))
+    if fleet._of is not None:  # a disturbance estimate that is not zero
+        fleet._of.applied(rng.normal(size=(F, 2)), rng.uniform(-3, 3, F), rng.normal(size=F))
+    xh, xv = fleet.estimate(rng.normal(size=(F, 8)), rng.normal(size=(F, 2)))
+    psi = rng.uniform(-3.0, 3.0, F)
+    formation = 50.0 * rng.normal(size=(F, M, 2))
+    altitude = 10.0 + rng.normal(size=M)
+    published = 5.0 * rng.normal(size=(F, 8))
+    d = fleet.horizontal_disturbances if fleet._of is not None else None
+    assert d is None or np.max(np.abs(d)) > 1e-3
+    fast = fleet._closed_form().first_controls(xh, xv, psi, formation, altitude, published, d)
+    assert fast is not None
+    first, dT, *_ = fleet._chain(xh, xv, psi, formation, altitude, published)
+    np.testing.assert_allclose(fast[0], first, rtol=1e-11, atol=1e-11 * np.max(np.abs(first)))
+    np.testing.assert_allclose(fast[1], dT, rtol=1e-11, atol=1e-11 * np.max(np.abs(dT)))
+
+
+def test_a_non_finite_input_leaves_the_step_to_the_chain():
+    """A NaN where the map would spread it is the chain's to handle (raise, or put a
+    neighbour on its slot), as the followers one by one do."""
+    fleet = build(load_scenario("turn")).fleet
+    F, M = fleet.n, fleet.settings.horizon + 1
+    xh, xv = fleet.estimate(np.zeros((F, 8)), np.zeros((F, 2)))
+    published = np.zeros((F, 8))
+    published[0, 0] = np.nan
+    out = fleet._closed_form().first_controls(
+        xh, xv, np.zeros(F), np.zeros((F, M, 2)), np.zeros(M), published, None
+    )
+    assert out is None
