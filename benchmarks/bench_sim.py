@@ -158,6 +158,8 @@ Key = tuple[str, str]
 _RUN: Key = ("sims/runner.py", "run")
 _LEADER: Key = ("formctl/leader.py", "step")
 _FOLLOWER: Key = ("formctl/follower.py", "step")
+#: The followers of one design stepped together (formctl/fleet.py), the default.
+_FLEET: Key = ("formctl/fleet.py", "step")
 #: Blocks under a strategy's step method: label -> callees (edges from the step).
 _STRATEGY_BLOCKS: dict[str, tuple[Key, ...]] = {
     "FDM, Eq. (40)": (
@@ -177,7 +179,17 @@ _STRATEGY_BLOCKS: dict[str, tuple[Key, ...]] = {
     # LQT.solve is inherited from formctl/plan.py; CondensedMPC's own call of it is
     # counted under the MPC because only edges from the step method are summed.
     "LQT, Eq. (19)": (("formctl/plan.py", "solve"), ("formctl/lqt.py", "solve")),
-    "yaw PI and reference": (("formctl/yaw.py", "step"),),
+    "yaw PI and reference": (("formctl/yaw.py", "step"), ("formctl/yaw.py", "step_many")),
+    # The fleet's closed form: FDM, consensus, correction and gains as one map; the
+    # chain block by block serves QP backends (the MPC inside it) and non-finite inputs.
+    "closed form, Eqs. (15)-(29) as one map": (("formctl/fleet.py", "first_controls"),),
+    "fleet chain block by block": (("formctl/fleet.py", "_chain"),),
+    "offset-free observers and corrections": (
+        ("formctl/offset_free.py", "estimate"),
+        ("formctl/offset_free.py", "reference"),
+        ("formctl/offset_free.py", "predicted"),
+        ("formctl/offset_free.py", "applied"),
+    ),
     "measurement, Eq. (43)": (("formctl/strategy.py", "measure"),),
     "thrust and moments": (
         ("formctl/strategy.py", "thrust"),
@@ -191,9 +203,15 @@ _LOOP_BLOCKS: dict[str, tuple[Key, ...]] = {
         ("sims/network.py", "send_trajectories"),
         ("sims/network.py", "inbox"),
     ),
-    "measure published states": (("formctl/strategy.py", "measure"),),
+    "measure, estimate, publish (followers)": (
+        ("formctl/strategy.py", "measure"),
+        ("sims/runner.py", "_measure_followers"),
+        ("formctl/fleet.py", "estimate"),
+        ("formctl/fleet.py", "published_states"),
+    ),
+    "sensors": (("sims/sensors.py", "measure"),),
     "plant (RK4, checks)": (("sims/plant.py", "step"), ("sims/plant.py", "check")),
-    "logging (solver stats)": (("sims/runner.py", "_record"),),
+    "logging (solver stats)": (("sims/runner.py", "_record"), ("sims/runner.py", "_record_fleet")),
 }
 
 
@@ -218,8 +236,11 @@ def _cumulative(stats: dict, key: Key) -> float:
     return sum(v[3] for f, v in stats.items() if _matches(f, key))
 
 
-def _rows(stats: dict, caller: Key, blocks: dict[str, tuple[Key, ...]]) -> list[tuple]:
-    rows = [(label, _edge_time(stats, keys, caller)) for label, keys in blocks.items()]
+def _rows(stats: dict, callers: Sequence[Key], blocks: dict[str, tuple[Key, ...]]) -> list[tuple]:
+    rows = [
+        (label, sum(_edge_time(stats, keys, caller) for caller in callers))
+        for label, keys in blocks.items()
+    ]
     return [(label, t) for label, t in rows if t > 0.0]
 
 
@@ -227,13 +248,15 @@ def profile_split(stats: dict) -> list[tuple[int, str, float]]:
     """``(indent, label, seconds)`` rows of the loop's time by block of the diagram."""
     loop = _cumulative(stats, _RUN)
     out: list[tuple[int, str, float]] = [(0, "loop (sims.runner.run)", loop)]
-    for label, key in (("leader (Fig. 3)", _LEADER), ("followers (Fig. 5)", _FOLLOWER)):
-        total = _edge_time(stats, [key], _RUN)
+    # The followers are one FollowerFleet (the paper's network) or stepped one by one.
+    strategies = (("leader (Fig. 3)", (_LEADER,)), ("followers (Fig. 5)", (_FOLLOWER, _FLEET)))
+    for label, keys in strategies:
+        total = _edge_time(stats, keys, _RUN)
         out.append((1, label, total))
-        parts = _rows(stats, key, _STRATEGY_BLOCKS)
+        parts = _rows(stats, keys, _STRATEGY_BLOCKS)
         out += [(2, part, t) for part, t in parts]
         out.append((2, "rest of step (own time, outputs)", total - sum(t for _, t in parts)))
-    loop_parts = _rows(stats, _RUN, _LOOP_BLOCKS)
+    loop_parts = _rows(stats, (_RUN,), _LOOP_BLOCKS)
     out += [(1, label, t) for label, t in loop_parts]
     blocks = sum(t for indent, _, t in out if indent == 1)
     own = _own_time(stats, _RUN)
