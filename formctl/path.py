@@ -16,6 +16,8 @@ The route is parameterised by arc length ``s`` [m]; waypoint ``i`` is
 
 from __future__ import annotations
 
+import bisect
+import math
 from typing import Any
 
 import numpy as np
@@ -161,6 +163,9 @@ class Route:
             )
         )
         self._last_segment = n_seg - 1
+        # The same table as Python floats, for at().
+        self._start_list = self._start.tolist()
+        self._rows = self._table.tolist()
 
     def evaluate(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Positions (M, 2) and unit tangents (M, 2) at arc lengths ``s`` (clipped)."""
@@ -179,3 +184,21 @@ class Route:
         line = origin + d * local[:, None]
         pos = np.where(seg[:, 3:4] != 0.0, arc, line)
         return pos, tan
+
+    def at(self, s: float) -> tuple[float, float, float, float]:
+        """:meth:`evaluate` at one arc length ``s`` [m]: ``(x, y, t_x, t_y)`` as floats.
+
+        The same operations in floats, for the one point per control step the
+        leader's carrot needs (``tests/test_path.py`` checks the two agree).
+        """
+        s = min(max(s, 0.0), self.length)
+        j = min(max(bisect.bisect_right(self._start_list, s) - 1, 0), self._last_segment)
+        start, size, curv, is_arc, ox, oy, dx, dy, nx, ny, rx, ry, qx, qy = self._rows[j]
+        local = min(s - start, size)
+        ang = curv * local
+        c, sn = math.cos(ang), math.sin(ang)
+        if is_arc:
+            x, y = ox + c * rx + sn * qx, oy + c * ry + sn * qy
+        else:
+            x, y = ox + dx * local, oy + dy * local
+        return x, y, c * dx + sn * nx, c * dy + sn * ny

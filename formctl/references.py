@@ -16,6 +16,7 @@ horizon ``k = 0..N`` (``N + 1`` rows), computed from the current state.
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass
 from typing import Any, Literal
@@ -463,7 +464,8 @@ class WaypointReference:
         self._passed: list[int] = []
         self._newly: tuple[int, ...] = ()
         self._tau = 0.0
-        self._last_path: tuple[float, np.ndarray] | None = None
+        # The latest horizon: its path time, positions and velocities (:meth:`_horizon`).
+        self._last_path: tuple[float, np.ndarray, np.ndarray] | None = None
 
     # --- state -----------------------------------------------------------------------
 
@@ -523,8 +525,8 @@ class WaypointReference:
             self._advance(p)
         if self.mode == "carrot":
             self._sync_carrot_passes()
-            pos, vel = self._path(self._tau + self._t)
-            self._last_path = (self._tau, pos)
+            pos, vel = self._horizon()
+            self._last_path = (self._tau, pos, vel)
         else:
             self._switch(p)
             pos = np.broadcast_to(self.waypoints[self._active], (self.horizon + 1, 2))
@@ -555,10 +557,13 @@ class WaypointReference:
             self._profile = self._speed_profile(reach)
             s_grid, v_grid, t_grid = self._profile
             self._cells = np.column_stack((t_grid, s_grid, v_grid, self._cell_accel))
+            self._t_grid, self._cell_rows = t_grid.tolist(), self._cells.tolist()
+            self._s_end = float(s_grid[-1])
             # The time at which the carrot reaches each waypoint (and the end).
             self._times = np.concatenate(
                 [[0.0], np.interp(reach, self._profile[0], self._profile[2])]
             )
+        self._times_list = self._times.tolist()
 
     def _speed_profile(self, reach: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Arc length, speed and time of the acceleration-limited carrot, on a grid.
@@ -625,6 +630,44 @@ class WaypointReference:
         pos, tangent = self._route.evaluate(s)
         moving = (tau < self._times[-1])[:, None]
         return pos, np.where(moving, tangent * self.speeds[i][:, None], 0.0)
+
+    def _horizon(self) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`_path` at the horizon's path times ``tau + k dt``, ``k = 0..N``.
+
+        In most steps the carrot has moved exactly ``dt``: the previous
+        horizon's rows ``1..N`` are then this one's rows ``0..N-1`` (at times
+        that differ from ``tau + k dt`` only by the round-off of the sums) and
+        only the newest point is evaluated (:meth:`_point`).  A carrot that
+        waited is at the previous horizon's times exactly.
+        """
+        last, tau = self._last_path, self._tau
+        if last is not None and tau == last[0]:
+            return last[1], last[2]
+        if last is None or tau != last[0] + self.dt or len(last[1]) < 2:
+            return self._path(tau + self._t)
+        pos, vel = np.empty_like(last[1]), np.empty_like(last[2])
+        pos[:-1], vel[:-1] = last[1][1:], last[2][1:]
+        x, y, vx, vy = self._point(tau + float(self._t[-1]))
+        pos[-1] = x, y
+        vel[-1] = vx, vy
+        return pos, vel
+
+    def _point(self, tau: float) -> tuple[float, float, float, float]:
+        """:meth:`_path` at one path time, in floats: ``(x, y, v_x, v_y)``."""
+        if self._profile is not None:
+            t_grid = self._t_grid
+            k = max(min(bisect.bisect_right(t_grid, tau) - 1, len(t_grid) - 1), 0)
+            t_k, s_k, v_k, acc = self._cell_rows[k]
+            dt = min(tau - t_k, t_grid[-1] - t_k)
+            speed = max(v_k + acc * dt, 0.0)
+            s = min(s_k + v_k * dt + 0.5 * acc * dt * dt, self._s_end)
+        else:
+            times = self._times_list
+            i = min(max(bisect.bisect_right(times, tau) - 1, 0), len(times) - 2)
+            s = min(self._s0[i] + self.speeds[i] * (tau - times[i]), self._s1[i])
+            speed = float(self.speeds[i]) if tau < times[-1] else 0.0
+        x, y, tx, ty = self._route.at(float(s))
+        return x, y, tx * speed, ty * speed
 
     def _at(self, tau: float) -> np.ndarray:
         return self._path(np.array([tau]))[0][0]

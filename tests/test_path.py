@@ -95,3 +95,42 @@ def test_carrot_on_a_filleted_route_turns_at_v_over_r():
     speeds = np.hypot(*ref[:-1, 2:4].T)
     np.testing.assert_allclose(speeds[speeds > 0], 5.0)
     assert wp.passed[:1] == (0,)
+
+
+@pytest.mark.parametrize("radius", [0.0, 3.0])
+def test_at_is_evaluate_in_floats(radius):
+    """Route.at (one point, floats) gives what Route.evaluate gives, ends and corners too."""
+    r = Route([[0.0, 0.0], [10.0, 0.0], [10.0, 10.0], [0.0, 4.0], [5.0, -20.0]], radius)
+    s = np.concatenate([[-1.0, 0.0, r.length, r.length + 1.0], r.vertex_s, r._start])
+    s = np.concatenate([s, np.random.default_rng(0).uniform(0.0, r.length, 200)])
+    pos, tangent = r.evaluate(s)
+    got = np.array([r.at(float(v)) for v in s])
+    np.testing.assert_allclose(got[:, :2], pos, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(got[:, 2:], tangent, rtol=0, atol=1e-14)
+
+
+@pytest.mark.parametrize("acceleration", [None, 1.0])
+@pytest.mark.parametrize("radius", [0.0, 3.0])
+def test_the_carrot_horizon_rolled_on_is_the_path_at_its_times(acceleration, radius):
+    """The horizon the carrot reuses from the step before (and its newest point, in
+    floats) is the schedule evaluated afresh at tau + k dt, to round-off, through
+    starts, lead-limited waits, corners and the end of the route."""
+    wp = WaypointReference(
+        [[20.0, 0.0], [20.0, 20.0], [0.0, 5.0], [3.0, -2.0]],
+        3.0,
+        horizon=20,
+        dt=0.1,
+        turn_radius=radius,
+        acceleration=acceleration,
+    )
+    p = np.zeros(2)
+    rolled = 0
+    for k in range(400):
+        before = wp._last_path
+        ref = wp.step(p)
+        rolled += before is not None and wp._tau == before[0] + wp.dt
+        pos, vel = wp._path(wp._tau + wp._t)
+        np.testing.assert_allclose(ref[:, :2], pos, rtol=0, atol=1e-11)
+        np.testing.assert_allclose(ref[:, 2:4], vel, rtol=0, atol=1e-11)
+        p = p + 0.1 * ref[0, 2:4] * (0.5 if k < 50 else 1.0)  # falls behind, then keeps up
+    assert rolled > 200
