@@ -229,7 +229,8 @@ class Scenario:
         else:
             follow = np.array(f.initial_positions, dtype=float)
         points = np.vstack([lead, follow])
-        gaps = np.linalg.norm(points[:, None] - points[None, :], axis=-1)
+        with np.errstate(over="ignore"):  # positions near 1e154 square to inf: far apart
+            gaps = np.linalg.norm(points[:, None] - points[None, :], axis=-1)
         gaps[np.tril_indices(len(points))] = np.inf
         i, j = np.unravel_index(np.argmin(gaps), gaps.shape)
         if gaps[i, j] < COINCIDENCE_TOL:
