@@ -204,7 +204,8 @@ class LeaderStrategy:
         hs = solve_horizontal(self.mpc, xh, target_h, psi, analytic=self.record_analytic)
         ref_v = self.vertical_reference.reference(float(xv[0]), self.command)
         plan_v = self.lqt.solve(xv, ref_v)
-        m_theta, m_phi = physical_moments(hs.plan.first, p)
+        first = hs.plan.first
+        m_theta, m_phi = physical_moments(first, p)
         dT = float(plan_v.first[0])
         thrust = s.thrust(state, p, dT if of is None else of.thrust(dT))
         # Eq. (34): the inertial velocity of eq. (8); the measurement already has it
@@ -216,7 +217,7 @@ class LeaderStrategy:
 
         predicted = hs.inertial_states()
         if of is not None:
-            of.applied(hs.plan.first, psi, s.applied_dT(state, p, thrust))
+            of.applied(first, psi, s.applied_dT(state, p, thrust))
             predicted = of.predicted(predicted)
         if self.formation_mode == "paper":
             # Eqs. (33)-(36): the current velocity's heading for the whole horizon.

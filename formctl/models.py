@@ -15,6 +15,7 @@ Consensus and Model Predictive Controls", Sections 3.2 and 6.1.
 from __future__ import annotations
 
 import functools
+import math
 from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
@@ -342,6 +343,20 @@ def physical_moments(
     >>> round(float(m_theta), 12)  # -Iyy/g * (-g)
     0.022
     """
-    d = _derived(_params(params))
+    p = _params(params)
+    d = _derived(p)
+    if type(mtilde) is np.ndarray and mtilde.shape == (2,) and mtilde.dtype == np.float64:
+        # One vehicle's plan.first, every control step: float products, the same values.
+        m_theta, m_phi = mtilde.tolist()
+        if math.isfinite(m_theta + m_phi):
+            t_theta, t_phi = _tu(p)
+            return np.array(m_theta * t_theta), np.array(m_phi * t_phi)
     m = _as_batch("mtilde", mtilde, 2) * d.tu_diag
     return m[..., 0], m[..., 1]
+
+
+@functools.lru_cache(maxsize=64)
+def _tu(p: QuadrotorParams) -> tuple[float, float]:
+    """The diagonal of ``T_u`` (eq. 43) as floats."""
+    t_theta, t_phi = _derived(p).tu_diag.tolist()
+    return t_theta, t_phi

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 from solvers.validation import as_positive_scalar
 
@@ -59,7 +60,7 @@ class QuadrotorParams:
         for name in ("m", "g", "L", "Ixx", "Iyy", "Izz", "k_tau"):
             object.__setattr__(self, name, as_positive_scalar(name, getattr(self, name)))
 
-    @property
+    @cached_property  # every control step, for every vehicle; the fields are frozen
     def hover_thrust(self) -> float:
         """Total thrust at hover, ``T_total,0 = m g`` [N] (Table 2)."""
         return round(self.m * self.g, 12)

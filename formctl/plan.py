@@ -138,6 +138,18 @@ def _read_only(arr: np.ndarray) -> np.ndarray:
     return arr
 
 
+def _check_finite(xr: np.ndarray) -> None:
+    """Raise NonFiniteError unless the stacked ``[x0; r]`` is finite."""
+    # One dot product tells whether xr is finite: a NaN stays NaN and an inf
+    # squares to +inf without the invalid-operation warning that 0 * inf in
+    # the gain product would raise.
+    if not isfinite(xr.dot(xr)):
+        raise NonFiniteError(
+            "x0 and reference must be finite, got NaN or inf entries (or values so large "
+            "that their squares overflow)"
+        )
+
+
 class Plan:
     """The optimal control sequence over the horizon and its predicted states.
 
@@ -319,15 +331,28 @@ class LinearPlanner:
         else:
             raise DimensionError(self._reference_message(r.shape))
         xr[:n] = x0
-        # One dot product tells whether xr is finite: a NaN stays NaN and an
-        # inf squares to +inf without the invalid-operation warning that
-        # 0 * inf in the gain product would raise.
-        if not isfinite(xr.dot(xr)):
-            raise NonFiniteError(
-                "x0 and reference must be finite, got NaN or inf entries (or values so large "
-                "that their squares overflow)"
-            )
+        _check_finite(xr)
         return xr, full
+
+    def solve_stacked(self, xr: np.ndarray) -> Plan:
+        """:meth:`solve` on ``xr = [x0; r_0; ...; r_N]``, shape ``(n + q (N + 1),)``.
+
+        For a caller that builds the stacked vector itself as a new float
+        array (:func:`formctl.strategy.solve_horizontal` turns state and
+        reference into the yaw frame in one product): the plan keeps ``xr``.
+        Only its shape and finiteness are checked.
+
+        Raises
+        ------
+        DimensionError, NonFiniteError
+            As :meth:`solve`.
+        """
+        if xr.shape != (self._len_full,):
+            raise DimensionError(
+                f"xr must have shape ({self._len_full},) ([x0; r_0..r_N]), got shape {xr.shape}"
+            )
+        _check_finite(xr)
+        return Plan(self, xr, self._G.dot(xr))
 
     def _reference_message(self, shape: tuple[int, ...]) -> str:
         N, q = self.horizon, self.n_outputs

@@ -371,6 +371,16 @@ def solve_horizontal(
     ``[north, east]``, :func:`formctl.measurement.controller_states`); the
     models of eqs. (13)/(44) hold in the yaw frame (:mod:`formctl.yawframe`).
     """
+    closed_form = mpc.backend is None and np.shape(xh) == (mpc.n_states,)
+    if closed_form and np.shape(reference) == (mpc.horizon + 1, mpc.n_outputs):
+        # The closed form: state and reference turned into the yaw frame in one
+        # product, straight into the stacked [x0; r] the gain multiplies.
+        stacked = np.concatenate([np.asarray(xh, dtype=float), np.ravel(reference)])
+        xr = to_yaw_frame(stacked, psi)
+        t0 = time.perf_counter()
+        plan = mpc.solve_stacked(xr)
+        solve_time = time.perf_counter() - t0
+        return HorizontalSolve(plan, psi, solve_time, plan.first.copy() if analytic else None)
     x_yaw = to_yaw_frame(xh, psi)
     r_yaw = to_yaw_frame(reference, psi)
     t0 = time.perf_counter()

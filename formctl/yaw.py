@@ -383,9 +383,13 @@ class YawReference:
         Each vehicle its own reference (an array (k,) from the first call on);
         the arrays are validated by the caller (:mod:`formctl.fleet`).
         """
-        ref: np.ndarray = (
-            psi.copy() if self._ref is None else np.broadcast_to(self._ref, psi.shape).copy()
-        )
+        held = self._ref
+        if held is None:
+            ref: np.ndarray = psi.copy()
+        elif isinstance(held, np.ndarray) and held.shape == psi.shape:
+            ref = held.copy()  # every step after the first: already one per vehicle
+        else:
+            ref = np.broadcast_to(held, psi.shape).copy()
         if self.mode == "course":
             moving = np.hypot(velocity[:, 0], velocity[:, 1]) >= self.min_speed
             step = self.max_rate * self.dt

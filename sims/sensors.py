@@ -106,12 +106,13 @@ class Sensors:
         self._rng = rng
         self._sigma = settings.sigma
         self._noisy = bool(self._sigma.any())
+        self._perfect = settings.is_perfect  # settings are frozen: once, not every step
         self._held: np.ndarray | None = None
         self._sample = -1  # index of the held sample
 
     def measure(self, k: int, states: np.ndarray) -> np.ndarray:
         """What the controllers see at control step ``k`` of the true ``states`` (V, 12)."""
-        if self.settings.is_perfect:
+        if self._perfect:
             return states
         rate = self.settings.rate_hz
         sample = k if rate is None else math.floor(k * self._dt * rate + 1e-9)

@@ -17,8 +17,11 @@ from conftest import TOL
 from hypothesis import given
 from hypothesis import strategies as st
 
+from formctl.exceptions import DimensionError, NonFiniteError
 from formctl.measurement import controller_states
 from formctl.models import derivatives, equilibrium, inertial_velocity
+from formctl.params import QuadrotorParams
+from formctl.strategy import ControllerSettings, solve_horizontal
 from formctl.yawframe import to_inertial, to_yaw_frame
 
 GEOM = TOL["geometry_abs"]
@@ -95,3 +98,21 @@ def test_body_velocity_reading_is_turned_too(yaw):
     xh_inertial, _ = controller_states(s)
     np.testing.assert_allclose(xh_body[2:4], inertial_velocity(s)[:2], atol=GEOM)
     np.testing.assert_allclose(xh_inertial[2:4], inertial_velocity(s)[:2], atol=GEOM)
+
+
+@pytest.mark.parametrize("yaw", [0.0, 0.7, -2.9])
+def test_the_closed_form_turns_state_and_reference_in_one_product(yaw):
+    """solve_horizontal's closed form (one turn of the stacked [x0; r], LinearPlanner.
+    solve_stacked) plans what the MPC plans from the state and reference turned apart."""
+    mpc = ControllerSettings.leader().build_mpc(QuadrotorParams())
+    rng = np.random.default_rng(5)
+    xh, ref = rng.normal(size=8), 10.0 * rng.normal(size=(mpc.horizon + 1, 8))
+    hs = solve_horizontal(mpc, xh, ref, yaw, analytic=True)
+    plan = mpc.solve(to_yaw_frame(xh, yaw), to_yaw_frame(ref, yaw))
+    np.testing.assert_allclose(hs.plan.controls, plan.controls, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(hs.inertial_states(), to_inertial(plan.states, yaw), atol=1e-12)
+    np.testing.assert_array_equal(hs.analytic, hs.plan.first)
+    with pytest.raises(NonFiniteError, match="x0 and reference must be finite"):
+        solve_horizontal(mpc, np.full(8, np.nan), ref, yaw, analytic=False)
+    with pytest.raises(DimensionError, match="xr must have shape"):
+        mpc.solve_stacked(np.zeros(8))
