@@ -22,7 +22,8 @@ Conventions (NED, ``x`` north, ``y`` east):
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -87,6 +88,8 @@ class FormationPattern:
 
     offsets: np.ndarray
     name: str = "custom"
+    #: Each slot as ``rho_par + i rho_perp``, a column (N_F, 1), for :func:`desired_positions`.
+    _slots: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         off = as_array("offsets", self.offsets, shape=(None, 2)).copy()
@@ -112,6 +115,7 @@ class FormationPattern:
             )
         off.setflags(write=False)
         object.__setattr__(self, "offsets", off)
+        object.__setattr__(self, "_slots", (off[:, 0] + 1j * off[:, 1])[:, None])
 
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, FormationPattern):
@@ -319,6 +323,21 @@ def desired_positions(
     >>> desired_positions([[0.0, 0.0], [1.0, 0.0]], 0.0, p)[:, 1].tolist()
     [[-4.0, 0.0], [-4.0, -5.0], [-4.0, 5.0]]
     """
+    r, th = leader_positions, headings
+    if (
+        type(r) is np.ndarray
+        and type(th) is np.ndarray
+        and r.dtype == th.dtype == np.float64
+        and r.ndim == 2
+        and r.shape[1] == 2
+        and th.shape == (r.shape[0],)
+        and isinstance(pattern, FormationPattern)
+    ):
+        # Every control step (the leader's arrays): the checks below only when the
+        # result is not finite, which they then explain (a NaN in, a NaN out).
+        out = _slot_positions(r, th, pattern)
+        if math.isfinite(float(out.sum())):
+            return out
     r = as_array("leader_positions", leader_positions, shape=(None, 2))
     th = as_array("headings", headings)
     if th.ndim != 0 and th.shape != (r.shape[0],):
@@ -326,12 +345,14 @@ def desired_positions(
             f"headings must be a scalar or have shape ({r.shape[0]},) to match "
             f"leader_positions, got shape {th.shape}"
         )
-    pattern = _check_pattern(pattern)
-    # Eq. (36) with the offsets of formation_offsets written out per component
-    # (every control step: a handful of products instead of its stacked arrays).
-    c, s = np.cos(th), np.sin(th)
-    rho_par, rho_perp = pattern.offsets[:, :1], pattern.offsets[:, 1:]
-    out = np.empty((pattern.n_followers, r.shape[0], 2))
-    out[..., 0] = r[:, 0] + (rho_par * c - rho_perp * s)
-    out[..., 1] = r[:, 1] + (rho_par * s + rho_perp * c)
-    return out
+    return _slot_positions(r, th, _check_pattern(pattern))
+
+
+def _slot_positions(r: np.ndarray, th: np.ndarray, pattern: FormationPattern) -> np.ndarray:
+    """Eq. (36) on checked arrays, in complex numbers: the leader at ``x + i y`` plus each
+    slot ``rho_par + i rho_perp`` turned by ``e^(i theta)``, i.e. ``formation_offsets``
+    with its products written out (``x + rho_par cos - rho_perp sin``, ...)."""
+    leader = r[:, 0] + 1j * r[:, 1]
+    turn = np.cos(th) + 1j * np.sin(th)
+    out = leader + pattern._slots * turn  # (N_F, N+1) complex
+    return out.view(np.float64).reshape(pattern.n_followers, r.shape[0], 2)

@@ -223,12 +223,22 @@ def _forward_fill(
     velocity: np.ndarray, intent: np.ndarray, min_speed: float, held: float
 ) -> np.ndarray:
     """Headings of ``velocity`` where it and ``intent`` are fast, else the last such one."""
-    raw = np.arctan2(velocity[:, 1], velocity[:, 0])
+    return np.array(_filled(velocity, intent, min_speed, held))
+
+
+def _filled(velocity: np.ndarray, intent: np.ndarray, min_speed: float, held: float) -> list:
+    """:func:`_forward_fill` as a list of floats (every control step: a loop over the
+    horizon's points costs less than the five array operations of a vectorised fill)."""
+    raw = np.arctan2(velocity[:, 1], velocity[:, 0]).tolist()
     fast = (np.hypot(velocity[:, 0], velocity[:, 1]) >= min_speed) & (
         np.hypot(intent[:, 0], intent[:, 1]) >= min_speed
     )
-    last = np.maximum.accumulate(np.where(fast, np.arange(len(raw)), -1))
-    return np.where(last >= 0, raw[np.maximum(last, 0)], held)
+    out = []
+    for theta, moving in zip(raw, fast.tolist(), strict=True):
+        if moving:
+            held = theta
+        out.append(held)
+    return out
 
 
 class FormationHeading:
@@ -367,7 +377,7 @@ class FormationHeading:
         if v.shape[0] < 1:
             raise DimensionError("velocities must have at least one row, got shape (0, 2)")
         w = v if intent is None else as_array("intent", intent, shape=v.shape)
-        theta = _forward_fill(v, w, self.min_speed, self._target).tolist()
+        theta = _filled(v, w, self.min_speed, self._target)
         n = len(theta)
         dt, w_max, a_max, j_max = self.dt, self.max_rate, self.max_accel, self.max_jerk
         # Braking from rate w at alpha_max takes w^2 / (2 alpha_max) of

@@ -108,9 +108,14 @@ _ROW_BY_ROW = 8
 # :mod:`formctl.yawframe`, the same operations in the same order.
 def _inertial_one(x: np.ndarray, p: QuadrotorParams) -> tuple[np.ndarray, np.ndarray]:
     """One 12-state (12,) in Python floats."""
-    values = x.tolist()
+    xh, xv = _inertial_floats(x.tolist(), p)
+    return np.array(xh), np.array(xv)
+
+
+def _inertial_floats(values: list, p: QuadrotorParams) -> tuple[list, list]:
+    """:func:`_inertial_one` on the 12 floats of one state: the rows ``xh``, ``xv`` as lists."""
     if not math.isfinite(sum(values)):  # NaN or inf, or a sum that overflowed
-        as_array("state12", x)  # raises NonFiniteError on the former
+        as_array("state12", values)  # raises NonFiniteError on the former
     n, e, d, u, v, w, phi, theta, psi, p_rate, q_rate, _ = values
     k0, k1, _, _, k4, k5, k6, k7 = _scale(p)
     c_psi, s_psi = math.cos(psi), math.sin(psi)
@@ -118,29 +123,25 @@ def _inertial_one(x: np.ndarray, p: QuadrotorParams) -> tuple[np.ndarray, np.nda
         u, v, w, math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta), s_psi, c_psi
     )
     th, ph, q, pr = theta * k4, phi * k5, q_rate * k6, p_rate * k7
-    xh = np.array(
-        [
-            n * k0,
-            e * k1,
-            vn,
-            ve,
-            th * c_psi - ph * s_psi,
-            th * s_psi + ph * c_psi,
-            q * c_psi - pr * s_psi,
-            q * s_psi + pr * c_psi,
-        ]
-    )
-    return xh, np.array([-d, vd])
+    xh = [
+        n * k0,
+        e * k1,
+        vn,
+        ve,
+        th * c_psi - ph * s_psi,
+        th * s_psi + ph * c_psi,
+        q * c_psi - pr * s_psi,
+        q * s_psi + pr * c_psi,
+    ]
+    return xh, [-d, vd]
 
 
 def _inertial_many(x: np.ndarray, p: QuadrotorParams) -> tuple[np.ndarray, np.ndarray]:
     """Stacked 12-states (k, 12), validated."""
     k = len(x)
     if k <= _ROW_BY_ROW:
-        xh, xv = np.empty((k, 8)), np.empty((k, 2))
-        for i, row in enumerate(x):
-            xh[i], xv[i] = _inertial_one(row, p)
-        return xh, xv
+        rows = [_inertial_floats(row, p) for row in x.tolist()]
+        return np.array([xh for xh, _ in rows]), np.array([xv for _, xv in rows])
     xh = x[:, _HORIZONTAL_IDX] * _derived(p).horizontal_scale
     s, c = np.sin(x[:, 6:9]), np.cos(x[:, 6:9])
     s_psi, c_psi = s[:, 2:3], c[:, 2:3]

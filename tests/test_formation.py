@@ -267,3 +267,24 @@ def test_function_validation():
         heading(1.0, math.nan)
     with pytest.raises(TypeError, match="vx must be a real numeric array, got str"):
         heading("north", 0.0)
+
+
+@pytest.mark.parametrize("bad", ["positions", "headings"])
+def test_desired_positions_of_the_loop_are_eq_36_and_refuse_nan(bad):
+    """The leader's arrays (float, one heading per point) take the complex-number kernel:
+    the leader plus formation_offsets, and a NaN in either input is still refused."""
+    rng = np.random.default_rng(2)
+    p = FormationPattern.triangle(5.0)
+    r, th = 100.0 * rng.normal(size=(21, 2)), rng.uniform(-4.0, 4.0, 21)
+    out = desired_positions(r[:, :2], th, p)
+    expected = r[None] + formation_offsets(p, th)
+    np.testing.assert_allclose(out, expected, rtol=0, atol=1e-12)
+    if bad == "positions":
+        r[3, 1] = np.nan
+    else:
+        th[5] = np.nan
+    with pytest.raises(
+        NonFiniteError,
+        match=f"{'leader_positions' if bad == 'positions' else 'headings'} must be finite",
+    ):
+        desired_positions(r, th, p)
