@@ -219,6 +219,26 @@ class HeadingTracker:
             self._heading = float(as_array("heading", heading, shape=()))
 
 
+def _checked(velocities: Any, intent: Any) -> tuple[np.ndarray, np.ndarray]:
+    """``(velocities, intent)`` as finite (M, 2) arrays, M >= 1 (``intent`` default: the first)."""
+    v, w = velocities, velocities if intent is None else intent
+    if (
+        type(v) is np.ndarray
+        and type(w) is np.ndarray
+        and v.dtype == w.dtype == np.float64
+        and v.ndim == 2
+        and v.shape[1] == 2
+        and v.shape[0] >= 1
+        and w.shape == v.shape
+        and math.isfinite(float(v.sum()) + float(w.sum()))
+    ):
+        return v, w  # the leader's arrays, every control step
+    v = as_array("velocities", velocities, shape=(None, 2))
+    if v.shape[0] < 1:
+        raise DimensionError("velocities must have at least one row, got shape (0, 2)")
+    return v, v if intent is None else as_array("intent", intent, shape=v.shape)
+
+
 def _forward_fill(
     velocity: np.ndarray, intent: np.ndarray, min_speed: float, held: float
 ) -> np.ndarray:
@@ -373,10 +393,7 @@ class FormationHeading:
         return self._run(velocities, intent, advance=True)
 
     def _run(self, velocities: Any, intent: Any, *, advance: bool) -> np.ndarray:
-        v = as_array("velocities", velocities, shape=(None, 2))
-        if v.shape[0] < 1:
-            raise DimensionError("velocities must have at least one row, got shape (0, 2)")
-        w = v if intent is None else as_array("intent", intent, shape=v.shape)
+        v, w = _checked(velocities, intent)
         theta = _filled(v, w, self.min_speed, self._target)
         n = len(theta)
         dt, w_max, a_max, j_max = self.dt, self.max_rate, self.max_accel, self.max_jerk

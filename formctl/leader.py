@@ -235,7 +235,7 @@ class LeaderStrategy:
             vertical=plan_v,
             active_waypoint=self.waypoints.active,
             done=self.waypoints.done,
-            formation_heading=float(np.atleast_1d(headings)[0]),
+            formation_heading=float(headings[0] if np.ndim(headings) else headings),
             reference=np.array([ref_h[0, 0], ref_h[0, 1], ref_v[0, 0]]),
             altitude_target=(
                 float("nan") if self.command.target is None else float(self.command.target)

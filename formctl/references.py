@@ -85,6 +85,14 @@ def _real(name: str, value: Any) -> float:
     return float(as_array(name, value, shape=()))
 
 
+def _position(value: Any) -> np.ndarray:
+    """A finite ``[x, y]`` (2,); the leader's own float array (every step) as it is."""
+    fast = type(value) is np.ndarray and value.shape == (2,) and value.dtype == np.float64
+    if fast and math.isfinite(float(value[0]) + float(value[1])):
+        return value
+    return as_array("position", value, shape=(2,))
+
+
 # --- vertical: Table 3 and Eq. (39) ---------------------------------------------------
 
 
@@ -517,7 +525,7 @@ class WaypointReference:
         DimensionError, NonFiniteError
             If ``position`` is not a finite array of shape (2,).
         """
-        p = as_array("position", position, shape=(2,))
+        p = _position(position)
         before = len(self._passed)
         if not self._started:
             self._start(p)
