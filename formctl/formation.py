@@ -31,7 +31,7 @@ import numpy as np
 from solvers.validation import as_array, as_positive_int, as_positive_scalar
 
 from .exceptions import DimensionError
-from .heading import HeadingTracker, heading, headings
+from .heading import HeadingTracker, heading, headings, is_loop_track
 
 __all__ = [
     "DEFAULT_SPACING",
@@ -324,15 +324,7 @@ def desired_positions(
     [[-4.0, 0.0], [-4.0, -5.0], [-4.0, 5.0]]
     """
     r, th = leader_positions, headings
-    if (
-        type(r) is np.ndarray
-        and type(th) is np.ndarray
-        and r.dtype == th.dtype == np.float64
-        and r.ndim == 2
-        and r.shape[1] == 2
-        and th.shape == (r.shape[0],)
-        and isinstance(pattern, FormationPattern)
-    ):
+    if is_loop_track(r, th, ()) and isinstance(pattern, FormationPattern):
         # Every control step (the leader's arrays): the checks below only when the
         # result is not finite, which they then explain (a NaN in, a NaN out).
         out = _slot_positions(r, th, pattern)

@@ -219,19 +219,25 @@ class HeadingTracker:
             self._heading = float(as_array("heading", heading, shape=()))
 
 
+def is_loop_track(points: Any, values: Any, tail: tuple[int, ...]) -> bool:
+    """Whether ``points`` is a float ndarray (M, 2), M >= 1, and ``values`` one of shape
+    ``(M, *tail)``: the leader's own arrays, passed every control step, which need no
+    conversion (only a check that they are finite)."""
+    return (
+        type(points) is np.ndarray
+        and type(values) is np.ndarray
+        and points.dtype == values.dtype == np.float64
+        and points.ndim == 2
+        and points.shape[0] >= 1
+        and points.shape[1] == 2
+        and values.shape == (points.shape[0], *tail)
+    )
+
+
 def _checked(velocities: Any, intent: Any) -> tuple[np.ndarray, np.ndarray]:
     """``(velocities, intent)`` as finite (M, 2) arrays, M >= 1 (``intent`` default: the first)."""
     v, w = velocities, velocities if intent is None else intent
-    if (
-        type(v) is np.ndarray
-        and type(w) is np.ndarray
-        and v.dtype == w.dtype == np.float64
-        and v.ndim == 2
-        and v.shape[1] == 2
-        and v.shape[0] >= 1
-        and w.shape == v.shape
-        and math.isfinite(float(v.sum()) + float(w.sum()))
-    ):
+    if is_loop_track(v, w, (2,)) and math.isfinite(float(v.sum()) + float(w.sum())):
         return v, w  # the leader's arrays, every control step
     v = as_array("velocities", velocities, shape=(None, 2))
     if v.shape[0] < 1:
@@ -409,20 +415,22 @@ class FormationHeading:
         # written out and the names it uses are locals; the arithmetic is the same.
         pi, tau, sqrt, copysign = math.pi, 2.0 * math.pi, math.sqrt, math.copysign
         w_dt, lead2, w_n2, w_n_2 = w_max * dt, lead * lead, w_n * w_n, 2.0 * w_n
-        for j in range(n):
-            goal = theta[j]
+        catch_up = CATCH_UP_TIME
+        # Each point's target and the next one's (the last its own: no feed-forward,
+        # the wrap of 0.0 is exactly 0.0).
+        for j, (goal, after) in enumerate(zip(theta, theta[1:] + theta[-1:], strict=True)):
             out[j] = pi - (pi - psi) % tau
             if j == 1 and advance:
                 self._psi, self._rate, self._accel, self._target = psi, rate, accel, theta[0]
             # The target's own rate (feed-forward); a target that moves faster
             # than the limit has jumped (the leader started, or reversed): that
             # is reached by feedback, not followed.
-            ahead = pi - (pi - (theta[j + 1] - goal)) % tau if j + 1 < n else 0.0
+            ahead = pi - (pi - (after - goal)) % tau
             feed = ahead / dt if abs(ahead) <= w_dt else 0.0
             err = pi - (pi - (goal - psi)) % tau
             size = abs(err)
             stop = a_max * (sqrt(lead2 + 2.0 * size / a_max) - lead)
-            catch = size / CATCH_UP_TIME
+            catch = size / catch_up
             push = copysign(stop if stop < catch else catch, err)
             # The clips below are max(-c, min(c, x)) written as comparisons (the
             # same values for finite x, without two builtin calls each).

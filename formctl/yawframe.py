@@ -49,6 +49,9 @@ def _rotate(x: np.ndarray, psi: Any, sign: float) -> np.ndarray:
     if isinstance(psi, float) or np.ndim(psi) == 0:
         # One yaw (every control step, every vehicle): one (k, 2) @ (2, 2) product.
         c, s = math.cos(psi), sign * math.sin(psi)
+        if x.shape == (2,):  # one pair (a vehicle's moments): the product in floats
+            a, b = x.tolist()
+            return np.array([a * c - b * s, a * s + b * c])
         turn = np.array([[c, s], [-s, c]])
         return (x.reshape(-1, 2) @ turn).reshape(x.shape)
     c = np.cos(psi)[..., None]
