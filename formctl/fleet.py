@@ -172,7 +172,9 @@ class _ClosedForm:
     ``sin psi`` are the follower's own.  The turn moves past the gain
     (:func:`_quarter_turned`): with ``K = [W | J W]`` the map gives four
     numbers ``Y`` per follower and ``u_0 = cos(psi) Y[:2] + sin(psi) Y[2:]``.
-    The vertical chain (FDM of the altitude, the LQT gain) is linear outright.
+    The vertical chain (FDM of the altitude, the LQT gain) is linear outright;
+    both are one matrix :attr:`K` on all the step's inputs, five outputs
+    ``[Y, dT]`` per follower: one product per step.
 
     The matrices are the chain's responses to unit inputs, computed by the
     readable blocks themselves (as :func:`formctl.fdm._operator` is), so the
@@ -184,8 +186,7 @@ class _ClosedForm:
         M, dt, boundary, of = N + 1, fleet.settings.dt, fleet._boundary, fleet._of
         W = fleet._first_t  # (8 + 8 M, 2): u_0 of eq. (29) on [x0; r_0..r_N], yaw frame
         K = np.hstack([W, _quarter_turned(W)])
-        self.K_x = K[:8].copy()  # (8, 4) on the own estimate
-        K_r = K[8:]  # (8 M, 4) on the own reference
+        K_x, K_r = K[:8], K[8:]  # (8, 4) on the own estimate, (8 M, 4) on the own reference
         # The reference chain's response to each unit input z = [published; formation].
         n_z = 8 * F + 2 * M * F
         unit = np.eye(n_z)
@@ -195,15 +196,25 @@ class _ClosedForm:
             formation = unit[k, 8 * F :].reshape(F, M, 2)
             desired = fdm.horizontal_desired_states(formation, dt, boundary=boundary)
             chain[k] = rollouts.flight_paths(published, desired).reshape(F, 8 * M)
-        self.K_z = (chain @ K_r).reshape(n_z, 4 * F)  # (n_z, 4 F): follower-major
-        self.K_d = None
+        G_v = fleet._lqt_G[0]  # dT of eq. (19) on [xv; h_0, w_0, ..., h_N, w_N]
+        ref_v = [fdm.vertical_desired_states(e, dt, boundary=boundary) for e in np.eye(M)]
+        # One matrix on the inputs [published; formation; xh; d; xv; altitude], the
+        # followers' own blocks (xh, d, xv) on their own outputs [Y (4), dT] only.
+        self.with_disturbance = of is not None
+        n_d = 2 * F if self.with_disturbance else 0
+        rows = np.cumsum([0, n_z, 8 * F, n_d, 2 * F, M])
+        K_all = np.zeros((rows[-1], F, 5))
+        K_all[: rows[1], :, :4] = (chain @ K_r).reshape(n_z, F, 4)
         if of is not None:  # the correction's response to each unit disturbance
             zero = np.zeros((M, 8))
-            self.K_d = np.array([of.corrected(zero, e).ravel() for e in np.eye(2)]) @ K_r
-        G_v = fleet._lqt_G[0]  # dT of eq. (19) on [xv; h_0, w_0, ..., h_N, w_N]
-        self.k_xv = G_v[:2].copy()
-        ref_v = [fdm.vertical_desired_states(e, dt, boundary=boundary) for e in np.eye(M)]
-        self.k_altitude = np.array([r.ravel() for r in ref_v]) @ G_v[2:]
+            K_d = np.array([of.corrected(zero, e).ravel() for e in np.eye(2)]) @ K_r
+        for i in range(F):
+            K_all[rows[1] + 8 * i : rows[1] + 8 * i + 8, i, :4] = K_x
+            if of is not None:
+                K_all[rows[2] + 2 * i : rows[2] + 2 * i + 2, i, :4] = K_d
+            K_all[rows[3] + 2 * i : rows[3] + 2 * i + 2, i, 4] = G_v[:2]
+        K_all[rows[4] :, :, 4] = (np.array([r.ravel() for r in ref_v]) @ G_v[2:])[:, None]
+        self.K = K_all.reshape(rows[-1], 5 * F)
 
     def first_controls(
         self,
@@ -217,17 +228,19 @@ class _ClosedForm:
     ) -> tuple[np.ndarray, np.ndarray] | None:
         """``(u_0 (F, 2), dT (F,))``, or ``None`` when a result is not finite.
 
-        ``None`` leaves the step to the readable chain, which puts a
-        non-finite neighbour on its slot or raises, as a follower would.
+        ``d``, the estimated disturbances (F, 2), is required with the offset-free
+        layer (:attr:`with_disturbance`).  ``None`` leaves the step to the
+        readable chain, which puts a non-finite neighbour on its slot or raises,
+        as a follower would.
         """
-        z = np.concatenate([published.ravel(), formation.ravel()])
-        Y = xh @ self.K_x
-        Y += (z @ self.K_z).reshape(Y.shape)
-        if d is not None and self.K_d is not None:
-            Y += d @ self.K_d
+        parts = [published.ravel(), formation.ravel(), xh.ravel()]
+        if self.with_disturbance:
+            assert d is not None  # the fleet passes its observers' estimates
+            parts.append(d.ravel())
+        Y = (np.concatenate([*parts, xv.ravel(), altitude]) @ self.K).reshape(len(psi), 5)
         c, s = np.cos(psi)[:, None], np.sin(psi)[:, None]
-        first = c * Y[:, :2] + s * Y[:, 2:]
-        dT = xv @ self.k_xv + altitude @ self.k_altitude
+        first = c * Y[:, :2] + s * Y[:, 2:4]
+        dT = Y[:, 4].copy()
         if not math.isfinite(float(first.sum() + dT.sum())):
             return None
         return first, dT

@@ -169,7 +169,8 @@ def test_a_non_finite_input_leaves_the_step_to_the_chain():
     xh, xv = fleet.estimate(np.zeros((F, 8)), np.zeros((F, 2)))
     published = np.zeros((F, 8))
     published[0, 0] = np.nan
+    d = fleet.horizontal_disturbances if fleet._of is not None else None
     out = fleet._closed_form().first_controls(
-        xh, xv, np.zeros(F), np.zeros((F, M, 2)), np.zeros(M), published, None
+        xh, xv, np.zeros(F), np.zeros((F, M, 2)), np.zeros(M), published, d
     )
     assert out is None
