@@ -204,7 +204,8 @@ class LeaderStrategy:
         hs = solve_horizontal(self.mpc, xh, target_h, psi, analytic=self.record_analytic)
         ref_v = self.vertical_reference.reference(float(xv[0]), self.command)
         plan_v = self.lqt.solve(xv, ref_v)
-        m_theta, m_phi = physical_moments(hs.plan.first, p)
+        first = hs.plan.first
+        m_theta, m_phi = physical_moments(first, p)
         dT = float(plan_v.first[0])
         thrust = s.thrust(state, p, dT if of is None else of.thrust(dT))
         # Eq. (34): the inertial velocity of eq. (8); the measurement already has it
@@ -216,7 +217,7 @@ class LeaderStrategy:
 
         predicted = hs.inertial_states()
         if of is not None:
-            of.applied(hs.plan.first, psi, s.applied_dT(state, p, thrust))
+            of.applied(first, psi, s.applied_dT(state, p, thrust))
             predicted = of.predicted(predicted)
         if self.formation_mode == "paper":
             # Eqs. (33)-(36): the current velocity's heading for the whole horizon.
@@ -234,7 +235,7 @@ class LeaderStrategy:
             vertical=plan_v,
             active_waypoint=self.waypoints.active,
             done=self.waypoints.done,
-            formation_heading=float(np.atleast_1d(headings)[0]),
+            formation_heading=float(headings[0] if np.ndim(headings) else headings),
             reference=np.array([ref_h[0, 0], ref_h[0, 1], ref_v[0, 0]]),
             altitude_target=(
                 float("nan") if self.command.target is None else float(self.command.target)
