@@ -513,7 +513,11 @@ def run(
                 if fleet is not None:
                     disturbance[k, 1:, :2] = fleet.horizontal_disturbances
                     disturbance[k, 1:, 2] = fleet.vertical_disturbances
-            bad, why = plant.check(x, u)
+            # After the first step x is the state the last post-step check passed,
+            # so only the new controls can fail; the check reads the controls
+            # first, so run in full when they fail it says what a full one says.
+            if k == 0 or not np.isfinite(u).all():
+                bad, why = plant.check(x, u)
             if bad is not None:
                 status, message = bad, f"t = {t:.1f} s: {why}"
                 k += 1
