@@ -54,6 +54,35 @@ def _rotate(x: np.ndarray, psi: Any, sign: float) -> np.ndarray:
             return np.array([a * c - b * s, a * s + b * c])
         turn = np.array([[c, s], [-s, c]])
         return (x.reshape(-1, 2) @ turn).reshape(x.shape)
+    if (
+        x.ndim == 2
+        and x.shape[1] == 2
+        and len(x) <= _ONE_BY_ONE
+        and type(psi) is np.ndarray
+        and psi.shape == (len(x),)
+    ):
+        return _rotate_one_by_one(x, psi, sign)  # a fleet's moments, every control step
+    return _rotate_broadcast(x, np.asarray(psi, dtype=float), sign)
+
+
+#: Up to this many pairs, each with its own yaw, are turned in Python floats:
+#: a formation's few followers cost less so than in the ~10 array operations
+#: of :func:`_rotate_broadcast`.
+_ONE_BY_ONE = 8
+
+
+def _rotate_one_by_one(x: np.ndarray, psi: np.ndarray, sign: float) -> np.ndarray:
+    """Pairs ``x`` (k, 2), row ``i`` turned by ``sign * psi[i]``: :func:`_rotate_broadcast`
+    written out in floats (the same products in the same order)."""
+    rows = []
+    for (a, b), angle in zip(x.tolist(), psi.tolist(), strict=True):
+        c, s = math.cos(angle), sign * math.sin(angle)
+        rows.append((c * a - s * b, s * a + c * b))
+    return np.array(rows)
+
+
+def _rotate_broadcast(x: np.ndarray, psi: np.ndarray, sign: float) -> np.ndarray:
+    """Each planar pair of ``x`` turned by ``sign * psi`` (broadcast on its leading axes)."""
     c = np.cos(psi)[..., None]
     s = sign * np.sin(psi)[..., None]
     even, odd = x[..., 0::2], x[..., 1::2]

@@ -80,6 +80,19 @@ def test_per_vehicle_yaws_broadcast():
     np.testing.assert_allclose(out[:, :2], [[1, 0], [0, 1], [-1, 0]], atol=GEOM)
 
 
+@pytest.mark.parametrize("k", [1, 3, 8])
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_a_few_pairs_turned_in_floats_equal_the_broadcast_turn(rng, k, sign):
+    from formctl.yawframe import _rotate_broadcast, _rotate_one_by_one
+
+    x = rng.normal(size=(k, 2))
+    psi = rng.uniform(-4.0, 4.0, size=k)
+    np.testing.assert_allclose(
+        _rotate_one_by_one(x, psi, sign), _rotate_broadcast(x, psi, sign), rtol=0, atol=1e-15
+    )
+    np.testing.assert_allclose(to_inertial(x, psi), _rotate_broadcast(x, psi, 1.0), atol=1e-15)
+
+
 def test_batched_measurement_equals_single_vehicle(rng):
     states = rng.normal(scale=0.3, size=(4, 12))
     xh, xv = controller_states(states)
