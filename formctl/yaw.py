@@ -285,7 +285,10 @@ def _pi_many(
     out = kp * error + ki * z_new
     if limit is None:
         return z_new, out
-    frozen = (np.abs(out) > limit) & (error * out > 0.0)
+    over = np.abs(out) > limit
+    if not over.any():  # the usual step: nothing frozen, nothing to clip
+        return z_new, out
+    frozen = over & (error * out > 0.0)
     z_new = np.where(frozen, z, z_new)
     out = np.where(frozen, kp * error + ki * z_new, out)
     return z_new, np.clip(out, -limit, limit)

@@ -281,9 +281,11 @@ def test_gains_moved_to_another_inertia_keep_the_poles(izz):
     assert np.max(np.abs(np.linalg.eigvals(closed_loop_matrix(s, izz)))) > 1.0
 
 
-def test_a_stack_of_pis_is_the_pis_one_by_one():
+@pytest.mark.parametrize("spread", [4.0, 1e-3])
+def test_a_stack_of_pis_is_the_pis_one_by_one(spread):
     """step_many (the fleet's) gives each vehicle what its own YawPI.step gives, limits and
-    anti-windup included; the same for the course reference."""
+    anti-windup included (large errors), or every PI inside its limits (small ones); the
+    same for the course reference."""
     rng = np.random.default_rng(5)
     settings = YawPISettings(rate_limit=0.3, moment_limit=0.004)
     k = 6
@@ -293,8 +295,8 @@ def test_a_stack_of_pis_is_the_pis_one_by_one():
         [YawReference("course", 0.0, max_rate=0.4) for _ in range(k)],
     )
     for _ in range(60):
-        psi, r = rng.uniform(-4, 4, k), rng.normal(0.0, 0.5, k)
-        velocity = rng.normal(0.0, 2.0, (k, 2))
+        psi, r = rng.uniform(-spread, spread, k), rng.normal(0.0, spread / 8, k)
+        velocity = np.array([1.0, 0.0]) + rng.normal(0.0, spread / 2, (k, 2))  # course near 0
         psi_ref = refs[0].step_many(psi, velocity)
         expected_ref = [
             ref.step(float(a), v) for ref, a, v in zip(refs[1], psi, velocity, strict=True)
