@@ -407,12 +407,13 @@ class FollowerFleet:
             first, dT = fast
             plans, analytic = None, first.copy() if self.record_analytic else None
         m_theta, m_phi = physical_moments(first, p)
-        thrust = s.thrust(states, p, dT if of is None else of.thrust(dT))
+        tilt = s.tilt_factor(states)  # once for the thrust and its inverse
+        thrust = s.thrust(states, p, dT if of is None else of.thrust(dT), tilt)
         velocity = xh[:, 2:4] if s.velocity == "inertial" else inertial_velocity(states)[:, :2]
         psi_ref = self._yaw_ref.step_many(psi, velocity)
         m_psi = s.yaw_moment(p, self._yaw.step_many(psi, states[:, 11], psi_ref))
         if of is not None:
-            of.applied(first, psi, s.applied_dT(states, p, thrust))
+            of.applied(first, psi, s.applied_dT(states, p, thrust, tilt))
         controls = np.empty((self.n, 4))
         for column, values in enumerate((thrust, m_phi, m_theta, m_psi)):
             controls[:, column] = values

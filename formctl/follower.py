@@ -281,12 +281,13 @@ class FollowerStrategy:
         plan_v = self.lqt.solve(xv, ref_v)
         m_theta, m_phi = physical_moments(hs.plan.first, p)
         dT = float(plan_v.first[0])
-        thrust = s.thrust(state, p, dT if of is None else of.thrust(dT))
+        tilt = s.tilt_factor(state)  # once for the thrust and its inverse
+        thrust = s.thrust(state, p, dT if of is None else of.thrust(dT), tilt)
         velocity = xh[2:4] if s.velocity == "inertial" else inertial_velocity(state)[:2]
         psi_ref = self.yaw_reference.step(psi, velocity)
         m_psi = s.yaw_moment(p, self.yaw.step(psi, float(state[11]), psi_ref))
         if of is not None:
-            of.applied(hs.plan.first, psi, s.applied_dT(state, p, thrust))
+            of.applied(hs.plan.first, psi, s.applied_dT(state, p, thrust, tilt))
         return FollowerOutput(
             controls=np.array([thrust, float(m_phi), float(m_theta), m_psi]),
             flight_path=path,

@@ -207,7 +207,8 @@ class LeaderStrategy:
         first = hs.plan.first
         m_theta, m_phi = physical_moments(first, p)
         dT = float(plan_v.first[0])
-        thrust = s.thrust(state, p, dT if of is None else of.thrust(dT))
+        tilt = s.tilt_factor(state)  # once for the thrust and its inverse
+        thrust = s.thrust(state, p, dT if of is None else of.thrust(dT), tilt)
         # Eq. (34): the inertial velocity of eq. (8); the measurement already has it
         # unless the models are fed body velocities.
         velocity = xh[2:4] if s.velocity == "inertial" else inertial_velocity(state)[:2]
@@ -217,7 +218,7 @@ class LeaderStrategy:
 
         predicted = hs.inertial_states()
         if of is not None:
-            of.applied(first, psi, s.applied_dT(state, p, thrust))
+            of.applied(first, psi, s.applied_dT(state, p, thrust, tilt))
             predicted = of.predicted(predicted)
         if self.formation_mode == "paper":
             # Eqs. (33)-(36): the current velocity's heading for the whole horizon.

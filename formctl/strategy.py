@@ -289,25 +289,35 @@ class ControllerSettings:
         """The horizontal and vertical controller states of a measured 12-state."""
         return controller_states(state, params, self.velocity)
 
-    def thrust(self, state: np.ndarray, params: QuadrotorParams, dT: Any) -> Any:
+    def tilt_factor(self, state: np.ndarray) -> Any:
+        """``cos phi cos theta`` of ``state`` (capped below at 0.5) with tilt compensation,
+        ``None`` without: for :meth:`thrust` and :meth:`applied_dT` of one step, which
+        then need not compute it twice."""
+        return _tilt_factor(state) if self.tilt_compensation else None
+
+    def thrust(self, state: np.ndarray, params: QuadrotorParams, dT: Any, tilt: Any = None) -> Any:
         """``T_total = m g + dT`` (Section 6.2), divided by ``cos phi cos theta``
         with tilt compensation.
 
         One vehicle (``state`` (12,), ``dT`` a number) or several of this
         design at once (``state`` (k, 12), ``dT`` (k,); :mod:`formctl.fleet`).
+        ``tilt`` is :meth:`tilt_factor` of ``state`` when the caller has it.
         """
         thrust = params.hover_thrust + dT
         if self.tilt_compensation:
-            thrust = thrust / _tilt_factor(state)
+            thrust = thrust / (_tilt_factor(state) if tilt is None else tilt)
         budget = self.rotor_budget(params)
         if budget is not None:
             thrust = budget.clip_thrust(thrust)
         return thrust
 
-    def applied_dT(self, state: np.ndarray, params: QuadrotorParams, thrust: Any) -> Any:
-        """The inverse of :meth:`thrust`: the ``dT`` [N] a (possibly clipped) thrust amounts to."""
+    def applied_dT(
+        self, state: np.ndarray, params: QuadrotorParams, thrust: Any, tilt: Any = None
+    ) -> Any:
+        """The inverse of :meth:`thrust`: the ``dT`` [N] a (possibly clipped) thrust amounts to
+        (``tilt`` as there)."""
         if self.tilt_compensation:
-            thrust = thrust * _tilt_factor(state)
+            thrust = thrust * (_tilt_factor(state) if tilt is None else tilt)
         return thrust - params.hover_thrust
 
     def yaw_moment(self, params: QuadrotorParams, m_psi: Any) -> Any:

@@ -14,6 +14,8 @@ import numpy as np
 import pytest
 
 from formctl.fleet import FollowerFleet
+from formctl.params import QuadrotorParams
+from formctl.strategy import ControllerSettings
 from sims.runner import build, run
 from sims.scenario import load_scenario
 
@@ -174,3 +176,23 @@ def test_a_non_finite_input_leaves_the_step_to_the_chain():
         xh, xv, np.zeros(F), np.zeros((F, M, 2)), np.zeros(M), published, d
     )
     assert out is None
+
+
+@pytest.mark.parametrize("compensate", [True, False])
+def test_the_thrust_and_its_inverse_with_a_shared_tilt_factor(compensate):
+    """thrust and applied_dT with the step's tilt factor passed in give what they give
+    computing it themselves, and applied_dT inverts thrust (unclipped)."""
+    rng = np.random.default_rng(11)
+    s = ControllerSettings.follower(tilt_compensation=compensate)
+    p = QuadrotorParams()
+    for states, dT in (
+        (rng.normal(0.0, 0.4, 12), 0.3),
+        (rng.normal(0.0, 0.4, (3, 12)), rng.normal(size=3)),
+    ):
+        tilt = s.tilt_factor(states)
+        thrust = s.thrust(states, p, dT, tilt)
+        assert np.array_equal(thrust, s.thrust(states, p, dT))
+        assert np.array_equal(
+            s.applied_dT(states, p, thrust, tilt), s.applied_dT(states, p, thrust)
+        )
+        np.testing.assert_allclose(s.applied_dT(states, p, thrust, tilt), dT, rtol=1e-12)
