@@ -306,6 +306,15 @@ class Network:
         s = _frozen_copy("states", states, (self._n_f, _N_HORIZONTAL))
         a = None if altitudes is None else _frozen_copy("altitudes", altitudes, (self._n_f,))
         payload = (s, a)
+        if self._ideal:
+            # Every link holds it at once (what _send and _deliver would do edge by
+            # edge: sent, delivered, newest kept), as send_trajectories does.
+            self._sent += len(self._edges)
+            self._delivered += len(self._edges)
+            held = (step, payload)
+            for links in self._links:
+                links[:] = [held] * len(links)
+            return
         for receiver, sender in self._edges:
             self._send(_STATE, sender, receiver, step, payload)
 
