@@ -352,6 +352,15 @@ class FollowerFleet:
             return d.copy()
         return np.broadcast_to(d, (self.n,)).copy()
 
+    @property
+    def disturbances(self) -> np.ndarray:
+        """Both biases (F, 3): :attr:`horizontal_disturbances` and
+        :attr:`vertical_disturbances` side by side (zeros without observers)."""
+        if self._of is None:
+            return np.zeros((self.n, 3))
+        d = self._of.disturbances  # one row for all before the first step
+        return d if d.shape == (self.n, 3) else np.broadcast_to(d, (self.n, 3)).copy()
+
     def published_states(self) -> np.ndarray:
         """What each follower tells its neighbours (F, 8).
 

@@ -341,6 +341,15 @@ class OffsetFree:
         d = self.vertical.disturbance[..., 0]
         return float(d) if d.ndim == 0 else d
 
+    @property
+    def disturbances(self) -> np.ndarray:
+        """Both estimates in one new array ``[a_n, a_e, d]``, (3,) or (k, 3) stacked:
+        :attr:`horizontal_disturbance` [m/s^2] and :attr:`vertical_disturbance` [N]."""
+        h, v = self.horizontal._x, self.vertical._x
+        if h is None or v is None:
+            return np.concatenate([self.horizontal.disturbance, self.vertical.disturbance])
+        return np.concatenate([h[..., self.horizontal.n :], v[..., self.vertical.n :]], axis=-1)
+
     def estimate(self, xh: np.ndarray, xv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Filtered controller states from measured ones (both new arrays)."""
         return self.horizontal.update(xh), self.vertical.update(xv)

@@ -508,11 +508,9 @@ def run(
             if disturbance is not None:
                 for v, of in enumerate(observers[:1] if fleet is not None else observers):
                     assert of is not None
-                    disturbance[k, v, :2] = of.horizontal_disturbance
-                    disturbance[k, v, 2] = of.vertical_disturbance
+                    disturbance[k, v] = of.disturbances
                 if fleet is not None:
-                    disturbance[k, 1:, :2] = fleet.horizontal_disturbances
-                    disturbance[k, 1:, 2] = fleet.vertical_disturbances
+                    disturbance[k, 1:] = fleet.disturbances
             # After the first step x is the state the last post-step check passed,
             # so only the new controls can fail; the check reads the controls
             # first, so run in full when they fail it says what a full one says.

@@ -287,3 +287,23 @@ def test_wind_without_drag_is_refused_and_the_cli_gives_it_drag():
     np.testing.assert_allclose(s.wind.mean, [0.0, 5.0, 0.0], atol=1e-12)  # toward the east
     assert s.plant.drag == QUICK_DRAG
     assert s.plant.mass_scale == 1.1
+
+
+@pytest.mark.parametrize("k", [None, 3])
+def test_both_disturbance_estimates_in_one_array(k):
+    """OffsetFree.disturbances is [horizontal_disturbance, vertical_disturbance], before the
+    first update and after some, for one vehicle and for k stacked."""
+    rng = np.random.default_rng(4)
+    of = OffsetFree(QuadrotorParams(), 0.1, 20)
+    lead = () if k is None else (k,)
+
+    def expected() -> np.ndarray:
+        v = np.asarray(of.vertical_disturbance, dtype=float)
+        h = of.horizontal_disturbance
+        return np.concatenate([h, np.broadcast_to(v, h.shape[:-1])[..., None]], axis=-1)
+
+    np.testing.assert_array_equal(of.disturbances, np.zeros(3))
+    for _ in range(5):
+        of.estimate(rng.normal(size=(*lead, 8)), rng.normal(size=(*lead, 2)))
+        of.applied(rng.normal(size=(*lead, 2)), rng.normal(size=lead), rng.normal(size=lead))
+        np.testing.assert_array_equal(of.disturbances, expected())

@@ -156,6 +156,8 @@ def test_the_closed_form_map_is_the_chain_block_by_block(scenario):
     published = 5.0 * rng.normal(size=(F, 8))
     d = fleet.horizontal_disturbances if fleet._of is not None else None
     assert d is None or np.max(np.abs(d)) > 1e-3
+    both = np.column_stack([fleet.horizontal_disturbances, fleet.vertical_disturbances])
+    np.testing.assert_array_equal(fleet.disturbances, both)  # the runner's log of them
     fast = fleet._closed_form().first_controls(xh, xv, psi, formation, altitude, published, d)
     assert fast is not None
     first, dT, *_ = fleet._chain(xh, xv, psi, formation, altitude, published)
