@@ -351,7 +351,16 @@ def physical_moments(
         if math.isfinite(m_theta + m_phi):
             t_theta, t_phi = _tu(p)
             return np.array(m_theta * t_theta), np.array(m_phi * t_phi)
-    m = _as_batch("mtilde", mtilde, 2) * d.tu_diag
+    if (
+        type(mtilde) is np.ndarray
+        and mtilde.ndim == 2
+        and mtilde.shape[1] == 2
+        and mtilde.dtype == np.float64
+        and math.isfinite(float(mtilde.sum()))
+    ):
+        m = mtilde * d.tu_diag  # a fleet's first controls, every step: already valid
+    else:
+        m = _as_batch("mtilde", mtilde, 2) * d.tu_diag
     return m[..., 0], m[..., 1]
 
 

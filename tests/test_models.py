@@ -581,3 +581,17 @@ OTHER_ERRORS = [
 def test_other_validation(call, exc, match) -> None:
     with pytest.raises(exc, match=match):
         call()
+
+
+def test_stacked_physical_moments_are_each_vehicles_and_refuse_non_finite(rng) -> None:
+    """The stacked (k, 2) float path gives every row what one vehicle's call gives, and a
+    NaN still raises (it takes the checked path)."""
+    mt = rng.normal(size=(4, 2))
+    m_theta, m_phi = physical_moments(mt)
+    for i in range(4):
+        one = physical_moments(mt[i])
+        assert m_theta[i] == one[0]
+        assert m_phi[i] == one[1]
+    mt[2, 1] = np.nan
+    with pytest.raises(NonFiniteError):
+        physical_moments(mt)
