@@ -300,7 +300,12 @@ class VerticalReference:
         if target == start:
             return self._constant(target)
         rc = math.copysign(speed, target - start)
-        ref = self._ramp(start + rc * n * self.dt, rc)
+        h0 = start + rc * n * self.dt  # row 0 of the ramp (t_0 = 0)
+        if (h0 - target) * rc >= 0.0:
+            # The ramp reached the target before this step, so every row of it is
+            # past (it is monotone): all of them clipped, as below.
+            return self._constant(target)
+        ref = self._ramp(h0, rc)
         beyond = (ref[:, 0] - target) * rc >= 0.0
         ref[beyond] = (target, 0.0)
         return ref

@@ -177,6 +177,23 @@ def test_latched_ramp_reaches_the_target_and_stays(h, target, rate, steps):
         np.testing.assert_array_equal(r[:, 1], 0.0)
 
 
+@pytest.mark.parametrize(("target", "rate"), [(3.0, None), (-2.0, 1.5), (0.7, -4.0)])
+def test_latched_ramp_rows_are_the_ramp_clipped_at_the_target(target, rate):
+    """Every step of a climb or descent to the target and after it, row for row: eq. (39)'s
+    ramp from where the command began, rows at or past the target set to (target, 0)."""
+    ref = VerticalReference(horizon=20, dt=DT)
+    cmd = AltitudeCommand(target, rate)
+    start = 1.0
+    rc = math.copysign(DEFAULT_CLIMB_RATE if rate is None else abs(rate), target - start)
+    t = np.arange(21) * DT
+    for n in range(120):
+        expected = np.empty((21, 2))
+        expected[:, 0] = start + rc * n * DT + rc * t
+        expected[:, 1] = -rc
+        expected[(expected[:, 0] - target) * rc >= 0.0] = (target, 0.0)
+        np.testing.assert_array_equal(ref.reference(start, cmd), expected)
+
+
 def test_a_new_command_relatches_the_ramp():
     ref = VerticalReference(horizon=3, dt=DT)
     for _ in range(10):
