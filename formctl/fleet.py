@@ -352,6 +352,15 @@ class FollowerFleet:
             return d.copy()
         return np.broadcast_to(d, (self.n,)).copy()
 
+    @property
+    def disturbances(self) -> np.ndarray:
+        """Both biases (F, 3): :attr:`horizontal_disturbances` and
+        :attr:`vertical_disturbances` side by side (zeros without observers)."""
+        if self._of is None:
+            return np.zeros((self.n, 3))
+        d = self._of.disturbances  # one row for all before the first step
+        return d if d.shape == (self.n, 3) else np.broadcast_to(d, (self.n, 3)).copy()
+
     def published_states(self) -> np.ndarray:
         """What each follower tells its neighbours (F, 8).
 
@@ -407,12 +416,13 @@ class FollowerFleet:
             first, dT = fast
             plans, analytic = None, first.copy() if self.record_analytic else None
         m_theta, m_phi = physical_moments(first, p)
-        thrust = s.thrust(states, p, dT if of is None else of.thrust(dT))
+        tilt = s.tilt_factor(states)  # once for the thrust and its inverse
+        thrust = s.thrust(states, p, dT if of is None else of.thrust(dT), tilt)
         velocity = xh[:, 2:4] if s.velocity == "inertial" else inertial_velocity(states)[:, :2]
         psi_ref = self._yaw_ref.step_many(psi, velocity)
         m_psi = s.yaw_moment(p, self._yaw.step_many(psi, states[:, 11], psi_ref))
         if of is not None:
-            of.applied(first, psi, s.applied_dT(states, p, thrust))
+            of.applied(first, psi, s.applied_dT(states, p, thrust, tilt))
         controls = np.empty((self.n, 4))
         for column, values in enumerate((thrust, m_phi, m_theta, m_psi)):
             controls[:, column] = values
