@@ -362,7 +362,15 @@ def side_by_side(other: Path, scenario: str, repeat: int) -> None:
             f"{1e3 * best[name]:17.2f} ms  {r['exit']}"
         )
     ours, theirs = best["this checkout"], best[f"{other}"]
-    print(f"speed-up per flown second: {theirs / ours:.2f}x (target >= 3)")
+    print(f"speed-up per flown second: {theirs / ours:.2f}x, best against best (target >= 3)")
+    # The pairs ran back to back, so their ratios share the machine's state.
+    cost = {name: [(r["build"] + r["loop"]) / r["flown"] for r in rs] for name, rs in runs.items()}
+    pairs = [b / a for a, b in zip(cost["this checkout"], cost[f"{other}"], strict=True)]
+    print(
+        f"median per flown second: {1e3 * statistics.median(cost['this checkout']):.2f} against "
+        f"{1e3 * statistics.median(cost[f'{other}']):.2f} ms; pair ratios "
+        f"{', '.join(f'{p:.2f}' for p in pairs)} (median {statistics.median(pairs):.2f}x)"
+    )
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -144,7 +144,7 @@ class MPCSettings:
         self, sysd: Any, Q: Any, R: Any, horizon: int, *, P: Any = None, constraints: Any = ()
     ) -> CondensedMPC:
         """A :class:`CondensedMPC` of the problem, solved as these settings say."""
-        if self.solver not in solvers.available():
+        if not solvers.is_available(self.solver):
             raise solvers.BackendNotAvailableError(
                 f"solver {self.solver!r} is not installed; installed backends: "
                 f"{', '.join(solvers.available())}"

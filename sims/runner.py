@@ -223,7 +223,8 @@ def build(
     the paper's network (``[network]`` ideal: every message arrives in the
     step it is sent).  ``batch=False`` steps each follower on its own.
     """
-    if scenario.controller.solver not in solvers.available():
+    # is_available probes only the named family: the closed form imports no QP solver.
+    if not solvers.is_available(scenario.controller.solver):
         raise solvers.BackendNotAvailableError(
             f"scenario {scenario.name!r} asks for solver {scenario.controller.solver!r}, "
             f"which is not installed; installed backends: {', '.join(solvers.available())}"

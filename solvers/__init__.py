@@ -25,7 +25,7 @@ from .exceptions import (
     SolverError,
 )
 from .problem import QP
-from .registry import available, check_settings, make, register
+from .registry import available, check_settings, is_available, make, register
 from .solution import QPSolution, Status
 
 __all__ = [
@@ -42,6 +42,7 @@ __all__ = [
     "Status",
     "available",
     "check_settings",
+    "is_available",
     "make",
     "register",
 ]

@@ -65,6 +65,30 @@ def available() -> list[str]:
     return names
 
 
+def is_available(name: str) -> bool:
+    """Whether backend ``name`` is usable here: ``name in available()``, probing only
+    its own family (the closed form, OSQP and DAQP import nothing to answer).
+
+    Examples
+    --------
+    >>> is_available("analytic"), is_available("no-such-solver")
+    (True, False)
+    """
+    if not isinstance(name, str):
+        return False
+    if name == "analytic" or name in _EXTRA:
+        return True
+    family, _, variant = name.partition(":")
+    if family in ("osqp", "daqp"):
+        return not variant and _module_present(family)
+    if family == "qpsolvers" and variant and _module_present("qpsolvers"):
+        return variant in _variants("solvers.qpsolvers_", "installed_solvers")
+    if family == "casadi" and variant and _module_present("casadi"):
+        plugins = _variants("solvers.casadi_plugins", "installed_plugins")
+        return variant in plugins or (variant == "opti" and bool(plugins))
+    return False
+
+
 def _variants(module: str, lister: str) -> list[str]:
     # A family whose wrapper cannot be imported is simply not available.
     try:

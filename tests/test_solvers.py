@@ -26,7 +26,7 @@ from qp_helpers import (
     tight,
 )
 
-from solvers import Backend, Outcome, register
+from solvers import Backend, Outcome, is_available, register
 from solvers.exceptions import DefinitenessError, DimensionError, NonFiniteError
 from solvers.feasibility import check_feasibility
 from solvers.kkt import KKTResiduals, kkt_problem, kkt_residuals
@@ -1016,3 +1016,21 @@ def test_active_count_is_the_same_rule_two_ways(rng):
     assert sol.found
     assert sol.active_constraints == qp.active_count(sol.z)
     assert sol.active_constraints >= 1
+
+
+def test_is_available_agrees_with_available():
+    """is_available(name) probes one family; it must answer as ``name in available()``."""
+    names = available()
+    for name in names:
+        assert is_available(name), name
+    for name in (
+        "nope",
+        "qpsolvers:",
+        "casadi:",
+        "qpsolvers:nope",
+        "casadi:nope",
+        "osqp:x",
+        "",
+        3,
+    ):
+        assert not is_available(name), name
