@@ -160,6 +160,16 @@ def _quarter_turned(W: np.ndarray) -> np.ndarray:
     return out
 
 
+#: Largest fleet whose closed form is stepped as the one composed map of
+#: :class:`_ClosedForm`.  The map is dense in every follower's inputs (its
+#: size grows as F^2: 5 000 x 500 for a hundred followers), while the
+#: block-by-block chain's products grow as F.  Measured with
+#: ``benchmarks/bench_scale.py``'s V formation: the map wins at 3 followers
+#: (0.109 against 0.125 s of loop for 10 s flown), the chain from 6 on (0.131
+#: against 0.141 s; at 30, 0.09 against 0.25 s; at 100 the map is 5x slower).
+COMPOSE_UP_TO = 4
+
+
 class _ClosedForm:
     """Every follower's first controls of eqs. (29) and (19) as one linear map of the inputs.
 
@@ -401,7 +411,7 @@ class FollowerFleet:
         psi = states[:, 8]
         of = self._of
         fast = None
-        if self._closed:
+        if self._closed and self.n <= COMPOSE_UP_TO:
             t0 = time.perf_counter()
             d = None if of is None else self.horizontal_disturbances
             fast = self._closed_form().first_controls(
