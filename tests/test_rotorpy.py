@@ -13,7 +13,7 @@ import sys
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import example, given
 from hypothesis import strategies as st
 
 from formctl.dynamics import inertial_velocity, mixer, rotation_i2b
@@ -69,10 +69,16 @@ def test_world_vectors_round_trip(p, w):
     st.floats(-10.0, 10.0),
     st.lists(st.floats(-5, 5), min_size=3, max_size=3),
 )
+@example([0.0, 0.0, 0.0], [0.0, 0.0, 0.0], math.pi, 1.25, 0.0, [0.0, 0.0, 0.0])  # roll at pi
 def test_state_round_trip(pos, vel, phi, theta, psi, rates):
     x = np.array([*pos, *vel, phi, theta, psi, *rates])
     s = rotorpy_state(x, [1.0, 2.0, 3.0, 4.0], [1.0, 2.0, 3.0])
-    assert np.allclose(state_from_rotorpy(s, psi_near=psi), x, atol=1e-8)
+    back = state_from_rotorpy(s, psi_near=psi)
+    # Roll is an angle: pi and -pi are one attitude (hypothesis drew phi = pi,
+    # decoded as -pi), so it is compared on the circle; the rest as numbers.
+    assert abs(np.angle(np.exp(1j * (back[6] - phi)))) <= 1e-8
+    rest = [i for i in range(12) if i != 6]
+    assert np.allclose(back[rest], x[rest], atol=1e-8)
     # RotorPy's v is the world velocity: ours rotated by R_B2I (eq. 7), then to ENU.
     assert np.allclose(s["v"], vector_to_enu(inertial_velocity(x)), atol=1e-9)
     assert s["wind"].tolist() == [2.0, 1.0, -3.0]
