@@ -16,6 +16,12 @@ their step is the *same* linear map applied to different data:
 - the offset-free observers, the thrust, the yaw reference and the yaw PI:
   element-wise on stacked states.
 
+With the closed form and a small fleet (up to :data:`COMPOSE_UP_TO`
+followers), the chain from the leader's trajectories to every follower's
+first controls is one map composed at build (:class:`_ClosedForm`), one
+product per step; larger fleets step the chain block by block, whose cost
+grows as the number of followers where the composed map's grows as its square.
+
 :class:`FollowerFleet` does that, and gives what stepping every follower's
 :class:`FollowerStrategy` would give, to round-off (``tests/test_fleet.py``
 flies both).  It serves the paper's network, on which every message arrives
