@@ -353,29 +353,29 @@ class FollowerFleet:
     @property
     def horizontal_disturbances(self) -> np.ndarray:
         """Estimated horizontal acceleration biases (F, 2) [m/s^2] (zeros without observers)."""
-        if self._of is None:
-            return np.zeros((self.n, 2))
-        d = self._of.horizontal_disturbance  # a copy; one row for all before the first step
-        return d if d.shape == (self.n, 2) else np.broadcast_to(d, (self.n, 2)).copy()
+        return self._per_follower(None if self._of is None else self._of.horizontal_disturbance, 2)
 
     @property
     def vertical_disturbances(self) -> np.ndarray:
         """Estimated vertical force biases (F,) [N] (zeros without observers)."""
-        if self._of is None:
-            return np.zeros(self.n)
-        d = self._of.vertical_disturbance
-        if isinstance(d, np.ndarray) and d.shape == (self.n,):
-            return d.copy()
-        return np.broadcast_to(d, (self.n,)).copy()
+        return self._per_follower(None if self._of is None else self._of.vertical_disturbance)
 
     @property
     def disturbances(self) -> np.ndarray:
         """Both biases (F, 3): :attr:`horizontal_disturbances` and
         :attr:`vertical_disturbances` side by side (zeros without observers)."""
-        if self._of is None:
-            return np.zeros((self.n, 3))
-        d = self._of.disturbances  # one row for all before the first step
-        return d if d.shape == (self.n, 3) else np.broadcast_to(d, (self.n, 3)).copy()
+        return self._per_follower(None if self._of is None else self._of.disturbances, 3)
+
+    def _per_follower(self, estimate: Any, *width: int) -> np.ndarray:
+        """An observer estimate (a new array or a float) as one row per follower, ``(F, *width)``:
+        as it is when it has them, broadcast before the first step (one row for all), zeros
+        for ``None`` (no observers)."""
+        shape = (self.n, *width)
+        if estimate is None:
+            return np.zeros(shape)
+        if isinstance(estimate, np.ndarray) and estimate.shape == shape:
+            return estimate
+        return np.broadcast_to(estimate, shape).copy()
 
     def published_states(self) -> np.ndarray:
         """What each follower tells its neighbours (F, 8).

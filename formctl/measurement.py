@@ -15,7 +15,6 @@ error from 2.3 m to 0.8 m.
 
 from __future__ import annotations
 
-import functools
 import math
 from typing import Any
 
@@ -117,7 +116,7 @@ def _inertial_floats(values: list, p: QuadrotorParams) -> tuple[list, list]:
     if not math.isfinite(sum(values)):  # NaN or inf, or a sum that overflowed
         as_array("state12", values)  # raises NonFiniteError on the former
     n, e, d, u, v, w, phi, theta, psi, p_rate, q_rate, _ = values
-    k0, k1, _, _, k4, k5, k6, k7 = _scale(p)
+    k0, k1, _, _, k4, k5, k6, k7 = _derived(p).horizontal_floats
     c_psi, s_psi = math.cos(psi), math.sin(psi)
     vn, ve, vd = _body_to_inertial(
         u, v, w, math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta), s_psi, c_psi
@@ -157,9 +156,3 @@ def _inertial_many(x: np.ndarray, p: QuadrotorParams) -> tuple[np.ndarray, np.nd
     xv[:, 0] = -x[:, 2]
     xv[:, 1] = vd
     return xh, xv
-
-
-@functools.lru_cache(maxsize=64)
-def _scale(p: QuadrotorParams) -> tuple[float, ...]:
-    """The horizontal scaling of eq. (43) as floats, ``s_0 .. s_7`` of ``_HORIZONTAL_IDX``."""
-    return tuple(_derived(p).horizontal_scale.tolist())

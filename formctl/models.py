@@ -85,14 +85,17 @@ class _Derived(NamedTuple):
 
     horizontal_scale: np.ndarray  # x~_h = horizontal_scale * x_h, i.e. diag(T_s^-1)
     tu_diag: np.ndarray  # diag(T_u)
+    # The same as Python floats, for the one-vehicle kernels of the control loop.
+    horizontal_floats: tuple[float, ...]
+    tu_floats: tuple[float, float]
 
 
 @functools.lru_cache(maxsize=64)
 def _derived(p: QuadrotorParams) -> _Derived:
-    return _Derived(
-        horizontal_scale=_readonly(1.0 / np.diag(state_transform(p))),
-        tu_diag=_readonly(np.diag(control_transform(p)).copy()),
-    )
+    scale = _readonly(1.0 / np.diag(state_transform(p)))
+    tu = _readonly(np.diag(control_transform(p)).copy())
+    t_theta, t_phi = tu.tolist()
+    return _Derived(scale, tu, tuple(scale.tolist()), (t_theta, t_phi))
 
 
 # --------------------------------------------------------------------------- linearisation
@@ -349,7 +352,7 @@ def physical_moments(
         # One vehicle's plan.first, every control step: float products, the same values.
         m_theta, m_phi = mtilde.tolist()
         if math.isfinite(m_theta + m_phi):
-            t_theta, t_phi = _tu(p)
+            t_theta, t_phi = d.tu_floats
             return np.array(m_theta * t_theta), np.array(m_phi * t_phi)
     if (
         type(mtilde) is np.ndarray
@@ -362,10 +365,3 @@ def physical_moments(
     else:
         m = _as_batch("mtilde", mtilde, 2) * d.tu_diag
     return m[..., 0], m[..., 1]
-
-
-@functools.lru_cache(maxsize=64)
-def _tu(p: QuadrotorParams) -> tuple[float, float]:
-    """The diagonal of ``T_u`` (eq. 43) as floats."""
-    t_theta, t_phi = _derived(p).tu_diag.tolist()
-    return t_theta, t_phi

@@ -50,7 +50,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from solvers.validation import as_positive_scalar
+from solvers.validation import as_array, as_positive_scalar
 
 from .discretization import discretize
 from .models import horizontal, vertical
@@ -239,7 +239,7 @@ class DisturbanceObserver:
         first after :meth:`reset` or a step with no :meth:`predict`) takes the
         measurement as the state and ``d = 0``.
         """
-        y = _floats(y)
+        y = as_array("y", y, finite=False)
         if self._prior is None:
             self._x = np.concatenate([y, np.zeros((*y.shape[:-1], self.nd))], axis=-1)
         else:
@@ -250,14 +250,7 @@ class DisturbanceObserver:
     def predict(self, u: Any) -> None:
         """Propagate the estimate over one step with the applied input ``u`` (m,) or ``(k, m)``."""
         if self._x is not None:
-            self._prior = self._x @ self.A.T + _floats(u) @ self.B.T
-
-
-def _floats(value: Any) -> np.ndarray:
-    """``value`` as a float array; a float array (every control step) as it is."""
-    if type(value) is np.ndarray and value.dtype == np.float64:
-        return value
-    return np.asarray(value, dtype=float)
+            self._prior = self._x @ self.A.T + as_array("u", u, finite=False) @ self.B.T
 
 
 def _sigmas(name: str, value: Any, n: int) -> np.ndarray:

@@ -53,15 +53,8 @@ def _module_present(module: str) -> bool:
 def available() -> list[str]:
     """Registry names of every backend usable on this machine, sorted."""
     names = ["analytic", *sorted(_EXTRA)]
-    if _module_present("osqp"):
-        names.append("osqp")
-    if _module_present("daqp"):
-        names.append("daqp")
-    if _module_present("qpsolvers"):
-        names += [f"qpsolvers:{s}" for s in _variants("solvers.qpsolvers_", "installed_solvers")]
-    if _module_present("casadi"):
-        plugins = _variants("solvers.casadi_plugins", "installed_plugins")
-        names += [f"casadi:{p}" for p in plugins] + (["casadi:opti"] if plugins else [])
+    for family in ("osqp", "daqp", "qpsolvers", "casadi"):
+        names += _family_names(family)
     return names
 
 
@@ -78,15 +71,20 @@ def is_available(name: str) -> bool:
         return False
     if name == "analytic" or name in _EXTRA:
         return True
-    family, _, variant = name.partition(":")
+    family = name.partition(":")[0]
+    return family in _FAMILIES and name in _family_names(family)
+
+
+def _family_names(family: str) -> list[str]:
+    """The registry names of one family installed here (``[]`` if it is not)."""
+    if not _module_present(family):
+        return []
     if family in ("osqp", "daqp"):
-        return not variant and _module_present(family)
-    if family == "qpsolvers" and variant and _module_present("qpsolvers"):
-        return variant in _variants("solvers.qpsolvers_", "installed_solvers")
-    if family == "casadi" and variant and _module_present("casadi"):
-        plugins = _variants("solvers.casadi_plugins", "installed_plugins")
-        return variant in plugins or (variant == "opti" and bool(plugins))
-    return False
+        return [family]
+    if family == "qpsolvers":
+        return [f"qpsolvers:{s}" for s in _variants("solvers.qpsolvers_", "installed_solvers")]
+    plugins = _variants("solvers.casadi_plugins", "installed_plugins")
+    return [f"casadi:{p}" for p in plugins] + (["casadi:opti"] if plugins else [])
 
 
 def _variants(module: str, lister: str) -> list[str]:
