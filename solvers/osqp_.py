@@ -262,7 +262,10 @@ class OSQPBackend(Backend):
             "raw_status": info.status,
             "status_polish": info.status_polish,
             "osqp_solve_time": info.solve_time,
-            "solver_time": info.solve_time,
+            # OSQP's own timer of the whole call: update + solve + polish
+            # phases (plus the setup on the first call); solve_time alone
+            # leaves OSQP's polishing out.
+            "solver_time": info.run_time,
             "osqp_run_time": info.run_time,
             "dual_residual": info.dual_res,
             "z_raw": x,

@@ -144,7 +144,11 @@ class QPSolution:
 
     @property
     def solver_time(self) -> float:
-        """The solver's own timer [s] where it reports one (OSQP, DAQP), else the native call."""
+        """The solver's own timer [s] where it reports one, else the native call.
+
+        OSQP: ``run_time`` (its update, solve and polish phases of the call);
+        DAQP: ``solve_time``.
+        """
         own = self.extras.get("solver_time")
         return float(own) if own is not None else self.native_time
 

@@ -86,6 +86,9 @@ def test_solver_time_is_the_solvers_own_where_it_has_one(backend):
     if backend in ("osqp", "daqp"):
         assert sol.solver_time == sol.extras["solver_time"]
         assert sol.solver_time <= sol.native_time
+        if backend == "osqp":  # run_time: every phase of the call, polishing included
+            assert sol.solver_time == sol.extras["osqp_run_time"]
+            assert sol.solver_time >= sol.extras["osqp_solve_time"]
     else:
         assert sol.solver_time == sol.native_time
 
