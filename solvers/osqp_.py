@@ -10,7 +10,7 @@ import osqp
 import scipy.sparse as sp
 
 from .backend import Backend, Outcome
-from .quiet import Quiet
+from .quiet import Quiet, without_stdout
 from .solution import Status
 
 __all__ = ["OSQPBackend", "status_from_osqp"]
@@ -244,15 +244,15 @@ class OSQPBackend(Backend):
     def _solve_ext(self, warm_start: np.ndarray | None) -> Outcome:
         """The same calls as :meth:`_solve`, on OSQP's compiled solver object."""
         ext = self._ext
+        # Positional arguments: pybind11 parses keywords at ~0.3 us a call.
         if self._bounds_dirty:
-            ext.update_data_vec(q=self.q, l=self._l_clip, u=self._u_clip)
+            ext.update_data_vec(self.q, self._l_clip, self._u_clip)
             self._bounds_dirty = False
         else:
-            ext.update_data_vec(q=self.q, l=None, u=None)
+            ext.update_data_vec(self.q, None, None)
         if warm_start is not None:
             ext.warm_start(warm_start, self._y)
-        with Quiet():
-            ext.solve()
+        without_stdout(ext.solve)
         solution = ext.solution  # x and y are new arrays on every access
         return self._outcome(ext.info, solution.x, solution.y)
 

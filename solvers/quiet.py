@@ -15,13 +15,15 @@ import functools
 import io
 import os
 import sys
+from collections.abc import Callable
 from types import TracebackType
-from typing import Any, Literal
+from typing import Any, Literal, TypeVar
 
-__all__ = ["Quiet", "Stream"]
+__all__ = ["Quiet", "Stream", "without_stdout"]
 
 #: A Python-level stream :class:`Quiet` can redirect.
 Stream = Literal["stdout", "stderr"]
+T = TypeVar("T")
 
 
 class _Discard(io.TextIOBase):
@@ -32,6 +34,26 @@ class _Discard(io.TextIOBase):
 
 
 _DISCARD = _Discard()
+
+
+def without_stdout(call: Callable[[], T]) -> T:
+    """``call()`` with ``sys.stdout`` discarded: ``Quiet()``'s common case, ~0.1 us.
+
+    For a per-step call that prints only through Python's ``sys.stdout``
+    (OSQP 1.x's "Polishing not needed ..."); :class:`Quiet` costs ~2 us a
+    ``with`` block for its generality (descriptors, kept text, stderr).
+
+    Examples
+    --------
+    >>> without_stdout(lambda: print("lost") or 3)
+    3
+    """
+    saved = sys.stdout
+    sys.stdout = _DISCARD
+    try:
+        return call()
+    finally:
+        sys.stdout = saved
 
 
 @functools.cache

@@ -952,8 +952,14 @@ def test_quiet_silences_python_streams_and_descriptors(capfd):
 
 @backends(["osqp", "qpsolvers:osqp"])
 def test_osqp_prints_nothing(name, capfd):
-    """OSQP prints "Polishing not needed" through Python's stdout when nothing is active."""
-    make(name, QP(np.eye(2), [1.0, 1.0], A=[[1.0, 1.0]], u=[5.0])).solve()
+    """OSQP prints "Polishing not needed" through Python's stdout when nothing is active.
+
+    The first solve sets OSQP up; the later ones (the compiled per-step path
+    of the OSQP backend) must be as quiet.
+    """
+    backend = make(name, QP(np.eye(2), [1.0, 1.0], A=[[1.0, 1.0]], u=[5.0]))
+    for q in ([1.0, 1.0], [1.0, -0.5], [0.5, 0.5]):
+        assert backend.solve(q=q).status is Status.OPTIMAL
     out, err = capfd.readouterr()
     assert out == ""
     assert err == ""
