@@ -2,6 +2,7 @@
 
     python benchmarks/bench_solvers.py [--steps 100] [--formulation condensed|sparse]
     python benchmarks/bench_solvers.py --scaling [--horizons 10 20 40 80]
+    python benchmarks/bench_solvers.py --overhead [--steps 100] [--repeats 5]
 
 The follower's horizontal MPC of eq. (48) at horizon 20 (40 decision
 variables), from rest toward a point 50 m away, in closed loop on its own
@@ -37,6 +38,11 @@ one) takes at most 100 us median per solve.
 ``--scaling`` prints, with the tilt box active, the median ``backend.solve``
 time of OSQP on the condensed and the sparse formulation (and DAQP on the
 condensed one) for several horizons, to show where sparse starts to win.
+
+``--overhead`` times our whole per-step path against the solver's own timer,
+its Python API on given ``q, l, u`` (raw) and, for the qpsolvers backends,
+issue 13's baseline: a user's own loop of hand condensing plus
+``qpsolvers.solve_qp`` (direct; target: ours within 1.2x of it).
 """
 
 from __future__ import annotations
@@ -48,6 +54,7 @@ import sys
 import time
 from collections import Counter
 from collections.abc import Iterator
+from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
@@ -56,6 +63,7 @@ import solvers
 from formctl import CondensedMPC, discretize, paper
 from formctl.constraints import tilt_limit
 from formctl.models import horizontal
+from formctl.transcription import CondensedTranscription
 from solvers import QP
 from solvers.analytic_ import AnalyticBackend
 
@@ -397,6 +405,78 @@ class RawQpsolvers:
         return dt, dt, x
 
 
+class DirectQpsolvers:
+    """A user's own per-step loop through qpsolvers, as issue 13 states its baseline.
+
+    Everything constant is precomputed once from the controller's condensed
+    QP (``H``, the rows as ``G z <= h``, the constant gradient matrix on
+    ``[x0; r]`` and the matrix the state rows move by).  Per step, timed:
+    stack ``[x0; r]``, ``q`` by one product (the slacks' constant linear
+    penalties after it), the moving row bounds by one product and two
+    subtractions (and the rate rows' ``u_prev`` shift), ``h`` gathered, the
+    warm start shifted by hand, then ``qpsolvers.solve_qp``.  No validation of
+    ``x0`` or the reference, no check of the answer: a user's loop skips them.
+    """
+
+    def __init__(self, mpc: CondensedMPC, solver: str, kwargs: dict) -> None:
+        tx = mpc.transcription
+        if not isinstance(tx, CondensedTranscription):
+            raise TypeError("the direct loop hand-condenses: formulation must be 'condensed'")
+        qp = tx.qp
+        self.solver, self.kwargs = solver, kwargs
+        self.H, self.lb, self.ub = qp.H, qp.lb, qp.ub
+        self.n, self.n_in, self.nu = tx.n, tx.m, tx.n_controls
+        self.F_full, self.F_const = tx._F_full, tx._F_const
+        self.q_slack = qp.q[self.nu :].copy()
+        self.l0, self.u0 = qp.l.copy(), qp.u.copy()
+        # The matrix the rows move by, zero on the rows that do not move.
+        self.Mx = np.zeros((qp.m, tx.n))
+        if tx._moving is not None and tx._Mx is not None:
+            self.Mx[tx._moving] = tx._Mx
+        self.rate = tx.rate is not None
+        self.iu, self.il = np.flatnonzero(np.isfinite(qp.u)), np.flatnonzero(np.isfinite(qp.l))
+        self.G = np.vstack([qp.A[self.iu], -qp.A[self.il]]) if qp.m else None
+        self.z: np.ndarray | None = None
+
+    def __call__(self, x0: np.ndarray, ref: np.ndarray, u_prev: np.ndarray) -> tuple[float, Any]:
+        """One step from ``x0``: (wall time [s], ``z`` or ``None``)."""
+        import qpsolvers
+
+        t0 = time.perf_counter()
+        full = ref.ndim == 2
+        xr = np.concatenate([x0, ref.ravel() if full else ref])
+        q = (self.F_full if full else self.F_const) @ xr
+        if self.q_slack.size:
+            q = np.concatenate([q, self.q_slack])
+        h = None
+        if self.G is not None:
+            s = self.Mx @ x0
+            l, u = self.l0 - s, self.u0 - s
+            if self.rate:
+                k = self.n_in
+                l[:k] += u_prev
+                u[:k] += u_prev
+            h = np.concatenate([u[self.iu], -l[self.il]])
+        warm = None
+        if self.z is not None:
+            z, k, nu = self.z, self.n_in, self.nu
+            warm = np.concatenate([z[k:nu], z[nu - k : nu], z[nu:]])
+        z = qpsolvers.solve_qp(
+            self.H,
+            q,
+            self.G,
+            h,
+            lb=self.lb,
+            ub=self.ub,
+            solver=self.solver,
+            initvals=warm,
+            **self.kwargs,
+        )
+        dt = time.perf_counter() - t0
+        self.z = z
+        return dt, z
+
+
 def _raw_for(name: str, mpc: CondensedMPC):
     qp, settings = mpc.qp, mpc.backend.settings
     if name == "daqp":
@@ -470,7 +550,11 @@ def overhead(steps: int, repeats: int) -> None:
     Per step: ``CondensedMPC.solve`` (total), the solver's own timer (DAQP's
     and OSQP's ``solve_time``; qpsolvers has none, so the native call) and the
     raw call of the solver's Python API on the same ``q, l, u`` with its own
-    warm/hot start.  Medians over the loop, the smallest of ``repeats``.
+    warm/hot start.  For the qpsolvers backends also issue 13's baseline, a
+    user's direct loop (:class:`DirectQpsolvers`: hand condensing from ``x0``
+    and ``r``, then ``solve_qp``), on the same state.  Medians over the loop,
+    the smallest of ``repeats``; ``|dz|`` is the largest difference between
+    the direct loop's ``z`` and ours over the loop (the same QP: round-off).
     """
     out = sys.stdout
     # Raw OSQP prints "Polishing not needed" through Python's stdout on every
@@ -480,12 +564,13 @@ def overhead(steps: int, repeats: int) -> None:
         f"per-step overhead at horizon {HORIZON}, {steps}-step closed loops, best of {repeats} "
         "medians [us]\n"
         "total = CondensedMPC.solve; own = the solver's own timer; raw = the solver's Python "
-        "API called directly\n",
+        "API called directly (q, l, u given);\ndirect = a user's own loop: hand condensing "
+        "from x0 and r, then qpsolvers.solve_qp (issue 13's baseline)\n",
         file=out,
     )
     header = (
-        f"{'backend':<20}{'total':>8}{'own':>8}{'raw':>8}{'total-own':>11}{'raw-own':>9}"
-        f"{'total-raw':>11}{'total/raw':>11}"
+        f"{'backend':<20}{'total':>8}{'own':>8}{'raw':>8}{'direct':>8}{'total-own':>11}"
+        f"{'raw-own':>9}{'total-raw':>11}{'total/raw':>11}{'total/direct':>14}{'|dz|':>9}"
     )
     for label, factory, x0, ref in overhead_cases():
         print(f"== {label} ==", file=out)
@@ -505,11 +590,18 @@ def overhead(steps: int, repeats: int) -> None:
             if name not in solvers.available():
                 print(f"{name:<20}  not installed", file=out)
                 continue
-            best = dict.fromkeys(("total", "own", "raw"), np.inf)
+            qps = name.startswith("qpsolvers:")
+            best = dict.fromkeys(("total", "own", "raw", "direct"), np.inf)
             best_d = dict.fromkeys(("total-own", "raw-own", "total-raw"), np.inf)
+            dz = 0.0
             for _ in range(repeats):
                 mpc = factory(name)
                 raw = _raw_for(name, mpc)
+                direct = (
+                    DirectQpsolvers(mpc, name.split(":", 1)[1], mpc.backend._kwargs)
+                    if qps
+                    else None
+                )
                 sys.stdout = sink
                 x, z_raw = x0.copy(), None
                 t = {key: [] for key in best}
@@ -519,11 +611,17 @@ def overhead(steps: int, repeats: int) -> None:
                         q, l, u, None if z_raw is None else mpc.transcription.shifted(z_raw)
                     )
                     z_raw = z
+                    dt_direct, z_direct = np.nan, None
+                    if direct is not None:
+                        dt_direct, z_direct = direct(x, ref, mpc._u_prev)
                     t0 = time.perf_counter()
                     plan = mpc.solve(x, ref)
                     t["total"].append(time.perf_counter() - t0)
                     t["own"].append(plan.solution.solver_time)
                     t["raw"].append(dt_raw)
+                    t["direct"].append(dt_direct)
+                    if z_direct is not None and plan.solution.found:
+                        dz = max(dz, float(np.abs(z_direct - plan.solution.z).max()))
                     x = mpc.A @ x + mpc.B @ plan.first
                 sys.stdout = out
                 for key in best:
@@ -535,11 +633,16 @@ def overhead(steps: int, repeats: int) -> None:
                     ("total-raw", tot - rw),
                 ):
                     best_d[key] = min(best_d[key], float(np.median(d)))
+            direct_cols = (
+                f"{best['total'] / best['direct']:14.2f}{dz:9.1e}" if qps else f"{'-':>14}{'-':>9}"
+            )
             print(
                 f"{name:<20}{best['total'] * 1e6:8.1f}{best['own'] * 1e6:8.1f}"
-                f"{best['raw'] * 1e6:8.1f}{best_d['total-own'] * 1e6:11.1f}"
+                f"{best['raw'] * 1e6:8.1f}"
+                + (f"{best['direct'] * 1e6:8.1f}" if qps else f"{'-':>8}")
+                + f"{best_d['total-own'] * 1e6:11.1f}"
                 f"{best_d['raw-own'] * 1e6:9.1f}{best_d['total-raw'] * 1e6:11.1f}"
-                f"{best['total'] / best['raw']:11.2f}",
+                f"{best['total'] / best['raw']:11.2f}" + direct_cols,
                 file=out,
                 flush=True,
             )
