@@ -95,6 +95,20 @@ _FIXED: dict[str, dict[str, Any]] = {"osqp": {"raise_error": False}}
 # h = inf and diverges (gap 3e82 on the soft cart-pole, whose slacks have no
 # upper bound).  These get their finite bounds as rows of G from us instead.
 _BOX_AS_ROWS = frozenset({"cvxopt"})
+# What a solve is wrapped in.  Solvers print through Python's sys.stdout (OSQP
+# 1.x's "Polishing not needed ...") and qpsolvers' interfaces warn (OSQP's and
+# Clarabel's exit statuses, quadprog's "quadprog raised a ValueError"), so by
+# default the solve runs in Quiet() and records its warnings into extras.
+# These variants' qpsolvers interfaces (read for every qpsolvers from 4.4, the
+# oldest pyproject accepts, to 4.13) print nothing through Python's streams:
+# Quiet() would only cost time (what C code prints to the descriptors, Quiet()
+# without fds does not touch anyway).
+_PRINT_NOTHING = frozenset({"daqp", "quadprog"})
+# ... and these also warn only when ``verbose`` is set, which it never is here,
+# so their warnings are not recorded: catch_warnings costs more than the rest of
+# the wrapper's Python around the call.  A warning from within such a solve
+# (none known) reaches Python's warning filters as any other would.
+_WARN_NOTHING = frozenset({"daqp"})
 
 _CLARABEL: dict[str, Status] = {
     "Solved": Status.OPTIMAL,
@@ -177,11 +191,16 @@ class QpsolversBackend(Backend):
     qpsolvers builds the solver's workspace anew on every call, so this route
     has no hot start; :class:`solvers.daqp_.DaqpBackend` has.  ``extras``
     holds ``raw_status``, the qpsolvers ``Solution.extras``
-    (``qpsolvers_extras``) and warnings raised during the solve.  The
+    (``qpsolvers_extras``) and warnings raised during the solve
+    (``warnings``, their messages), except for daqp, whose qpsolvers
+    interface warns only when verbose: its solves are not wrapped in
+    ``warnings.catch_warnings`` (a few microseconds each), so a warning
+    from one would reach Python's filters as usual.  The
     multipliers, mapped as above, are :attr:`~solvers.QPSolution.y` and
     :attr:`~solvers.QPSolution.y_box` (``None`` if the solver returned none).
     What a solver prints through Python's stdout (OSQP's "Polishing not
-    needed ...") is discarded.
+    needed ...") is discarded; daqp and quadprog print nothing there, and
+    their solves run without the redirection.
 
     Examples
     --------
@@ -242,6 +261,8 @@ class QpsolversBackend(Backend):
         # Sparse-only solvers get CSC matrices once, instead of a conversion
         # (and a warning) on every call.
         qps = self._qpsolvers
+        self._quiet = self.variant not in _PRINT_NOTHING
+        self._record = self.variant not in _WARN_NOTHING
         self._sparse = self.variant in qps.sparse_solvers and self.variant not in qps.dense_solvers
         self._H = sp.csc_matrix(p.H) if self._sparse else p.H
         self._pattern = b""
@@ -322,18 +343,17 @@ class QpsolversBackend(Backend):
         if qp.A is not None:
             qp.b = self.u[self._ie]
         extras: dict[str, Any] = {}
-        qps = self._qpsolvers
-        with warnings.catch_warnings(record=True) as caught, Quiet():
-            warnings.simplefilter("always")
-            try:
-                sol = qps.solve_problem(
-                    qp, self.variant, initvals=warm_start, verbose=False, **self._kwargs
-                )
-            except (qps.ProblemError, qps.SolverError) as exc:
-                sol = None
-                extras["error"] = f"{type(exc).__name__}: {exc}"
-        if caught:
-            extras["warnings"] = [str(w.message) for w in caught]
+        if self._record:
+            with warnings.catch_warnings(record=True) as caught, Quiet(self._quiet):
+                warnings.simplefilter("always")
+                sol = self._call(qp, warm_start, extras)
+            if caught:
+                extras["warnings"] = [str(w.message) for w in caught]
+        elif self._quiet:
+            with Quiet():
+                sol = self._call(qp, warm_start, extras)
+        else:
+            sol = self._call(qp, warm_start, extras)
         if sol is None:
             extras["raw_status"] = "exception"
             return Outcome(np.full(self.problem.n, np.nan), Status.NUMERICAL_ERROR, 0, extras)
@@ -349,6 +369,19 @@ class QpsolversBackend(Backend):
         elif status is Status.NUMERICAL_ERROR:
             status = self._verify_infeasible(extras)
         return Outcome(x, status, _iterations(sol), extras, *duals)
+
+    def _call(
+        self, qp: qpsolvers.Problem, warm_start: np.ndarray | None, extras: dict[str, Any]
+    ) -> qpsolvers.Solution | None:
+        """``qpsolvers.solve_problem``; ``None`` (and ``extras["error"]``) if it raises."""
+        qps = self._qpsolvers
+        try:
+            return qps.solve_problem(
+                qp, self.variant, initvals=warm_start, verbose=False, **self._kwargs
+            )
+        except (qps.ProblemError, qps.SolverError) as exc:
+            extras["error"] = f"{type(exc).__name__}: {exc}"
+            return None
 
     def _status(self, sol: qpsolvers.Solution) -> tuple[Status, str]:
         """Status from the solver's own flag where qpsolvers keeps one."""

@@ -786,6 +786,70 @@ def test_qpsolvers_solver_kwargs_reach_the_solver(name):
     assert "finds feasible" in sol.extras["reason"]
 
 
+_INFEASIBLE = QP(np.eye(2), [1.0, 1.0], A=[[1.0, 1.0]], l=[3.0], lb=[0, 0], ub=[1, 1])
+
+
+@backends(["qpsolvers:daqp", "qpsolvers:quadprog"])
+def test_qpsolvers_silent_variants_print_nothing(name, capsys):
+    """daqp and quadprog run without Quiet(): their solves, found or not, print nothing,
+    and daqp's (run without catch_warnings) warn nothing either."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error" if name == "qpsolvers:daqp" else "default")
+        for qp in (_many_active(), _INFEASIBLE):
+            backend = make(name, qp)
+            backend.solve()
+            backend.solve(warm_start=np.zeros(qp.n))
+    assert capsys.readouterr() == ("", "")
+
+
+@backends(["qpsolvers:quadprog"])
+def test_qpsolvers_warnings_of_a_solve_are_recorded(name, monkeypatch):
+    """A warning raised within a solve lands in extras["warnings"], every time (not
+    once per call site) and without reaching the caller's filters."""
+    import warnings
+
+    from qpsolvers.solvers import solve_function
+
+    real = solve_function["quadprog"]
+
+    def warns(*args, **kwargs):
+        for _ in range(2):
+            warnings.warn("from the solver", UserWarning, stacklevel=1)
+        return real(*args, **kwargs)
+
+    monkeypatch.setitem(solve_function, "quadprog", warns)
+    backend = make(name, _many_active())
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for _ in range(2):
+            sol = backend.solve()
+            assert sol.found
+            assert sol.extras["warnings"] == ["from the solver"] * 2
+
+
+@backends(["qpsolvers:daqp"])
+def test_qpsolvers_daqp_warnings_are_not_recorded(name, monkeypatch):
+    """qpsolvers:daqp does not record warnings (its interface has none without
+    verbose): one raised within a solve reaches the caller's filters."""
+    from qpsolvers.solvers import solve_function
+
+    real = solve_function["daqp"]
+
+    def warns(*args, **kwargs):
+        import warnings
+
+        warnings.warn("from the solver", UserWarning, stacklevel=1)
+        return real(*args, **kwargs)
+
+    monkeypatch.setitem(solve_function, "daqp", warns)
+    with pytest.warns(UserWarning, match="from the solver"):
+        sol = make(name, _many_active()).solve()
+    assert sol.found
+    assert "warnings" not in sol.extras
+
+
 # --------------------------------------------------------------------------- registry
 
 
