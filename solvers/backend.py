@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numbers
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from math import isfinite
 from types import MappingProxyType
 from typing import Any, ClassVar, NamedTuple
@@ -25,6 +25,13 @@ class Outcome(NamedTuple):
     :class:`QPSolution` (``H z + q + A^T y + y_box = 0``), arrays the backend
     does not write to again; ``None`` where the backend has none.  A plain
     tuple ``(z, status, iterations, extras)`` is accepted too (no multipliers).
+
+    ``duals``, if given, replaces ``y`` and ``y_box`` (leave them ``None``):
+    a function of no arguments returning ``(y, y_box)``, called on the first
+    access of :attr:`QPSolution.y` or :attr:`QPSolution.y_box` (never if
+    nothing was found).  For a backend whose conversion of the multipliers
+    costs more than the rest of its bookkeeping; the function must read
+    only data that no later solve changes.
     """
 
     z: np.ndarray
@@ -33,6 +40,7 @@ class Outcome(NamedTuple):
     extras: dict[str, Any]
     y: np.ndarray | None = None
     y_box: np.ndarray | None = None
+    duals: Callable[[], tuple[np.ndarray | None, np.ndarray | None]] | None = None
 
 
 _FLOAT = np.dtype(np.float64)
@@ -108,6 +116,18 @@ def _vector(name: str, value: Any, n: int, *, finite: bool) -> np.ndarray:
     if plain and (not finite or _finite(value)):
         return value
     return as_array(name, value, shape=(n,), finite=finite)
+
+
+def _as_fields(
+    duals: Callable[[], tuple[np.ndarray | None, np.ndarray | None]],
+) -> Callable[[], dict[str, Any]]:
+    """An :attr:`Outcome.duals` function as a deferred-field function of :class:`QPSolution`."""
+
+    def fields() -> dict[str, Any]:
+        y, y_box = duals()
+        return {"y": y, "y_box": y_box}
+
+    return fields
 
 
 def _no_rows(l: Any, u: Any) -> None:
@@ -369,20 +389,24 @@ class Backend:
             self._b[part],
         )
 
-    def _check(self, z: np.ndarray) -> tuple[float, int]:
-        """Largest violation and number of active rows/bounds at ``z``.
+    def _check(self, z: np.ndarray) -> tuple[float, Callable[[], dict[str, Any]] | None]:
+        """Largest violation at ``z``, and the count of active rows/bounds, deferred.
 
         Rows and bounds are checked together as ``lo <= [A; I] z <= hi`` on
-        the stacked buffers, in preallocated arrays: a handful of vector
-        operations per solve.  A bound is active when its gap is at most
-        ``ACTIVE_TOL * (1 + |v|)`` with ``v`` the value of its row; that is
-        the tolerance relative to the bound (an active bound equals ``v`` to
-        within it), and an infinite bound is never active.
+        the stacked buffers: a handful of vector operations per solve.  A
+        bound is active when its gap is at most ``ACTIVE_TOL * (1 + |v|)``
+        with ``v`` the value of its row; that is the tolerance relative to
+        the bound (an active bound equals ``v`` to within it), and an
+        infinite bound is never active.  The count decides no status: it is
+        returned as a function for :attr:`QPSolution.active_constraints` to
+        call on first access (``None``: nothing to count, 0).  The gaps and
+        ``|v|`` it reads are new arrays of this call, which no later solve
+        writes to.
         """
         views = self._check_views
         if views is None:
-            return 0.0, 0
-        v, lo, hi, gap, other, below = views
+            return 0.0, None
+        v, lo, hi, _, other, _ = views
         if self._m:
             if self._A_dense:
                 np.dot(self._A_op, z, out=self._v_rows)
@@ -390,18 +414,21 @@ class Backend:
                 self._v_rows[:] = self._A_op.dot(z)
         if self._box_bounded:
             self._v_box[:] = z
-        np.subtract(v, lo, out=gap)
+        gap = np.subtract(v, lo)
         np.subtract(hi, v, out=other)
         np.minimum(gap, other, out=gap)
         violation = -float(gap.min())
-        np.abs(v, out=other)
-        other += 1.0
-        other *= ACTIVE_TOL
+        magnitude = np.abs(v)
+
+        def active() -> dict[str, Any]:
+            tol = (magnitude + 1.0) * ACTIVE_TOL
+            return {"active_constraints": int(np.count_nonzero(gap <= tol))}
+
         # max(0.0, .) so that a feasible point reports 0.0, not -0.0.
-        return max(0.0, violation), int(np.count_nonzero(np.less_equal(gap, other, out=below)))
+        return max(0.0, violation), active
 
     def _finish(self, t0: float, outcome: Outcome, native: float = float("nan")) -> QPSolution:
-        z, status, iterations, extras, y, y_box = outcome
+        z, status, iterations, extras, y, y_box, duals = outcome
         found = status is Status.OPTIMAL or status is Status.OPTIMAL_INACCURATE
         if found:
             objective = float(0.5 * z.dot(self._H_op.dot(z)) + self.q.dot(z))
@@ -411,7 +438,7 @@ class Backend:
                 extras = {**extras, "reason": "backend reported success with non-finite z"}
                 status, found = Status.NUMERICAL_ERROR, False
         if found:
-            residual, active = self._check(z)
+            residual, count = self._check(z)
             limit = self._residual_limit
             if limit is not None and residual > limit:
                 extras = {
@@ -420,13 +447,21 @@ class Backend:
                     f"{residual:.3g} exceeds residual_tol = {limit:.3g}",
                 }
                 status, found = Status.NUMERICAL_ERROR, False
+        # The diagnostics that decide no status (the active count, converted
+        # multipliers) are computed on first access of their fields.
+        later: dict[str, Callable[[], dict[str, Any]]] = {}
         if found:
             self._last_z = z
+            if count is not None:
+                later["active_constraints"] = count
+            if duals is not None:
+                later["y"] = later["y_box"] = _as_fields(duals)
         else:
             z = np.full(self._n, np.nan)
-            objective, residual, active = float("nan"), float("nan"), 0
+            objective, residual = float("nan"), float("nan")
             y = y_box = None
         return QPSolution._fast(
+            later,
             z=z,
             status=status,
             backend=self.name,
@@ -435,7 +470,7 @@ class Backend:
             native_time=native,
             objective=objective,
             primal_residual=residual,
-            active_constraints=active,
+            active_constraints=0,
             constraints_ignored=self._ignores_constraints,
             extras=extras,
             y=y,

@@ -33,6 +33,7 @@ References
 
 from __future__ import annotations
 
+import functools
 import warnings
 from typing import TYPE_CHECKING, Any
 
@@ -299,6 +300,7 @@ class QpsolversBackend(Backend):
         A = self.problem.A
         self._iu, self._il, self._ie = np.flatnonzero(up), np.flatnonzero(low), np.flatnonzero(eq)
         self._ibu, self._ibl = np.flatnonzero(box_up), np.flatnonzero(box_lo)
+        self._index = (self._iu, self._il, self._ie, self._ibu, self._ibl)
         # h = [u[iu]; -l[il]; ub[ibu]; -lb[ibl]] gathered from the base class's
         # one bounds buffer [l; lb; u; ub] with one take and one sign product.
         m, k = self.problem.m, self._lo.size
@@ -361,14 +363,18 @@ class QpsolversBackend(Backend):
         extras["raw_status"] = raw
         extras["qpsolvers_extras"] = sol.extras
         x = sol.x if sol.x is not None else np.full(self.problem.n, np.nan)
-        duals: tuple[np.ndarray, np.ndarray] | tuple[None, None] = (None, None)
         if status.found:
             # The residual is checked against residual_tol by the base class
-            # (Backend._residual_limit), on the same data.
-            duals = self._duals(sol)
-        elif status is Status.NUMERICAL_ERROR:
+            # (Backend._residual_limit), on the same data.  The multipliers
+            # are mapped on first access: qpsolvers builds the solver anew on
+            # every call, so sol's arrays belong to this solve alone, and the
+            # index arrays are replaced, never written to, when the pattern
+            # changes.
+            duals = functools.partial(self._duals, sol, self._index)
+            return Outcome(x, status, _iterations(sol), extras, duals=duals)
+        if status is Status.NUMERICAL_ERROR:
             status = self._verify_infeasible(extras)
-        return Outcome(x, status, _iterations(sol), extras, *duals)
+        return Outcome(x, status, _iterations(sol), extras)
 
     def _call(
         self, qp: qpsolvers.Problem, warm_start: np.ndarray | None, extras: dict[str, Any]
@@ -415,19 +421,27 @@ class QpsolversBackend(Backend):
         )
         return Status.NUMERICAL_ERROR
 
-    def _duals(self, sol: qpsolvers.Solution) -> tuple[np.ndarray, np.ndarray] | tuple[None, None]:
-        """Row and bound multipliers in our convention; ``(None, None)`` if there are none."""
+    def _duals(
+        self, sol: qpsolvers.Solution, index: tuple[np.ndarray, ...]
+    ) -> tuple[np.ndarray, np.ndarray] | tuple[None, None]:
+        """Row and bound multipliers in our convention; ``(None, None)`` if there are none.
+
+        ``index``: the rows of ``sol``'s problem that are upper, lower and
+        equality rows, and the bounds passed as upper and lower rows (the
+        pattern of its solve, ``_refresh_structure``).
+        """
         n, m = self.problem.n, self.problem.m
-        nu, nl, ne = self._iu.size, self._il.size, self._ie.size
+        iu, il, ie, ibu, ibl = index
+        nu, nl, ne = iu.size, il.size, ie.size
         # Some interfaces (clarabel) return lists.
         z, y_eq, z_box = (
             None if v is None else np.asarray(v, float) for v in (sol.z, sol.y, sol.z_box)
         )
-        nbu, nbl = self._ibu.size, self._ibl.size
+        nbu, nbl = ibu.size, ibl.size
         if self.variant in _BOX_AS_ROWS and z is not None and z.size == nu + nl + nbu + nbl:
             z_box = np.zeros(n)  # the bounds' multipliers are those of their rows
-            z_box[self._ibu] += z[nu + nl : nu + nl + nbu]
-            z_box[self._ibl] -= z[nu + nl + nbu :]
+            z_box[ibu] += z[nu + nl : nu + nl + nbu]
+            z_box[ibl] -= z[nu + nl + nbu :]
             z = z[: nu + nl]
         if z_box is None or z_box.size != n:
             return None, None
@@ -435,12 +449,12 @@ class QpsolversBackend(Backend):
         if nu + nl:
             if z is None or z.size != nu + nl:
                 return None, None
-            y[self._iu] += z[:nu]
-            y[self._il] -= z[nu:]
+            y[iu] += z[:nu]
+            y[il] -= z[nu:]
         if ne:
             if y_eq is None or y_eq.size != ne:
                 return None, None
-            y[self._ie] += y_eq
+            y[ie] += y_eq
         return y, z_box
 
 

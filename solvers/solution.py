@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import enum
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -85,6 +86,12 @@ class QPSolution:
     qpOASES) and polished OSQP; an interior-point or ADMM solver leaves
     inactive multipliers of the size of its tolerance.
 
+    ``active_constraints``, ``y`` and ``y_box`` decide no status; the
+    per-step path computes them on their first access (the count for every
+    backend, the multipliers for ``qpsolvers:<solver>``), from data of that
+    solve kept for it, so the values are those of an eager computation
+    whenever they are read.
+
     ``y`` and ``y_box`` are ``None`` when nothing was found, and where a
     backend cannot give them:
 
@@ -125,17 +132,40 @@ class QPSolution:
     y_box: np.ndarray | None = None
 
     @classmethod
-    def _fast(cls, **values: Any) -> QPSolution:
+    def _fast(
+        cls, later: dict[str, Callable[[], dict[str, Any]]] | None = None, **values: Any
+    ) -> QPSolution:
         """Build from every field by name, as the per-step path does.
 
         The frozen dataclass's ``__init__`` sets each of the 13 fields
         through ``object.__setattr__`` (about 2 us a solve, as much as DAQP's
         own solve); filling the instance dictionary at once gives the same
         object.  Every field must be given (tested against ``__init__``).
+
+        ``later`` defers fields of :data:`_DEFERRABLE` (diagnostics that
+        decide no status): field name -> function of no arguments returning
+        that field's value (and maybe others', by name).  Such a field is
+        computed on its first access and kept; its entry in ``values`` is
+        dropped.  The function must read only data that nothing changes
+        afterwards (copies, or arrays of this solve alone), so that the value
+        is the one computing it at once would have given.
         """
         obj = object.__new__(cls)
-        obj.__dict__.update(values)
+        d = obj.__dict__
+        d.update(values)
+        if later:
+            for name in later:
+                del d[name]
+            d["_later"] = later
         return obj
+
+    def __getstate__(self) -> dict[str, Any]:
+        """Every field, deferred ones computed (for pickle and copy)."""
+        for name in _DEFERRABLE:
+            getattr(self, name)
+        state = dict(self.__dict__)
+        state.pop("_later", None)
+        return state
 
     @property
     def found(self) -> bool:
@@ -186,3 +216,44 @@ class QPSolution:
                 f"no KKT residuals: backend {self.backend!r} gives no multipliers here"
             )
         return kkt_residuals(qp, self.z, self.y, self.y_box, q=q, l=l, u=u, lb=lb, ub=ub)
+
+
+#: Fields of :class:`QPSolution` a backend may leave to be computed on first
+#: access (:meth:`QPSolution._fast`'s ``later``).
+_DEFERRABLE = ("active_constraints", "y", "y_box")
+
+
+class _Deferrable:
+    """Data descriptor of a :class:`QPSolution` field that may be computed on first access.
+
+    The value lives in the instance dictionary, as a plain field's does
+    (``__init__`` and ``dataclasses.replace`` store it there through
+    :meth:`__set__`); when it is missing, the instance's ``_later`` entry
+    for the field computes it (with any other deferred fields the same
+    function returns), once.
+    """
+
+    __slots__ = ("default", "name")
+
+    def __init__(self, name: str, default: Any) -> None:
+        self.name, self.default = name, default
+
+    def __get__(self, obj: QPSolution | None, owner: type | None = None) -> Any:
+        if obj is None:
+            return self.default  # the class attribute: the field's default
+        d = obj.__dict__
+        try:
+            return d[self.name]
+        except KeyError:
+            d.update(d["_later"][self.name]())
+            return d[self.name]
+
+    def __set__(self, obj: QPSolution, value: Any) -> None:
+        obj.__dict__[self.name] = value
+
+
+# Installed after the dataclass is built: its __init__ keeps the defaults it was
+# generated with, and dataclasses.fields still lists these as plain fields.
+for _name in _DEFERRABLE:
+    setattr(QPSolution, _name, _Deferrable(_name, getattr(QPSolution, _name)))
+del _name

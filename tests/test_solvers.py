@@ -414,6 +414,55 @@ def test_fast_solution_is_the_dataclass():
         b.z = None
 
 
+def test_deferred_solution_fields():
+    """Fields ``_fast`` is told to defer are computed once, on first access, and are
+    then plain fields: for ``repr``, ``replace``, ``copy`` and ``pickle`` too."""
+    import copy
+    import dataclasses
+    import pickle
+
+    from solvers.solution import QPSolution
+
+    values = {f.name: f.name for f in dataclasses.fields(QPSolution)}
+    calls = []
+
+    def duals():
+        calls.append("duals")
+        return {"y": "late y", "y_box": "late y_box"}
+
+    def active():
+        calls.append("active")
+        return {"active_constraints": 7}
+
+    def make_one():
+        later = {"y": duals, "y_box": duals, "active_constraints": active}
+        return QPSolution._fast(later, **values)
+
+    sol = make_one()
+    assert calls == []
+    assert (sol.y, sol.y_box, sol.y) == ("late y", "late y_box", "late y")
+    assert calls == ["duals"]
+    assert sol.active_constraints == 7
+    assert calls == ["duals", "active"]
+    assert sol.z == "z"  # the others as given
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        sol.y = None
+    # Every way of reading the fields computes the deferred ones.
+    assert "y='late y'" in repr(make_one())
+    for clone in (
+        pickle.loads(pickle.dumps(make_one())),
+        copy.copy(make_one()),
+        dataclasses.replace(make_one()),
+    ):
+        assert vars(clone) == {
+            **values,
+            "y": "late y",
+            "y_box": "late y_box",
+            "active_constraints": 7,
+        }
+    assert QPSolution.y is None  # the class attribute is still the field's default
+
+
 def _sequence(qp: QP, rng: np.random.Generator, steps: int = 6):
     """Per-step data of a receding-horizon-like sequence: q and the row bounds move."""
     for _ in range(steps):
@@ -434,6 +483,28 @@ def test_step_is_solve_without_the_checks(name, qp, seed):
         assert np.array_equal([a.primal_residual], [b.primal_residual], equal_nan=True)
         assert a.active_constraints == b.active_constraints
         assert a.objective == b.objective or (np.isnan(a.objective) and np.isnan(b.objective))
+
+
+@backends(CONSTRAINED)
+@settings(max_examples=5, deadline=None, derandomize=True)
+@given(qp=constrained_problems(), seed=st.integers(0, 2**32 - 1))
+def test_deferred_diagnostics_belong_to_their_solve(name, qp, seed):
+    """The active count and the multipliers, computed on first access, are those of
+    their own solve even when read after later solves (and a change of pattern)."""
+    now, later = build(name, qp), build(name, qp)
+    kept, read = [], []
+    steps = list(_sequence(qp, np.random.default_rng(seed)))
+    steps.append((qp.q, np.full(qp.m, -np.inf), np.full(qp.m, np.inf)))  # rows dropped
+    for q, l, u in steps:
+        a = now.step(q, l, u)
+        read.append((a.active_constraints, a.y, a.y_box))
+        kept.append(later.step(q, l, u))
+    for (active, y, y_box), b in zip(read, kept, strict=True):
+        assert b.active_constraints == active
+        for mine, theirs in ((b.y, y), (b.y_box, y_box)):
+            assert (mine is None) == (theirs is None)
+            if mine is not None:
+                assert np.array_equal(mine, theirs)
 
 
 @backends(["osqp"])
