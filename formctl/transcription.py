@@ -155,6 +155,14 @@ class Transcription:
         """
         self._q = np.empty(self.qp.n)
         self._l, self._u = self._l0.copy(), self._u0.copy()
+        # The views a step reads and writes, cut once (a slice costs as much
+        # as a small subtraction).
+        moving = self._moving if self._Mx is not None else None
+        self._step_views = (
+            None
+            if moving is None
+            else (self._l0[moving], self._u0[moving], self._l[moving], self._u[moving])
+        )
 
     def data(
         self, x0: np.ndarray, reference: np.ndarray, u_prev: np.ndarray | None
@@ -176,11 +184,12 @@ class Transcription:
         """
         q, l, u = self._q, self._l, self._u
         self._gradient(xr, full, q)
-        moving = self._moving
-        if moving is not None and self._Mx is not None:
+        views = self._step_views
+        if views is not None and self._Mx is not None:
+            l0, u0, l_moving, u_moving = views
             shift = self._Mx.dot(xr[: self.n])
-            np.subtract(self._l0[moving], shift, out=l[moving])
-            np.subtract(self._u0[moving], shift, out=u[moving])
+            np.subtract(l0, shift, out=l_moving)
+            np.subtract(u0, shift, out=u_moving)
         if self.rate is not None:
             m = self.m
             if u_prev is None:  # no previous input: the rate rows bound u_0 itself

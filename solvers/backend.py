@@ -417,7 +417,10 @@ class Backend:
         gap = np.subtract(v, lo)
         np.subtract(hi, v, out=other)
         np.minimum(gap, other, out=gap)
-        violation = -float(gap.min())
+        # The smallest gap by argmin: a third of gap.min()'s call overhead, the
+        # same value (NaN if any is NaN; only the sign of a zero can differ,
+        # which max(0.0, .) below erases).
+        violation = -float(gap[gap.argmin()])
         magnitude = np.abs(v)
 
         def active() -> dict[str, Any]:
@@ -431,7 +434,8 @@ class Backend:
         z, status, iterations, extras, y, y_box, duals = outcome
         found = status is Status.OPTIMAL or status is Status.OPTIMAL_INACCURATE
         if found:
-            objective = float(0.5 * z.dot(self._H_op.dot(z)) + self.q.dot(z))
+            # Python floats: the same IEEE operations as on NumPy scalars, cheaper.
+            objective = 0.5 * float(z.dot(self._H_op.dot(z))) + float(self.q.dot(z))
             # A non-finite z gives a non-finite objective; only then is z
             # itself looked at (a finite z can overflow the objective).
             if not isfinite(objective) and not _finite(z):

@@ -280,14 +280,11 @@ class QpsolversBackend(Backend):
         """The qpsolvers problem, rebuilt only when the pattern of finite bounds changed.
 
         The pattern (which bounds are finite, which rows are equalities) is
-        compared as bytes: three array operations per solve, where the
-        rows it selects (``G`` and ``A``) are rebuilt
-        only when it changes.
+        compared as bytes: two array operations per solve (``isfinite`` on
+        the one buffer ``[lo; hi]``, ``equal``), where the rows it selects
+        (``G`` and ``A``) are rebuilt only when it changes.
         """
-        lo, hi = self._lo, self._hi
-        pattern = (
-            np.isfinite(lo).tobytes() + np.isfinite(hi).tobytes() + np.equal(lo, hi).tobytes()
-        )
+        pattern = np.isfinite(self._bounds).tobytes() + np.equal(self._lo, self._hi).tobytes()
         if self._qp is not None and pattern == self._pattern:
             return self._qp
         self._pattern = pattern
