@@ -465,20 +465,22 @@ class Backend:
             objective, residual = float("nan"), float("nan")
             y = y_box = None
         return QPSolution._fast(
+            {
+                "z": z,
+                "status": status,
+                "backend": self.name,
+                "iterations": int(iterations),
+                "solve_time": time.perf_counter() - t0,
+                "native_time": native,
+                "objective": objective,
+                "primal_residual": residual,
+                "active_constraints": 0,
+                "constraints_ignored": self._ignores_constraints,
+                "extras": extras,
+                "y": y,
+                "y_box": y_box,
+            },
             later,
-            z=z,
-            status=status,
-            backend=self.name,
-            iterations=int(iterations),
-            solve_time=time.perf_counter() - t0,
-            native_time=native,
-            objective=objective,
-            primal_residual=residual,
-            active_constraints=0,
-            constraints_ignored=self._ignores_constraints,
-            extras=extras,
-            y=y,
-            y_box=y_box,
         )
 
     def __repr__(self) -> str:

@@ -133,14 +133,17 @@ class QPSolution:
 
     @classmethod
     def _fast(
-        cls, later: dict[str, Callable[[], dict[str, Any]]] | None = None, **values: Any
+        cls,
+        values: dict[str, Any],
+        later: dict[str, Callable[[], dict[str, Any]]] | None = None,
     ) -> QPSolution:
-        """Build from every field by name, as the per-step path does.
+        """Build from a dictionary of every field by name, as the per-step path does.
 
         The frozen dataclass's ``__init__`` sets each of the 13 fields
         through ``object.__setattr__`` (about 2 us a solve, as much as DAQP's
-        own solve); filling the instance dictionary at once gives the same
-        object.  Every field must be given (tested against ``__init__``).
+        own solve), and even passing them as keywords costs 1 us; filling the
+        instance dictionary from one ``dict`` gives the same object.  Every
+        field must be given (tested against ``__init__``).
 
         ``later`` defers fields of :data:`_DEFERRABLE` (diagnostics that
         decide no status): field name -> function of no arguments returning

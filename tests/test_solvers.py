@@ -408,7 +408,7 @@ def test_fast_solution_is_the_dataclass():
     from solvers.solution import QPSolution
 
     values = {f.name: object() for f in dataclasses.fields(QPSolution)}
-    a, b = QPSolution(**values), QPSolution._fast(**values)
+    a, b = QPSolution(**values), QPSolution._fast(values)
     assert vars(a) == vars(b)
     with pytest.raises(dataclasses.FrozenInstanceError):
         b.z = None
@@ -436,7 +436,7 @@ def test_deferred_solution_fields():
 
     def make_one():
         later = {"y": duals, "y_box": duals, "active_constraints": active}
-        return QPSolution._fast(later, **values)
+        return QPSolution._fast(dict(values), later)
 
     sol = make_one()
     assert calls == []
