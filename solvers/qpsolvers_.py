@@ -262,6 +262,9 @@ class QpsolversBackend(Backend):
         # Sparse-only solvers get CSC matrices once, instead of a conversion
         # (and a warning) on every call.
         qps = self._qpsolvers
+        from qpsolvers.solvers import solve_function
+
+        self._solve_fn = solve_function[self.variant]
         self._quiet = self.variant not in _PRINT_NOTHING
         self._record = self.variant not in _WARN_NOTHING
         self._sparse = self.variant in qps.sparse_solvers and self.variant not in qps.dense_solvers
@@ -376,12 +379,15 @@ class QpsolversBackend(Backend):
     def _call(
         self, qp: qpsolvers.Problem, warm_start: np.ndarray | None, extras: dict[str, Any]
     ) -> qpsolvers.Solution | None:
-        """``qpsolvers.solve_problem``; ``None`` (and ``extras["error"]``) if it raises."""
+        """The solver's qpsolvers function; ``None`` (and ``extras["error"]``) if it raises.
+
+        ``qpsolvers.solve_problem`` would look the function up by name and
+        check that ``G`` comes with ``h`` and ``A`` with ``b``, which
+        :meth:`_refresh_structure` and :meth:`_solve` ensure.
+        """
         qps = self._qpsolvers
         try:
-            return qps.solve_problem(
-                qp, self.variant, initvals=warm_start, verbose=False, **self._kwargs
-            )
+            return self._solve_fn(qp, initvals=warm_start, verbose=False, **self._kwargs)
         except (qps.ProblemError, qps.SolverError) as exc:
             extras["error"] = f"{type(exc).__name__}: {exc}"
             return None
