@@ -466,5 +466,7 @@ def _iterations(sol: qpsolvers.Solution) -> int:
     if "info" in ex and hasattr(ex["info"], "iter"):
         return int(ex["info"].iter)
     if "iterations" in ex:  # quadprog: (iterations, constraints dropped)
-        return int(np.ravel(ex["iterations"])[0])
+        it = ex["iterations"]
+        # Indexed directly when a flat array (np.ravel costs 1.5 us a solve).
+        return int(it[0] if getattr(it, "ndim", 0) == 1 else np.ravel(it)[0])
     return 0
