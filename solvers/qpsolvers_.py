@@ -33,6 +33,7 @@ References
 
 from __future__ import annotations
 
+import functools
 import warnings
 from typing import TYPE_CHECKING, Any
 
@@ -95,6 +96,20 @@ _FIXED: dict[str, dict[str, Any]] = {"osqp": {"raise_error": False}}
 # h = inf and diverges (gap 3e82 on the soft cart-pole, whose slacks have no
 # upper bound).  These get their finite bounds as rows of G from us instead.
 _BOX_AS_ROWS = frozenset({"cvxopt"})
+# What a solve is wrapped in.  Solvers print through Python's sys.stdout (OSQP
+# 1.x's "Polishing not needed ...") and qpsolvers' interfaces warn (OSQP's and
+# Clarabel's exit statuses, quadprog's "quadprog raised a ValueError"), so by
+# default the solve runs in Quiet() and records its warnings into extras.
+# These variants' qpsolvers interfaces (read for every qpsolvers from 4.4, the
+# oldest pyproject accepts, to 4.13) print nothing through Python's streams:
+# Quiet() would only cost time (what C code prints to the descriptors, Quiet()
+# without fds does not touch anyway).
+_PRINT_NOTHING = frozenset({"daqp", "quadprog"})
+# ... and these also warn only when ``verbose`` is set, which it never is here,
+# so their warnings are not recorded: catch_warnings costs more than the rest of
+# the wrapper's Python around the call.  A warning from within such a solve
+# (none known) reaches Python's warning filters as any other would.
+_WARN_NOTHING = frozenset({"daqp"})
 
 _CLARABEL: dict[str, Status] = {
     "Solved": Status.OPTIMAL,
@@ -177,11 +192,16 @@ class QpsolversBackend(Backend):
     qpsolvers builds the solver's workspace anew on every call, so this route
     has no hot start; :class:`solvers.daqp_.DaqpBackend` has.  ``extras``
     holds ``raw_status``, the qpsolvers ``Solution.extras``
-    (``qpsolvers_extras``) and warnings raised during the solve.  The
+    (``qpsolvers_extras``) and warnings raised during the solve
+    (``warnings``, their messages), except for daqp, whose qpsolvers
+    interface warns only when verbose: its solves are not wrapped in
+    ``warnings.catch_warnings`` (a few microseconds each), so a warning
+    from one would reach Python's filters as usual.  The
     multipliers, mapped as above, are :attr:`~solvers.QPSolution.y` and
     :attr:`~solvers.QPSolution.y_box` (``None`` if the solver returned none).
     What a solver prints through Python's stdout (OSQP's "Polishing not
-    needed ...") is discarded.
+    needed ...") is discarded; daqp and quadprog print nothing there, and
+    their solves run without the redirection.
 
     Examples
     --------
@@ -242,6 +262,11 @@ class QpsolversBackend(Backend):
         # Sparse-only solvers get CSC matrices once, instead of a conversion
         # (and a warning) on every call.
         qps = self._qpsolvers
+        from qpsolvers.solvers import solve_function
+
+        self._solve_fn = solve_function[self.variant]
+        self._quiet = self.variant not in _PRINT_NOTHING
+        self._record = self.variant not in _WARN_NOTHING
         self._sparse = self.variant in qps.sparse_solvers and self.variant not in qps.dense_solvers
         self._H = sp.csc_matrix(p.H) if self._sparse else p.H
         self._pattern = b""
@@ -258,14 +283,11 @@ class QpsolversBackend(Backend):
         """The qpsolvers problem, rebuilt only when the pattern of finite bounds changed.
 
         The pattern (which bounds are finite, which rows are equalities) is
-        compared as bytes: three array operations per solve, where the
-        rows it selects (``G`` and ``A``) are rebuilt
-        only when it changes.
+        compared as bytes: two array operations per solve (``isfinite`` on
+        the one buffer ``[lo; hi]``, ``equal``), where the rows it selects
+        (``G`` and ``A``) are rebuilt only when it changes.
         """
-        lo, hi = self._lo, self._hi
-        pattern = (
-            np.isfinite(lo).tobytes() + np.isfinite(hi).tobytes() + np.equal(lo, hi).tobytes()
-        )
+        pattern = np.isfinite(self._bounds).tobytes() + np.equal(self._lo, self._hi).tobytes()
         if self._qp is not None and pattern == self._pattern:
             return self._qp
         self._pattern = pattern
@@ -278,6 +300,7 @@ class QpsolversBackend(Backend):
         A = self.problem.A
         self._iu, self._il, self._ie = np.flatnonzero(up), np.flatnonzero(low), np.flatnonzero(eq)
         self._ibu, self._ibl = np.flatnonzero(box_up), np.flatnonzero(box_lo)
+        self._index = (self._iu, self._il, self._ie, self._ibu, self._ibl)
         # h = [u[iu]; -l[il]; ub[ibu]; -lb[ibl]] gathered from the base class's
         # one bounds buffer [l; lb; u; ub] with one take and one sign product.
         m, k = self.problem.m, self._lo.size
@@ -322,18 +345,17 @@ class QpsolversBackend(Backend):
         if qp.A is not None:
             qp.b = self.u[self._ie]
         extras: dict[str, Any] = {}
-        qps = self._qpsolvers
-        with warnings.catch_warnings(record=True) as caught, Quiet():
-            warnings.simplefilter("always")
-            try:
-                sol = qps.solve_problem(
-                    qp, self.variant, initvals=warm_start, verbose=False, **self._kwargs
-                )
-            except (qps.ProblemError, qps.SolverError) as exc:
-                sol = None
-                extras["error"] = f"{type(exc).__name__}: {exc}"
-        if caught:
-            extras["warnings"] = [str(w.message) for w in caught]
+        if self._record:
+            with warnings.catch_warnings(record=True) as caught, Quiet(self._quiet):
+                warnings.simplefilter("always")
+                sol = self._call(qp, warm_start, extras)
+            if caught:
+                extras["warnings"] = [str(w.message) for w in caught]
+        elif self._quiet:
+            with Quiet():
+                sol = self._call(qp, warm_start, extras)
+        else:
+            sol = self._call(qp, warm_start, extras)
         if sol is None:
             extras["raw_status"] = "exception"
             return Outcome(np.full(self.problem.n, np.nan), Status.NUMERICAL_ERROR, 0, extras)
@@ -341,14 +363,34 @@ class QpsolversBackend(Backend):
         extras["raw_status"] = raw
         extras["qpsolvers_extras"] = sol.extras
         x = sol.x if sol.x is not None else np.full(self.problem.n, np.nan)
-        duals: tuple[np.ndarray, np.ndarray] | tuple[None, None] = (None, None)
         if status.found:
             # The residual is checked against residual_tol by the base class
-            # (Backend._residual_limit), on the same data.
-            duals = self._duals(sol)
-        elif status is Status.NUMERICAL_ERROR:
+            # (Backend._residual_limit), on the same data.  The multipliers
+            # are mapped on first access: qpsolvers builds the solver anew on
+            # every call, so sol's arrays belong to this solve alone, and the
+            # index arrays are replaced, never written to, when the pattern
+            # changes.
+            duals = functools.partial(self._duals, sol, self._index)
+            return Outcome(x, status, _iterations(sol), extras, duals=duals)
+        if status is Status.NUMERICAL_ERROR:
             status = self._verify_infeasible(extras)
-        return Outcome(x, status, _iterations(sol), extras, *duals)
+        return Outcome(x, status, _iterations(sol), extras)
+
+    def _call(
+        self, qp: qpsolvers.Problem, warm_start: np.ndarray | None, extras: dict[str, Any]
+    ) -> qpsolvers.Solution | None:
+        """The solver's qpsolvers function; ``None`` (and ``extras["error"]``) if it raises.
+
+        ``qpsolvers.solve_problem`` would look the function up by name and
+        check that ``G`` comes with ``h`` and ``A`` with ``b``, which
+        :meth:`_refresh_structure` and :meth:`_solve` ensure.
+        """
+        qps = self._qpsolvers
+        try:
+            return self._solve_fn(qp, initvals=warm_start, verbose=False, **self._kwargs)
+        except (qps.ProblemError, qps.SolverError) as exc:
+            extras["error"] = f"{type(exc).__name__}: {exc}"
+            return None
 
     def _status(self, sol: qpsolvers.Solution) -> tuple[Status, str]:
         """Status from the solver's own flag where qpsolvers keeps one."""
@@ -382,19 +424,27 @@ class QpsolversBackend(Backend):
         )
         return Status.NUMERICAL_ERROR
 
-    def _duals(self, sol: qpsolvers.Solution) -> tuple[np.ndarray, np.ndarray] | tuple[None, None]:
-        """Row and bound multipliers in our convention; ``(None, None)`` if there are none."""
+    def _duals(
+        self, sol: qpsolvers.Solution, index: tuple[np.ndarray, ...]
+    ) -> tuple[np.ndarray, np.ndarray] | tuple[None, None]:
+        """Row and bound multipliers in our convention; ``(None, None)`` if there are none.
+
+        ``index``: the rows of ``sol``'s problem that are upper, lower and
+        equality rows, and the bounds passed as upper and lower rows (the
+        pattern of its solve, ``_refresh_structure``).
+        """
         n, m = self.problem.n, self.problem.m
-        nu, nl, ne = self._iu.size, self._il.size, self._ie.size
+        iu, il, ie, ibu, ibl = index
+        nu, nl, ne = iu.size, il.size, ie.size
         # Some interfaces (clarabel) return lists.
         z, y_eq, z_box = (
             None if v is None else np.asarray(v, float) for v in (sol.z, sol.y, sol.z_box)
         )
-        nbu, nbl = self._ibu.size, self._ibl.size
+        nbu, nbl = ibu.size, ibl.size
         if self.variant in _BOX_AS_ROWS and z is not None and z.size == nu + nl + nbu + nbl:
             z_box = np.zeros(n)  # the bounds' multipliers are those of their rows
-            z_box[self._ibu] += z[nu + nl : nu + nl + nbu]
-            z_box[self._ibl] -= z[nu + nl + nbu :]
+            z_box[ibu] += z[nu + nl : nu + nl + nbu]
+            z_box[ibl] -= z[nu + nl + nbu :]
             z = z[: nu + nl]
         if z_box is None or z_box.size != n:
             return None, None
@@ -402,12 +452,12 @@ class QpsolversBackend(Backend):
         if nu + nl:
             if z is None or z.size != nu + nl:
                 return None, None
-            y[self._iu] += z[:nu]
-            y[self._il] -= z[nu:]
+            y[iu] += z[:nu]
+            y[il] -= z[nu:]
         if ne:
             if y_eq is None or y_eq.size != ne:
                 return None, None
-            y[self._ie] += y_eq
+            y[ie] += y_eq
         return y, z_box
 
 
@@ -416,5 +466,7 @@ def _iterations(sol: qpsolvers.Solution) -> int:
     if "info" in ex and hasattr(ex["info"], "iter"):
         return int(ex["info"].iter)
     if "iterations" in ex:  # quadprog: (iterations, constraints dropped)
-        return int(np.ravel(ex["iterations"])[0])
+        it = ex["iterations"]
+        # Indexed directly when a flat array (np.ravel costs 1.5 us a solve).
+        return int(it[0] if getattr(it, "ndim", 0) == 1 else np.ravel(it)[0])
     return 0

@@ -408,10 +408,59 @@ def test_fast_solution_is_the_dataclass():
     from solvers.solution import QPSolution
 
     values = {f.name: object() for f in dataclasses.fields(QPSolution)}
-    a, b = QPSolution(**values), QPSolution._fast(**values)
+    a, b = QPSolution(**values), QPSolution._fast(values)
     assert vars(a) == vars(b)
     with pytest.raises(dataclasses.FrozenInstanceError):
         b.z = None
+
+
+def test_deferred_solution_fields():
+    """Fields ``_fast`` is told to defer are computed once, on first access, and are
+    then plain fields: for ``repr``, ``replace``, ``copy`` and ``pickle`` too."""
+    import copy
+    import dataclasses
+    import pickle
+
+    from solvers.solution import QPSolution
+
+    values = {f.name: f.name for f in dataclasses.fields(QPSolution)}
+    calls = []
+
+    def duals():
+        calls.append("duals")
+        return {"y": "late y", "y_box": "late y_box"}
+
+    def active():
+        calls.append("active")
+        return {"active_constraints": 7}
+
+    def make_one():
+        later = {"y": duals, "y_box": duals, "active_constraints": active}
+        return QPSolution._fast(dict(values), later)
+
+    sol = make_one()
+    assert calls == []
+    assert (sol.y, sol.y_box, sol.y) == ("late y", "late y_box", "late y")
+    assert calls == ["duals"]
+    assert sol.active_constraints == 7
+    assert calls == ["duals", "active"]
+    assert sol.z == "z"  # the others as given
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        sol.y = None
+    # Every way of reading the fields computes the deferred ones.
+    assert "y='late y'" in repr(make_one())
+    for clone in (
+        pickle.loads(pickle.dumps(make_one())),
+        copy.copy(make_one()),
+        dataclasses.replace(make_one()),
+    ):
+        assert vars(clone) == {
+            **values,
+            "y": "late y",
+            "y_box": "late y_box",
+            "active_constraints": 7,
+        }
+    assert QPSolution.y is None  # the class attribute is still the field's default
 
 
 def _sequence(qp: QP, rng: np.random.Generator, steps: int = 6):
@@ -434,6 +483,28 @@ def test_step_is_solve_without_the_checks(name, qp, seed):
         assert np.array_equal([a.primal_residual], [b.primal_residual], equal_nan=True)
         assert a.active_constraints == b.active_constraints
         assert a.objective == b.objective or (np.isnan(a.objective) and np.isnan(b.objective))
+
+
+@backends(CONSTRAINED)
+@settings(max_examples=5, deadline=None, derandomize=True)
+@given(qp=constrained_problems(), seed=st.integers(0, 2**32 - 1))
+def test_deferred_diagnostics_belong_to_their_solve(name, qp, seed):
+    """The active count and the multipliers, computed on first access, are those of
+    their own solve even when read after later solves (and a change of pattern)."""
+    now, later = build(name, qp), build(name, qp)
+    kept, read = [], []
+    steps = list(_sequence(qp, np.random.default_rng(seed)))
+    steps.append((qp.q, np.full(qp.m, -np.inf), np.full(qp.m, np.inf)))  # rows dropped
+    for q, l, u in steps:
+        a = now.step(q, l, u)
+        read.append((a.active_constraints, a.y, a.y_box))
+        kept.append(later.step(q, l, u))
+    for (active, y, y_box), b in zip(read, kept, strict=True):
+        assert b.active_constraints == active
+        for mine, theirs in ((b.y, y), (b.y_box, y_box)):
+            assert (mine is None) == (theirs is None)
+            if mine is not None:
+                assert np.array_equal(mine, theirs)
 
 
 @backends(["osqp"])
@@ -784,6 +855,70 @@ def test_qpsolvers_solver_kwargs_reach_the_solver(name):
     assert sol.status is Status.NUMERICAL_ERROR
     assert sol.extras["phase1_feasible"] is True
     assert "finds feasible" in sol.extras["reason"]
+
+
+_INFEASIBLE = QP(np.eye(2), [1.0, 1.0], A=[[1.0, 1.0]], l=[3.0], lb=[0, 0], ub=[1, 1])
+
+
+@backends(["qpsolvers:daqp", "qpsolvers:quadprog"])
+def test_qpsolvers_silent_variants_print_nothing(name, capsys):
+    """daqp and quadprog run without Quiet(): their solves, found or not, print nothing,
+    and daqp's (run without catch_warnings) warn nothing either."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error" if name == "qpsolvers:daqp" else "default")
+        for qp in (_many_active(), _INFEASIBLE):
+            backend = make(name, qp)
+            backend.solve()
+            backend.solve(warm_start=np.zeros(qp.n))
+    assert capsys.readouterr() == ("", "")
+
+
+@backends(["qpsolvers:quadprog"])
+def test_qpsolvers_warnings_of_a_solve_are_recorded(name, monkeypatch):
+    """A warning raised within a solve lands in extras["warnings"], every time (not
+    once per call site) and without reaching the caller's filters."""
+    import warnings
+
+    from qpsolvers.solvers import solve_function
+
+    real = solve_function["quadprog"]
+
+    def warns(*args, **kwargs):
+        for _ in range(2):
+            warnings.warn("from the solver", UserWarning, stacklevel=1)
+        return real(*args, **kwargs)
+
+    monkeypatch.setitem(solve_function, "quadprog", warns)
+    backend = make(name, _many_active())
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for _ in range(2):
+            sol = backend.solve()
+            assert sol.found
+            assert sol.extras["warnings"] == ["from the solver"] * 2
+
+
+@backends(["qpsolvers:daqp"])
+def test_qpsolvers_daqp_warnings_are_not_recorded(name, monkeypatch):
+    """qpsolvers:daqp does not record warnings (its interface has none without
+    verbose): one raised within a solve reaches the caller's filters."""
+    from qpsolvers.solvers import solve_function
+
+    real = solve_function["daqp"]
+
+    def warns(*args, **kwargs):
+        import warnings
+
+        warnings.warn("from the solver", UserWarning, stacklevel=1)
+        return real(*args, **kwargs)
+
+    monkeypatch.setitem(solve_function, "daqp", warns)
+    with pytest.warns(UserWarning, match="from the solver"):
+        sol = make(name, _many_active()).solve()
+    assert sol.found
+    assert "warnings" not in sol.extras
 
 
 # --------------------------------------------------------------------------- registry
