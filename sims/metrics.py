@@ -504,6 +504,7 @@ def intervals(t: Any, mask: Any) -> list[tuple[float, float]]:
     return [(float(tt[a]), float(tt[b])) for a, b in _index_runs(m)]
 
 
+@np.errstate(over="ignore")  # as compute_metrics: far-apart pairs are inf apart
 def min_separation(states: Any) -> tuple[float, int, int, int]:
     """Smallest 3D distance between two vehicles over all steps.
 
@@ -1046,6 +1047,10 @@ def _jsonable(value: Any) -> Any:
     return str(value)
 
 
+# Coordinates near 1e154 (a start far off; runs end at once as a runaway)
+# square to inf in the norms: such a distance or error is inf, written as
+# null, not an overflow warning.
+@np.errstate(over="ignore")
 def compute_metrics(
     log: SimulationLog,
     *,

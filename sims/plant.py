@@ -606,13 +606,20 @@ def check_runaway(
         ("body angular speed", _RATES, lim.max_rate, "rad/s", "max_rate"),
     )
     for label, part, bound, unit, field in norms:
-        size = np.linalg.norm(x[:, part], axis=1)
+        # hypot: the norm of components near 1e154 (whose squares overflow) is exact.
+        size = np.hypot.reduce(x[:, part], axis=1)
         if (size > bound).any():
             v = int(np.argmax(size > bound))
+            size_text = _magnitude(size[v])
             return ExitStatus.RUNAWAY, (
-                f"{names[v]} {label} {size[v]:.2f} {unit} exceeds {field} = {bound:g} {unit}"
+                f"{names[v]} {label} {size_text} {unit} exceeds {field} = {bound:g} {unit}"
             )
     return None, ""
+
+
+def _magnitude(value: float) -> str:
+    """``value`` to 0.01 where that is readable, else to three digits (1.34e+154)."""
+    return f"{value:.2f}" if value < 1e9 else f"{value:.3g}"
 
 
 def safe_bounds(lim: RunawayLimits) -> np.ndarray:

@@ -757,6 +757,23 @@ def test_the_cli_on_mutated_scenarios_exits_by_the_contract(tmp_path_factory, da
         assert (folder / "out" / "metrics.json").is_file()
 
 
+def test_a_start_whose_squares_overflow_ends_as_a_runaway_with_metrics(tmp_path, capsys):
+    """Found by the fuzz above: a follower starting 1.34e154 m away (squares beyond
+    float range) ended in an overflow warning instead of the runaway exit."""
+    doc = _doc("straight")
+    doc["followers"]["initial_positions"][0][0] = 1.3407807929942597e154
+    path = tmp_path / "far.toml"
+    path.write_text(dumps(doc), encoding="utf-8")
+    out = tmp_path / "out"
+    code = main(
+        ["simulate", "--scenario", str(path), "--out", str(out), "--no-figures", "--quiet"]
+    )
+    assert code == EXIT_EARLY
+    assert "distance from the origin 1.34e+154 m exceeds max_distance" in capsys.readouterr().err
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["exit_status"] == "runaway"
+
+
 def test_the_help_states_the_exit_codes(capsys):
     with pytest.raises(SystemExit) as info:
         main(["--help"])

@@ -267,6 +267,18 @@ def test_norm_limits_use_the_norm_not_the_components():
     assert plant.check(x, hover_controls(1))[1].startswith("leader speed 51.96 m/s exceeds")
 
 
+def test_a_position_whose_square_overflows_is_a_runaway_with_its_size():
+    """A start near 1e154 m (squares beyond float range): no overflow, the real norm."""
+    plant = Plant(n_vehicles=2, backend="numpy")
+    x = np.zeros((2, 12))
+    x[1, :3] = [1.3407807929942597e154, 0.0, -1e154]
+    status, message = plant.check(x, hover_controls(2))
+    assert status is ExitStatus.RUNAWAY
+    assert message == (
+        "follower 1 distance from the origin 1.67e+154 m exceeds max_distance = 10000 m"
+    )
+
+
 def test_custom_limits_apply():
     limits = RunawayLimits(max_tilt_deg=30.0, max_speed=5.0, max_distance=100.0, max_rate=1.0)
     plant = Plant(n_vehicles=1, backend="numpy", limits=limits)
