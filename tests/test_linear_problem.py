@@ -156,6 +156,17 @@ def test_the_report_s_aggregates_are_those_of_solves_csv(tmp_path):
     assert shifted_geometric_mean(t) == pytest.approx(np.prod(t + sh) ** (1 / 3) - sh, rel=1e-12)
 
 
+def test_every_backend_has_its_own_look_in_the_figures():
+    """With the default colour cycle (10) 17 installed backends shared colours."""
+    from sims.qpbench.report import _styles
+
+    names = [f"backend{i:03d}" for i in range(140)]
+    style = _styles(names)
+    assert len({style[b]["color"] for b in names[:20]}) == 20
+    assert len({(style[b]["color"], style[b]["marker"]) for b in names}) == 140
+    assert _styles(names[::-1]) == style  # by name, not by the order met
+
+
 def test_formctl_compare_problem_writes_the_report(tmp_path, capsys):
     from sims.cli import main
 

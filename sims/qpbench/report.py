@@ -39,13 +39,14 @@ def _figures(result: BenchmarkResult) -> dict[str, Any]:
             by[(r["backend"], r["horizon"])].append(r["total_time_s"])
             solver[(r["backend"], r["horizon"])].append(r["solver_time_s"])
     backends = sorted({b for b, _ in by})
+    style = _styles(sorted({r["backend"] for r in rows}))
     figs: dict[str, Any] = {}
 
     fig, ax = plt.subplots(figsize=(8, 5))
     for b in backends:
         hs = sorted(h for bb, h in by if bb == b)
-        line = ax.plot(hs, [1e6 * np.median(by[(b, h)]) for h in hs], "o-", label=b)[0]
-        ax.plot(hs, [1e6 * np.median(solver[(b, h)]) for h in hs], ":", color=line.get_color())
+        ax.plot(hs, [1e6 * np.median(by[(b, h)]) for h in hs], "-", label=b, **style[b])
+        ax.plot(hs, [1e6 * np.median(solver[(b, h)]) for h in hs], ":", color=style[b]["color"])
     ax.set(xscale="log", yscale="log", xlabel="horizon N", ylabel="median time per solve [us]",
            title="time per solve (solid: our solve; dotted: the solver's own)")  # fmt: skip
     _legend(ax)
@@ -71,7 +72,7 @@ def _figures(result: BenchmarkResult) -> dict[str, Any]:
         if rs:
             t_med = 1e6 * np.median([r["solver_time_s"] for r in rs])
             e_med = max(np.percentile([r["first_control_error"] for r in rs], 90), 1e-16)
-            ax.plot(t_med, e_med, "o", label=b)
+            ax.plot(t_med, e_med, linestyle="none", label=b, **style[b])
     ax.set(
         xscale="log",
         yscale="log",
@@ -87,13 +88,35 @@ def _figures(result: BenchmarkResult) -> dict[str, Any]:
     for b in backends:
         times = np.sort(np.array(by.get((b, h0), []), dtype=float))
         if times.size:
-            ax.step(1e6 * times, np.arange(1, times.size + 1) / times.size, where="post", label=b)
+            share = np.arange(1, times.size + 1) / times.size
+            ax.step(1e6 * times, share, where="post", label=b, color=style[b]["color"])
     ax.set(xscale="log", xlabel="time per solve [us]", ylabel="share of solves",
            title=f"distribution of the time per solve, N = {h0}, warm")  # fmt: skip
     _legend(ax)
     ax.grid(alpha=0.3, which="both")
     figs["time_cdf"] = fig
     return figs
+
+
+#: Markers cycled with the colours (7, prime to tab20's 20: 140 distinct pairs).
+_MARKERS = ("o", "s", "^", "D", "v", "P", "X")
+
+
+def _styles(backends: list[str]) -> dict[str, dict[str, Any]]:
+    """A colour (tab20: 20 distinct ones) and a marker for each backend, in sorted order.
+
+    The default colour cycle has 10 colours: with every installed backend
+    (17 here) two backends shared one.  Up to 20 backends have distinct
+    colours, up to 140 distinct colour-marker pairs.
+    """
+    import matplotlib
+
+    tab20 = matplotlib.colormaps["tab20"]
+    colours = [tab20(i) for i in range(tab20.N)]  # its 20 colours
+    return {
+        b: {"color": colours[i % len(colours)], "marker": _MARKERS[i % len(_MARKERS)]}
+        for i, b in enumerate(sorted(backends))
+    }
 
 
 def _legend(ax: Any) -> None:
