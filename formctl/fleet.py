@@ -44,10 +44,9 @@ import numpy as np
 
 from . import fdm
 from .dynamics import inertial_velocity
-from .exceptions import NonFiniteError
 from .follower import FollowerStrategy
 from .models import physical_moments
-from .plan import Plan
+from .plan import Plan, _not_finite
 from .yawframe import to_yaw_frame
 
 __all__ = ["FleetOutput", "FollowerFleet"]
@@ -295,8 +294,8 @@ class FollowerFleet:
         self.switch_topology(f0.active_topology)
         mpc = f0.mpc
         self._closed = mpc.backend is None
-        self._G = mpc._G  # closed form of eq. (29) on [x0; r_0..r_N]
-        self._first_t = mpc._G[:2].T.copy()  # its first control, for xr @ _first_t
+        # The first control of eq. (29)'s closed form on [x0; r_0..r_N], for xr @ _first_t.
+        self._first_t = mpc._G[:2].T.copy()
         self._lqt_G = f0.lqt._G
         # One layer of each per-vehicle block, holding every follower's state
         # (stacked rows): the observers, the yaw reference and the yaw PI.
@@ -476,10 +475,7 @@ class FollowerFleet:
         if self._closed:
             xr = np.concatenate([x_yaw, r_yaw.reshape(self.n, -1)], axis=1)
             if not math.isfinite(float(np.einsum("ij,ij->", xr, xr))):
-                raise NonFiniteError(
-                    "x0 and reference must be finite, got NaN or inf entries (or values so "
-                    "large that their squares overflow)"
-                )
+                raise _not_finite()  # LinearPlanner.solve's error, as a follower would raise
             first = xr @ self._first_t
             solve_time = time.perf_counter() - t0
             if self.record_analytic:

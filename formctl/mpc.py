@@ -432,11 +432,8 @@ class CondensedMPC(LinearPlanner):
         SolverError
             If the backend's solution is not accepted and ``fallback="raise"``.
         """
-        if self.backend is None:
-            # The closed form of eq. (29), LinearPlanner.solve's two lines
-            # without the call through it (a tenth of the per-step cost).
-            xr, full = self._stacked(x0, reference)
-            return Plan(self, xr, (self._G if full else self._Gc).dot(xr))
+        if self.backend is None:  # the closed form (LinearPlanner's, without super()'s lookup)
+            return LinearPlanner.solve(self, x0, reference)
         xr, full = self._stacked(x0, reference)
         if u_prev is None:
             u_prev = self._u_prev

@@ -142,12 +142,13 @@ def _check_finite(xr: np.ndarray) -> None:
     """Raise NonFiniteError unless the stacked ``[x0; r]`` is finite."""
     # One dot product tells whether xr is finite: a NaN stays NaN and an inf
     # squares to +inf without the invalid-operation warning that 0 * inf in
-    # the gain product would raise.  (Inlined in LinearPlanner._stacked.)
+    # the gain product would raise.
     if not isfinite(xr.dot(xr)):
         raise _not_finite()
 
 
 def _not_finite() -> NonFiniteError:
+    """The error of a non-finite ``[x0; r]`` (the fleet's stacked closed form raises it too)."""
     return NonFiniteError(
         "x0 and reference must be finite, got NaN or inf entries (or values so large "
         "that their squares overflow)"
@@ -335,8 +336,7 @@ class LinearPlanner:
         else:
             raise DimensionError(self._reference_message(r.shape))
         xr[:n] = x0
-        if not isfinite(xr.dot(xr)):  # _check_finite, inlined on the per-step path
-            raise _not_finite()
+        _check_finite(xr)
         return xr, full
 
     def solve_stacked(self, xr: np.ndarray) -> Plan:

@@ -157,11 +157,11 @@ class Transcription:
         self._l, self._u = self._l0.copy(), self._u0.copy()
         # The views a step reads and writes, cut once (a slice costs as much
         # as a small subtraction).
-        moving = self._moving if self._Mx is not None else None
+        moving, Mx = self._moving, self._Mx
         self._step_views = (
             None
-            if moving is None
-            else (self._l0[moving], self._u0[moving], self._l[moving], self._u[moving])
+            if moving is None or Mx is None
+            else (Mx, self._l0[moving], self._u0[moving], self._l[moving], self._u[moving])
         )
 
     def data(
@@ -185,9 +185,9 @@ class Transcription:
         q, l, u = self._q, self._l, self._u
         self._gradient(xr, full, q)
         views = self._step_views
-        if views is not None and self._Mx is not None:
-            l0, u0, l_moving, u_moving = views
-            shift = self._Mx.dot(xr[: self.n])
+        if views is not None:
+            Mx, l0, u0, l_moving, u_moving = views
+            shift = Mx.dot(xr[: self.n])
             np.subtract(l0, shift, out=l_moving)
             np.subtract(u0, shift, out=u_moving)
         if self.rate is not None:

@@ -213,9 +213,9 @@ class Backend:
         # Matrices for the per-step products (objective, residual), CSR when
         # large and sparse (the sparse MPC formulation), dense otherwise.
         self._H_op, self._A_op = problem.H_operator, problem.A_operator
-        # Work arrays of _check: [A z; z] and two gaps.
-        self._v, self._g1, self._g2 = np.zeros(m + n), np.empty(m + n), np.empty(m + n)
-        self._b = np.empty(m + n, dtype=bool)
+        # Work arrays of _check: [A z; z] and the gap to the upper bounds (the
+        # gap it keeps for the deferred active count is a new array each solve).
+        self._v, self._gap_hi = np.zeros(m + n), np.empty(m + n)
         self._v_rows, self._v_box = self._v[rows], self._v[box]
         self._A_dense = type(self._A_op) is np.ndarray and self._A_op.flags.c_contiguous
         self._last_z: np.ndarray | None = None
@@ -380,14 +380,7 @@ class Backend:
         if part.stop == part.start:
             self._check_views = None
             return
-        self._check_views = (
-            self._v[part],
-            self._lo[part],
-            self._hi[part],
-            self._g1[part],
-            self._g2[part],
-            self._b[part],
-        )
+        self._check_views = (self._v[part], self._lo[part], self._hi[part], self._gap_hi[part])
 
     def _check(self, z: np.ndarray) -> tuple[float, Callable[[], dict[str, Any]] | None]:
         """Largest violation at ``z``, and the count of active rows/bounds, deferred.
@@ -406,7 +399,7 @@ class Backend:
         views = self._check_views
         if views is None:
             return 0.0, None
-        v, lo, hi, _, other, _ = views
+        v, lo, hi, other = views
         if self._m:
             if self._A_dense:
                 np.dot(self._A_op, z, out=self._v_rows)

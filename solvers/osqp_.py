@@ -10,7 +10,7 @@ import osqp
 import scipy.sparse as sp
 
 from .backend import Backend, Outcome
-from .quiet import Quiet, without_stdout
+from .quiet import Quiet
 from .solution import Status
 
 __all__ = ["OSQPBackend", "status_from_osqp"]
@@ -171,6 +171,7 @@ class OSQPBackend(Backend):
         self._bounds_dirty = False
         self._y: np.ndarray | None = None
         self._ext: Any = None
+        self._quiet = Quiet()  # one instance for every per-step solve
 
     def _bounds_changed(self, rows: bool, box: bool) -> None:
         super()._bounds_changed(rows, box)
@@ -252,7 +253,8 @@ class OSQPBackend(Backend):
             ext.update_data_vec(self.q, None, None)
         if warm_start is not None:
             ext.warm_start(warm_start, self._y)
-        without_stdout(ext.solve)
+        with self._quiet:
+            ext.solve()
         solution = ext.solution  # x and y are new arrays on every access
         return self._outcome(ext.info, solution.x, solution.y)
 

@@ -265,7 +265,8 @@ class QpsolversBackend(Backend):
         from qpsolvers.solvers import solve_function
 
         self._solve_fn = solve_function[self.variant]
-        self._quiet = self.variant not in _PRINT_NOTHING
+        # One instance for every solve; inactive for the variants that print nothing.
+        self._quiet = Quiet(self.variant not in _PRINT_NOTHING)
         self._record = self.variant not in _WARN_NOTHING
         self._sparse = self.variant in qps.sparse_solvers and self.variant not in qps.dense_solvers
         self._H = sp.csc_matrix(p.H) if self._sparse else p.H
@@ -346,16 +347,14 @@ class QpsolversBackend(Backend):
             qp.b = self.u[self._ie]
         extras: dict[str, Any] = {}
         if self._record:
-            with warnings.catch_warnings(record=True) as caught, Quiet(self._quiet):
+            with warnings.catch_warnings(record=True) as caught, self._quiet:
                 warnings.simplefilter("always")
                 sol = self._call(qp, warm_start, extras)
             if caught:
                 extras["warnings"] = [str(w.message) for w in caught]
-        elif self._quiet:
-            with Quiet():
-                sol = self._call(qp, warm_start, extras)
         else:
-            sol = self._call(qp, warm_start, extras)
+            with self._quiet:
+                sol = self._call(qp, warm_start, extras)
         if sol is None:
             extras["raw_status"] = "exception"
             return Outcome(np.full(self.problem.n, np.nan), Status.NUMERICAL_ERROR, 0, extras)

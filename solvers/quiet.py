@@ -15,15 +15,13 @@ import functools
 import io
 import os
 import sys
-from collections.abc import Callable
 from types import TracebackType
-from typing import Any, Literal, TypeVar
+from typing import Any, Literal
 
-__all__ = ["Quiet", "Stream", "without_stdout"]
+__all__ = ["Quiet", "Stream"]
 
 #: A Python-level stream :class:`Quiet` can redirect.
 Stream = Literal["stdout", "stderr"]
-T = TypeVar("T")
 
 
 class _Discard(io.TextIOBase):
@@ -34,26 +32,6 @@ class _Discard(io.TextIOBase):
 
 
 _DISCARD = _Discard()
-
-
-def without_stdout(call: Callable[[], T]) -> T:
-    """``call()`` with ``sys.stdout`` discarded: ``Quiet()``'s common case, ~0.1 us.
-
-    For a per-step call that prints only through Python's ``sys.stdout``
-    (OSQP 1.x's "Polishing not needed ..."); :class:`Quiet` costs ~2 us a
-    ``with`` block for its generality (descriptors, kept text, stderr).
-
-    Examples
-    --------
-    >>> without_stdout(lambda: print("lost") or 3)
-    3
-    """
-    saved = sys.stdout
-    sys.stdout = _DISCARD
-    try:
-        return call()
-    finally:
-        sys.stdout = saved
 
 
 @functools.cache
@@ -95,7 +73,16 @@ class Quiet:
     ...     print("lost")
     """
 
-    __slots__ = ("_buffer", "_fds", "_saved_fds", "_saved_streams", "active", "keep", "streams")
+    __slots__ = (
+        "_buffer",
+        "_fds",
+        "_plain",
+        "_saved_fds",
+        "_saved_streams",
+        "active",
+        "keep",
+        "streams",
+    )
 
     def __init__(
         self,
@@ -112,6 +99,9 @@ class Quiet:
         self._buffer: io.StringIO | None = None
         self._saved_streams: list[Any] = []
         self._saved_fds: list[int] = []
+        # The common case (a per-step solve): only sys.stdout, discarded; its
+        # with block swaps one attribute (~0.8 us a block on a held instance).
+        self._plain = active and streams == ("stdout",) and not keep and not fds
 
     @property
     def output(self) -> str:
@@ -119,6 +109,10 @@ class Quiet:
         return "" if self._buffer is None else self._buffer.getvalue()
 
     def __enter__(self) -> Quiet:
+        if self._plain:
+            self._saved_streams.append(sys.stdout)
+            sys.stdout = _DISCARD
+            return self
         if not self.active:
             return self
         if self._fds:
@@ -143,6 +137,9 @@ class Quiet:
         exc: BaseException | None,
         tb: TracebackType | None,
     ) -> None:
+        if self._plain:
+            sys.stdout = self._saved_streams.pop()
+            return
         if not self.active:
             return
         for name, stream in zip(self.streams, self._saved_streams, strict=True):

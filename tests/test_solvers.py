@@ -1079,6 +1079,18 @@ def test_quiet_silences_python_streams_and_descriptors(capfd):
     with pytest.raises(RuntimeError, match="inside"), Quiet(fds=(1,)):
         raise RuntimeError("inside")
     assert sys.stdout is stdout
+    # The common case (stdout only): one instance reused, nested, and left by a raise.
+    plain = Quiet()
+    for _ in range(2):
+        with plain:
+            print("dropped")
+            with plain:
+                print("dropped too")
+            assert sys.stdout is not stdout
+        assert sys.stdout is stdout
+    with pytest.raises(RuntimeError, match="inside"), plain:
+        raise RuntimeError("inside")
+    assert sys.stdout is stdout
     os.write(1, b"after\n")
     out, err = capfd.readouterr()
     assert out == "shown\nafter\n"
