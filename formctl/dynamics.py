@@ -10,9 +10,12 @@ Controls, see :data:`CONTROLS`: ``[T_total, M_phi, M_theta, M_psi]`` [N, N m, N 
 The equations of motion (eqs. 3-11) are written once, in :func:`_eom`, generic
 over the math backend, so that the same expressions serve NumPy (simulation,
 :func:`derivatives`), CasADi (:func:`casadi_dynamics`, the Jacobians of
-:mod:`formctl.models`) and plain floats; the body-to-inertial rotation of
-eqs. (5)-(8) is written once too, in :func:`_body_to_inertial`, and gives the
-EOM's position rates, :func:`inertial_velocity` and :func:`rotation_i2b`.
+:mod:`formctl.models`) and plain floats; a plant that adds terms of its own
+(drag, motor lag) calls them as :func:`equations_of_motion`, a fixed-step
+integrator as :func:`derivatives_unchecked`.  The body-to-inertial rotation
+of eqs. (5)-(8) is written once too, in :func:`_body_to_inertial`, and gives
+the EOM's position rates, :func:`inertial_velocity` and :func:`rotation_i2b`;
+:func:`inertial_to_body` is its inverse.
 The linear design models obtained from these equations are in
 :mod:`formctl.models`.
 
@@ -45,7 +48,10 @@ __all__ = [
     "casadi_dynamics",
     "controls_from_thrusts",
     "derivatives",
+    "derivatives_unchecked",
+    "equations_of_motion",
     "equilibrium",
+    "inertial_to_body",
     "inertial_velocity",
     "mixer",
     "rotation_i2b",
@@ -160,10 +166,35 @@ def _body_to_inertial(
     return c_psi * u2 - s_psi * v1, s_psi * u2 + c_psi * v1, c_th * w1 - s_th * u
 
 
-def _inertial_to_body(
+def inertial_to_body(
     n: Any, e: Any, d: Any, s_phi: Any, c_phi: Any, s_th: Any, c_th: Any, s_psi: Any, c_psi: Any
 ) -> tuple[Any, Any, Any]:
-    """``V_B = R_B2I^T V_I``, the inverse of :func:`_body_to_inertial` (same factors, reversed)."""
+    """A vector's body components from its inertial ones, ``V_B = R_B2I^T V_I`` (eq. 5).
+
+    The inverse of eqs. (6)-(8) (the same factors as the body-to-inertial
+    rotation, reversed), on anything that multiplies: floats, NumPy arrays
+    of a common shape, CasADi expressions.  Nothing is checked.
+
+    Parameters
+    ----------
+    n, e, d
+        The vector's NED inertial components (any unit, e.g. a wind [m/s]).
+    s_phi, c_phi, s_th, c_th, s_psi, c_psi
+        Sine and cosine of the Euler angles ``phi``, ``theta``, ``psi`` [rad]
+        (ZYX), computed once by the caller with its own math backend.
+
+    Returns
+    -------
+    (x, y, z)
+        The components along the body axes, in the unit of ``n, e, d``.
+
+    Examples
+    --------
+    >>> import math
+    >>> c, s = math.cos(math.pi / 2), math.sin(math.pi / 2)  # yawed east
+    >>> [round(v, 12) for v in inertial_to_body(0.0, 2.0, 0.0, 0.0, 1.0, 0.0, 1.0, s, c)]
+    [2.0, 0.0, 0.0]
+    """
     u2 = c_psi * n + s_psi * e
     v1 = c_psi * e - s_psi * n
     w1 = s_th * u2 + c_th * d
@@ -220,14 +251,72 @@ def _eom(xs: Any, us: Any, k: _EomConstants, ns: ModuleType) -> list[Any]:
     ]
 
 
-def _derivatives_unchecked(
+def equations_of_motion(xs: Any, us: Any, params: QuadrotorParams, ns: ModuleType) -> list[Any]:
+    """Right-hand side of eqs. (8)-(11) on components, for any math backend.
+
+    The expressions of :func:`derivatives` and :func:`casadi_dynamics`, for
+    a caller that adds terms of its own (drag, motor lag) before
+    integrating.  Only ``+ - * /`` and ``ns.sin``/``ns.cos`` are used, so
+    the result is also analytic in complex arguments.  Nothing is checked.
+
+    Parameters
+    ----------
+    xs : sequence of 12
+        The state's components ``x, y, z`` [m] (NED), ``u, v, w`` [m/s]
+        (body), ``phi, theta, psi`` [rad], ``p, q, r`` [rad/s]: NumPy arrays
+        of a common shape, floats, or CasADi ``SX``/``MX`` scalars.
+        ``|theta| < pi/2``.
+    us : sequence of 4
+        ``T_total`` [N], ``M_phi, M_theta, M_psi`` [N m], of the same kind.
+    params : QuadrotorParams
+        The vehicle (not ``None``).
+    ns : module
+        A namespace with ``sin`` and ``cos``: ``numpy``, ``math`` or ``casadi``.
+
+    Returns
+    -------
+    list of 12
+        ``d xs / dt``, each in the unit of its component per second.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> x0, u0 = equilibrium()
+    >>> [float(v) for v in equations_of_motion(x0, u0, QuadrotorParams(), np)] == [0.0] * 12
+    True
+    """
+    return _eom(xs, us, _plant(params).eom, ns)
+
+
+def derivatives_unchecked(
     state: np.ndarray, controls: np.ndarray, params: QuadrotorParams
 ) -> np.ndarray:
     """:func:`derivatives` without validation, for fixed-step integrators.
 
-    ``state`` ``(..., 12)`` and ``controls`` ``(..., 4)`` must be float (or
-    complex) arrays with equal leading shape and ``params`` a
-    :class:`QuadrotorParams` (not ``None``).
+    The same arithmetic as :func:`derivatives`, minus the checks that cost
+    more than the equations at ~1e5 calls per run.
+
+    Parameters
+    ----------
+    state : numpy.ndarray, shape (..., 12)
+        ``[x, y, z, u, v, w, phi, theta, psi, p, q, r]`` [m, m/s, rad,
+        rad/s], float (or complex, for complex-step differentiation).
+    controls : numpy.ndarray, shape (..., 4)
+        ``[T_total, M_phi, M_theta, M_psi]`` [N, N m], the same leading shape.
+    params : QuadrotorParams
+        The vehicle (not ``None``).
+
+    Returns
+    -------
+    numpy.ndarray
+        Same shape as ``state``: ``d state / dt``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> x0, u0 = equilibrium()
+    >>> bool(np.all(derivatives_unchecked(x0, u0, QuadrotorParams()) == 0.0))
+    True
     """
     k = _plant(params).eom
     if state.ndim <= 2:
@@ -285,7 +374,7 @@ def derivatives(state: Any, controls: Any, params: QuadrotorParams | None = None
     """
     p = _params(params)
     x, u = _state_and_controls(state, controls)
-    return _derivatives_unchecked(x, u, p)
+    return derivatives_unchecked(x, u, p)
 
 
 def rotation_i2b(angles: Any) -> np.ndarray:

@@ -17,7 +17,7 @@ flight controller's allocation does), are scaled by ``thrust_scale`` and
 clipped, lag, and act through the *true* mixer (arm ``L * arm_scale``).
 
 The right-hand side :func:`rhs` is written once, generic over NumPy and
-CasADi, on top of :func:`formctl.dynamics._eom`.
+CasADi, on top of :func:`formctl.dynamics.equations_of_motion`.
 
 ``model = "rotorpy"`` flies RotorPy's multirotor instead of these equations
 (:mod:`sims.rotorpy_plant`, chosen by :func:`sims.plant_interface.make_plant`);
@@ -34,7 +34,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from formctl.actuators import rotor_pair
-from formctl.dynamics import _eom, _inertial_to_body, _plant, mixer
+from formctl.dynamics import equations_of_motion, inertial_to_body, mixer
 from formctl.params import QuadrotorParams
 from solvers.validation import as_positive_scalar
 
@@ -217,10 +217,10 @@ def rhs(
     thrusts = rotors if lag > 0.0 else commands
     mix = mixer(v.params)
     controls = [sum(mix[i, j] * thrusts[j] for j in range(4)) for i in range(4)]
-    xdot = _eom(xs, controls, _plant(v.params).eom, ns)
+    xdot = equations_of_motion(xs, controls, v.params, ns)
     if any(v.drag):
         phi, theta, psi = xs[6], xs[7], xs[8]
-        air = _inertial_to_body(
+        air = inertial_to_body(
             wind[0],
             wind[1],
             wind[2],

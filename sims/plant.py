@@ -14,7 +14,7 @@ Two backends compute the same arithmetic:
     through a bound buffer: one call per control step, about 50 us for four
     vehicles at 10 substeps, no Python loop and no array conversions.
 ``"numpy"``
-    The plain RK4 loop on :func:`formctl.models._derivatives_unchecked`
+    The plain RK4 loop on :func:`formctl.dynamics.derivatives_unchecked`
     (about 1-2 ms per control step), kept as the reference.
 
 :meth:`Plant.check` flags non-finite and runaway states after each step with
@@ -32,7 +32,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from formctl.actuators import rotor_pair
-from formctl.dynamics import CONTROLS, STATES, _derivatives_unchecked, casadi_dynamics, mixer
+from formctl.dynamics import CONTROLS, STATES, casadi_dynamics, derivatives_unchecked, mixer
 from formctl.exceptions import DimensionError
 from formctl.params import QuadrotorParams
 from sims.airframe import PlantSettings, TrueVehicle, rhs
@@ -442,7 +442,7 @@ class Plant:
         return out
 
     def _rk4_numpy(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
-        f, p, h = _derivatives_unchecked, self._params, self._h
+        f, p, h = derivatives_unchecked, self._params, self._h
         # Same operation order as the CasADi graph, so the backends agree to round-off.
         for _ in range(self._substeps):
             k1 = f(x, u, p)

@@ -20,7 +20,7 @@ from conftest import TOL
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from formctl.dynamics import _derivatives_unchecked
+from formctl.dynamics import derivatives_unchecked
 from formctl.exceptions import DimensionError, NonFiniteError
 from formctl.models import (
     CONTROLS,
@@ -297,10 +297,10 @@ def test_casadi_jacobian_matches_complex_step_off_hover() -> None:
     A, B = _casadi_jacobians(X_OFF, U_OFF)
     h = 1e-30
     A_cs = np.column_stack(
-        [_derivatives_unchecked(X_OFF + 1j * h * e, U_OFF + 0j, P).imag / h for e in np.eye(12)]
+        [derivatives_unchecked(X_OFF + 1j * h * e, U_OFF + 0j, P).imag / h for e in np.eye(12)]
     )
     B_cs = np.column_stack(
-        [_derivatives_unchecked(X_OFF + 0j, U_OFF + 1j * h * e, P).imag / h for e in np.eye(4)]
+        [derivatives_unchecked(X_OFF + 0j, U_OFF + 1j * h * e, P).imag / h for e in np.eye(4)]
     )
     assert_close(A, A_cs, TOL["complex_step_rel"])
     assert_close(B, B_cs, TOL["complex_step_rel"])
