@@ -677,35 +677,6 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _one_line(exc: BaseException) -> str:
-    """An error as one line: its message, or its type when it has none."""
-    if isinstance(exc, OSError) and exc.strerror:
-        where = f": {exc.filename}" if exc.filename else ""
-        text = f"{exc.strerror}{where}"
-    else:
-        text = str(exc) or type(exc).__name__
-    return " ".join(text.split())
-
-
-def _exit_code_of(exc: BaseException) -> tuple[int, str]:
-    """The contract's code for an error that escaped a command, and its line."""
-    from solvers.exceptions import FormctlError, SolverError
-
-    from .verdict import EXIT_BAD_INPUT, EXIT_EARLY
-
-    text = _one_line(exc)
-    if isinstance(exc, SolverError):
-        return EXIT_EARLY, f"formctl: error: solver failure: {text}"
-    if isinstance(exc, (FormctlError, OSError, ValueError, TypeError, ImportError)):
-        return EXIT_BAD_INPUT, f"formctl: error: {text}"
-    if isinstance(exc, MemoryError):
-        return EXIT_EARLY, "formctl: error: out of memory (see the work estimate, --force)"
-    return EXIT_EARLY, (
-        f"formctl: internal error: {type(exc).__name__}: {text} "
-        "(run with --debug for the traceback, and please report it)"
-    )
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``formctl`` command; returns the exit code (:data:`EXIT_CODES`)."""
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -724,7 +695,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except Exception as exc:
         if debug:
             raise
-        code, line = _exit_code_of(exc)
+        from .verdict import exit_code_of
+
+        code, line = exit_code_of(exc)
         print(line, file=sys.stderr)
         return code
 

@@ -23,15 +23,19 @@ and lists what was broken, each as ``{kind, vehicle, value, limit, t}``:
     last altitude target (the runner starts the hold only then).
 
 :func:`exit_code` turns the exit status and the violations into the one
-contract of the command line (README, ``formctl --help``).
+contract of the command line (README, ``formctl --help``), and
+:func:`exit_code_of` an error that stopped a run or a command (with
+:func:`one_line`, its message as one line): the command line and the
+campaign's workers share them.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from typing import Any
 
+from solvers.exceptions import FormctlError, SolverError
 from solvers.validation import as_positive_scalar
 
 from .log import ExitStatus
@@ -45,6 +49,8 @@ __all__ = [
     "Limits",
     "describe",
     "exit_code",
+    "exit_code_of",
+    "one_line",
     "violations",
 ]
 
@@ -247,6 +253,54 @@ def exit_code(status: ExitStatus | str, found: list[dict[str, Any]]) -> int:
     return EXIT_VIOLATIONS if found else EXIT_OK
 
 
-def as_dict(limits: Limits) -> dict[str, Any]:
-    """The limits as JSON types (for ``metrics.json``)."""
-    return asdict(limits)
+def one_line(exc: BaseException) -> str:
+    """An error as one line of text: its message, or its type when it has none.
+
+    An :class:`OSError` with a reason reads ``"<reason>: <file>"``; any
+    whitespace (the newlines of a multi-line message) becomes one space.
+
+    Examples
+    --------
+    >>> one_line(ValueError("horizon must be\\n  >= 1"))
+    'horizon must be >= 1'
+    >>> one_line(FileNotFoundError(2, "No such file or directory", "a.toml"))
+    'No such file or directory: a.toml'
+    >>> one_line(KeyError())
+    'KeyError'
+    """
+    if isinstance(exc, OSError) and exc.strerror:
+        where = f": {exc.filename}" if exc.filename else ""
+        text = f"{exc.strerror}{where}"
+    else:
+        text = str(exc) or type(exc).__name__
+    return " ".join(text.split())
+
+
+def exit_code_of(exc: BaseException) -> tuple[int, str]:
+    """The exit code of the contract for an error that stopped a command, and its line.
+
+    A solver failure is :data:`EXIT_EARLY`; bad input (a
+    :class:`~solvers.exceptions.FormctlError` such as a scenario error, an
+    :class:`OSError`, :class:`ValueError`, :class:`TypeError`,
+    :class:`ImportError`) is :data:`EXIT_BAD_INPUT`; running out of memory
+    and anything else (an internal error) is :data:`EXIT_EARLY`.  The line
+    is what the command line prints, ``"formctl: error: ..."``.
+
+    Examples
+    --------
+    >>> exit_code_of(ValueError("horizon must be >= 1"))
+    (2, 'formctl: error: horizon must be >= 1')
+    >>> exit_code_of(MemoryError())[0]
+    1
+    """
+    text = one_line(exc)
+    if isinstance(exc, SolverError):
+        return EXIT_EARLY, f"formctl: error: solver failure: {text}"
+    if isinstance(exc, (FormctlError, OSError, ValueError, TypeError, ImportError)):
+        return EXIT_BAD_INPUT, f"formctl: error: {text}"
+    if isinstance(exc, MemoryError):
+        return EXIT_EARLY, "formctl: error: out of memory (see the work estimate, --force)"
+    return EXIT_EARLY, (
+        f"formctl: internal error: {type(exc).__name__}: {text} "
+        "(run with --debug for the traceback, and please report it)"
+    )

@@ -27,6 +27,7 @@ from typing import Any
 
 from solvers.exceptions import FormctlError
 
+from ..verdict import one_line
 from .task import RunTask, fly
 
 __all__ = ["DEFAULT_RETRIES", "Engine", "MissingDependencyError", "SchedulerError", "execute"]
@@ -134,10 +135,8 @@ def client(engine: Engine) -> Iterator[Any]:
         yield c
 
 
-def _one_line(exc: BaseException | None) -> str:
-    from ..cli import _one_line as line
-
-    return "unknown error" if exc is None else f"{type(exc).__name__}: {line(exc)}"
+def _lost_reason(exc: BaseException | None) -> str:
+    return "unknown error" if exc is None else f"{type(exc).__name__}: {one_line(exc)}"
 
 
 def execute(
@@ -168,5 +167,5 @@ def execute(
             elif future.status == "cancelled":
                 on_lost(task, "cancelled (the scheduler or the connection to it was lost)")
             else:
-                on_lost(task, _one_line(future.exception()))
+                on_lost(task, _lost_reason(future.exception()))
             future.release()
