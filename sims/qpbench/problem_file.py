@@ -25,7 +25,7 @@ from typing import Any
 
 from formctl.linear_problem import LinearMPCProblem
 
-from ..scenario.schema import ScenarioError, _fields
+from ..scenario.schema import ScenarioError, located_at_keys
 
 __all__ = ["load_problem"]
 
@@ -101,7 +101,7 @@ def problem_from_dict(
     name = data.get("name", default_name)
     build = LinearMPCProblem if discrete else LinearMPCProblem.from_continuous
     try:
-        with _fields(where, rename=where):  # the scenario's locator: "cost.R must be ..."
+        with located_at_keys(where, rename=where):  # the scenario's locator: "cost.R must be ..."
             return build(name, system["A"], system["B"], system["dt"], **kwargs)
     except ScenarioError as exc:
         raise exc.from_source(source) from None

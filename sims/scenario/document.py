@@ -31,16 +31,16 @@ from ..wind import WindSettings
 from .faults import NetworkSection
 from .schema import (
     ScenarioError,
-    _at,
-    _build,
-    _describe,
-    _fields,
-    _integer,
-    _plain,
-    _positive,
-    _schema,
-    _set,
-    _string,
+    build_from_table,
+    check_integer,
+    check_positive,
+    check_string,
+    describe_value,
+    located,
+    located_at_keys,
+    schema_of,
+    set_frozen,
+    to_plain,
 )
 from .sections import (
     ControllerSection,
@@ -75,11 +75,11 @@ _SECTIONS: dict[str, type] = {
 def _section(key: str, cls: type, table: Any) -> Any:
     """``table`` built as section ``cls``; a library class's ``"<key>.x ..."`` errors lose the key.
 
-    (:mod:`sims.wind` names its fields ``wind.mean`` etc.; :func:`_fields` then
+    (:mod:`sims.wind` names its fields ``wind.mean`` etc.; :func:`located_at_keys` then
     locates the error at the field.)
     """
     try:
-        return _build(cls, table)
+        return build_from_table(cls, table)
     except ScenarioError:
         raise
     except (TypeError, ValueError) as exc:
@@ -146,30 +146,30 @@ class Scenario:
     _follower_settings: ControllerSettings = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        _set(
+        set_frozen(
             self,
-            name=_string("name", self.name, nonempty=True),
-            description=_string("description", self.description),
-            seed=_integer("seed", self.seed, 0),
-            duration=_positive("duration", self.duration),
-            hold_time=_positive("hold_time", self.hold_time, allow_zero=True),
+            name=check_string("name", self.name, nonempty=True),
+            description=check_string("description", self.description),
+            seed=check_integer("seed", self.seed, 0),
+            duration=check_positive("duration", self.duration),
+            hold_time=check_positive("hold_time", self.hold_time, allow_zero=True),
         )
         for key, cls in _SECTIONS.items():
-            with _at(key), _fields(_schema(cls)):
-                _set(self, **{key: _section(key, cls, getattr(self, key))})
+            with located(key), located_at_keys(schema_of(cls)):
+                set_frozen(self, **{key: _section(key, cls, getattr(self, key))})
         if self.duration < self.timing.control_period:
             raise ScenarioError(
                 f"must be >= timing.control_period ({self.timing.control_period:g} s), "
                 f"got {self.duration:g}",
                 "duration",
             )
-        _set(self, waypoints=self._route())
-        with _at("topology"):
+        set_frozen(self, waypoints=self._route())
+        with located("topology"):
             graph = self.topology.build(self.followers.n_followers)
         dt = self.timing.control_period
-        with _at("network"):
+        with located("network"):
             self.network.check(self.followers.n_followers, dt)
-        _set(
+        set_frozen(
             self,
             _graph=graph,
             _initial=self._start(),
@@ -187,23 +187,24 @@ class Scenario:
                 "wind",
             )
         rotor = self.plant.rotor_limits
-        with _at("controller"):
+        with located("controller"):
             lead = self.controller.settings(self.leader.weights, dt, rotor)
             follow = self.controller.settings(self.followers.weights, dt, rotor)
-        _set(self, _leader_settings=lead, _follower_settings=follow)
+        set_frozen(self, _leader_settings=lead, _follower_settings=follow)
 
     def _route(self) -> tuple[Waypoint, ...]:
         if not isinstance(self.waypoints, (list, tuple)):
             raise ScenarioError(
-                f"must be an array of tables ([[waypoints]]), got {_describe(self.waypoints)}",
+                "must be an array of tables ([[waypoints]]), got "
+                f"{describe_value(self.waypoints)}",
                 "waypoints",
             )
         if not self.waypoints:
             raise ScenarioError("must hold at least one waypoint, got none", "waypoints")
         route = []
         for i, wp in enumerate(self.waypoints):
-            with _at(f"waypoints[{i}]"):
-                route.append(_build(Waypoint, wp))
+            with located(f"waypoints[{i}]"):
+                route.append(build_from_table(Waypoint, wp))
         for i in range(1, len(route)):
             gap = math.hypot(route[i].x - route[i - 1].x, route[i].y - route[i - 1].y)
             if gap < COINCIDENCE_TOL:
@@ -262,7 +263,7 @@ class Scenario:
             On an unknown key or a bad value.
         """
         try:
-            return _build(cls, data, source=source)
+            return build_from_table(cls, data, source=source)
         except ScenarioError as exc:
             raise exc.from_source(source) from None
 
@@ -271,7 +272,7 @@ class Scenario:
 
         Unset optional keys are left out (TOML has no null).
         """
-        return _plain(self)
+        return to_plain(self)
 
     def to_toml(self) -> str:
         """The scenario as a TOML document that :func:`load_scenario` reads back equal."""

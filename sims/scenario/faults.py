@@ -24,14 +24,14 @@ from formctl.stale import COMPENSATIONS, StaleMessages
 from ..channels import Channel, FaultChannel, IdealChannel, LinkFault, Outage
 from .schema import (
     ScenarioError,
-    _at,
-    _build,
-    _choice,
-    _describe,
-    _fields,
-    _optional_positive,
-    _positive,
-    _set,
+    build_from_table,
+    check_choice,
+    check_optional_positive,
+    check_positive,
+    describe_value,
+    located,
+    located_at_keys,
+    set_frozen,
 )
 from .sections import TopologySection
 
@@ -58,7 +58,8 @@ def node(name: str, value: Any, n_followers: int) -> int | None:
         return n_followers
     if isinstance(value, bool) or not isinstance(value, int):
         raise ScenarioError(
-            f'must be "leader", a follower number 1..{n_followers} or "*", got {_describe(value)}',
+            f'must be "leader", a follower number 1..{n_followers} or "*", '
+            f"got {describe_value(value)}",
             name,
         )
     if not 1 <= value <= n_followers:
@@ -72,7 +73,7 @@ def _endpoint(name: str, value: Any) -> Any:
         return value
     if isinstance(value, bool) or not isinstance(value, int) or value < 1:
         raise ScenarioError(
-            f'must be "leader", a follower number (1, 2, ...) or "*", got {_describe(value)}',
+            f'must be "leader", a follower number (1, 2, ...) or "*", got {describe_value(value)}',
             name,
         )
     return value
@@ -88,12 +89,12 @@ class NetworkOutage:
     end: float
 
     def __post_init__(self) -> None:
-        _set(
+        set_frozen(
             self,
             sender=_endpoint("sender", self.sender),
             receiver=_endpoint("receiver", self.receiver),
-            start=_positive("start", self.start, allow_zero=True),
-            end=_positive("end", self.end),
+            start=check_positive("start", self.start, allow_zero=True),
+            end=check_positive("end", self.end),
         )
         if self.end <= self.start:
             raise ScenarioError(f"must be after start ({self.start:g} s), got {self.end:g}", "end")
@@ -119,14 +120,14 @@ class NetworkLink:
     jitter: float | None = None
 
     def __post_init__(self) -> None:
-        _set(
+        set_frozen(
             self,
             sender=_endpoint("sender", self.sender),
             receiver=_endpoint("receiver", self.receiver),
         )
-        with _fields(("loss", "delay", "jitter")):
+        with located_at_keys(("loss", "delay", "jitter")):
             fault = LinkFault(None, None, self.loss, self.delay, self.jitter)
-        _set(self, loss=fault.loss, delay=fault.delay, jitter=fault.jitter)
+        set_frozen(self, loss=fault.loss, delay=fault.delay, jitter=fault.jitter)
         if self.loss is None and self.delay is None and self.jitter is None:
             raise ScenarioError("must set loss, delay or jitter (it changes nothing)")
 
@@ -151,11 +152,11 @@ class TopologySwitch:
     _topology: TopologySection = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        _set(self, at=_positive("at", self.at, allow_zero=True))
+        set_frozen(self, at=check_positive("at", self.at, allow_zero=True))
         if self.kind is None and self.adjacency is None:
             raise ScenarioError("must set kind or adjacency (the graph switched to)")
         section = TopologySection(kind=self.kind, adjacency=self.adjacency)
-        _set(self, adjacency=section.adjacency, _topology=section)
+        set_frozen(self, adjacency=section.adjacency, _topology=section)
 
     def build(self, n_followers: int) -> Topology:
         """The :class:`formctl.Topology` switched to."""
@@ -198,15 +199,15 @@ class NetworkSection:
     _stale: StaleMessages = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        with _fields(("loss", "delay", "jitter")):
+        with located_at_keys(("loss", "delay", "jitter")):
             LinkFault(None, None, self.loss, self.delay, self.jitter)
-        _set(
+        set_frozen(
             self,
             loss=float(self.loss),
-            delay=_positive("delay", self.delay, allow_zero=True),
-            jitter=_positive("jitter", self.jitter, allow_zero=True),
-            burst_length=_optional_positive("burst_length", self.burst_length),
-            compensation=_choice("compensation", self.compensation, COMPENSATIONS),
+            delay=check_positive("delay", self.delay, allow_zero=True),
+            jitter=check_positive("jitter", self.jitter, allow_zero=True),
+            burst_length=check_optional_positive("burst_length", self.burst_length),
+            compensation=check_choice("compensation", self.compensation, COMPENSATIONS),
         )
         if self.burst_length is not None and self.burst_length < 1.0:
             raise ScenarioError(f"must be >= 1 message, got {self.burst_length:g}", "burst_length")
@@ -219,9 +220,9 @@ class NetworkSection:
                     f"got {self.loss:g}",
                     "loss",
                 )
-        with _fields(_STALE_KEYS):
+        with located_at_keys(_STALE_KEYS):
             stale = StaleMessages(**{k: getattr(self, k) for k in _STALE_KEYS})
-        _set(
+        set_frozen(
             self,
             max_state_age=stale.max_state_age,
             max_trajectory_age=stale.max_trajectory_age,
@@ -238,12 +239,12 @@ class NetworkSection:
         value = getattr(self, key)
         if not isinstance(value, (list, tuple)):
             raise ScenarioError(
-                f"must be an array of tables ([[network.{key}]]), got {_describe(value)}", key
+                f"must be an array of tables ([[network.{key}]]), got {describe_value(value)}", key
             )
         out = []
         for i, table in enumerate(value):
-            with _at(f"{key}[{i}]"):
-                out.append(_build(cls, table))
+            with located(f"{key}[{i}]"):
+                out.append(build_from_table(cls, table))
         return tuple(out)
 
     @property
@@ -266,7 +267,7 @@ class NetworkSection:
         """Resolve every node and graph against the formation (errors located here)."""
         for key in ("outages", "links", "switches"):
             for i, entry in enumerate(getattr(self, key)):
-                with _at(f"{key}[{i}]"):
+                with located(f"{key}[{i}]"):
                     entry.build(n_followers)
         self.channel(dt, n_followers, np.random.default_rng(0))
 
@@ -274,7 +275,7 @@ class NetworkSection:
         """The channel of the run (:class:`~sims.channels.IdealChannel` when ideal)."""
         if self.ideal:
             return IdealChannel()
-        with _fields(("loss", "delay", "jitter", "burst_length")):
+        with located_at_keys(("loss", "delay", "jitter", "burst_length")):
             return FaultChannel(
                 dt,
                 n_followers + 1,

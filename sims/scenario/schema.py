@@ -1,11 +1,38 @@
 """The schema engine of scenario files: errors, leaf checks, tables to dataclasses and back.
 
-Every section of a scenario (:mod:`sims.scenario.sections`) is a frozen
-dataclass whose init fields are the keys of its TOML table.  :func:`_build`
-checks a table's keys against the fields and constructs the dataclass;
-:func:`_plain` turns a tree of them back into TOML-ready builtins.  Every
-problem is a :class:`ScenarioError` that says what is wrong and where
+Every section of a scenario (:mod:`sims.scenario.sections` and the modules
+beside it) is a frozen dataclass whose init fields are the keys of its TOML
+table.  :func:`build_from_table` checks a table's keys against the fields
+(:func:`schema_of`) and constructs the dataclass; :func:`to_plain` turns a
+tree of them back into TOML-ready builtins.  Every problem is a
+:class:`ScenarioError` that says what is wrong and where
 (``"waypoints[3].speed must be > 0, got -1.0"``).
+
+This is the API the sections are written with (and any other file format
+that reuses scenario errors, :mod:`sims.qpbench.problem_file`):
+
+* where an error is: :func:`located` (a key or an index),
+  :func:`located_at_keys` (a library object's own validation, located at
+  the key its message names), :func:`describe_value` (a bad value in words);
+* leaf checks, each returning the checked value or raising a
+  :class:`ScenarioError` located at ``name``: :func:`check_number`,
+  :func:`check_positive`, :func:`check_optional_positive`,
+  :func:`check_integer`, :func:`check_choice`, :func:`check_flag`,
+  :func:`check_string`, :func:`check_rows`, :func:`check_unused`;
+* tables and dataclasses: :func:`schema_of`, :func:`build_from_table`,
+  :func:`to_plain`, and :func:`set_frozen` for a frozen section's
+  ``__post_init__``.
+
+Examples
+--------
+>>> check_positive("speed", 3)
+3.0
+>>> try:
+...     with located("waypoints[3]"):
+...         check_positive("speed", -1.0)
+... except ScenarioError as exc:
+...     print(exc)
+waypoints[3].speed must be > 0, got -1.0
 """
 
 from __future__ import annotations
@@ -23,7 +50,25 @@ from typing import Any
 from solvers.exceptions import FormctlError
 from solvers.validation import as_positive_int, as_positive_scalar
 
-__all__ = ["ScenarioError"]
+__all__ = [
+    "ScenarioError",
+    "build_from_table",
+    "check_choice",
+    "check_flag",
+    "check_integer",
+    "check_number",
+    "check_optional_positive",
+    "check_positive",
+    "check_rows",
+    "check_string",
+    "check_unused",
+    "describe_value",
+    "located",
+    "located_at_keys",
+    "schema_of",
+    "set_frozen",
+    "to_plain",
+]
 
 
 # --- errors ------------------------------------------------------------------------------
@@ -69,8 +114,14 @@ class ScenarioError(FormctlError, ValueError):
 
 
 @contextmanager
-def _at(location: str) -> Iterator[None]:
-    """Report every error raised inside as located at ``location``."""
+def located(location: str) -> Iterator[None]:
+    """Report every error raised inside as located at ``location``.
+
+    A :class:`ScenarioError` raised inside is re-raised located within
+    ``location`` (``"waypoints[3]"`` + ``"speed"``); a :class:`TypeError` or
+    :class:`ValueError` (a library's validator) becomes a
+    :class:`ScenarioError` at ``location``.
+    """
     try:
         yield
     except ScenarioError as exc:
@@ -80,7 +131,9 @@ def _at(location: str) -> Iterator[None]:
 
 
 @contextmanager
-def _fields(keys: Iterable[str], rename: Mapping[str, str] | None = None) -> Iterator[None]:
+def located_at_keys(
+    keys: Iterable[str], rename: Mapping[str, str] | None = None
+) -> Iterator[None]:
     """Errors of a library object built from ``keys``, located at the key they name.
 
     The library's validators name the argument first (``"fallback must be one
@@ -117,7 +170,14 @@ def _problem(name: str, exc: Exception) -> ScenarioError:
     return ScenarioError(f"is invalid: {text}", name)
 
 
-def _describe(value: Any) -> str:
+def describe_value(value: Any) -> str:
+    """A bad value in words for a message: its type and (short) text, or an array's length.
+
+    Examples
+    --------
+    >>> describe_value("fast"), describe_value([1, 2]), describe_value({})
+    ("str 'fast'", 'an array of 2 items', 'a table')
+    """
     if isinstance(value, (list, tuple)):
         return f"an array of {len(value)} item{'' if len(value) == 1 else 's'}"
     if isinstance(value, Mapping):
@@ -136,43 +196,50 @@ def _leaf(name: str, check: Any, *args: Any, **kwargs: Any) -> Any:
         raise _problem(name, exc) from None
 
 
-def _number(name: str, value: Any) -> float:
+def check_number(name: str, value: Any) -> float:
+    """``value`` as a finite float (not a bool)."""
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise ScenarioError(f"must be a real number, got {_describe(value)}", name)
+        raise ScenarioError(f"must be a real number, got {describe_value(value)}", name)
     x = float(value)
     if not math.isfinite(x):
         raise ScenarioError(f"must be finite, got {x}", name)
     return x
 
 
-def _positive(name: str, value: Any, *, allow_zero: bool = False) -> float:
+def check_positive(name: str, value: Any, *, allow_zero: bool = False) -> float:
+    """``value`` as a float > 0 (>= 0 with ``allow_zero``)."""
     return _leaf(name, as_positive_scalar, value, allow_zero=allow_zero)
 
 
-def _optional_positive(name: str, value: Any) -> float | None:
-    return None if value is None else _positive(name, value)
+def check_optional_positive(name: str, value: Any) -> float | None:
+    """``None`` (unset), or :func:`check_positive` of ``value``."""
+    return None if value is None else check_positive(name, value)
 
 
-def _integer(name: str, value: Any, minimum: int) -> int:
+def check_integer(name: str, value: Any, minimum: int) -> int:
+    """``value`` as an int >= ``minimum``."""
     return _leaf(name, as_positive_int, value, minimum)
 
 
-def _choice(name: str, value: Any, options: Sequence[str]) -> str:
+def check_choice(name: str, value: Any, options: Sequence[str]) -> str:
+    """``value``, a string among ``options``."""
     if not isinstance(value, str) or value not in options:
         listed = ", ".join(repr(o) for o in options)
-        raise ScenarioError(f"must be one of {listed}, got {_describe(value)}", name)
+        raise ScenarioError(f"must be one of {listed}, got {describe_value(value)}", name)
     return value
 
 
-def _flag(name: str, value: Any) -> bool:
+def check_flag(name: str, value: Any) -> bool:
+    """``value``, a bool (TOML's ``true`` or ``false``)."""
     if not isinstance(value, bool):
-        raise ScenarioError(f"must be true or false, got {_describe(value)}", name)
+        raise ScenarioError(f"must be true or false, got {describe_value(value)}", name)
     return value
 
 
-def _string(name: str, value: Any, *, nonempty: bool = False) -> str:
+def check_string(name: str, value: Any, *, nonempty: bool = False) -> str:
+    """``value``, a string (not blank with ``nonempty``)."""
     if not isinstance(value, str):
-        raise ScenarioError(f"must be a string, got {_describe(value)}", name)
+        raise ScenarioError(f"must be a string, got {describe_value(value)}", name)
     if nonempty and not value.strip():
         raise ScenarioError("must be a non-empty string, got ''", name)
     return value
@@ -180,39 +247,40 @@ def _string(name: str, value: Any, *, nonempty: bool = False) -> str:
 
 def _array(name: str, value: Any, length: int | None = None) -> Sequence[Any]:
     if not isinstance(value, (list, tuple)):
-        raise ScenarioError(f"must be an array, got {_describe(value)}", name)
+        raise ScenarioError(f"must be an array, got {describe_value(value)}", name)
     if length is not None and len(value) != length:
         raise ScenarioError(f"must be an array of {length} numbers, got {len(value)}", name)
     return value
 
 
-def _diagonal(name: str, value: Any, n: int, *, allow_zero: bool) -> tuple[float, ...]:
-    """A weight diagonal: ``n`` entries > 0 (or >= 0, positive semidefinite)."""
-    entries = _array(name, value, n)
-    return tuple(
-        _positive(f"{name}[{i}]", v, allow_zero=allow_zero) for i, v in enumerate(entries)
-    )
+def check_rows(name: str, value: Any, width: int) -> tuple[tuple[float, ...], ...]:
+    """``value``, an array of rows of ``width`` finite numbers, as a tuple of float tuples.
 
-
-def _rows(name: str, value: Any, width: int) -> tuple[tuple[float, ...], ...]:
+    Examples
+    --------
+    >>> check_rows("offsets", [[-5, 0], [0, 5]], 2)
+    ((-5.0, 0.0), (0.0, 5.0))
+    """
     rows = _array(name, value)
     out = []
     for i, row in enumerate(rows):
         where = f"{name}[{i}]"
         if not isinstance(row, (list, tuple)) or len(row) != width:
             raise ScenarioError(
-                f"must be an array of {width} numbers, got {_describe(row)}", where
+                f"must be an array of {width} numbers, got {describe_value(row)}", where
             )
-        out.append(tuple(_number(f"{where}[{j}]", v) for j, v in enumerate(row)))
+        out.append(tuple(check_number(f"{where}[{j}]", v) for j, v in enumerate(row)))
     return tuple(out)
 
 
-def _unused(name: str, value: Any, reason: str) -> None:
+def check_unused(name: str, value: Any, reason: str) -> None:
+    """Refuse a key that is set where it has no effect; ``reason`` says why (``"by ..."``)."""
     if value is not None:
         raise ScenarioError(f"is not used {reason}; remove it", name)
 
 
-def _set(obj: Any, **values: Any) -> None:
+def set_frozen(obj: Any, **values: Any) -> None:
+    """Set fields of a frozen dataclass (its checked values, in ``__post_init__``)."""
     for key, value in values.items():
         object.__setattr__(obj, key, value)
 
@@ -220,7 +288,7 @@ def _set(obj: Any, **values: Any) -> None:
 # --- tables -> dataclasses -------------------------------------------------------------
 
 
-def _schema(cls: type) -> dict[str, dataclasses.Field]:
+def schema_of(cls: type) -> dict[str, dataclasses.Field]:
     """The keys a table of ``cls`` may hold: its init fields, internal ones excluded."""
     return {
         f.name: f
@@ -252,13 +320,19 @@ def _unknown_key(key: str, known: Sequence[str]) -> ScenarioError:
     )
 
 
-def _build(cls: type, table: Any, **internal: Any) -> Any:
-    """``cls(**table)`` after checking the table's keys against the schema."""
+def build_from_table(cls: type, table: Any, **internal: Any) -> Any:
+    """``cls(**table)`` after checking the table's keys against :func:`schema_of`.
+
+    ``table`` may already be a ``cls`` (returned as it is); an unknown key
+    (with the closest known one as a hint) or a missing required one is a
+    :class:`ScenarioError`.  ``internal`` are passed on to ``cls`` besides
+    the table (init fields marked ``metadata={"internal": True}``).
+    """
     if isinstance(table, cls):
         return table
     if not isinstance(table, Mapping):
-        raise ScenarioError(f"must be a table, got {_describe(table)}")
-    known = _schema(cls)
+        raise ScenarioError(f"must be a table, got {describe_value(table)}")
+    known = schema_of(cls)
     for key in table:
         if key not in known:
             raise _unknown_key(key, list(known))
@@ -268,16 +342,20 @@ def _build(cls: type, table: Any, **internal: Any) -> Any:
     return cls(**table, **internal)
 
 
-def _plain(value: Any) -> Any:
-    """A dataclass tree as TOML-ready builtins; ``None`` (unset) values are left out."""
+def to_plain(value: Any) -> Any:
+    """A dataclass tree as TOML-ready builtins; ``None`` (unset) values are left out.
+
+    The inverse of :func:`build_from_table`: tables (dicts) for dataclasses
+    and mappings, arrays (lists) for tuples and lists, leaves as they are.
+    """
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
         return {
-            name: _plain(v)
-            for name in _schema(type(value))
+            name: to_plain(v)
+            for name in schema_of(type(value))
             if (v := getattr(value, name)) is not None
         }
     if isinstance(value, Mapping):
-        return {str(k): _plain(v) for k, v in value.items() if v is not None}
+        return {str(k): to_plain(v) for k, v in value.items() if v is not None}
     if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
+        return [to_plain(v) for v in value]
     return value

@@ -51,20 +51,20 @@ from ..plant import DEFAULT_INTEGRATION_STEP, substeps
 from ..verdict import Limits
 from .schema import (
     ScenarioError,
-    _at,
-    _build,
-    _choice,
-    _describe,
-    _fields,
-    _flag,
-    _integer,
-    _number,
-    _optional_positive,
-    _positive,
-    _rows,
-    _set,
-    _string,
-    _unused,
+    build_from_table,
+    check_choice,
+    check_flag,
+    check_integer,
+    check_number,
+    check_optional_positive,
+    check_positive,
+    check_rows,
+    check_string,
+    check_unused,
+    describe_value,
+    located,
+    located_at_keys,
+    set_frozen,
 )
 
 __all__ = [
@@ -113,9 +113,9 @@ def _default(cls: type, name: str) -> Any:
 
 def _weights(section: Any, defaults: Weights) -> Weights:
     """The section's weight keys as a :class:`formctl.strategy.Weights` (its checks)."""
-    with _fields(_WEIGHT_KEYS):
+    with located_at_keys(_WEIGHT_KEYS):
         w = Weights(**{k: getattr(section, k) for k in _WEIGHT_KEYS})
-    _set(section, **{k: getattr(w, k) for k in _WEIGHT_KEYS})
+    set_frozen(section, **{k: getattr(w, k) for k in _WEIGHT_KEYS})
     return w
 
 
@@ -141,9 +141,9 @@ class Timing:
     integration_step: float = DEFAULT_INTEGRATION_STEP
 
     def __post_init__(self) -> None:
-        with _fields(("control_period", "integration_step")):
+        with located_at_keys(("control_period", "integration_step")):
             period, _ = substeps(self.control_period, self.integration_step)
-        _set(self, control_period=period, integration_step=float(self.integration_step))
+        set_frozen(self, control_period=period, integration_step=float(self.integration_step))
 
     @property
     def substeps(self) -> int:
@@ -192,34 +192,36 @@ class ControllerSection:
     def __post_init__(self) -> None:
         if not isinstance(self.solver_settings, Mapping):
             raise ScenarioError(
-                f"must be a table, got {_describe(self.solver_settings)}", "solver_settings"
+                f"must be a table, got {describe_value(self.solver_settings)}", "solver_settings"
             )
-        _set(
+        set_frozen(
             self,
             solver_settings=MappingProxyType(copy.deepcopy(dict(self.solver_settings))),
-            formation_mode=_choice("formation_mode", self.formation_mode, FORMATION_MODES),
+            formation_mode=check_choice("formation_mode", self.formation_mode, FORMATION_MODES),
         )
-        with _fields(_MPC_KEYS):
+        with located_at_keys(_MPC_KEYS):
             mpc = MPCSettings(**{k: getattr(self, k) for k in _MPC_KEYS})
         rotor = self.input_limit == ROTOR_INPUT_LIMIT
         if isinstance(self.input_limit, str) and not rotor:
             raise ScenarioError(
                 f'must be a number [m/s^4] or "{ROTOR_INPUT_LIMIT}", '
-                f"got {_describe(self.input_limit)}",
+                f"got {describe_value(self.input_limit)}",
                 "input_limit",
             )
-        with _fields(_LIMIT_KEYS):
+        with located_at_keys(_LIMIT_KEYS):
             limits = HorizontalLimits(
                 **{k: getattr(self, k) for k in _LIMIT_KEYS if not (rotor and k == "input_limit")}
             )
         rate = DEFAULT_YAW_RATE
         if self.yaw_mode == "course":
-            deg = _optional_positive("yaw_rate_limit_deg", self.yaw_rate_limit_deg)
-            _set(self, yaw_rate_limit_deg=deg)
+            deg = check_optional_positive("yaw_rate_limit_deg", self.yaw_rate_limit_deg)
+            set_frozen(self, yaw_rate_limit_deg=deg)
             rate = DEFAULT_YAW_RATE if deg is None else math.radians(deg)
         else:
-            _unused("yaw_rate_limit_deg", self.yaw_rate_limit_deg, "without yaw_mode 'course'")
-        with _fields(_CONTROLLER_KEYS):
+            check_unused(
+                "yaw_rate_limit_deg", self.yaw_rate_limit_deg, "without yaw_mode 'course'"
+            )
+        with located_at_keys(_CONTROLLER_KEYS):
             settings = ControllerSettings(
                 _FOLLOWER,
                 horizon=self.horizon,
@@ -231,7 +233,7 @@ class ControllerSection:
                 yaw_rate_limit=rate,
                 offset_free=self.offset_free,
             )
-        boundary = _choice("fdm_boundary", self.fdm_boundary, BOUNDARIES)
+        boundary = check_choice("fdm_boundary", self.fdm_boundary, BOUNDARIES)
         need = MIN_SAMPLES[boundary] - 1
         if settings.horizon < need:
             raise ScenarioError(
@@ -239,7 +241,7 @@ class ControllerSection:
                 f"{need + 1} points of the desired trajectory), got {settings.horizon}",
                 "horizon",
             )
-        _set(
+        set_frozen(
             self,
             solver_settings=mpc.solver_settings,
             tilt_limit_deg=limits.tilt_limit_deg,
@@ -358,27 +360,27 @@ class LeaderSection:
     _weights: Weights = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        _set(
+        set_frozen(
             self,
-            cruise_speed=_positive("cruise_speed", self.cruise_speed),
-            reference_mode=_choice("reference_mode", self.reference_mode, REFERENCE_MODES),
-            switch_radius=_positive("switch_radius", self.switch_radius),
-            arrival_radius=_positive("arrival_radius", self.arrival_radius),
-            max_lead=_positive("max_lead", self.max_lead),
+            cruise_speed=check_positive("cruise_speed", self.cruise_speed),
+            reference_mode=check_choice("reference_mode", self.reference_mode, REFERENCE_MODES),
+            switch_radius=check_positive("switch_radius", self.switch_radius),
+            arrival_radius=check_positive("arrival_radius", self.arrival_radius),
+            max_lead=check_positive("max_lead", self.max_lead),
             turn_radius=(
                 None
                 if self.turn_radius is None
-                else _positive("turn_radius", self.turn_radius, allow_zero=True)
+                else check_positive("turn_radius", self.turn_radius, allow_zero=True)
             ),
-            acceleration=_positive("acceleration", self.acceleration, allow_zero=True),
-            default_climb_rate=_positive("default_climb_rate", self.default_climb_rate),
-            x=_number("x", self.x),
-            y=_number("y", self.y),
-            altitude=_number("altitude", self.altitude),
-            psi=_number("psi", self.psi),
-            formation_turn_accel=_positive("formation_turn_accel", self.formation_turn_accel),
+            acceleration=check_positive("acceleration", self.acceleration, allow_zero=True),
+            default_climb_rate=check_positive("default_climb_rate", self.default_climb_rate),
+            x=check_number("x", self.x),
+            y=check_number("y", self.y),
+            altitude=check_number("altitude", self.altitude),
+            psi=check_number("psi", self.psi),
+            formation_turn_accel=check_positive("formation_turn_accel", self.formation_turn_accel),
         )
-        _set(self, _weights=_weights(self, _LEADER))
+        set_frozen(self, _weights=_weights(self, _LEADER))
 
     @property
     def position(self) -> np.ndarray:
@@ -454,9 +456,9 @@ class FollowersSection:
     _weights: Weights = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        kind = _choice("pattern", self.pattern, PATTERNS)
+        kind = check_choice("pattern", self.pattern, PATTERNS)
         if self.count is not None:
-            _set(self, count=_integer("count", self.count, 1))
+            set_frozen(self, count=check_integer("count", self.count, 1))
         pattern = self._custom() if kind == "custom" else self._named(kind)
         if self.count is not None and self.count != pattern.n_followers:
             raise ScenarioError(
@@ -464,7 +466,7 @@ class FollowersSection:
             )
         positions = self.initial_positions
         if positions is not None:
-            positions = _rows("initial_positions", positions, 3)
+            positions = check_rows("initial_positions", positions, 3)
             if len(positions) != pattern.n_followers:
                 raise ScenarioError(
                     f"must have {pattern.n_followers} rows (one [x, y, altitude] per "
@@ -474,27 +476,27 @@ class FollowersSection:
         if isinstance(self.gains, (list, tuple)) and len(self.gains) != 4:
             raise ScenarioError(f"must be an array of 4 numbers, got {len(self.gains)}", "gains")
         if not isinstance(self.gains, (list, tuple)):
-            raise ScenarioError(f"must be an array, got {_describe(self.gains)}", "gains")
-        with _fields((), rename={"beta": "gains"}):
+            raise ScenarioError(f"must be an array, got {describe_value(self.gains)}", "gains")
+        with located_at_keys((), rename={"beta": "gains"}):
             gains = ConsensusGains(tuple(self.gains))
-        _set(
+        set_frozen(
             self,
             initial_positions=positions,
             gains=gains.beta,
-            gain_scaling=_choice("gain_scaling", self.gain_scaling, GAIN_SCALINGS),
+            gain_scaling=check_choice("gain_scaling", self.gain_scaling, GAIN_SCALINGS),
             _pattern=pattern,
             _gains=gains,
         )
-        _set(self, _weights=_weights(self, _FOLLOWER))
+        set_frozen(self, _weights=_weights(self, _FOLLOWER))
 
     def _named(self, kind: str) -> FormationPattern:
-        _unused("offsets", self.offsets, f"by pattern {kind!r} (only by 'custom')")
+        check_unused("offsets", self.offsets, f"by pattern {kind!r} (only by 'custom')")
         if kind != "line":
-            _unused("abreast", self.abreast, f"by pattern {kind!r} (only by 'line')")
+            check_unused("abreast", self.abreast, f"by pattern {kind!r} (only by 'line')")
         spacing = DEFAULT_SPACING
         if self.spacing is not None:
-            spacing = _positive("spacing", self.spacing)
-            _set(self, spacing=spacing)
+            spacing = check_positive("spacing", self.spacing)
+            set_frozen(self, spacing=spacing)
         n = self.count or paper.N_FOLLOWERS
         if kind == "triangle":
             return FormationPattern.triangle(spacing)
@@ -502,18 +504,18 @@ class FollowersSection:
             return FormationPattern.diamond(spacing)
         if kind == "v":
             return FormationPattern.v_shape(n, spacing)
-        abreast = self.abreast is not None and _flag("abreast", self.abreast)
+        abreast = self.abreast is not None and check_flag("abreast", self.abreast)
         return FormationPattern.line(n, spacing, abreast=abreast)
 
     def _custom(self) -> FormationPattern:
-        _unused("spacing", self.spacing, "by pattern 'custom' (give offsets)")
-        _unused("abreast", self.abreast, "by pattern 'custom' (only by 'line')")
+        check_unused("spacing", self.spacing, "by pattern 'custom' (give offsets)")
+        check_unused("abreast", self.abreast, "by pattern 'custom' (only by 'line')")
         if self.offsets is None:
             raise ScenarioError("is required with pattern 'custom'", "offsets")
-        offsets = _rows("offsets", self.offsets, 2)
-        with _at("offsets"):
+        offsets = check_rows("offsets", self.offsets, 2)
+        with located("offsets"):
             pattern = FormationPattern.custom(np.array(offsets, dtype=float).reshape(-1, 2))
-        _set(self, offsets=offsets)
+        set_frozen(self, offsets=offsets)
         return pattern
 
     @property
@@ -569,15 +571,17 @@ class TopologySection:
         if self.kind is not None and self.adjacency is not None:
             raise ScenarioError("must set kind or adjacency, not both")
         if self.kind is not None:
-            _choice("kind", self.kind, TOPOLOGY_KINDS)
+            check_choice("kind", self.kind, TOPOLOGY_KINDS)
         if self.adjacency is None:
             return
         if not isinstance(self.adjacency, (list, tuple)):
-            raise ScenarioError(f"must be an array, got {_describe(self.adjacency)}", "adjacency")
-        rows = _rows("adjacency", self.adjacency, len(self.adjacency))
-        with _at("adjacency"):
+            raise ScenarioError(
+                f"must be an array, got {describe_value(self.adjacency)}", "adjacency"
+            )
+        rows = check_rows("adjacency", self.adjacency, len(self.adjacency))
+        with located("adjacency"):
             graph = Topology(np.array(rows, dtype=float))
-        _set(self, adjacency=tuple(tuple(int(v) for v in row) for row in rows), _graph=graph)
+        set_frozen(self, adjacency=tuple(tuple(int(v) for v in row) for row in rows), _graph=graph)
 
     def build(self, n_followers: int) -> Topology:
         """The :class:`formctl.Topology` for ``n_followers`` followers.
@@ -626,9 +630,9 @@ class LimitsSection:
 
     def __post_init__(self) -> None:
         keys = tuple(f.name for f in dataclasses.fields(Limits))
-        with _fields(keys):
+        with located_at_keys(keys):
             limits = Limits(**{k: getattr(self, k) for k in keys})
-        _set(self, **{k: getattr(limits, k) for k in keys}, _limits=limits)
+        set_frozen(self, **{k: getattr(limits, k) for k in keys}, _limits=limits)
 
     def limits(self, tilt_limit_deg: float | None) -> Limits:
         """The :class:`sims.verdict.Limits`, the tilt limit defaulting to ``tilt_limit_deg``."""
@@ -661,15 +665,15 @@ class AltitudeEvent:
             raise ScenarioError(
                 "must give altitude and/or climb_rate (Table 3 cases II-IV), got neither"
             )
-        altitude = None if self.altitude is None else _number("altitude", self.altitude)
-        rate = None if self.climb_rate is None else _number("climb_rate", self.climb_rate)
+        altitude = None if self.altitude is None else check_number("altitude", self.altitude)
+        rate = None if self.climb_rate is None else check_number("climb_rate", self.climb_rate)
         if rate == 0.0:
             raise ScenarioError(
                 "must be nonzero (give only altitude to climb at leader.default_climb_rate), "
                 "got 0.0",
                 "climb_rate",
             )
-        _set(self, altitude=altitude, climb_rate=rate)
+        set_frozen(self, altitude=altitude, climb_rate=rate)
 
     @property
     def command(self) -> AltitudeCommand:
@@ -709,13 +713,13 @@ class Waypoint:
     def __post_init__(self) -> None:
         event = self.altitude_event
         if event is not None:
-            with _at("altitude_event"):
-                event = _build(AltitudeEvent, event)
-        _set(
+            with located("altitude_event"):
+                event = build_from_table(AltitudeEvent, event)
+        set_frozen(
             self,
-            x=_number("x", self.x),
-            y=_number("y", self.y),
-            speed=_optional_positive("speed", self.speed),
+            x=check_number("x", self.x),
+            y=check_number("y", self.y),
+            speed=check_optional_positive("speed", self.speed),
             altitude_event=event,
-            label=_string("label", self.label),
+            label=check_string("label", self.label),
         )
