@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+import tomli_w
 
 from formctl.consensus import ConsensusGains, Topology
 from formctl.formation import COINCIDENCE_TOL, FormationPattern, formation_offsets
@@ -275,10 +276,11 @@ class Scenario:
         return to_plain(self)
 
     def to_toml(self) -> str:
-        """The scenario as a TOML document that :func:`load_scenario` reads back equal."""
-        from .files import dumps
+        """The scenario as a TOML document that :func:`load_scenario` reads back equal.
 
-        return dumps(self.to_dict())
+        Written by ``tomli-w``, as :func:`sims.scenario.dumps` does.
+        """
+        return tomli_w.dumps(self.to_dict())
 
     def with_overrides(self, **overrides: Any) -> Scenario:
         """A copy with top-level keys or section keys replaced, re-validated.
