@@ -210,7 +210,7 @@ _LOOP_BLOCKS: dict[str, tuple[Key, ...]] = {
         ("formctl/fleet.py", "published_states"),
     ),
     "sensors": (("sims/sensors.py", "measure"),),
-    "plant (RK4, checks)": (("sims/plant.py", "step"), ("sims/plant.py", "check")),
+    "plant (RK4, checks)": (("sims/plants/plant.py", "step"), ("sims/plants/plant.py", "check")),
     "logging (solver stats)": (("sims/runner.py", "_record"), ("sims/runner.py", "_record_fleet")),
 }
 

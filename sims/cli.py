@@ -69,7 +69,7 @@ def _plant_model(scenario: Any, args: argparse.Namespace) -> Any:
     if plant:
         scenario = scenario.with_overrides(plant=plant)
     if scenario.plant.model == "rotorpy" or scenario.wind.source == "rotorpy":
-        from .rotorpy_vehicles import require_rotorpy
+        from .plants.rotorpy.vehicles import require_rotorpy
 
         require_rotorpy()  # before any folder is made: exit 2 with the install hint
     return scenario
@@ -500,8 +500,8 @@ def build_parser() -> argparse.ArgumentParser:
     # The choices are the schema's own names (set before numpy is imported: above).
     from formctl.leader import FORMATION_MODES
 
-    from .airframe import PLANT_MODELS
-    from .rotorpy_vehicles import VEHICLES
+    from .plants.airframe import PLANT_MODELS
+    from .plants.rotorpy.vehicles import VEHICLES
     from .wind import TURBULENCE_LEVELS, WIND_SOURCES
 
     common, outputs = _common(), _outputs()

@@ -37,7 +37,7 @@ from solvers.exceptions import FormctlError
 
 from .log import ExitStatus, SimulationLog, SolverStats
 from .network import Network
-from .plant_interface import PlantInterface, make_plant, nominal_params
+from .plants.interface import PlantInterface, make_plant, nominal_params
 from .scenario import DEFAULT_TURN_RADIUS, Scenario, load_scenario
 from .sensors import Sensors
 from .verdict import describe

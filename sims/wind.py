@@ -73,7 +73,7 @@ if TYPE_CHECKING:
 
 __all__ = ["TURBULENCE_LEVELS", "WIND_SOURCES", "Gust", "WindSettings", "dryden_parameters"]
 
-#: Whose models make the wind: ours or RotorPy's (:mod:`sims.rotorpy_wind`).
+#: Whose models make the wind: ours or RotorPy's (:mod:`sims.plants.rotorpy.wind`).
 WIND_SOURCES = ("formctl", "rotorpy")
 
 #: Turbulence severities; ``"none"`` switches the turbulence off.
@@ -449,7 +449,7 @@ class WindSettings:
         ``None``: the horizontal mean wind speed, at least 5 m/s.
     source : {"formctl", "rotorpy"}, default "formctl"
         Whose models make the mean and the turbulence: ours (this module) or
-        RotorPy's ``ConstantWind`` and Dryden model (:mod:`sims.rotorpy_wind`,
+        RotorPy's ``ConstantWind`` and Dryden model (:mod:`sims.plants.rotorpy.wind`,
         the optional extra ``formctl[rotorpy]``; ``airspeed`` is then not
         used).  Gusts are ours either way.
 
@@ -557,7 +557,7 @@ class WindSettings:
             raise TypeError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
         t = dt * np.arange(n)
         if self.source == "rotorpy":
-            from sims.rotorpy_wind import rotorpy_wind_series
+            from sims.plants.rotorpy.wind import rotorpy_wind_series
 
             out = rotorpy_wind_series(self, n, dt, rng)
             for gust in self.gusts:

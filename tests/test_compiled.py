@@ -1,4 +1,4 @@
-"""The plant compiled to native code (sims.compiled) computes what CasADi's VM does."""
+"""The plant compiled to native code (sims.plants.compiled) computes what CasADi's VM does."""
 
 from __future__ import annotations
 
@@ -7,10 +7,10 @@ import subprocess
 import numpy as np
 import pytest
 
-import sims.compiled as compiled_module
+import sims.plants.compiled as compiled_module
 from formctl.params import QuadrotorParams
-from sims.airframe import PlantSettings
-from sims.plant import COMPILE_FROM, Plant
+from sims.plants.airframe import PlantSettings
+from sims.plants.plant import COMPILE_FROM, Plant
 
 pytestmark = pytest.mark.skipif(
     compiled_module.compiler() is None, reason="no C compiler on this machine (cc, gcc, $CC)"
@@ -51,7 +51,7 @@ def test_a_compiled_function_is_taken_from_the_cache(cache, monkeypatch):
         raise AssertionError("compiled again instead of loading the cached library")
 
     monkeypatch.setattr(subprocess, "run", refuse)
-    from sims import plant as plant_module
+    from sims.plants import plant as plant_module
 
     plant_module._mapped.cache_clear()
     Plant(p, 3, native=True)  # another size: mapped anew, the library reused
@@ -60,7 +60,7 @@ def test_a_compiled_function_is_taken_from_the_cache(cache, monkeypatch):
 
 def test_without_a_compiler_the_plant_stays_in_the_vm(cache, monkeypatch):
     monkeypatch.setattr(compiled_module, "compiler", lambda: None)
-    from sims import plant as plant_module
+    from sims.plants import plant as plant_module
 
     plant_module._mapped.cache_clear()
     plant = Plant(QuadrotorParams(m=1.9), 2, native=True)

@@ -13,9 +13,9 @@ from formctl import QuadrotorParams
 from formctl.actuators import rotor_budget
 from formctl.dynamics import thrusts_from_controls
 from formctl.offset_free import DisturbanceObserver, ObserverSettings, OffsetFree
-from sims.airframe import PlantSettings
 from sims.metrics import compute_metrics
-from sims.plant import Plant
+from sims.plants.airframe import PlantSettings
+from sims.plants.plant import Plant
 from sims.runner import simulate
 from sims.scenario import ScenarioError, load_scenario
 from sims.sensors import Sensors, SensorSettings

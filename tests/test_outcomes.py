@@ -26,7 +26,7 @@ from sims import outputs
 from sims.cli import main, summary_lines
 from sims.metrics import compute_metrics
 from sims.outdir import OutputFolder, OutputFolderError, default_folder, safe_name
-from sims.plant import Plant
+from sims.plants.plant import Plant
 from sims.runner import WorkTooLargeError, build, estimate_work, run, simulate
 from sims.scenario import dumps, load_scenario
 from sims.verdict import (

@@ -1,4 +1,4 @@
-"""The plant (sims.plant): RK4 on the 6DOF EOM against closed forms, the order
+"""The plant (sims.plants.plant): RK4 on the 6DOF EOM against closed forms, the order
 of the method, the two backends against each other, saturation, exit statuses.
 
 References independent of the code under test: motions whose exact solution is
@@ -21,7 +21,7 @@ from formctl.exceptions import DimensionError, NonFiniteError
 from formctl.models import STATES, saturate_controls, thrusts_from_controls
 from formctl.params import QuadrotorParams
 from sims.log import ExitStatus
-from sims.plant import Plant, RunawayLimits
+from sims.plants.plant import Plant, RunawayLimits
 
 P = QuadrotorParams()
 IX = {name: i for i, name in enumerate(STATES)}

@@ -17,9 +17,9 @@ from hypothesis import example, given
 from hypothesis import strategies as st
 
 from formctl.dynamics import inertial_velocity, mixer, rotation_i2b
-from sims.airframe import PlantSettings
-from sims.plant import Plant
-from sims.rotorpy_frames import (
+from sims.plants.airframe import PlantSettings
+from sims.plants.plant import Plant
+from sims.plants.rotorpy.frames import (
     controls_from_ctbm,
     ctbm_from_controls,
     euler_from_quaternion,
@@ -153,7 +153,7 @@ def test_plant_rotorpy_without_rotorpy_exits_2_with_the_install_hint(
 @needs_rotorpy
 @pytest.mark.parametrize("vehicle", VEHICLES)
 def test_params_from_the_parameter_file(vehicle):
-    from sims.rotorpy_vehicles import quadrotor_params, rotor_thrust_limits, vehicle_params
+    from sims.plants.rotorpy.vehicles import quadrotor_params, rotor_thrust_limits, vehicle_params
 
     quad = vehicle_params(vehicle)
     p = quadrotor_params(quad)
@@ -177,7 +177,7 @@ def test_rotorpy_allocation_is_our_mixer(vehicle):
     """RotorPy's f_to_TM, in our frames and rotor order, is eq. (12) with k_tau = k_m / k_eta."""
     from rotorpy.vehicles.multirotor import Multirotor
 
-    from sims.rotorpy_vehicles import quadrotor_params, vehicle_params
+    from sims.plants.rotorpy.vehicles import quadrotor_params, vehicle_params
 
     quad = vehicle_params(vehicle)
     ours = mixer(quadrotor_params(quad))
@@ -189,8 +189,8 @@ def test_rotorpy_allocation_is_our_mixer(vehicle):
 
 
 def _pair(vehicle, *, aero=False, lag=True, n=1):
-    from sims.rotorpy_plant import TIGHT_INTEGRATOR, RotorPyPlant
-    from sims.rotorpy_vehicles import quadrotor_params, vehicle_params
+    from sims.plants.rotorpy.plant import TIGHT_INTEGRATOR, RotorPyPlant
+    from sims.plants.rotorpy.vehicles import quadrotor_params, vehicle_params
 
     quad = vehicle_params(vehicle)
     p = quadrotor_params(quad)
@@ -295,8 +295,8 @@ def test_non_finite_state_is_reported_not_raised():
 
 @needs_rotorpy
 def test_make_plant_and_nominal_params_follow_the_model():
-    from sims.plant_interface import PlantInterface, make_plant, nominal_params
-    from sims.rotorpy_plant import RotorPyPlant
+    from sims.plants.interface import PlantInterface, make_plant, nominal_params
+    from sims.plants.rotorpy.plant import RotorPyPlant
 
     settings = PlantSettings(model="rotorpy", vehicle="crazyflie", mass_scale=1.1)
     p = nominal_params(settings)

@@ -26,7 +26,7 @@ from formctl.params import QuadrotorParams
 from sims.log import ExitStatus
 from sims.metrics import compute_metrics, formation_errors, inertial_velocities
 from sims.outputs import CSV_COLUMNS
-from sims.plant import Plant, RunawayLimits
+from sims.plants.plant import Plant, RunawayLimits
 from sims.runner import SimulationResult, build, run, simulate
 from sims.scenario import load_scenario
 

@@ -17,7 +17,7 @@ from hypothesis import strategies as st
 from formctl import Topology, paper
 from formctl.constraints import InputBox, InputRateBox, StateConstraint
 from formctl.formation import FormationPattern
-from sims.airframe import PlantSettings
+from sims.plants.airframe import PlantSettings
 from sims.scenario import (
     AltitudeEvent,
     ControllerSection,

@@ -24,8 +24,8 @@ from formctl.references import AltitudeCommand
 from formctl.stale import StaleMessages
 from formctl.strategy import ControllerSettings
 
-from ..airframe import PlantSettings
 from ..channels import Channel
+from ..plants.airframe import PlantSettings
 from ..sensors import SensorSettings
 from ..verdict import Limits
 from ..wind import WindSettings
@@ -110,7 +110,7 @@ class Scenario:
     timing, controller, leader, followers, topology, limits, network
         The sections, each defaulting to its defaults.
     plant, wind, sensors
-        The flown vehicle (:class:`sims.airframe.PlantSettings`), the wind
+        The flown vehicle (:class:`sims.plants.airframe.PlantSettings`), the wind
         (:class:`sims.wind.WindSettings`) and what the controllers see
         (:class:`sims.sensors.SensorSettings`); defaults: the design model,
         calm air, exact states.

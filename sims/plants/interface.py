@@ -1,7 +1,7 @@
 """What the closed loop asks of a plant, and the factory that builds one from ``[plant]``.
 
-Two implementations: :class:`sims.plant.Plant` (``plant.model = "formctl"``,
-our eqs. 3-12 integrated with RK4) and :class:`sims.rotorpy_plant.RotorPyPlant`
+Two implementations: :class:`sims.plants.plant.Plant` (``plant.model = "formctl"``,
+our eqs. 3-12 integrated with RK4) and :class:`sims.plants.rotorpy.plant.RotorPyPlant`
 (``plant.model = "rotorpy"``, RotorPy's multirotor, the optional extra
 ``formctl[rotorpy]``).  :func:`nominal_params` gives the parameters the
 controllers are designed from: the paper's Table 4 for ours, the vehicle's
@@ -16,9 +16,9 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from formctl.params import QuadrotorParams
-from sims.airframe import PlantSettings
 from sims.log import ExitStatus
-from sims.plant import DEFAULT_INTEGRATION_STEP, Plant, RunawayLimits
+from sims.plants.airframe import PlantSettings
+from sims.plants.plant import DEFAULT_INTEGRATION_STEP, Plant, RunawayLimits
 
 __all__ = ["PlantInterface", "make_plant", "nominal_params"]
 
@@ -80,7 +80,7 @@ def nominal_params(settings: PlantSettings) -> QuadrotorParams:
 
     ``"formctl"``: the paper's Table 4 (:class:`QuadrotorParams` defaults);
     ``"rotorpy"``: the vehicle's RotorPy parameter file
-    (:func:`sims.rotorpy_vehicles.quadrotor_params`), before the scales.
+    (:func:`sims.plants.rotorpy.vehicles.quadrotor_params`), before the scales.
 
     Raises
     ------
@@ -92,7 +92,7 @@ def nominal_params(settings: PlantSettings) -> QuadrotorParams:
     name = settings.vehicle_name
     if name is None:
         return QuadrotorParams()
-    from sims.rotorpy_vehicles import quadrotor_params, vehicle_params
+    from sims.plants.rotorpy.vehicles import quadrotor_params, vehicle_params
 
     return quadrotor_params(vehicle_params(name))
 
@@ -111,7 +111,7 @@ def make_plant(
     """The plant of ``settings.model``, flying ``n_vehicles`` designed with ``params``.
 
     ``integration_step`` is our RK4 step; RotorPy's integrator chooses its own.
-    ``native`` is :class:`sims.plant.Plant`'s (compiled period function);
+    ``native`` is :class:`sims.plants.plant.Plant`'s (compiled period function);
     RotorPy's plant ignores it.
 
     Raises
@@ -125,7 +125,7 @@ def make_plant(
         raise TypeError(f"settings must be a PlantSettings, got {type(settings).__name__}")
     limits = RunawayLimits() if limits is None else limits
     if settings.model == "rotorpy":
-        from sims.rotorpy_plant import RotorPyPlant
+        from sims.plants.rotorpy.plant import RotorPyPlant
 
         return RotorPyPlant(
             params,

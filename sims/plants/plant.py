@@ -35,8 +35,8 @@ from formctl.actuators import rotor_pair
 from formctl.dynamics import CONTROLS, STATES, casadi_dynamics, derivatives_unchecked, mixer
 from formctl.exceptions import DimensionError
 from formctl.params import QuadrotorParams
-from sims.airframe import PlantSettings, TrueVehicle, rhs
 from sims.log import ExitStatus
+from sims.plants.airframe import PlantSettings, TrueVehicle, rhs
 from solvers.validation import as_positive_int, as_positive_scalar
 
 if TYPE_CHECKING:
@@ -65,7 +65,7 @@ _VELOCITY = slice(3, 6)
 _TILT = slice(6, 8)  # phi, theta; psi is free to wind up
 _RATES = slice(9, 12)
 #: From this many vehicles on, ``native=None`` compiles the period function to
-#: native code (:mod:`sims.compiled`; ~7x faster, the same numbers): the one-off
+#: native code (:mod:`sims.plants.compiled`; ~7x faster, the same numbers): the one-off
 #: compilation (~1 s, then cached on disk) pays for itself within a minute of
 #: flight of a large formation, and small ones do not need it.
 COMPILE_FROM = 16
@@ -166,12 +166,12 @@ class Plant:
         ``("leader", "follower 1", ...)``.
     native : bool, optional
         Evaluate the period function as native code compiled by the system's
-        C compiler (:mod:`sims.compiled`; the same numbers, ~7x faster),
+        C compiler (:mod:`sims.plants.compiled`; the same numbers, ~7x faster),
         falling back on CasADi's virtual machine where none works.  Default:
         from :data:`COMPILE_FROM` vehicles on.  ``backend="casadi"`` only.
     truth : PlantSettings, optional
         The flown vehicle where it differs from ``params``
-        (:mod:`sims.airframe`: mass, inertia, thrust and arm scales, drag,
+        (:mod:`sims.plants.airframe`: mass, inertia, thrust and arm scales, drag,
         motor lag, rotor limits); ``params`` stay the design parameters.
         Its ``rotor_limits`` replace the argument of that name (give one).
 
@@ -394,7 +394,7 @@ class Plant:
         return self._rk4_numpy(x, u)
 
     def _step_true(self, x: np.ndarray, u: np.ndarray, wind: Any) -> np.ndarray:
-        """One period of the flown vehicle (:mod:`sims.airframe`)."""
+        """One period of the flown vehicle (:mod:`sims.plants.airframe`)."""
         commands = (u @ self._mixer_inv.T) * self._truth.thrust_scale
         if self._rotor_limits is not None:
             commands = np.clip(commands, *self._rotor_limits)
@@ -637,7 +637,7 @@ def safe_bounds(lim: RunawayLimits) -> np.ndarray:
 @functools.lru_cache(maxsize=32)
 def _mapped(function: casadi.Function, n_vehicles: int, native: bool) -> casadi.Function:
     """``function`` of one vehicle mapped over ``n_vehicles`` (columns), compiled if
-    ``native`` and a C compiler is at hand (:mod:`sims.compiled`)."""
+    ``native`` and a C compiler is at hand (:mod:`sims.plants.compiled`)."""
     if native:
         from .compiled import compiled
 
@@ -681,7 +681,7 @@ def _rk4_pair(f: Any, x: Any, r: Any, h: float, substeps: int) -> tuple[Any, Any
 
 @functools.lru_cache(maxsize=16)
 def _true_period_function(vehicle: TrueVehicle, h: float, substeps: int) -> casadi.Function:
-    """``(x, r, c, w) -> (x, r)`` after ``substeps`` RK4 steps of :func:`sims.airframe.rhs`.
+    """``(x, r, c, w) -> (x, r)`` after ``substeps`` RK4 steps of :func:`sims.plants.airframe.rhs`.
 
     One vehicle: ``x`` its 12 states, ``r`` its 4 rotor thrusts, ``c`` the 4
     commanded rotor thrusts and ``w`` the wind (3), both held over the period.

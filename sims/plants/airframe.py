@@ -20,7 +20,7 @@ The right-hand side :func:`rhs` is written once, generic over NumPy and
 CasADi, on top of :func:`formctl.dynamics.equations_of_motion`.
 
 ``model = "rotorpy"`` flies RotorPy's multirotor instead of these equations
-(:mod:`sims.rotorpy_plant`, chosen by :func:`sims.plant_interface.make_plant`);
+(:mod:`sims.plants.rotorpy.plant`, chosen by :func:`sims.plants.interface.make_plant`);
 of the fields above only the mass and inertia scales apply there.
 """
 
@@ -38,7 +38,7 @@ from formctl.dynamics import equations_of_motion, inertial_to_body, mixer
 from formctl.params import QuadrotorParams
 from solvers.validation import as_positive_scalar
 
-from .rotorpy_vehicles import VEHICLES
+from .rotorpy.vehicles import VEHICLES
 
 __all__ = ["DEFAULT_VEHICLE", "PLANT_MODELS", "PlantSettings", "TrueVehicle", "rhs"]
 
@@ -66,8 +66,8 @@ class PlantSettings:
     rotor_limits : (t_min, t_max), optional
         Each rotor's thrust range [N].  Default: unlimited.
     model : {"formctl", "rotorpy"}, default "formctl"
-        Whose dynamics fly: ours (eqs. 3-12, :class:`sims.plant.Plant`) or
-        RotorPy's multirotor (:class:`sims.rotorpy_plant.RotorPyPlant`, the
+        Whose dynamics fly: ours (eqs. 3-12, :class:`sims.plants.plant.Plant`) or
+        RotorPy's multirotor (:class:`sims.plants.rotorpy.plant.RotorPyPlant`, the
         optional extra ``formctl[rotorpy]``; ``docs/rotorpy.md``).  With
         ``"rotorpy"`` the controllers are designed from the vehicle's
         parameter file, ``mass_scale`` and ``inertia_scale`` make the flown

@@ -42,8 +42,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from sims.rotorpy_frames import Q_NED_ENU
-from sims.rotorpy_vehicles import require_rotorpy
+from sims.plants.rotorpy.frames import Q_NED_ENU
+from sims.plants.rotorpy.vehicles import require_rotorpy
 
 if TYPE_CHECKING:
     from sims.wind import WindSettings

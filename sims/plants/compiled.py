@@ -2,7 +2,7 @@
 
 CasADi evaluates an ``SX`` function in its virtual machine, one instruction
 at a time.  The plant's period function (10 RK4 substeps of the 6DOF EOM,
-:mod:`sims.plant`) costs about 18 us per vehicle there; compiled by the
+:mod:`sims.plants.plant`) costs about 18 us per vehicle there; compiled by the
 system's C compiler it costs about 2.5 us, with the same result bit for bit
 (no fast-math: the compiler keeps the operations and their order).  For a
 formation of a hundred that is the difference between the plant taking half

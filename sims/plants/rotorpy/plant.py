@@ -2,7 +2,7 @@
 
 One ``rotorpy.vehicles.multirotor.Multirotor`` per vehicle, each advanced
 over a control period by RotorPy's own integrator (``scipy.integrate.solve_ivp``,
-RK45) with the controls held, as :class:`sims.plant.Plant` holds them.
+RK45) with the controls held, as :class:`sims.plants.plant.Plant` holds them.
 RotorPy's model is not ours: quaternion attitude, first-order rotor *speed*
 dynamics (``tau_m``), thrust ``k_eta omega^2`` clipped at the rotor speed
 limits, and (``aero``) quadratic frame drag, rotor drag, induced inflow and
@@ -11,7 +11,7 @@ wind acts.
 
 Commands go through ``cmd_ctbm`` (collective thrust and body moments): our
 ``[T_total, M_phi, M_theta, M_psi]`` is converted once
-(:func:`sims.rotorpy_frames.ctbm_from_controls`) and RotorPy allocates it to
+(:func:`sims.plants.rotorpy.frames.ctbm_from_controls`) and RotorPy allocates it to
 rotor speeds with the vehicle's own geometry, ``k_m / k_eta`` and spin
 directions, then clips the speeds to the vehicle's range.  Commanding motor
 speeds through our eq. (12) mixer instead would put a second copy of the
@@ -33,22 +33,22 @@ from typing import Any
 import numpy as np
 
 from formctl.params import QuadrotorParams
-from sims.airframe import PlantSettings
 from sims.log import ExitStatus
-from sims.plant import (
+from sims.plants.airframe import PlantSettings
+from sims.plants.plant import (
     RunawayLimits,
     as_block,
     check_runaway,
     safe_bounds,
     validated_names,
 )
-from sims.rotorpy_frames import (
+from sims.plants.rotorpy.frames import (
     controls_from_ctbm,
     ctbm_from_controls,
     rotorpy_state,
     state_from_rotorpy,
 )
-from sims.rotorpy_vehicles import (
+from sims.plants.rotorpy.vehicles import (
     quadrotor_params,
     require_rotorpy,
     rotor_thrust_limits,
@@ -104,14 +104,14 @@ def _as_wind(wind: Any, n: int) -> np.ndarray:
 class RotorPyPlant:
     """All vehicles on RotorPy's multirotor dynamics over one control period (ZOH).
 
-    The same interface as :class:`sims.plant.Plant`
-    (:class:`sims.plant_interface.PlantInterface`).
+    The same interface as :class:`sims.plants.plant.Plant`
+    (:class:`sims.plants.interface.PlantInterface`).
 
     Parameters
     ----------
     params : QuadrotorParams
         The controllers' design parameters (kept for :attr:`params`;
-        typically :func:`sims.rotorpy_vehicles.quadrotor_params` of the
+        typically :func:`sims.plants.rotorpy.vehicles.quadrotor_params` of the
         vehicle).  The flown vehicle is ``settings``'.
     n_vehicles : int
         Number of vehicles ``V`` (leader first).
@@ -299,7 +299,7 @@ class RotorPyPlant:
         return controls_from_ctbm(tm[0], tm[1:4])
 
     def check(self, states: Any, controls: Any) -> tuple[ExitStatus | None, str]:
-        """Non-finite and runaway states, as :meth:`sims.plant.Plant.check`."""
+        """Non-finite and runaway states, as :meth:`sims.plants.plant.Plant.check`."""
         x = as_block("states", states, (self._n, _N_STATES))
         u = as_block("controls", controls, (self._n, _N_CONTROLS))
         return check_runaway(x, u, self._limits, self._safe, self._names)
