@@ -51,18 +51,18 @@ def test_a_compiled_function_is_taken_from_the_cache(cache, monkeypatch):
         raise AssertionError("compiled again instead of loading the cached library")
 
     monkeypatch.setattr(subprocess, "run", refuse)
-    from sims.plants import plant as plant_module
+    from sims.plants.integrator import vehicles_function
 
-    plant_module._mapped.cache_clear()
+    vehicles_function.cache_clear()
     Plant(p, 3, native=True)  # another size: mapped anew, the library reused
     assert list(cache.glob("*.so")) == [library]
 
 
 def test_without_a_compiler_the_plant_stays_in_the_vm(cache, monkeypatch):
     monkeypatch.setattr(compiled_module, "compiler", lambda: None)
-    from sims.plants import plant as plant_module
+    from sims.plants.integrator import vehicles_function
 
-    plant_module._mapped.cache_clear()
+    vehicles_function.cache_clear()
     plant = Plant(QuadrotorParams(m=1.9), 2, native=True)
     assert not list(cache.glob("*.so"))
     x = np.zeros((2, 12))

@@ -18,7 +18,9 @@ import numpy as np
 from formctl.params import QuadrotorParams
 from sims.log import ExitStatus
 from sims.plants.airframe import PlantSettings
-from sims.plants.plant import DEFAULT_INTEGRATION_STEP, Plant, RunawayLimits
+from sims.plants.checks import RunawayLimits
+from sims.plants.integrator import DEFAULT_INTEGRATION_STEP
+from sims.plants.plant import Plant
 
 __all__ = ["PlantInterface", "make_plant", "nominal_params"]
 

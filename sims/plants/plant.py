@@ -18,29 +18,40 @@ Two backends compute the same arithmetic:
     (about 1-2 ms per control step), kept as the reference.
 
 :meth:`Plant.check` flags non-finite and runaway states after each step with
-a :class:`sims.log.ExitStatus` and a message a user can read.
+a :class:`sims.log.ExitStatus` and a message a user can read
+(:mod:`sims.plants.checks`).  The integrator itself, RK4 unrolled into CasADi
+functions, is :mod:`sims.plants.integrator`.
 """
 
 from __future__ import annotations
 
-import functools
-import math
 from collections.abc import Sequence
-from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
 from formctl.actuators import rotor_pair
-from formctl.dynamics import CONTROLS, STATES, casadi_dynamics, derivatives_unchecked, mixer
-from formctl.exceptions import DimensionError
+from formctl.dynamics import CONTROLS, STATES, derivatives_unchecked, mixer
 from formctl.params import QuadrotorParams
 from sims.log import ExitStatus
 from sims.plants.airframe import PlantSettings, TrueVehicle, rhs
-from solvers.validation import as_positive_int, as_positive_scalar
-
-if TYPE_CHECKING:
-    import casadi
+from sims.plants.checks import (
+    RunawayLimits,
+    as_block,
+    check_runaway,
+    safe_bounds,
+    validated_names,
+)
+from sims.plants.integrator import (
+    COMPILE_FROM,
+    DEFAULT_INTEGRATION_STEP,
+    period_function,
+    rk4_pair,
+    substeps,
+    true_period_function,
+    vehicles_function,
+)
+from solvers.validation import as_positive_int
 
 __all__ = [
     "BACKENDS",
@@ -49,9 +60,6 @@ __all__ = [
     "Plant",
     "PlantSettings",
     "RunawayLimits",
-    "check_runaway",
-    "safe_bounds",
-    "substeps",
 ]
 
 #: Names accepted by :class:`Plant`'s ``backend``.
@@ -59,79 +67,6 @@ BACKENDS = ("casadi", "numpy")
 
 _N_STATES = len(STATES)
 _N_CONTROLS = len(CONTROLS)
-# Indices into the 12-state, see formctl.models.STATES.
-_POSITION = slice(0, 3)
-_VELOCITY = slice(3, 6)
-_TILT = slice(6, 8)  # phi, theta; psi is free to wind up
-_RATES = slice(9, 12)
-#: From this many vehicles on, ``native=None`` compiles the period function to
-#: native code (:mod:`sims.plants.compiled`; ~7x faster, the same numbers): the one-off
-#: compilation (~1 s, then cached on disk) pays for itself within a minute of
-#: flight of a large formation, and small ones do not need it.
-COMPILE_FROM = 16
-#: RK4 step of the plant [s] (not in the paper): 10 steps per 0.1 s control
-#: period, so the fastest closed-loop mode (yaw inner loop, ~5 rad/s) is resolved
-#: ~100 times over.
-DEFAULT_INTEGRATION_STEP = 0.01
-
-# control_period / integration_step may be off an integer by round-off only
-# (0.1 / 0.01 = 10.000000000000002).
-_RATIO_RTOL = 1e-9
-
-
-@dataclass(frozen=True)
-class RunawayLimits:
-    """Bounds past which a vehicle is declared lost (:attr:`ExitStatus.RUNAWAY`).
-
-    None of them is in the paper; they only have to lie far outside any flight
-    the controllers are meant to fly (Section 7: ``|phi|, |theta| <= 25 deg``,
-    cruise speeds of a few m/s, a maneuver a few hundred metres wide) and
-    inside the range where the model still means something (eq. 9 is singular
-    at ``theta = 90 deg``).
-
-    Attributes
-    ----------
-    max_tilt_deg : float
-        Largest ``|phi|`` and ``|theta|`` [deg], in ``(0, 90)``.  Default 80.
-    max_speed : float
-        Largest speed ``||(u, v, w)||`` [m/s] (the body velocity has the
-        inertial speed's norm).  Default 50.
-    max_distance : float
-        Largest distance ``||(x, y, z)||`` from the origin of frame I [m].
-        Default 10 km.
-    max_rate : float
-        Largest body angular speed ``||(p, q, r)||`` [rad/s].  Default 10
-        (573 deg/s, several times what a hover-linearised attitude loop
-        commands).
-
-    Raises
-    ------
-    TypeError
-        If a field is not a real number.
-    ValueError
-        If a field is not positive, or ``max_tilt_deg >= 90``.
-    NonFiniteError
-        If a field is NaN or inf.
-
-    Examples
-    --------
-    >>> RunawayLimits(max_tilt_deg=60.0).max_speed
-    50.0
-    """
-
-    max_tilt_deg: float = 80.0
-    max_speed: float = 50.0
-    max_distance: float = 10_000.0
-    max_rate: float = 10.0
-
-    def __post_init__(self) -> None:
-        for name in ("max_tilt_deg", "max_speed", "max_distance", "max_rate"):
-            object.__setattr__(self, name, as_positive_scalar(name, getattr(self, name)))
-        if self.max_tilt_deg >= 90.0:
-            raise ValueError(
-                "max_tilt_deg must be < 90 (eq. (9) is singular at theta = 90 deg), "
-                f"got {self.max_tilt_deg}"
-            )
 
 
 _DEFAULT_LIMITS = RunawayLimits()
@@ -259,8 +194,8 @@ class Plant:
             self._w_in = np.zeros((self._n, 3))
             self._x_out = np.zeros((self._n, _N_STATES))
             self._r_out = np.zeros((self._n, 4))
-            function = _mapped(
-                _true_period_function(self._vehicle, self._h, self._substeps), self._n, native
+            function = vehicles_function(
+                true_period_function(self._vehicle, self._h, self._substeps), self._n, native
             )
             self._buffer, self._evaluate = function.buffer()
             for i, arr in enumerate((self._x_in, self._r_in, self._c_in, self._w_in)):
@@ -273,7 +208,9 @@ class Plant:
             self._x_in = np.zeros((self._n, _N_STATES))
             self._u_in = np.zeros((self._n, _N_CONTROLS))
             self._x_out = np.zeros((self._n, _N_STATES))
-            function = _mapped(_period_function(params, self._h, self._substeps), self._n, native)
+            function = vehicles_function(
+                period_function(params, self._h, self._substeps), self._n, native
+            )
             self._buffer, self._evaluate = function.buffer()
             # CasADi's stubs declare set_arg(i, buffer, size); its Python API takes
             # any object with the buffer protocol and reads the size from it.
@@ -427,7 +364,7 @@ class Plant:
             xd, rd = rhs(x.T, r.T, c.T, w.T, v, np)
             return np.array(xd).T, np.array(rd).T
 
-        return _rk4_pair(f, x, r, h, self._substeps)
+        return rk4_pair(f, x, r, h, self._substeps)
 
     def _saturate(self, u: np.ndarray) -> np.ndarray:
         if self._rotor_limits is None:
@@ -504,47 +441,6 @@ class Plant:
 
 
 # --------------------------------------------------------------------------- helpers
-def as_block(name: str, value: Any, shape: tuple[int, int]) -> np.ndarray:
-    """A float array of exactly ``shape``; finiteness is :meth:`Plant.check`'s job."""
-    if isinstance(value, (str, bytes)) or np.iscomplexobj(value):
-        raise TypeError(f"{name} must be a real numeric array, got {type(value).__name__}")
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise TypeError(
-            f"{name} must be a real numeric array, got {type(value).__name__}"
-        ) from exc
-    if arr.shape != shape:
-        raise DimensionError(f"{name} must have shape {shape}, got shape {arr.shape}")
-    return arr
-
-
-def substeps(control_period: Any, integration_step: Any) -> tuple[float, int]:
-    """The validated control period [s] and the RK4 steps it is integrated in.
-
-    Raises
-    ------
-    ValueError, TypeError
-        If either is not a positive number, or ``integration_step`` does not
-        divide ``control_period`` into a whole number of steps.
-
-    Examples
-    --------
-    >>> substeps(0.1, 0.01)
-    (0.1, 10)
-    """
-    period = as_positive_scalar("control_period", control_period)
-    h = as_positive_scalar("integration_step", integration_step)
-    ratio = period / h
-    n = round(ratio)
-    if n < 1 or abs(ratio - n) > _RATIO_RTOL * ratio:
-        raise ValueError(
-            f"integration_step must divide control_period ({period:g} s) into a whole number "
-            f"of steps, got {h:g} s ({ratio:.4g} steps)"
-        )
-    return period, n
-
-
 def _rotor_limits(value: Any, params: QuadrotorParams) -> tuple[float, float] | None:
     if value is None:
         return None
@@ -555,152 +451,3 @@ def _rotor_limits(value: Any, params: QuadrotorParams) -> tuple[float, float] | 
             f"< m g = {params.hover_thrust:g} N"
         )
     return t_min, t_max
-
-
-def validated_names(names: Sequence[str] | None, n: int) -> tuple[str, ...]:
-    if names is None:
-        return ("leader", *(f"follower {i}" for i in range(1, n)))
-    if isinstance(names, str) or not all(isinstance(s, str) for s in names):
-        raise TypeError(f"vehicle_names must be a sequence of str, got {names!r}")
-    out = tuple(names)
-    if len(out) != n:
-        raise ValueError(f"vehicle_names must name all {n} vehicles, got {len(out)} names")
-    return out
-
-
-def check_runaway(
-    x: np.ndarray,
-    u: np.ndarray,
-    limits: RunawayLimits,
-    safe: np.ndarray,
-    names: Sequence[str],
-) -> tuple[ExitStatus | None, str]:
-    """:meth:`Plant.check` on validated (V, 12) states and (V, 4) controls, for every plant.
-
-    ``safe`` is :func:`safe_bounds` of ``limits`` and ``names`` the vehicles' names.
-    """
-    # Per-component bounds inside the norm limits: one comparison settles the
-    # usual case; NaN fails it too and falls through to the exact checks.
-    if (np.abs(x) <= safe).all() and np.isfinite(u).all():
-        return None, ""
-    for name, block, labels in (("controls", u, CONTROLS), ("state", x, STATES)):
-        bad = ~np.isfinite(block)
-        if bad.any():
-            v, c = np.argwhere(bad)[0]
-            return ExitStatus.NON_FINITE, (
-                f"{names[v]} {name} not finite: {labels[c]} = {block[v, c]}"
-            )
-    lim = limits
-    tilt = np.degrees(np.abs(x[:, _TILT]))
-    over = tilt > lim.max_tilt_deg
-    if over.any():
-        v, c = np.argwhere(over)[0]
-        angle = STATES[6 + c]
-        return ExitStatus.RUNAWAY, (
-            f"{names[v]} tilted past {lim.max_tilt_deg:g} deg: "
-            f"{angle} = {np.degrees(x[v, 6 + c]):.3g} deg"
-        )
-    norms = (
-        ("speed", _VELOCITY, lim.max_speed, "m/s", "max_speed"),
-        ("distance from the origin", _POSITION, lim.max_distance, "m", "max_distance"),
-        ("body angular speed", _RATES, lim.max_rate, "rad/s", "max_rate"),
-    )
-    for label, part, bound, unit, field in norms:
-        # hypot: the norm of components near 1e154 (whose squares overflow) is exact.
-        size = np.hypot.reduce(x[:, part], axis=1)
-        if (size > bound).any():
-            v = int(np.argmax(size > bound))
-            size_text = _magnitude(size[v])
-            return ExitStatus.RUNAWAY, (
-                f"{names[v]} {label} {size_text} {unit} exceeds {field} = {bound:g} {unit}"
-            )
-    return None, ""
-
-
-def _magnitude(value: float) -> str:
-    """``value`` to 0.01 where that is readable, else to three digits (1.34e+154)."""
-    return f"{value:.2f}" if value < 1e9 else f"{value:.3g}"
-
-
-def safe_bounds(lim: RunawayLimits) -> np.ndarray:
-    """Per-component bounds that imply every limit of :meth:`Plant.check`."""
-    safe = np.full(_N_STATES, np.finfo(float).max)  # psi: any finite value
-    root3 = math.sqrt(3.0)
-    safe[_POSITION] = lim.max_distance / root3
-    safe[_VELOCITY] = lim.max_speed / root3
-    safe[_TILT] = math.radians(lim.max_tilt_deg)
-    safe[_RATES] = lim.max_rate / root3
-    safe.setflags(write=False)
-    return safe
-
-
-@functools.lru_cache(maxsize=32)
-def _mapped(function: casadi.Function, n_vehicles: int, native: bool) -> casadi.Function:
-    """``function`` of one vehicle mapped over ``n_vehicles`` (columns), compiled if
-    ``native`` and a C compiler is at hand (:mod:`sims.plants.compiled`)."""
-    if native:
-        from .compiled import compiled
-
-        function = compiled(function) or function
-    return function.map(n_vehicles)
-
-
-@functools.lru_cache(maxsize=16)
-def _period_function(params: QuadrotorParams, h: float, substeps: int) -> casadi.Function:
-    """``(x[12], u[4]) -> x(t + substeps h)`` of one vehicle: RK4 unrolled, controls constant.
-
-    Cached: building costs ~20 ms (a graph of ~360 operations per substep).
-    """
-    import casadi as ca  # lazy: `import sims` stays free of CasADi
-
-    f = casadi_dynamics(params)
-    x0 = ca.SX.sym("x", _N_STATES)
-    u = ca.SX.sym("u", _N_CONTROLS)
-    x = x0
-    for _ in range(substeps):
-        k1 = f(x, u)
-        k2 = f(x + h / 2 * k1, u)
-        k3 = f(x + h / 2 * k2, u)
-        k4 = f(x + h * k3, u)
-        x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    # cse merges the repeated subexpressions (sin/cos of the same angles) of the unrolled graph.
-    return ca.Function("plant_period", [x0, u], [ca.cse(x)], ["x", "u"], ["x_next"])
-
-
-def _rk4_pair(f: Any, x: Any, r: Any, h: float, substeps: int) -> tuple[Any, Any]:
-    """``substeps`` classical RK4 steps of ``(x, r)' = f(x, r)``, on NumPy arrays or CasADi SX."""
-    for _ in range(substeps):
-        k1x, k1r = f(x, r)
-        k2x, k2r = f(x + h / 2 * k1x, r + h / 2 * k1r)
-        k3x, k3r = f(x + h / 2 * k2x, r + h / 2 * k2r)
-        k4x, k4r = f(x + h * k3x, r + h * k3r)
-        x = x + h / 6 * (k1x + 2 * k2x + 2 * k3x + k4x)
-        r = r + h / 6 * (k1r + 2 * k2r + 2 * k3r + k4r)
-    return x, r
-
-
-@functools.lru_cache(maxsize=16)
-def _true_period_function(vehicle: TrueVehicle, h: float, substeps: int) -> casadi.Function:
-    """``(x, r, c, w) -> (x, r)`` after ``substeps`` RK4 steps of :func:`sims.plants.airframe.rhs`.
-
-    One vehicle: ``x`` its 12 states, ``r`` its 4 rotor thrusts, ``c`` the 4
-    commanded rotor thrusts and ``w`` the wind (3), both held over the period.
-    """
-    import casadi as ca
-
-    x0, r0 = ca.SX.sym("x", _N_STATES), ca.SX.sym("r", 4)
-    c, w = ca.SX.sym("c", 4), ca.SX.sym("w", 3)
-    cs, ws = ca.vertsplit(c), ca.vertsplit(w)
-
-    def f(x: Any, r: Any) -> tuple[Any, Any]:
-        xd, rd = rhs(ca.vertsplit(x), ca.vertsplit(r), cs, ws, vehicle, ca)
-        return ca.vertcat(*xd), ca.vertcat(*rd)
-
-    x, r = _rk4_pair(f, x0, r0, h, substeps)
-    return ca.Function(
-        "true_plant_period",
-        [x0, r0, c, w],
-        [ca.cse(x), ca.cse(r)],
-        ["x", "r", "c", "w"],
-        ["x_next", "r_next"],
-    )

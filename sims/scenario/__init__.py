@@ -41,7 +41,7 @@ from formctl.leader import FORMATION_MODES
 from formctl.references import REFERENCE_MODES
 from formctl.strategy import DEFAULT_HORIZON
 
-from ..plants.plant import DEFAULT_INTEGRATION_STEP
+from ..plants.integrator import DEFAULT_INTEGRATION_STEP
 from .document import DEFAULT_HOLD_TIME, Scenario
 from .faults import NetworkLink, NetworkOutage, NetworkSection, TopologySwitch
 from .files import available_scenarios, dumps, load_scenario

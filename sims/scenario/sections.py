@@ -9,7 +9,7 @@ Where a section's keys are the settings of a library object, the section
 build :class:`formctl.strategy.Weights`; ``[followers]`` builds the
 :class:`formctl.FormationPattern` and :class:`formctl.ConsensusGains`;
 ``[topology]`` the :class:`formctl.Topology`; ``[timing]`` checks with the
-plant's own :func:`sims.plants.plant.substeps`.  Their errors are re-raised as
+plant's own :func:`sims.plants.integrator.substeps`.  Their errors are re-raised as
 :class:`~sims.scenario.ScenarioError` located at the key.  Defaults are the
 library's, read from its classes, so each is written once.
 """
@@ -47,7 +47,7 @@ from formctl.references import (
 from formctl.strategy import DEFAULT_HORIZON, ControllerSettings, Weights
 from formctl.yaw import DEFAULT_YAW_RATE
 
-from ..plants.plant import DEFAULT_INTEGRATION_STEP, substeps
+from ..plants.integrator import DEFAULT_INTEGRATION_STEP, substeps
 from ..verdict import Limits
 from .schema import (
     ScenarioError,
@@ -132,7 +132,7 @@ class Timing:
     control_period : float, default 0.1
         Control period and discretisation step of every model [s]
         (Section 6.1).  Controls are held (ZOH) over each period.
-    integration_step : float, default :data:`sims.plants.plant.DEFAULT_INTEGRATION_STEP`
+    integration_step : float, default :data:`sims.plants.integrator.DEFAULT_INTEGRATION_STEP`
         Fixed RK4 step of the 6DOF plant [s]; must divide ``control_period``
         into a whole number of steps.
     """

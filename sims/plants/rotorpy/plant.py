@@ -35,7 +35,7 @@ import numpy as np
 from formctl.params import QuadrotorParams
 from sims.log import ExitStatus
 from sims.plants.airframe import PlantSettings
-from sims.plants.plant import (
+from sims.plants.checks import (
     RunawayLimits,
     as_block,
     check_runaway,
