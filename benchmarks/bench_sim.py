@@ -209,7 +209,7 @@ _LOOP_BLOCKS: dict[str, tuple[Key, ...]] = {
         ("formctl/fleet.py", "estimate"),
         ("formctl/fleet.py", "published_states"),
     ),
-    "sensors": (("sims/sensors.py", "measure"),),
+    "sensors": (("sims/environment/sensors.py", "measure"),),
     "plant (RK4, checks)": (("sims/plants/plant.py", "step"), ("sims/plants/plant.py", "check")),
     "logging (solver stats)": (("sims/runner.py", "_record"), ("sims/runner.py", "_record_fleet")),
 }

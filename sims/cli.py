@@ -500,9 +500,9 @@ def build_parser() -> argparse.ArgumentParser:
     # The choices are the schema's own names (set before numpy is imported: above).
     from formctl.leader import FORMATION_MODES
 
+    from .environment.wind import TURBULENCE_LEVELS, WIND_SOURCES
     from .plants.airframe import PLANT_MODELS
     from .plants.rotorpy.vehicles import VEHICLES
-    from .wind import TURBULENCE_LEVELS, WIND_SOURCES
 
     common, outputs = _common(), _outputs()
     fmt = argparse.RawDescriptionHelpFormatter

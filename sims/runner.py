@@ -35,11 +35,11 @@ from formctl.params import QuadrotorParams
 from formctl.references import WaypointReference
 from solvers.exceptions import FormctlError
 
+from .environment.sensors import Sensors
 from .log import ExitStatus, SimulationLog, SolverStats
 from .network import Network
 from .plants.interface import PlantInterface, make_plant, nominal_params
 from .scenario import DEFAULT_TURN_RADIUS, Scenario, load_scenario
-from .sensors import Sensors
 from .verdict import describe
 
 __all__ = [

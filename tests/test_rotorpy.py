@@ -310,7 +310,7 @@ def test_make_plant_and_nominal_params_follow_the_model():
 
 @needs_rotorpy
 def test_rotorpy_wind_series_is_reproducible_and_leaves_no_trace():
-    from sims.wind import WindSettings
+    from sims.environment.wind import WindSettings
 
     wind = WindSettings(
         mean=(1.0, 2.0, 0.0),

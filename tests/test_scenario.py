@@ -17,6 +17,8 @@ from hypothesis import strategies as st
 from formctl import Topology, paper
 from formctl.constraints import InputBox, InputRateBox, StateConstraint
 from formctl.formation import FormationPattern
+from sims.environment.sensors import SensorSettings
+from sims.environment.wind import Gust, WindSettings
 from sims.plants.airframe import PlantSettings
 from sims.scenario import (
     AltitudeEvent,
@@ -36,8 +38,6 @@ from sims.scenario import (
     available_scenarios,
     load_scenario,
 )
-from sims.sensors import SensorSettings
-from sims.wind import Gust, WindSettings
 
 SHIPPED = ("comprehensive", "hover", "straight", "turn")
 DOCS = Path(__file__).resolve().parents[1] / "docs" / "scenarios.md"

@@ -1,4 +1,4 @@
-"""Tests of sims.wind: gusts in closed form, Dryden parameters and filters against the handbook."""
+"""Wind (sims.environment): gusts in closed form, Dryden parameters and filters vs the handbook."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 from scipy import signal
 
-from sims.wind import (
+from sims.environment.wind import (
     TURBULENCE_LEVELS,
     Gust,
     WindSettings,

@@ -25,10 +25,10 @@ from formctl.stale import StaleMessages
 from formctl.strategy import ControllerSettings
 
 from ..channels import Channel
+from ..environment.sensors import SensorSettings
+from ..environment.wind import WindSettings
 from ..plants.airframe import PlantSettings
-from ..sensors import SensorSettings
 from ..verdict import Limits
-from ..wind import WindSettings
 from .faults import NetworkSection
 from .schema import (
     ScenarioError,
@@ -76,7 +76,7 @@ _SECTIONS: dict[str, type] = {
 def _section(key: str, cls: type, table: Any) -> Any:
     """``table`` built as section ``cls``; a library class's ``"<key>.x ..."`` errors lose the key.
 
-    (:mod:`sims.wind` names its fields ``wind.mean`` etc.; :func:`located_at_keys` then
+    (:mod:`sims.environment.wind` names its fields ``wind.mean`` etc.; :func:`located_at_keys` then
     locates the error at the field.)
     """
     try:
@@ -111,8 +111,8 @@ class Scenario:
         The sections, each defaulting to its defaults.
     plant, wind, sensors
         The flown vehicle (:class:`sims.plants.airframe.PlantSettings`), the wind
-        (:class:`sims.wind.WindSettings`) and what the controllers see
-        (:class:`sims.sensors.SensorSettings`); defaults: the design model,
+        (:class:`sims.environment.wind.WindSettings`) and what the controllers see
+        (:class:`sims.environment.sensors.SensorSettings`); defaults: the design model,
         calm air, exact states.
     source : str
         Where the scenario came from (for messages); not part of the schema.

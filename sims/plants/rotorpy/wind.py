@@ -1,18 +1,18 @@
 """RotorPy's wind models as the ``[wind]`` source (``wind.source = "rotorpy"``).
 
 The ``[wind]`` keys keep their meaning; with ``source = "rotorpy"`` they are
-handed to RotorPy's wind classes instead of :mod:`sims.wind`'s:
+handed to RotorPy's wind classes instead of :mod:`sims.environment.wind`'s:
 
 * ``mean`` -> ``rotorpy.wind.default_winds.ConstantWind`` when there is no
   turbulence, else the mean of RotorPy's Dryden model;
 * ``turbulence`` (a severity) -> RotorPy's Dryden model (``DrydenGust``,
   ``rotorpy.wind.dryden_utils.DrydenWind``), with the per-axis intensities
   ``sigma_u, sigma_v, sigma_w`` of MIL-F-8785C at ``altitude``
-  (:func:`sims.wind.dryden_parameters`) and ``altitude`` as RotorPy's
+  (:func:`sims.environment.wind.dryden_parameters`) and ``altitude`` as RotorPy's
   operating altitude (it sets RotorPy's own scale lengths);
 * ``gusts`` (1-cosine) have no RotorPy counterpart and are added as ours.
 
-RotorPy's Dryden filter differs from ours (:mod:`sims.wind`): it is driven
+RotorPy's Dryden filter differs from ours (:mod:`sims.environment.wind`): it is driven
 by *uniform* noise on ``[-1, 1]`` at every sample, with the airspeed fixed at
 1 m/s and no scaling with the sample period, so the ``sigma`` it is given is
 not the standard deviation it produces (``docs/rotorpy.md`` gives the
@@ -46,7 +46,7 @@ from sims.plants.rotorpy.frames import Q_NED_ENU
 from sims.plants.rotorpy.vehicles import require_rotorpy
 
 if TYPE_CHECKING:
-    from sims.wind import WindSettings
+    from sims.environment.wind import WindSettings
 
 __all__ = ["rotorpy_wind_series"]
 
@@ -108,7 +108,7 @@ def rotorpy_wind_series(
     PlantNotAvailableError
         If RotorPy is not installed.
     """
-    from sims.wind import dryden_parameters
+    from sims.environment.wind import dryden_parameters
 
     require_rotorpy()
     mean_enu = Q_NED_ENU @ np.asarray(wind.mean, dtype=float)
