@@ -13,14 +13,8 @@ from hypothesis import given
 from hypothesis import strategies as st
 from scipy import signal
 
-from sims.environment.wind import (
-    TURBULENCE_LEVELS,
-    Gust,
-    WindSettings,
-    _dryden_filter,
-    _shaping_filter,
-    dryden_parameters,
-)
+from sims.environment.dryden import dryden_filter, dryden_parameters, shaping_filter
+from sims.environment.wind import TURBULENCE_LEVELS, Gust, WindSettings
 
 #: Tolerances of this module (candidates for the table in tests/conftest.py).
 TOL = {
@@ -185,7 +179,7 @@ def _tf(second_order: bool, sigma: float, L: float, V: float) -> tuple[np.ndarra
 @pytest.mark.parametrize("second_order", [False, True])
 def test_filter_is_the_handbook_transfer_function(second_order: bool) -> None:
     sigma, L, V = 1.7, 120.0, 8.0
-    ss = _dryden_filter(sigma, L, V, second_order)
+    ss = dryden_filter(sigma, L, V, second_order)
     num, den = signal.ss2tf(ss.A, ss.B, ss.C, ss.D)
     ref_num, ref_den = _tf(second_order, sigma, L, V)
     # ss2tf normalises the denominator to a leading 1.
@@ -205,7 +199,7 @@ def test_filter_spectrum_is_the_handbook_spectrum(second_order: bool) -> None:
             return sigma**2 * L / (math.pi * V) * (1 + 3 * (T * w) ** 2) / (1 + (T * w) ** 2) ** 2
         return sigma**2 * 2 * L / (math.pi * V) / (1 + (T * w) ** 2)
 
-    ss = _dryden_filter(sigma, L, V, second_order)
+    ss = dryden_filter(sigma, L, V, second_order)
     w = np.logspace(-4, 3, 200) / T
     n = ss.A.shape[0]
     h = np.array([(ss.C @ np.linalg.solve(1j * x * np.eye(n) - ss.A, ss.B))[0, 0] for x in w])
@@ -218,7 +212,7 @@ def test_filter_spectrum_is_the_handbook_spectrum(second_order: bool) -> None:
 @pytest.mark.parametrize("dt", [1e-3, 0.01, 0.1, 1.0, 10.0])
 def test_discrete_stationary_variance_is_sigma_squared(second_order: bool, dt: float) -> None:
     sigma, L, V = 2.1, 35.0, 5.0
-    f = _shaping_filter(sigma, L, V, dt, second_order)
+    f = shaping_filter(sigma, L, V, dt, second_order)
     P = scipy.linalg.solve_discrete_lyapunov(f.A, f.Q)
     variance = f.C @ P @ f.C
     assert variance == pytest.approx(sigma**2, rel=TOL["stationary_rel"])
@@ -230,7 +224,7 @@ def test_discrete_stationary_variance_is_sigma_squared(second_order: bool, dt: f
 
 @pytest.mark.parametrize("second_order", [False, True])
 def test_simulate_is_the_state_recursion(second_order: bool) -> None:
-    f = _shaping_filter(1.0, 40.0, 7.0, 0.05, second_order)
+    f = shaping_filter(1.0, 40.0, 7.0, 0.05, second_order)
     z = np.random.default_rng(3).standard_normal((500, f.order))
     x = f.P_factor @ z[0]
     expected = [f.C @ x]

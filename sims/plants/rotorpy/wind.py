@@ -8,11 +8,11 @@ handed to RotorPy's wind classes instead of :mod:`sims.environment.wind`'s:
 * ``turbulence`` (a severity) -> RotorPy's Dryden model (``DrydenGust``,
   ``rotorpy.wind.dryden_utils.DrydenWind``), with the per-axis intensities
   ``sigma_u, sigma_v, sigma_w`` of MIL-F-8785C at ``altitude``
-  (:func:`sims.environment.wind.dryden_parameters`) and ``altitude`` as RotorPy's
+  (:func:`sims.environment.dryden.dryden_parameters`) and ``altitude`` as RotorPy's
   operating altitude (it sets RotorPy's own scale lengths);
 * ``gusts`` (1-cosine) have no RotorPy counterpart and are added as ours.
 
-RotorPy's Dryden filter differs from ours (:mod:`sims.environment.wind`): it is driven
+RotorPy's Dryden filter differs from ours (:mod:`sims.environment.dryden`): it is driven
 by *uniform* noise on ``[-1, 1]`` at every sample, with the airspeed fixed at
 1 m/s and no scaling with the sample period, so the ``sigma`` it is given is
 not the standard deviation it produces (``docs/rotorpy.md`` gives the
@@ -38,15 +38,13 @@ import importlib
 import sys
 import types
 from collections.abc import Iterator
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
+from sims.environment.dryden import dryden_parameters
 from sims.plants.rotorpy.frames import Q_NED_ENU
 from sims.plants.rotorpy.vehicles import require_rotorpy
-
-if TYPE_CHECKING:
-    from sims.environment.wind import WindSettings
 
 __all__ = ["rotorpy_wind_series"]
 
@@ -88,14 +86,25 @@ def _seeded_global(rng: np.random.Generator) -> Iterator[None]:
 
 
 def rotorpy_wind_series(
-    wind: WindSettings, n_steps: int, dt: float, rng: np.random.Generator
+    mean: tuple[float, float, float],
+    turbulence: str,
+    altitude: float,
+    n_steps: int,
+    dt: float,
+    rng: np.random.Generator,
 ) -> np.ndarray:
     """Mean + turbulence from RotorPy's wind classes [m/s, NED], ``(n_steps, 3)``; no gusts.
 
     Parameters
     ----------
-    wind : WindSettings
-        ``mean``, ``turbulence``, ``altitude`` are read.
+    mean : (float, float, float)
+        Mean wind [m/s, NED] (``wind.mean`` of
+        :class:`sims.environment.wind.WindSettings`, which calls this).
+    turbulence : str
+        Severity (``wind.turbulence``), one of
+        :data:`sims.environment.dryden.TURBULENCE_LEVELS`.
+    altitude : float
+        ``wind.altitude`` [m]: the intensities' altitude and RotorPy's own.
     n_steps : int
         Samples at ``t_k = k dt``.
     dt : float
@@ -108,22 +117,20 @@ def rotorpy_wind_series(
     PlantNotAvailableError
         If RotorPy is not installed.
     """
-    from sims.environment.wind import dryden_parameters
-
     require_rotorpy()
-    mean_enu = Q_NED_ENU @ np.asarray(wind.mean, dtype=float)
+    mean_enu = Q_NED_ENU @ np.asarray(mean, dtype=float)
     out = np.empty((n_steps, 3))
-    if wind.turbulence == "none":
+    if turbulence == "none":
         from rotorpy.wind.default_winds import ConstantWind
 
         model = ConstantWind(*mean_enu)
         for k in range(n_steps):
             out[k] = model.update(k * dt, np.zeros(3))
         return out @ Q_NED_ENU.T
-    s_u, s_v, s_w, *_ = dryden_parameters(wind.turbulence, wind.altitude)
+    s_u, s_v, s_w, *_ = dryden_parameters(turbulence, altitude)
     # Our u, v are horizontal, w vertical; RotorPy's axes are world x, y, z (ENU).
     sigma_enu = (s_v, s_u, s_w)
-    dryden = _dryden_wind_class()(*mean_enu, *sigma_enu, wind.altitude)
+    dryden = _dryden_wind_class()(*mean_enu, *sigma_enu, altitude)
     with _seeded_global(rng):
         for k in range(n_steps):
             out[k] = dryden.getWind(dt)  # what DrydenGust(dt, ...).update(t, x) returns
