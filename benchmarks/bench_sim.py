@@ -199,9 +199,9 @@ _STRATEGY_BLOCKS: dict[str, tuple[Key, ...]] = {
 #: Blocks called by the runner's loop, other than the strategies.
 _LOOP_BLOCKS: dict[str, tuple[Key, ...]] = {
     "network": (
-        ("sims/network.py", "publish_states"),
-        ("sims/network.py", "send_trajectories"),
-        ("sims/network.py", "inbox"),
+        ("sims/network/network.py", "publish_states"),
+        ("sims/network/network.py", "send_trajectories"),
+        ("sims/network/network.py", "inbox"),
     ),
     "measure, estimate, publish (followers)": (
         ("formctl/strategy.py", "measure"),

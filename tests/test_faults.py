@@ -27,9 +27,9 @@ from formctl.stale import (
     shift_profile,
     shift_states,
 )
-from sims.channels import FaultChannel, LinkFault, Outage, latency_steps
 from sims.cli import main
 from sims.network import Network
+from sims.network.channels import FaultChannel, LinkFault, Outage, latency_steps
 from sims.runner import simulate
 from sims.scenario import ScenarioError, load_scenario
 

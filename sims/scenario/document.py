@@ -24,9 +24,9 @@ from formctl.references import AltitudeCommand
 from formctl.stale import StaleMessages
 from formctl.strategy import ControllerSettings
 
-from ..channels import Channel
 from ..environment.sensors import SensorSettings
 from ..environment.wind import WindSettings
+from ..network.channels import Channel
 from ..plants.airframe import PlantSettings
 from ..verdict import Limits
 from .faults import NetworkSection
@@ -363,7 +363,7 @@ class Scenario:
         return (self._graph, *(s.build(self.n_followers) for s in self.network.switches))
 
     def channel(self, rng: np.random.Generator) -> Channel:
-        """The run's :class:`sims.channels.Channel` (``[network]``), drawing from ``rng``."""
+        """The run's :class:`~sims.network.channels.Channel` (``[network]``), drawn on ``rng``."""
         return self.network.channel(self.timing.control_period, self.n_followers, rng)
 
     def stale_messages(self) -> StaleMessages:

@@ -1,7 +1,7 @@
 """``[network]``: the communication faults of a run, and how followers treat them.
 
 The paper's network is perfect (Section 2).  This section makes it lose,
-delay and reorder messages (:class:`sims.channels.FaultChannel`), take links
+delay and reorder messages (:class:`sims.network.channels.FaultChannel`), take links
 down for time windows (``[[network.outages]]``), change the topology in
 flight (``[[network.switches]]``), override any of that per link
 (``[[network.links]]``), and chooses what the followers make of old and
@@ -21,7 +21,7 @@ import numpy as np
 from formctl.consensus import Topology
 from formctl.stale import COMPENSATIONS, StaleMessages
 
-from ..channels import Channel, FaultChannel, IdealChannel, LinkFault, Outage
+from ..network.channels import Channel, FaultChannel, IdealChannel, LinkFault, Outage
 from .schema import (
     ScenarioError,
     build_from_table,
@@ -100,7 +100,7 @@ class NetworkOutage:
             raise ScenarioError(f"must be after start ({self.start:g} s), got {self.end:g}", "end")
 
     def build(self, n_followers: int) -> Outage:
-        """The :class:`sims.channels.Outage`, nodes resolved."""
+        """The :class:`sims.network.channels.Outage`, nodes resolved."""
         return Outage(
             node("sender", self.sender, n_followers),
             node("receiver", self.receiver, n_followers),
@@ -132,7 +132,7 @@ class NetworkLink:
             raise ScenarioError("must set loss, delay or jitter (it changes nothing)")
 
     def build(self, n_followers: int) -> LinkFault:
-        """The :class:`sims.channels.LinkFault`, nodes resolved."""
+        """The :class:`sims.network.channels.LinkFault`, nodes resolved."""
         return LinkFault(
             node("sender", self.sender, n_followers),
             node("receiver", self.receiver, n_followers),
@@ -272,7 +272,7 @@ class NetworkSection:
         self.channel(dt, n_followers, np.random.default_rng(0))
 
     def channel(self, dt: float, n_followers: int, rng: np.random.Generator) -> Channel:
-        """The channel of the run (:class:`~sims.channels.IdealChannel` when ideal)."""
+        """The channel of the run (:class:`~sims.network.channels.IdealChannel` when ideal)."""
         if self.ideal:
             return IdealChannel()
         with located_at_keys(("loss", "delay", "jitter", "burst_length")):
