@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from sims.metrics import compute_metrics
+from sims.evaluation.metrics import compute_metrics
 from sims.runner import simulate
 from sims.scenario import load_scenario
 

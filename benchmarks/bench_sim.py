@@ -17,7 +17,7 @@ Section 7.2, ~337 s simulated, 4 vehicles, 3370 control steps):
 Each is timed in four phases: ``build`` (:func:`sims.runner.build`: the MPCs'
 condensed matrices, DARE terminal weights, the plant's CasADi function),
 ``loop`` (:func:`sims.runner.run`), ``metrics``
-(:func:`sims.metrics.compute_metrics`) and ``outputs``
+(:func:`sims.evaluation.metrics.compute_metrics`) and ``outputs``
 (:meth:`sims.runner.SimulationResult.write`: JSON, CSV, 11 PNGs, summary).
 The real-time factor is simulated time over loop wall time.  The target:
 the analytic run within 3 s of wall time on the project's 2-core machine.
@@ -56,7 +56,7 @@ from pathlib import Path
 from typing import Any
 
 import solvers
-from sims.metrics import compute_metrics
+from sims.evaluation.metrics import compute_metrics
 from sims.runner import SimulationResult, build, run
 from sims.scenario import Scenario, load_scenario
 

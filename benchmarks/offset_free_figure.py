@@ -17,7 +17,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from sims.metrics import formation_errors
+from sims.evaluation.metrics import formation_errors
 from sims.runner import simulate
 from sims.scenario import load_scenario
 

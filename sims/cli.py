@@ -35,7 +35,7 @@ from typing import Any
 
 __all__ = ["EXIT_CODES", "main"]
 
-#: The exit codes of every command (the numbers are sims.verdict's EXIT_*).
+#: The exit codes of every command (the numbers are sims.evaluation.verdict's EXIT_*).
 EXIT_CODES = """\
 exit codes:
   0    mission completed, no violation of the scenario's [limits]
@@ -100,7 +100,7 @@ def _environment(scenario: Any, args: argparse.Namespace) -> Any:
 
 
 def _check(_: argparse.Namespace) -> int:
-    from .paper_check import run_checks
+    from .evaluation.paper_check import run_checks
 
     results = run_checks()
     width = max(len(r.name) for r in results)
@@ -185,7 +185,7 @@ def _fmt(value: Any, digits: int = 2) -> str:
 
 def summary_lines(metrics: dict[str, Any], out_dir: Path | None) -> list[str]:
     """The one-screen summary printed at the end of ``formctl simulate``."""
-    from .verdict import describe
+    from .evaluation.verdict import describe
 
     m = metrics
     rtf = m["sim_time_s"] / m["wall_time_s"] if m.get("wall_time_s") else float("nan")
@@ -239,11 +239,11 @@ def summary_lines(metrics: dict[str, Any], out_dir: Path | None) -> list[str]:
 
 
 def _simulate(args: argparse.Namespace) -> int:
+    from .evaluation.verdict import exit_code
     from .outdir import OutputFolder, default_folder
     from .runlog import attach, console_level, log_header
     from .runner import check_work, simulate
     from .scenario import load_scenario
-    from .verdict import exit_code
 
     scenario = load_scenario(args.scenario)
     overrides = _given(args, "solver", "horizon", "formation_mode", "tilt_limit_deg")
@@ -313,10 +313,10 @@ def _compare(args: argparse.Namespace) -> int:
     import solvers
 
     from .compare import DEFAULT_BACKENDS, compare
+    from .evaluation.verdict import EXIT_BAD_INPUT, EXIT_EARLY, EXIT_OK
     from .outdir import OutputFolder, safe_name
     from .runlog import attach, console_level, log_header
     from .scenario import load_scenario
-    from .verdict import EXIT_BAD_INPUT, EXIT_EARLY, EXIT_OK
 
     if args.problem is not None:
         return _compare_problem(args)
@@ -364,11 +364,11 @@ def _compare_problem(args: argparse.Namespace) -> int:
     """``formctl compare --problem FILE``: every backend on a linear MPC problem."""
     import solvers
 
+    from .evaluation.verdict import EXIT_BAD_INPUT, EXIT_OK
     from .outdir import OutputFolder, safe_name
     from .qpbench.problem_file import load_problem
     from .qpbench.report import write_benchmark
     from .qpbench.run import BenchmarkSettings, run_benchmark
-    from .verdict import EXIT_BAD_INPUT, EXIT_OK
 
     problem = load_problem(args.problem)
     backends = tuple(solvers.available())
@@ -411,7 +411,7 @@ def _campaign(args: argparse.Namespace) -> int:
     """``formctl campaign FILE --out DIR``: every run of a study, resumable (sims.campaign)."""
     from .campaign import Engine, load_campaign, run_campaign
     from .campaign.execute import require_dependencies
-    from .verdict import EXIT_INTERRUPTED, EXIT_OK
+    from .evaluation.verdict import EXIT_INTERRUPTED, EXIT_OK
 
     spec = load_campaign(args.file)
     require_dependencies()
@@ -695,7 +695,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except Exception as exc:
         if debug:
             raise
-        from .verdict import exit_code_of
+        from .evaluation.verdict import exit_code_of
 
         code, line = exit_code_of(exc)
         print(line, file=sys.stderr)

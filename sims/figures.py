@@ -25,8 +25,7 @@ from matplotlib.figure import Figure
 from formctl.paper import TILT_LIMIT_DEG
 from solvers.validation import as_array, as_positive_scalar
 
-from .log import SimulationLog
-from .metrics import (
+from .evaluation.metrics import (
     HEADING_MIN_SPEED,
     ClimbRule,
     Phase,
@@ -40,6 +39,7 @@ from .metrics import (
     log_phases,
     valid_rows,
 )
+from .log import SimulationLog
 
 __all__ = [
     "FIGURES",
@@ -301,7 +301,7 @@ def _altitude_axes(
 def altitude_climb(log: SimulationLog) -> Figure:
     """Fig. 15: altitude and climb rate ``h_dot = -z_dot`` (Eq. (8)) of every vehicle.
 
-    The leader's detected climbs and descents (:func:`sims.metrics.climb_segments`)
+    The leader's detected climbs and descents (:func:`sims.evaluation.metrics.climb_segments`)
     are shaded.
 
     Raises
@@ -472,9 +472,9 @@ def formation_error(
 ) -> Figure:
     """Each follower's formation error over time, turns, the transient and outages shaded.
 
-    The error is that of :func:`sims.metrics.formation_errors` (distance to the
+    The error is that of :func:`sims.evaluation.metrics.formation_errors` (distance to the
     slot laid out from the leader's actual state, Eqs. (30)-(36)); the shading
-    is the classification of :func:`sims.metrics.phases`.
+    is the classification of :func:`sims.evaluation.metrics.phases`.
 
     Parameters
     ----------
@@ -482,7 +482,7 @@ def formation_error(
         The run.
     rule : SegmentRule, optional
         Straight / turn / transient rule (default ``SegmentRule()``).
-    heading_min_speed : float, default :data:`sims.metrics.HEADING_MIN_SPEED`
+    heading_min_speed : float, default :data:`sims.evaluation.metrics.HEADING_MIN_SPEED`
         Leader speed [m/s] below which the heading is held.
 
     Raises

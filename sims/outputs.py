@@ -23,9 +23,10 @@ import numpy as np
 
 from formctl.models import CONTROLS, STATES
 
+from .evaluation.metrics import check_log, compute_metrics
+from .evaluation.verdict import describe
 from .figures import _out_dir, make_figures
 from .log import SimulationLog
-from .metrics import check_log, compute_metrics
 from .report import (
     MISSING,
     Block,
@@ -37,7 +38,6 @@ from .report import (
     fixed,
     to_markdown,
 )
-from .verdict import describe
 
 __all__ = [
     "CSV_COLUMNS",
@@ -144,7 +144,7 @@ def summary_document(metrics: dict[str, Any], figures: list[Path] | None = None)
     Parameters
     ----------
     metrics : dict
-        Output of :func:`sims.metrics.compute_metrics`.
+        Output of :func:`sims.evaluation.metrics.compute_metrics`.
     figures : list of pathlib.Path, optional
         Figure files, linked by their name (relative to the summary's folder).
 
@@ -294,7 +294,7 @@ def write_outputs(
     figures : bool, default True
         Also write the PNG figures (:func:`sims.figures.make_figures`).
     metrics : dict, optional
-        Metrics already computed by :func:`sims.metrics.compute_metrics`
+        Metrics already computed by :func:`sims.evaluation.metrics.compute_metrics`
         (computed here with the defaults if omitted).
 
     Returns

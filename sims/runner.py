@@ -36,11 +36,11 @@ from formctl.references import WaypointReference
 from solvers.exceptions import FormctlError
 
 from .environment.sensors import Sensors
+from .evaluation.verdict import describe
 from .log import ExitStatus, SimulationLog, SolverStats
 from .network import Network
 from .plants.interface import PlantInterface, make_plant, nominal_params
 from .scenario import DEFAULT_TURN_RADIUS, Scenario, load_scenario
-from .verdict import describe
 
 __all__ = [
     "BuildError",
@@ -340,7 +340,7 @@ def simulate(
     BuildError, formctl.TopologyError, solvers.BackendNotAvailableError
         The controllers cannot be built from the scenario.
     """
-    from .metrics import compute_metrics
+    from .evaluation.metrics import compute_metrics
 
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario)

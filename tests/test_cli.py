@@ -8,7 +8,7 @@ import sys
 import pytest
 
 from sims.cli import main
-from sims.paper_check import Check, run_checks
+from sims.evaluation.paper_check import Check, run_checks
 
 
 def test_every_paper_check_holds():

@@ -14,7 +14,7 @@ from formctl.actuators import rotor_budget
 from formctl.dynamics import thrusts_from_controls
 from formctl.offset_free import DisturbanceObserver, ObserverSettings, OffsetFree
 from sims.environment.sensors import Sensors, SensorSettings
-from sims.metrics import compute_metrics
+from sims.evaluation.metrics import compute_metrics
 from sims.plants.airframe import PlantSettings
 from sims.plants.plant import Plant
 from sims.runner import simulate

@@ -1,4 +1,4 @@
-"""Metrics of a run (sims.metrics) on synthetic logs with known answers.
+"""Metrics of a run (sims.evaluation.metrics) on synthetic logs with known answers.
 
 The synthetic flights are built from closed forms written here (slots rotated
 by hand, body velocities rotated by elementary rotations), not with the code
@@ -18,8 +18,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from formctl.exceptions import DimensionError
-from sims.log import ExitStatus, SimulationLog, SolverStats
-from sims.metrics import (
+from sims.evaluation.metrics import (
     ClimbRule,
     Phase,
     SegmentRule,
@@ -33,6 +32,7 @@ from sims.metrics import (
     phases,
     solver_summary,
 )
+from sims.log import ExitStatus, SimulationLog, SolverStats
 
 DT = 0.1
 OFFSETS = np.array([[-5.0, 0.0], [-5.0, -5.0], [-5.0, 5.0]])  # the triangle

@@ -24,12 +24,8 @@ from hypothesis import strategies as st
 
 from sims import outputs
 from sims.cli import main, summary_lines
-from sims.metrics import compute_metrics
-from sims.outdir import OutputFolder, OutputFolderError, default_folder, safe_name
-from sims.plants.plant import Plant
-from sims.runner import WorkTooLargeError, build, estimate_work, run, simulate
-from sims.scenario import dumps, load_scenario
-from sims.verdict import (
+from sims.evaluation.metrics import compute_metrics
+from sims.evaluation.verdict import (
     EXIT_BAD_INPUT,
     EXIT_EARLY,
     EXIT_INTERRUPTED,
@@ -40,6 +36,10 @@ from sims.verdict import (
     exit_code,
     violations,
 )
+from sims.outdir import OutputFolder, OutputFolderError, default_folder, safe_name
+from sims.plants.plant import Plant
+from sims.runner import WorkTooLargeError, build, estimate_work, run, simulate
+from sims.scenario import dumps, load_scenario
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "sims" / "scenarios"
 

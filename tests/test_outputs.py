@@ -15,9 +15,9 @@ from matplotlib.figure import Figure
 from test_metrics import make_log, turn_flight
 
 from formctl.exceptions import DimensionError
+from sims.evaluation.metrics import compute_metrics
 from sims.figures import FIGURES, default_windows, make_figures, top_view
 from sims.log import ExitStatus, SolverStats
-from sims.metrics import compute_metrics
 from sims.outputs import (
     CSV_COLUMNS,
     summary_document,

@@ -3,7 +3,7 @@
 The comprehensive maneuver (Section 7.2) is flown once per module and every
 acceptance item is checked on that one run, measured from the log where the
 item is a property of the flight (attitude, climb rates, altitude error) and
-cross-checked against :func:`sims.metrics.compute_metrics`.  Every exit status
+cross-checked against :func:`sims.evaluation.metrics.compute_metrics`.  Every exit status
 of :class:`sims.log.ExitStatus` is produced by a real mechanism on a short
 run: a NaN injected into a step's output, tight runaway limits, an infeasible
 hard constraint, a progress callback that raises ``KeyboardInterrupt``.
@@ -23,8 +23,8 @@ from conftest import TOL
 
 import solvers
 from formctl.params import QuadrotorParams
+from sims.evaluation.metrics import compute_metrics, formation_errors, inertial_velocities
 from sims.log import ExitStatus
-from sims.metrics import compute_metrics, formation_errors, inertial_velocities
 from sims.outputs import CSV_COLUMNS
 from sims.plants.plant import Plant, RunawayLimits
 from sims.runner import SimulationResult, build, run, simulate

@@ -27,7 +27,7 @@ from typing import Any
 
 from solvers.exceptions import FormctlError
 
-from ..verdict import one_line
+from ..evaluation.verdict import one_line
 from .task import RunTask, fly
 
 __all__ = ["DEFAULT_RETRIES", "Engine", "MissingDependencyError", "SchedulerError", "execute"]

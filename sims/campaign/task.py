@@ -4,7 +4,7 @@
 It never raises for a run that fails: a scenario the controllers cannot be
 built from, a solver that is not installed, a run that crashes, each gives an
 outcome with its exit code (the command line's mapping,
-:func:`sims.verdict.exit_code_of`: 2 for a scenario or build error, 1 for a run
+:func:`sims.evaluation.verdict.exit_code_of`: 2 for a scenario or build error, 1 for a run
 failure) and its one-line error, and the campaign goes on.  It raises only
 when it must not run at all: a worker whose code differs from the campaign's
 (:class:`CodeVersionError`), so that no result of other code is ever stored.
@@ -133,9 +133,9 @@ def fly(task: RunTask) -> dict[str, Any]:
             f"worker {socket.gethostname()} runs formctl {mine}, the campaign "
             f"{task.code_version}; install the same code on every worker"
         )
+    from ..evaluation.verdict import exit_code, exit_code_of, one_line
     from ..runner import simulate
     from ..scenario import Scenario
-    from ..verdict import exit_code, exit_code_of, one_line
 
     t0 = time.perf_counter()
     outcome: dict[str, Any] = {"host": socket.gethostname()}

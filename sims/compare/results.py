@@ -27,7 +27,7 @@ class BackendRun:
     log : SimulationLog
         The run, with ``moments``, ``analytic_moments`` and ``active_constraints``.
     metrics : dict
-        :func:`sims.metrics.compute_metrics` of the run, as in its ``metrics.json``.
+        :func:`sims.evaluation.metrics.compute_metrics` of the run, as in its ``metrics.json``.
     folder : pathlib.Path
         The run's output folder.
     numbers : dict

@@ -21,8 +21,8 @@ from formctl.paper import TILT_LIMIT_DEG
 from formctl.params import QuadrotorParams
 from solvers.validation import as_positive_scalar
 
+from ..evaluation.metrics import compute_metrics
 from ..figures import _out_dir
-from ..metrics import compute_metrics
 from ..report import fixed
 from ..runner import SimulationResult, build, run
 from ..scenario import Scenario, load_scenario

@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..evaluation.metrics import valid_rows
 from ..log import SimulationLog
-from ..metrics import valid_rows
 
 __all__ = ["DEFAULT_MARGIN_DEG", "LINEARISATION_ALLOWANCE_DEG", "tilt_series"]
 
@@ -31,7 +31,7 @@ def tilt_series(log: SimulationLog) -> tuple[np.ndarray, np.ndarray]:
     """Times [s] and the largest ``max(|phi|, |theta|)`` over the vehicles [deg] per step.
 
     The tilt of Section 8 ("acceptable angles ... 25 deg"), per axis as in
-    ``within_tilt_limit`` of :func:`sims.metrics.compute_metrics`; only rows
+    ``within_tilt_limit`` of :func:`sims.evaluation.metrics.compute_metrics`; only rows
     with every state finite.
     """
     ok = valid_rows(log)

@@ -26,9 +26,9 @@ from formctl.strategy import ControllerSettings
 
 from ..environment.sensors import SensorSettings
 from ..environment.wind import WindSettings
+from ..evaluation.verdict import Limits
 from ..network.channels import Channel
 from ..plants.airframe import PlantSettings
-from ..verdict import Limits
 from .faults import NetworkSection
 from .schema import (
     ScenarioError,

@@ -47,8 +47,8 @@ from formctl.references import (
 from formctl.strategy import DEFAULT_HORIZON, ControllerSettings, Weights
 from formctl.yaw import DEFAULT_YAW_RATE
 
+from ..evaluation.verdict import Limits
 from ..plants.integrator import DEFAULT_INTEGRATION_STEP, substeps
-from ..verdict import Limits
 from .schema import (
     ScenarioError,
     build_from_table,
@@ -613,9 +613,9 @@ class TopologySection:
 
 @dataclass(frozen=True, kw_only=True)
 class LimitsSection:
-    """``[limits]``: what a run must hold to be a good run (:class:`sims.verdict.Limits`).
+    """``[limits]``: what a run must hold to be a good run.
 
-    The keys are :class:`sims.verdict.Limits`' fields, with its defaults;
+    The keys are :class:`sims.evaluation.verdict.Limits`' fields, with its defaults;
     ``max_tilt_deg`` unset takes the controller's ``tilt_limit_deg``
     (:meth:`sims.scenario.Scenario.limits`).
     """
@@ -635,7 +635,11 @@ class LimitsSection:
         set_frozen(self, **{k: getattr(limits, k) for k in keys}, _limits=limits)
 
     def limits(self, tilt_limit_deg: float | None) -> Limits:
-        """The :class:`sims.verdict.Limits`, the tilt limit defaulting to ``tilt_limit_deg``."""
+        """The run's limits, the tilt limit defaulting to ``tilt_limit_deg``.
+
+        A :class:`sims.evaluation.verdict.Limits`; ``tilt_limit_deg`` is the
+        controller's (``None``: none), used where ``max_tilt_deg`` is unset.
+        """
         if self.max_tilt_deg is not None or tilt_limit_deg is None:
             return self._limits
         return dataclasses.replace(self._limits, max_tilt_deg=tilt_limit_deg)

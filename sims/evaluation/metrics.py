@@ -44,7 +44,7 @@ from formctl.heading import HeadingTracker, wrap
 from formctl.paper import TILT_LIMIT_DEG
 from solvers.validation import as_array, as_positive_scalar
 
-from .log import SimulationLog, SolverStats
+from ..log import SimulationLog, SolverStats
 from .verdict import Limits, violations
 
 __all__ = [
@@ -1075,7 +1075,7 @@ def compute_metrics(
         Leader speed [m/s] below which ``theta_VL`` is held.
     initial_heading : float, default 0.0
         ``theta_VL`` [rad] before the leader first moves.
-    limits : sims.verdict.Limits, optional
+    limits : sims.evaluation.verdict.Limits, optional
         What the run must hold (default ``Limits()``); the broken ones are
         ``violations``.
 
@@ -1095,7 +1095,7 @@ def compute_metrics(
         ``leader_climb`` (:func:`climb_segments`), ``solver_stats``
         (:func:`solver_summary`), ``mission`` (:func:`mission_status`),
         ``meta``, ``limits`` and ``violations``
-        (:func:`sims.verdict.violations`); the leader has
+        (:func:`sims.evaluation.verdict.violations`); the leader has
         ``tracking_error_m`` {``altitude``, ``horizontal``: {``rms``, ``max``,
         ``t_max_s``}} against its own commanded reference.
 

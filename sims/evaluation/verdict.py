@@ -38,7 +38,7 @@ from typing import Any
 from solvers.exceptions import FormctlError, SolverError
 from solvers.validation import as_positive_scalar
 
-from .log import ExitStatus
+from ..log import ExitStatus
 
 __all__ = [
     "EXIT_BAD_INPUT",
@@ -130,7 +130,7 @@ def _violation(
 
 
 def violations(metrics: dict[str, Any], limits: Limits) -> list[dict[str, Any]]:
-    """The limits a run broke, from its metrics (:func:`sims.metrics.compute_metrics`).
+    """The limits a run broke, from its metrics (:func:`sims.evaluation.metrics.compute_metrics`).
 
     Parameters
     ----------
