@@ -25,20 +25,10 @@ from matplotlib.figure import Figure
 from formctl.paper import TILT_LIMIT_DEG
 from solvers.validation import as_array, as_positive_scalar
 
-from .evaluation.metrics import (
-    HEADING_MIN_SPEED,
-    ClimbRule,
-    Phase,
-    SegmentRule,
-    _check_rule,
-    check_log,
-    climb_segments,
-    inertial_velocities,
-    intervals,
-    log_formation_errors,
-    log_phases,
-    valid_rows,
-)
+from .evaluation.climbs import ClimbRule, climb_segments
+from .evaluation.formation import HEADING_MIN_SPEED, inertial_velocities, log_formation_errors
+from .evaluation.samples import check_log, check_rule, intervals, valid_rows
+from .evaluation.segments import Phase, SegmentRule, log_phases
 from .log import SimulationLog
 
 __all__ = [
@@ -164,7 +154,7 @@ def default_windows(
     TypeError, DimensionError, ValueError
         If ``log``, ``rule`` or ``width_s`` is invalid.
     """
-    rule = _check_rule(rule, SegmentRule, "rule")
+    rule = check_rule(rule, SegmentRule, "rule")
     width = as_positive_scalar("width_s", width_s)
     d = _Data(log)
     t0, t1 = (float(d.t[0]), float(d.t[-1])) if d.t.size else (0.0, 0.0)
@@ -490,7 +480,7 @@ def formation_error(
     TypeError, DimensionError, ValueError
         If an argument is invalid.
     """
-    rule = _check_rule(rule, SegmentRule, "rule")
+    rule = check_rule(rule, SegmentRule, "rule")
     d = _Data(log)
     fig = Figure(figsize=_SIZE)
     ax = fig.add_subplot()

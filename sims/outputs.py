@@ -23,7 +23,8 @@ import numpy as np
 
 from formctl.models import CONTROLS, STATES
 
-from .evaluation.metrics import check_log, compute_metrics
+from .evaluation.metrics import compute_metrics
+from .evaluation.samples import check_log
 from .evaluation.verdict import describe
 from .figures import _out_dir, make_figures
 from .log import SimulationLog

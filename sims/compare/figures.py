@@ -17,7 +17,8 @@ from matplotlib.figure import Figure
 
 from formctl.paper import TILT_LIMIT_DEG
 
-from ..evaluation.metrics import log_formation_errors, valid_rows
+from ..evaluation.formation import log_formation_errors
+from ..evaluation.samples import valid_rows
 from ..figures import DPI
 from .results import BackendRun, ComparisonReport
 from .tilt import DEFAULT_MARGIN_DEG, LINEARISATION_ALLOWANCE_DEG, tilt_series

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..evaluation.metrics import valid_rows
+from ..evaluation.samples import valid_rows
 from ..log import SimulationLog
 
 __all__ = ["DEFAULT_MARGIN_DEG", "LINEARISATION_ALLOWANCE_DEG", "tilt_series"]

@@ -1,0 +1,64 @@
+"""Statistics as plain JSON numbers: ``None`` where a value is undefined, never NaN.
+
+``json.dumps(metrics, allow_nan=False)`` must always work (the module
+docstring of :mod:`sims.evaluation.metrics`): every number of the metrics
+goes through :func:`finite_or_none` or :func:`jsonable`.
+
+Examples
+--------
+>>> import numpy as np
+>>> finite_or_none(np.float64(2.5)), finite_or_none(float("nan")), rms_or_none(np.empty(0))
+(2.5, None, None)
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from typing import Any
+
+import numpy as np
+
+__all__ = ["deg_max_abs", "finite_or_none", "jsonable", "max_or_none", "rms_or_none"]
+
+
+def finite_or_none(x: Any) -> float | None:
+    """A plain float, or ``None`` for NaN/inf (strict JSON has no NaN)."""
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def rms_or_none(a: np.ndarray) -> float | None:
+    """Root mean square of ``a``, ``None`` when empty (or not finite)."""
+    return finite_or_none(np.sqrt(np.mean(np.square(a)))) if a.size else None
+
+
+def max_or_none(a: np.ndarray) -> float | None:
+    """Largest entry of ``a``, ``None`` when empty (or not finite)."""
+    return finite_or_none(np.max(a)) if a.size else None
+
+
+def deg_max_abs(a: np.ndarray) -> float | None:
+    """Largest ``|a|`` of angles [rad] in degrees, ``None`` when empty (or not finite)."""
+    return finite_or_none(np.degrees(np.max(np.abs(a)))) if a.size else None
+
+
+def jsonable(value: Any) -> Any:
+    """Free-form metadata as JSON types (numpy scalars and arrays unwrapped)."""
+    if isinstance(value, dict):
+        return {str(k): jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return jsonable(value.tolist())
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        return finite_or_none(value)
+    if value is None or isinstance(value, str):
+        return value
+    if isinstance(value, enum.Enum):
+        return jsonable(value.value)
+    return str(value)
