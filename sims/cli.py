@@ -221,7 +221,7 @@ def summary_lines(metrics: dict[str, Any], out_dir: Path | None) -> list[str]:
         lines.append(row)
     net = m.get("network")
     if net and not (net["ideal"] and not net["outages"] and not net["switches"]):
-        from .outputs import network_lines
+        from .output.outputs import network_lines
 
         lines += ["", *(f"network: {line}" for line in network_lines(net))]
     st = m["solver_stats"]
@@ -240,8 +240,8 @@ def summary_lines(metrics: dict[str, Any], out_dir: Path | None) -> list[str]:
 
 def _simulate(args: argparse.Namespace) -> int:
     from .evaluation.verdict import exit_code
-    from .outdir import OutputFolder, default_folder
-    from .runlog import attach, console_level, log_header
+    from .output.outdir import OutputFolder, default_folder
+    from .output.runlog import attach, console_level, log_header
     from .runner import check_work, simulate
     from .scenario import load_scenario
 
@@ -314,8 +314,8 @@ def _compare(args: argparse.Namespace) -> int:
 
     from .compare import DEFAULT_BACKENDS, compare
     from .evaluation.verdict import EXIT_BAD_INPUT, EXIT_EARLY, EXIT_OK
-    from .outdir import OutputFolder, safe_name
-    from .runlog import attach, console_level, log_header
+    from .output.outdir import OutputFolder, safe_name
+    from .output.runlog import attach, console_level, log_header
     from .scenario import load_scenario
 
     if args.problem is not None:
@@ -365,7 +365,7 @@ def _compare_problem(args: argparse.Namespace) -> int:
     import solvers
 
     from .evaluation.verdict import EXIT_BAD_INPUT, EXIT_OK
-    from .outdir import OutputFolder, safe_name
+    from .output.outdir import OutputFolder, safe_name
     from .qpbench.problem_file import load_problem
     from .qpbench.report import write_benchmark
     from .qpbench.run import BenchmarkSettings, run_benchmark

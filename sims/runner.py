@@ -179,7 +179,7 @@ class SimulationResult:
 
     def write(self, out_dir: str | Path, *, figures: bool = True) -> dict[str, Path]:
         """Write ``metrics.json``, ``timeseries.csv``, figures and ``summary.md``."""
-        from .outputs import write_outputs
+        from .output.outputs import write_outputs
 
         self.files = write_outputs(self.log, out_dir, figures=figures, metrics=self.metrics)
         return self.files

@@ -22,7 +22,6 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from sims import outputs
 from sims.cli import main, summary_lines
 from sims.evaluation.metrics import compute_metrics
 from sims.evaluation.verdict import (
@@ -36,7 +35,8 @@ from sims.evaluation.verdict import (
     exit_code,
     violations,
 )
-from sims.outdir import OutputFolder, OutputFolderError, default_folder, safe_name
+from sims.output import outputs
+from sims.output.outdir import OutputFolder, OutputFolderError, default_folder, safe_name
 from sims.plants.plant import Plant
 from sims.runner import WorkTooLargeError, build, estimate_work, run, simulate
 from sims.scenario import dumps, load_scenario

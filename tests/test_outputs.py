@@ -1,5 +1,6 @@
-"""The output folder (sims.outputs), the figures (sims.figures) on short synthetic logs, and
-the document renderer both ``summary.md`` and the comparison report use (sims.report)."""
+"""The output folder (sims.output.outputs), the figures (sims.output.figures) on short
+synthetic logs, and the document renderer both ``summary.md`` and the comparison report use
+(sims.output.report)."""
 
 from __future__ import annotations
 
@@ -16,16 +17,16 @@ from test_metrics import make_log, turn_flight
 
 from formctl.exceptions import DimensionError
 from sims.evaluation.metrics import compute_metrics
-from sims.figures import FIGURES, default_windows, make_figures, top_view
 from sims.log import ExitStatus, SolverStats
-from sims.outputs import (
+from sims.output.figures import FIGURES, default_windows, make_figures, top_view
+from sims.output.outputs import (
     CSV_COLUMNS,
     summary_document,
     summary_markdown,
     write_outputs,
     write_timeseries,
 )
-from sims.report import (
+from sims.output.report import (
     BulletList,
     Document,
     Heading,

@@ -25,7 +25,7 @@ import solvers
 from formctl.params import QuadrotorParams
 from sims.evaluation.metrics import compute_metrics, formation_errors, inertial_velocities
 from sims.log import ExitStatus
-from sims.outputs import CSV_COLUMNS
+from sims.output.outputs import CSV_COLUMNS
 from sims.plants.plant import Plant, RunawayLimits
 from sims.runner import SimulationResult, build, run, simulate
 from sims.scenario import load_scenario

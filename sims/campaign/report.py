@@ -1,7 +1,7 @@
 """The campaign's report: failure rates by axis and each summary metric against each axis.
 
 ``report.md`` (PNGs beside it) and ``report.html`` (self-contained) are one
-:class:`sims.report.Document`, made from the same rows as ``results.parquet``,
+:class:`sims.output.report.Document`, made from the same rows as ``results.parquet``,
 so the report and the data never disagree.  A grid axis (or a random
 ``choice``) is categorical: a box plot per value (median, quartiles,
 whiskers at 1.5 IQR) with every run as a jittered point.  A random number is
@@ -21,7 +21,16 @@ from typing import Any
 
 import numpy as np
 
-from ..report import BulletList, Document, Heading, Image, Paragraph, Table, to_html, to_markdown
+from ..output.report import (
+    BulletList,
+    Document,
+    Heading,
+    Image,
+    Paragraph,
+    Table,
+    to_html,
+    to_markdown,
+)
 from .spec import CampaignSpec
 
 __all__ = ["PLOTTED", "plot_axes", "write_report"]

@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ..outdir import RUN_MARKERS, OutputFolderError
+from ..output.outdir import RUN_MARKERS, OutputFolderError
 from .execute import Engine, execute, require_dependencies
 from .report import write_report
 from .results import RunStore, record, table_rows, write_tables

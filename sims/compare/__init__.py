@@ -17,7 +17,7 @@ constraint was active there.  Every run's folder
 (``<out>/runs/<backend>/metrics.json``, ``timeseries.csv``, ``summary.md``) is
 written, and ``report.md`` (PNGs beside it) and a self-contained
 ``report.html`` (the same content, figures as base64 data URIs) are rendered
-from one :class:`sims.report.Document`, so the two never disagree.
+from one :class:`sims.output.report.Document`, so the two never disagree.
 ``docs/compare.md`` describes the report and how the margin was chosen.
 
 One module per job:
@@ -41,7 +41,7 @@ Examples
 (['analytic', 'daqp'], ['nosuch'])
 """
 
-from ..report import to_html, to_markdown
+from ..output.report import to_html, to_markdown
 from .document import report_document, write_report
 from .figures import (
     FIGURES,

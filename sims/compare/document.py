@@ -2,7 +2,7 @@
 
 :func:`report_document` lays the report out (setup, outcome, the three
 tables, skipped backends, figures, run folders) as one
-:class:`sims.report.Document`; :func:`write_report` renders it twice, so the
+:class:`sims.output.report.Document`; :func:`write_report` renders it twice, so the
 Markdown and the HTML hold the same text and numbers by construction.
 ``docs/compare.md`` describes the sections.
 """
@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..report import (
+from ..output.report import (
     Block,
     BulletList,
     Document,

@@ -19,7 +19,7 @@ from formctl.paper import TILT_LIMIT_DEG
 
 from ..evaluation.formation import log_formation_errors
 from ..evaluation.samples import valid_rows
-from ..figures import DPI
+from ..output.figures import DPI
 from .results import BackendRun, ComparisonReport
 from .tilt import DEFAULT_MARGIN_DEG, LINEARISATION_ALLOWANCE_DEG, tilt_series
 
@@ -198,7 +198,7 @@ def report_figures(report: ComparisonReport) -> dict[str, Figure]:
 
 
 def png(fig: Figure) -> bytes:
-    """``fig`` as PNG bytes at the resolution of the run figures (:data:`sims.figures.DPI`)."""
+    """``fig`` as PNG bytes at the run figures' resolution (:data:`sims.output.figures.DPI`)."""
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=DPI)
     return buf.getvalue()

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 
-from ..report import fixed
+from ..output.report import fixed
 from .results import BackendRun, ComparisonReport
 from .tilt import LINEARISATION_ALLOWANCE_DEG
 

@@ -22,8 +22,8 @@ from formctl.params import QuadrotorParams
 from solvers.validation import as_positive_scalar
 
 from ..evaluation.metrics import compute_metrics
-from ..figures import _out_dir
-from ..report import fixed
+from ..output.outdir import ensure_folder
+from ..output.report import fixed
 from ..runner import SimulationResult, build, run
 from ..scenario import Scenario, load_scenario
 from .document import write_report
@@ -238,7 +238,7 @@ def compare(
     settings = _check_settings(solver_settings, names)
     if progress is not None and not callable(progress):
         raise TypeError(f"progress must be callable or None, got {type(progress).__name__}")
-    out = _out_dir(out_dir)
+    out = ensure_folder(out_dir)
 
     report = ComparisonReport(scenario, limit, margin, soft, [], [], out_dir=out)
     taken: set[str] = set()

@@ -18,7 +18,16 @@ from typing import Any
 import numpy as np
 
 from ..compare.figures import png
-from ..report import BulletList, Document, Heading, Image, Paragraph, Table, to_html, to_markdown
+from ..output.report import (
+    BulletList,
+    Document,
+    Heading,
+    Image,
+    Paragraph,
+    Table,
+    to_html,
+    to_markdown,
+)
 from .aggregate import SHIFT_S, aggregate, write_solves
 from .run import BenchmarkResult
 

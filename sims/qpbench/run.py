@@ -232,7 +232,7 @@ def _fly(
 
 def environment(backends: Sequence[str]) -> dict[str, Any]:
     """Versions, CPU and machine: what a reader needs to weigh the timings."""
-    from ..runlog import versions
+    from ..output.runlog import versions
 
     cpu = platform.processor() or platform.machine()
     try:

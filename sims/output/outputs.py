@@ -23,11 +23,12 @@ import numpy as np
 
 from formctl.models import CONTROLS, STATES
 
-from .evaluation.metrics import compute_metrics
-from .evaluation.samples import check_log
-from .evaluation.verdict import describe
-from .figures import _out_dir, make_figures
-from .log import SimulationLog
+from ..evaluation.metrics import compute_metrics
+from ..evaluation.samples import check_log
+from ..evaluation.verdict import describe
+from ..log import SimulationLog
+from .figures import make_figures
+from .outdir import ensure_folder
 from .report import (
     MISSING,
     Block,
@@ -151,7 +152,7 @@ def summary_document(metrics: dict[str, Any], figures: list[Path] | None = None)
 
     Returns
     -------
-    sims.report.Document
+    sims.output.report.Document
     """
     m = metrics
     ss = m["solver_stats"]
@@ -293,7 +294,7 @@ def write_outputs(
     out_dir : str or pathlib.Path
         Folder, created if missing; existing files of the same names are replaced.
     figures : bool, default True
-        Also write the PNG figures (:func:`sims.figures.make_figures`).
+        Also write the PNG figures (:func:`sims.output.figures.make_figures`).
     metrics : dict, optional
         Metrics already computed by :func:`sims.evaluation.metrics.compute_metrics`
         (computed here with the defaults if omitted).
@@ -320,7 +321,7 @@ def write_outputs(
         metrics = compute_metrics(log)
     elif not isinstance(metrics, dict):
         raise TypeError(f"metrics must be a dict or None, got {type(metrics).__name__}")
-    out = _out_dir(out_dir)
+    out = ensure_folder(out_dir)
     paths = {"metrics": out / "metrics.json"}
     paths["metrics"].write_text(json.dumps(metrics, indent=2, allow_nan=False) + "\n")
     paths["timeseries"] = write_timeseries(log, out / "timeseries.csv")

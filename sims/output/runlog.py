@@ -73,7 +73,7 @@ def log_header(command: Sequence[str], settings: Mapping[str, Any] | None = None
     log.info("command: formctl %s", " ".join(command))
     log.info("versions: %s", ", ".join(f"{k} {v}" for k, v in versions().items()))
     if settings is not None:
-        from .scenario.files import dumps
+        from ..scenario.files import dumps
 
         log.info("settings of the run:\n%s", dumps(_plain(settings)).rstrip())
 

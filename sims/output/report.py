@@ -12,7 +12,7 @@ span in single backquotes, ``**strong**`` and ``[text](target)``.  Markdown gets
 written (``|`` escaped inside table cells); HTML gets it escaped, with the
 three forms turned into ``<code>``, ``<strong>`` and ``<a href>``.
 
-Used by ``formctl simulate`` (``summary.md``, :mod:`sims.outputs`) and by
+Used by ``formctl simulate`` (``summary.md``, :mod:`sims.output.outputs`) and by
 ``formctl compare`` (``report.md`` and ``report.html``, :mod:`sims.compare`).
 
 Examples

@@ -25,11 +25,12 @@ from matplotlib.figure import Figure
 from formctl.paper import TILT_LIMIT_DEG
 from solvers.validation import as_array, as_positive_scalar
 
-from .evaluation.climbs import ClimbRule, climb_segments
-from .evaluation.formation import HEADING_MIN_SPEED, inertial_velocities, log_formation_errors
-from .evaluation.samples import check_log, check_rule, intervals, valid_rows
-from .evaluation.segments import Phase, SegmentRule, log_phases
-from .log import SimulationLog
+from ..evaluation.climbs import ClimbRule, climb_segments
+from ..evaluation.formation import HEADING_MIN_SPEED, inertial_velocities, log_formation_errors
+from ..evaluation.samples import check_log, check_rule, intervals, valid_rows
+from ..evaluation.segments import Phase, SegmentRule, log_phases
+from ..log import SimulationLog
+from .outdir import ensure_folder
 
 __all__ = [
     "FIGURES",
@@ -556,20 +557,10 @@ def make_figures(log: SimulationLog, out_dir: str | Path) -> list[Path]:
         If ``out_dir`` exists and is not a folder.
     """
     check_log(log)
-    out = _out_dir(out_dir)
+    out = ensure_folder(out_dir)
     paths = []
     for stem, func in FIGURES.items():
         path = out / f"{stem}.png"
         func(log).savefig(path, dpi=DPI)
         paths.append(path)
     return paths
-
-
-def _out_dir(out_dir: Any) -> Path:
-    if not isinstance(out_dir, (str, Path)):
-        raise TypeError(f"out_dir must be a str or pathlib.Path, got {type(out_dir).__name__}")
-    out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise NotADirectoryError(f"out_dir must be a folder, got the file {str(out)!r}")
-    out.mkdir(parents=True, exist_ok=True)
-    return out

@@ -37,6 +37,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from types import TracebackType
+from typing import Any
 
 from solvers.exceptions import FormctlError
 
@@ -46,6 +47,7 @@ __all__ = [
     "OutputFolder",
     "OutputFolderError",
     "default_folder",
+    "ensure_folder",
     "safe_name",
 ]
 
@@ -84,6 +86,44 @@ def safe_name(name: str, max_length: int = MAX_NAME_LENGTH) -> str:
 def default_folder(name: str, root: str | Path = "runs") -> Path:
     """The default output folder of a run called ``name``: ``root/<safe name>``."""
     return Path(root) / safe_name(name)
+
+
+def ensure_folder(out_dir: Any) -> Path:
+    """``out_dir`` as a folder that exists: created with its parents if missing.
+
+    For writers that put files into a folder they are given (a run's
+    figures and outputs, a comparison's report); the folder of a command,
+    decided before anything runs, is an :class:`OutputFolder`.
+
+    Parameters
+    ----------
+    out_dir : str or pathlib.Path
+
+    Returns
+    -------
+    pathlib.Path
+
+    Raises
+    ------
+    TypeError
+        If ``out_dir`` is not a ``str`` or :class:`~pathlib.Path`.
+    NotADirectoryError
+        If ``out_dir`` exists and is not a folder.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     ensure_folder(Path(tmp) / "a" / "b").is_dir()
+    True
+    """
+    if not isinstance(out_dir, (str, Path)):
+        raise TypeError(f"out_dir must be a str or pathlib.Path, got {type(out_dir).__name__}")
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise NotADirectoryError(f"out_dir must be a folder, got the file {str(out)!r}")
+    out.mkdir(parents=True, exist_ok=True)
+    return out
 
 
 def _check_length(path: Path) -> None:
@@ -165,7 +205,7 @@ class OutputFolder:
     >>> OutputFolder(root / "run")
     Traceback (most recent call last):
     ...
-    sims.outdir.OutputFolderError: output folder ... holds a previous run (1 entry); ...
+    sims.output.outdir.OutputFolderError: output folder ... holds a previous run (1 entry); ...
     """
 
     def __init__(self, path: str | Path, *, overwrite: bool = False) -> None:
