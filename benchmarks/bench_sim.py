@@ -37,7 +37,7 @@ from __future__ import annotations
 
 import os
 
-# As the CLI does (sims/cli.py): the matrices are small, so BLAS threads only
+# As the CLI does (sims.cli.main): the matrices are small, so BLAS threads only
 # contend for the 2 cores (the analytic loop takes ~40 % longer threaded).  Set
 # before numpy is imported; an explicit setting by the caller wins.
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")

@@ -32,7 +32,8 @@ from sims.campaign import (
     run_id,
 )
 from sims.campaign.results import is_timing
-from sims.cli import ProgressBar, main
+from sims.cli import main
+from sims.cli.common import ProgressBar
 
 pytest.importorskip("distributed")
 pq = pytest.importorskip("pyarrow.parquet")

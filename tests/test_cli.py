@@ -42,6 +42,27 @@ def test_python_dash_m_formctl_runs():
     assert "7 of 7 paper checks hold" in res.stdout
 
 
+def test_only_the_entry_point_sets_openblas_threads():
+    """Importing the library (what a campaign worker imports) leaves the environment alone;
+    importing the command line loads no NumPy, so its main still sets the BLAS threads in time.
+    """
+    import os
+
+    code = (
+        "import os, sys\n"
+        "import sims.campaign.task, sims.campaign.execute, sims.evaluation.verdict, sims.runner\n"
+        "assert 'OPENBLAS_NUM_THREADS' not in os.environ, 'set by importing the library'\n"
+        "import sims.cli\n"
+        "assert 'OPENBLAS_NUM_THREADS' not in os.environ, 'set by importing sims.cli'\n"
+    )
+    env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_NUM_THREADS"}
+    run = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    cli = "import sys, sims.cli; sys.exit(1 if 'numpy' in sys.modules else 0)"
+    run = subprocess.run([sys.executable, "-c", cli], env=env, capture_output=True, text=True)
+    assert run.returncode == 0, "importing sims.cli imported numpy"
+
+
 def test_simulate_command_writes_the_folder_and_a_summary(tmp_path, capsys):
     out = tmp_path / "hover"
     assert main(["simulate", "--scenario", "hover", "--out", str(out), "--no-figures"]) == 0
@@ -69,7 +90,7 @@ def test_list_commands(capsys):
 def test_progress_bar_writes_plain_lines_to_a_file():
     import io
 
-    from sims.cli import ProgressBar
+    from sims.cli.common import ProgressBar
 
     stream = io.StringIO()
     bar = ProgressBar(stream)

@@ -278,12 +278,12 @@ def test_wind_without_drag_is_refused_and_the_cli_gives_it_drag():
         load_scenario("hover").with_overrides(wind={"mean": [1.0, 0.0, 0.0]})
     import argparse
 
-    from sims.cli import QUICK_DRAG, _environment
+    from sims.cli.simulate import QUICK_DRAG, apply_environment_options
 
     args = argparse.Namespace(
         wind=5.0, wind_direction=90.0, turbulence=None, wind_source=None, mass_scale=1.1
     )
-    s = _environment(load_scenario("hover"), args)
+    s = apply_environment_options(load_scenario("hover"), args)
     np.testing.assert_allclose(s.wind.mean, [0.0, 5.0, 0.0], atol=1e-12)  # toward the east
     assert s.plant.drag == QUICK_DRAG
     assert s.plant.mass_scale == 1.1

@@ -22,7 +22,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from sims.cli import main, summary_lines
+from sims.cli import main
+from sims.cli.simulate import summary_lines
 from sims.evaluation.metrics import compute_metrics
 from sims.evaluation.verdict import (
     EXIT_BAD_INPUT,

@@ -365,21 +365,23 @@ def test_short_scenario_flies_on_rotorpy():
     ],
 )
 def test_plant_options_map_to_the_plant_section(argv, model, vehicle):
-    from sims.cli import _plant_model, build_parser
+    from sims.cli import build_parser
+    from sims.cli.simulate import apply_plant_options
     from sims.scenario import load_scenario
 
     args = build_parser().parse_args(["simulate", *argv])
-    plant = _plant_model(load_scenario("hover"), args).plant
+    plant = apply_plant_options(load_scenario("hover"), args).plant
     assert (plant.model, plant.vehicle_name) == (model, vehicle)
 
 
 def test_vehicle_with_our_plant_is_a_usage_error():
-    from sims.cli import _plant_model, build_parser
+    from sims.cli import build_parser
+    from sims.cli.simulate import apply_plant_options
     from sims.scenario import load_scenario
 
     args = build_parser().parse_args(["simulate", "--plant", "formctl", "--vehicle", "crazyflie"])
     with pytest.raises(SystemExit, match="--vehicle needs --plant rotorpy"):
-        _plant_model(load_scenario("hover"), args)
+        apply_plant_options(load_scenario("hover"), args)
 
 
 @needs_rotorpy
