@@ -14,7 +14,10 @@ A scenario is a tree of frozen dataclasses, validated on construction:
 
 The package has one module per job: :mod:`~sims.scenario.schema` (the engine:
 errors, tables to dataclasses and back), :mod:`~sims.scenario.sections` (the
-tables), :mod:`~sims.scenario.faults` (the network's faults),
+run's tables: timing, controller, topology, limits),
+:mod:`~sims.scenario.vehicles` (``[leader]``, ``[followers]``),
+:mod:`~sims.scenario.route` (``[[waypoints]]``),
+:mod:`~sims.scenario.faults` (the network's faults),
 :mod:`~sims.scenario.document` (the scenario) and
 :mod:`~sims.scenario.files` (reading and writing files).  The schema, with
 every key's type, unit, default and source, is in ``docs/scenarios.md``.
@@ -45,20 +48,15 @@ from ..plants.integrator import DEFAULT_INTEGRATION_STEP
 from .document import DEFAULT_HOLD_TIME, Scenario
 from .faults import NetworkLink, NetworkOutage, NetworkSection, TopologySwitch
 from .files import available_scenarios, dumps, load_scenario
+from .route import AltitudeEvent, Waypoint
 from .schema import ScenarioError
-from .sections import (
+from .sections import TOPOLOGY_KINDS, ControllerSection, LimitsSection, Timing, TopologySection
+from .vehicles import (
     DEFAULT_CRUISE_SPEED,
     DEFAULT_TURN_RADIUS,
     PATTERNS,
-    TOPOLOGY_KINDS,
-    AltitudeEvent,
-    ControllerSection,
     FollowersSection,
     LeaderSection,
-    LimitsSection,
-    Timing,
-    TopologySection,
-    Waypoint,
 )
 
 __all__ = [

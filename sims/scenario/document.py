@@ -2,10 +2,11 @@
 
 :class:`Scenario` is the top level of a scenario file (``name``,
 ``description``, ``seed``, ``duration``, ``hold_time``) holding one section
-of :mod:`sims.scenario.sections` per table and the ``[[waypoints]]``.  It
-builds what a run needs (the controllers' settings, the pattern, the graph,
-the initial states) when it is constructed, so an invalid scenario never
-reaches the runner.
+of :mod:`sims.scenario.sections` (and :mod:`~sims.scenario.vehicles`,
+:mod:`~sims.scenario.faults`) per table and the ``[[waypoints]]``
+(:mod:`~sims.scenario.route`).  It builds what a run needs (the
+controllers' settings, the pattern, the graph, the initial states) when it
+is constructed, so an invalid scenario never reaches the runner.
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ from ..evaluation.verdict import Limits
 from ..network.channels import Channel
 from ..plants.airframe import PlantSettings
 from .faults import NetworkSection
+from .route import Waypoint
 from .schema import (
     ScenarioError,
     build_from_table,
@@ -43,15 +45,8 @@ from .schema import (
     set_frozen,
     to_plain,
 )
-from .sections import (
-    ControllerSection,
-    FollowersSection,
-    LeaderSection,
-    LimitsSection,
-    Timing,
-    TopologySection,
-    Waypoint,
-)
+from .sections import ControllerSection, LimitsSection, Timing, TopologySection
+from .vehicles import FollowersSection, LeaderSection
 
 __all__ = ["DEFAULT_HOLD_TIME", "Scenario"]
 
