@@ -29,10 +29,12 @@ ROOT = Path(__file__).resolve().parents[1]
 #: Fields that measure the machine, not the closed loop.
 SKIP = {"wall_time_s", "real_time_factor", "median_us", "p90_us", "max_us", "mean_us"}
 
+#: Flown in each tree, so it imports only what every layout of sims/ has:
+#: ``sims.runner.simulate`` (the flat layout and the one of sims/plants/,
+#: sims/evaluation/, ... alike; the names come from the command line).
 _FLY = """
 import json, sys
 from sims.runner import simulate
-from sims.scenario import available_scenarios
 out = {}
 for name in sys.argv[1:]:
     out[name] = simulate(name).metrics
