@@ -1,5 +1,8 @@
-"""What every ``formctl`` command shares: the exit codes, option groups, the progress bar,
-the one-line error.
+"""What every ``formctl`` command shares: exit codes, option groups, progress, errors.
+
+The exit codes' text (:data:`EXIT_CODES`), the option groups
+(:func:`common_options`, :func:`output_options`), the progress bar and
+lines, and :func:`report_error`: an error that stopped a command as one line.
 
 Nothing here imports NumPy (or anything that does) at the top: the command
 line's entry (:func:`sims.cli.main`) sets ``OPENBLAS_NUM_THREADS`` before

@@ -40,8 +40,10 @@ def compare_summary_lines(report: Any) -> list[str]:
 
 
 def run(args: argparse.Namespace) -> int:
-    """``formctl compare``: every backend on one scenario (or, with ``--problem``, on a linear
-    MPC problem); the exit code."""
+    """``formctl compare``: every backend on one scenario; the exit code.
+
+    With ``--problem``, every backend on a linear MPC problem instead (:func:`run_problem`).
+    """
     import solvers
 
     from ..compare import DEFAULT_BACKENDS, compare
@@ -91,7 +93,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def run_problem(args: argparse.Namespace) -> int:
-    """``formctl compare --problem FILE``: every backend on a linear MPC problem."""
+    """``formctl compare --problem FILE``: every backend on a linear MPC problem; the exit code."""
     import solvers
 
     from ..evaluation.verdict import EXIT_BAD_INPUT, EXIT_OK

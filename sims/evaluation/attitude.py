@@ -16,8 +16,7 @@ __all__ = ["attitude_maxima", "min_separation"]
 
 
 def attitude_maxima(s: np.ndarray, t: np.ndarray) -> dict[str, Any]:
-    """Attitude maxima of one vehicle's (K, 12) states ``s`` at times ``t``, and when the
-    tilt was largest.
+    """Attitude maxima of one vehicle's (K, 12) states ``s`` at times ``t`` [s].
 
     Returns
     -------
@@ -25,7 +24,7 @@ def attitude_maxima(s: np.ndarray, t: np.ndarray) -> dict[str, Any]:
         ``max_abs_roll_deg``, ``max_abs_pitch_deg``, ``max_abs_yaw_deg`` (yaw
         wrapped to ``(-180, 180]``), ``within_tilt_limit`` (against the
         paper's 25 deg, :data:`formctl.paper.TILT_LIMIT_DEG`) and
-        ``t_max_tilt_s``; ``None`` entries without samples.
+        ``t_max_tilt_s`` (when the tilt was largest); ``None`` entries without samples.
     """
     yaw = np.angle(np.exp(1j * s[:, 8]))  # wrapped to (-pi, pi]: |yaw| is about 0
     roll, pitch = deg_max_abs(s[:, 6]), deg_max_abs(s[:, 7])
