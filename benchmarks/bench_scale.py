@@ -1,6 +1,7 @@
 """Cost of one run against the size of the formation (run by hand, not a test).
 
     python benchmarks/bench_scale.py [--followers 3 10 30 100 300] [--duration 20]
+                                     [--loss 0.2] [--delay 0.2]
                                      [--out docs/figures/scale.png]
 
 A V formation of ``N`` followers (``followers.pattern = "v"``, spacing 5 m)
@@ -12,8 +13,12 @@ each ``N``: the build time, the loop's wall time, the real-time factor
 and per follower-step (loop wall / (steps x N)).  The loop runs once after a
 warm-up of 1 s simulated (imports, caches).  The table is printed and a
 log-log plot of the wall per flown second against N written to ``--out``.
+``--loss`` and ``--delay`` fly the same formations on a faulty network
+(``[network] loss``, ``delay``: every message lost with that probability,
+the rest late by that many seconds), which the followers fly batched too.
 
-The targets of issue 14: 100 followers at >= 30x real time.
+The targets of issue 22: 100 followers >= 150x real time on the paper's
+network, >= 60x with 20 % loss and 0.2 s delay.
 """
 
 from __future__ import annotations
@@ -30,7 +35,7 @@ from sims.runner import build, run
 from sims.scenario import Scenario
 
 
-def scenario(n: int, duration: float) -> Scenario:
+def scenario(n: int, duration: float, loss: float = 0.0, delay: float = 0.0) -> Scenario:
     """The V of ``n`` followers on the gentle route, flown for ``duration`` s."""
     return Scenario.from_dict(
         {
@@ -40,6 +45,7 @@ def scenario(n: int, duration: float) -> Scenario:
             "leader": {"cruise_speed": 3.0, "altitude": 10.0},
             "followers": {"pattern": "v", "count": n, "spacing": 5.0},
             "topology": {"kind": "star"},
+            "network": {"loss": loss, "delay": delay},
             "waypoints": [
                 {"label": "a", "x": 120.0, "y": 0.0},
                 {"label": "b", "x": 224.0, "y": 60.0},
@@ -49,9 +55,9 @@ def scenario(n: int, duration: float) -> Scenario:
     )
 
 
-def measure(n: int, duration: float) -> dict[str, float]:
-    run(build(scenario(n, 1.0)))  # warm-up: imports and caches
-    sc = scenario(n, duration)
+def measure(n: int, duration: float, loss: float = 0.0, delay: float = 0.0) -> dict[str, float]:
+    run(build(scenario(n, 1.0, loss, delay)))  # warm-up: imports and caches
+    sc = scenario(n, duration, loss, delay)
     t0 = time.perf_counter()
     vehicles = build(sc)
     t_build = time.perf_counter() - t0
@@ -98,15 +104,18 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--followers", type=int, nargs="+", default=[3, 10, 30, 100, 300])
     parser.add_argument("--duration", type=float, default=20.0, help="simulated time [s]")
+    parser.add_argument("--loss", type=float, default=0.0, help="message loss probability")
+    parser.add_argument("--delay", type=float, default=0.0, help="message latency [s]")
     parser.add_argument("--out", type=Path, default=None, help="log-log plot (PNG)")
     args = parser.parse_args()
+    print(f"network: loss {args.loss:g}, delay {args.delay:g} s")
     print(
         f"{'N':>5}{'build s':>9}{'loop s':>9}{'flown s':>9}{'RTF':>8}"
         f"{'wall/flown s':>14}{'us/follower-step':>18}  status"
     )
     rows = []
     for n in args.followers:
-        r = measure(n, args.duration)
+        r = measure(n, args.duration, args.loss, args.delay)
         rows.append(r)
         print(
             f"{n:>5}{r['build_s']:>9.2f}{r['loop_s']:>9.2f}{r['flown_s']:>9.1f}{r['rtf']:>8.1f}"

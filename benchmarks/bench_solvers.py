@@ -60,7 +60,7 @@ import numpy as np
 import scipy.sparse as sp
 
 import solvers
-from formctl import CondensedMPC, discretize, paper
+from formctl import CondensedMPC, MPCSettings, discretize, paper
 from formctl.constraints import tilt_limit
 from formctl.models import horizontal
 from formctl.transcription import CondensedTranscription
@@ -234,7 +234,9 @@ def benchmark(steps: int, formulation: str) -> None:
         f"{steps}-step closed loop, formulation {formulation}; exact reference: {EXACT}\n"
     )
     for label, constraints in (("unconstrained", None), ("tilt box active", [tilt_limit()])):
-        exact = CondensedMPC(sysd, Q, R, HORIZON, solver=EXACT, constraints=constraints)
+        exact = CondensedMPC(
+            sysd, Q, R, HORIZON, constraints=constraints, settings=MPCSettings(solver=EXACT)
+        )
         lines = [
             f"== {label} ==",
             f"{'backend':<22}{'median us':>10}{'p90 us':>10}{'max us':>10}"
@@ -256,10 +258,10 @@ def benchmark(steps: int, formulation: str) -> None:
                     Q,
                     R,
                     HORIZON,
-                    solver=name,
                     constraints=constraints,
-                    formulation=formulation,
-                    fallback="analytic",
+                    settings=MPCSettings(
+                        solver=name, formulation=formulation, fallback="analytic"
+                    ),
                 )
 
             try:
@@ -319,10 +321,8 @@ def scaling(horizons: list[int], steps: int) -> None:
                 Q,
                 R,
                 N,
-                solver=name,
                 constraints=[tilt_limit()],
-                formulation=formulation,
-                fallback="analytic",
+                settings=MPCSettings(solver=name, formulation=formulation, fallback="analytic"),
             )
             for k in range(steps):
                 t1 = time.perf_counter()
@@ -494,7 +494,9 @@ def overhead_cases():
     sysd, Q, R = model()
 
     def follower(solver):
-        return CondensedMPC(sysd, Q, R, HORIZON, solver=solver, constraints=[tilt_limit()])
+        return CondensedMPC(
+            sysd, Q, R, HORIZON, constraints=[tilt_limit()], settings=MPCSettings(solver=solver)
+        )
 
     yield "follower QP (eq. 48, tilt box)", follower, np.zeros(8), reference(HORIZON)
     path = os.path.join(os.path.dirname(__file__), "..", "examples", "cartpole.toml")

@@ -23,7 +23,7 @@ function or backend is asked for.
 import logging
 
 from . import consensus, fdm, formation, heading, models, paper, references, yawframe
-from .consensus import ConsensusGains, ConsensusRollout, Topology
+from .consensus import ConsensusGains, Topology
 from .constraints import HorizontalLimits
 from .discretization import discretize
 from .exceptions import (
@@ -41,6 +41,7 @@ from .mpc import CondensedMPC, MPCSettings
 from .params import QuadrotorParams
 from .plan import Plan
 from .references import AltitudeCommand, VerticalReference, WaypointReference
+from .rollout import ConsensusRollout
 from .strategy import ControllerSettings, Weights
 from .terminal import terminal_weight
 from .yaw import YawPI, YawPISettings, YawReference

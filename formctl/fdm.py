@@ -381,8 +381,9 @@ def vertical_desired_states(
 
     Parameters
     ----------
-    altitudes : array_like, shape (N+1,)
-        Desired altitude ``h`` [m] at ``t_k = k dt`` (Section 5.1.2).
+    altitudes : array_like, shape (N+1,) or (m, N+1)
+        Desired altitude ``h`` [m] at ``t_k = k dt`` (Section 5.1.2); or ``m``
+        such profiles in rows, differentiated in one product.
     dt : float
         Sample interval [s], > 0.
     boundary : {"cubic", "linear", "one_sided"}, default "cubic"
@@ -390,7 +391,7 @@ def vertical_desired_states(
 
     Returns
     -------
-    numpy.ndarray, shape (N+1, 2)
+    numpy.ndarray, shape (N+1, 2) or (m, N+1, 2)
         ``[h, w]`` in [m, m/s].
 
     Raises
@@ -406,7 +407,21 @@ def vertical_desired_states(
     >>> vertical_desired_states(4.0 * 0.1 * np.arange(5), 0.1)[:, 1].round(12).tolist()
     [-4.0, -4.0, -4.0, -4.0, -4.0]
     """
-    a = as_array("altitudes", altitudes, ndim=1)
+    a = as_array("altitudes", altitudes)
+    if a.ndim == 2:  # several profiles at once: one product
+        if boundary in BOUNDARIES and a.shape[1] < MIN_SAMPLES[boundary]:
+            raise DimensionError(
+                f"altitudes must hold at least {MIN_SAMPLES[boundary]} samples per profile "
+                f"for boundary={boundary!r}, got shape {a.shape}"
+            )
+        f, h = _checked("altitudes", a.T, dt, boundary, converted=True)
+        n = f.shape[0]
+        out = np.empty((a.shape[0], n, 2))
+        out[:, :, 0] = a
+        out[:, :, 1] = -(_operator(n, h, boundary)[n : 2 * n] @ f).T
+        return out
+    if a.ndim != 1:
+        raise DimensionError(f"altitudes must have shape (N+1,) or (m, N+1), got shape {a.shape}")
     f, h = _checked("altitudes", a, dt, boundary, converted=True)
     n = f.shape[0]
     w = -(_operator(n, h, boundary)[n : 2 * n] @ f)

@@ -1,4 +1,4 @@
-"""A follower's formation strategy: Fig. 5 / Fig. 11, Section 5.2.
+"""The followers' formation strategy: Fig. 5 / Fig. 11, Section 5.2, one law for the formation.
 
 Each control period follower ``i``
 
@@ -12,11 +12,25 @@ Each control period follower ``i``
    with the LQT (eq. 19, weights of eq. 49);
 5. holds its yaw with the dual-loop PI.
 
-Messages that arrive late, or not at all, are handled before step 1 by
-:mod:`formctl.stale` (shift and extrapolate the trajectories, predict the
-neighbours' states, degrade past the ages of :class:`~formctl.stale.StaleMessages`);
-the topology may switch in flight among graphs whose rollouts were all built,
-and checked, at construction (:meth:`FollowerStrategy.switch_topology`).
+The followers of a formation share one design (settings, parameters, gains,
+graph), so every block of their step is the same map applied to different
+data.  The law is therefore written once, on stacked arrays:
+:class:`FollowerFleet` steps ``F`` followers of one :class:`FollowerDesign`
+together, every per-vehicle quantity an array with ``F`` rows (a single
+follower is the fleet of one, :class:`FollowerStrategy`, which only converts
+at its boundary).  FDM is one product per message, the rollouts one pair of
+products per group of followers with equal maps
+(:class:`formctl.rollout.FleetRollouts`), the closed-form MPC and the LQT one
+product each; a QP backend is solved per follower (each keeps its warm start).
+
+Messages that arrive late, or not at all, are handled per row before step 1
+(:mod:`formctl.stale`): each follower's trajectory is shifted by its own age
+and its innovation carried forward, each neighbour state predicted by ``A^a``
+of its own age, and what is missing or too old put on its slot; a follower
+that has received nothing yet holds the position of its first step.  What
+the followers hold is one :class:`Received`, as the network delivered it.
+The topology may switch in flight among graphs whose rollouts were all built,
+and checked, with the design (:meth:`FollowerFleet.switch_topology`).
 """
 
 from __future__ import annotations
@@ -25,84 +39,690 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from . import fdm
-from .consensus import GAIN_SCALINGS, ConsensusGains, ConsensusRollout, Topology
+from .consensus import GAIN_SCALINGS, ConsensusGains
 from .dynamics import inertial_velocity
+from .exceptions import DimensionError
 from .lqt import LQT
 from .models import physical_moments
 from .mpc import CondensedMPC
 from .offset_free import OffsetFree
 from .params import QuadrotorParams
 from .plan import Plan
-from .stale import StaleMessages, TrajectoryAger, hold_path, shift_profile
-from .strategy import ControllerSettings, solve_horizontal
+from .rollout import ConsensusRollout, FleetRollouts
+from .stale import NEVER, StaleMessages, TrajectoryAger, shift_profile
+from .strategy import ControllerSettings, HorizontalSolve, solve_horizontal
+from .topology import Topology
+from .yaw import YawPI
 
-__all__ = ["FollowerOutput", "FollowerStrategy"]
+__all__ = [
+    "NO_MESSAGE",
+    "FleetOutput",
+    "FollowerDesign",
+    "FollowerFleet",
+    "FollowerOutput",
+    "FollowerStrategy",
+    "Received",
+]
+
+Array = NDArray[np.float64]
+Index = NDArray[np.int64]
+
+#: :attr:`Received.trajectory` of a follower that holds no message yet.
+NO_MESSAGE = -1
+
+
+@dataclass(frozen=True)
+class Received:
+    """What ``F`` followers hold at one control step (the network's delivery).
+
+    The leader's trajectory messages that some follower holds, and, per
+    follower, which of them it holds and how old it is; the newest state of
+    every *link* (receiver follower, sender follower) and its age.  The links
+    are ordered follower by follower (in the fleet's row order), each
+    follower's in the order of :meth:`Topology.known_nodes` after itself:
+    :func:`links` lists them.
+
+    Attributes
+    ----------
+    formation : numpy.ndarray, shape (T, F_all, N+1, 2)
+        The ``T`` distinct trajectory messages held: each every follower's
+        desired formation positions ``[x, y]`` [m] over the horizon (eqs.
+        30-36), follower ``j`` in row ``j`` (node numbers).
+    altitude : numpy.ndarray, shape (T, N+1)
+        Their desired altitudes [m] (Section 5.1.2).
+    sent : numpy.ndarray of int, shape (T,)
+        Their send steps (the same for the same message from step to step).
+    trajectory : numpy.ndarray of int, shape (F,)
+        The message (index into the ``T``) each follower holds,
+        :data:`NO_MESSAGE` (-1) for none yet.
+    trajectory_age : numpy.ndarray of int, shape (F,)
+        Control steps since it was sent (0: fresh); -1 for none.
+    neighbour_states : numpy.ndarray, shape (E, 8)
+        The newest normalised horizontal state (eq. 43) received on each link;
+        NaN where none was.
+    state_age : numpy.ndarray of int, shape (E,)
+        Steps since each was sent; -1 for none.
+    """
+
+    formation: Array
+    altitude: Array
+    sent: Index
+    trajectory: Index
+    trajectory_age: Index
+    neighbour_states: Array
+    state_age: Index
+
+    @classmethod
+    def fresh(
+        cls,
+        formation: ArrayLike,
+        altitude: ArrayLike,
+        published: ArrayLike,
+        topology: Topology,
+        rows: Sequence[int] | None = None,
+        *,
+        step: int = 0,
+    ) -> Received:
+        """What followers ``rows`` hold on the paper's network: everything just sent.
+
+        Parameters
+        ----------
+        formation : array_like, shape (F_all, N+1, 2)
+            The leader's desired formation positions of every follower [m].
+        altitude : array_like, shape (N+1,)
+            Its desired altitude [m].
+        published : array_like, shape (F_all, 8)
+            What every follower published this step (eq. 43 states).
+        topology : Topology
+            The active graph.
+        rows : sequence of int, optional
+            The receiving followers, in order (default all).
+        step : int, default 0
+            The send step.
+
+        Returns
+        -------
+        Received
+        """
+        f = np.asarray(formation, dtype=float)
+        rows_ = topology.followers(rows, "rows")
+        _, senders = links(topology, rows_)
+        n = len(rows_)
+        return cls(
+            formation=f[None],
+            altitude=np.asarray(altitude, dtype=float)[None],
+            sent=np.array([step]),
+            trajectory=np.zeros(n, dtype=np.int64),
+            trajectory_age=np.zeros(n, dtype=np.int64),
+            neighbour_states=np.asarray(published, dtype=float)[senders],
+            state_age=np.zeros(len(senders), dtype=np.int64),
+        )
+
+
+def links(topology: Topology, rows: Sequence[int]) -> tuple[Index, Index]:
+    """The links of followers ``rows``: each link's receiver row and sender node, (E,) each.
+
+    Follower by follower in the order of ``rows``, each follower's follower
+    in-neighbours in the order of :meth:`Topology.known_nodes` (the order of
+    :attr:`Received.neighbour_states`).
+
+    Parameters
+    ----------
+    topology : Topology
+        The graph.
+    rows : sequence of int
+        The receiving followers.
+
+    Returns
+    -------
+    receiver : numpy.ndarray of int
+        The row (position in ``rows``) of each link's receiver.
+    sender : numpy.ndarray of int
+        Each link's sending follower (node number).
+    """
+    receiver: list[int] = []
+    sender: list[int] = []
+    for r, i in enumerate(rows):
+        nodes = topology.known_nodes(i)[1:]
+        receiver += [r] * len(nodes)
+        sender += nodes
+    return np.array(receiver, dtype=np.int64), np.array(sender, dtype=np.int64)
+
+
+class FollowerDesign:
+    """What the followers of one design share: the stateless part of Fig. 5.
+
+    The consensus rollouts of every graph (built and checked here), the MPC
+    and LQT gains, the offset-free observers' design, the predictions of aged
+    neighbour states; :class:`FollowerFleet` holds the per-follower state.
+
+    Parameters
+    ----------
+    topology : Topology or sequence of Topology
+        Communication graph (eq. 15).  A sequence: the graphs the network may
+        switch among, the first active (:meth:`FollowerFleet.switch_topology`).
+    params : QuadrotorParams, optional
+        The followers' parameters (Table 4 by default).
+    settings : ControllerSettings, optional
+        Default: :meth:`ControllerSettings.follower` (eqs. 48-49).
+    gains : ConsensusGains, optional
+        Eq. (47) by default.
+    followers : sequence of int, optional
+        The followers this design serves (default all of the graph); the
+        rollouts are prepared for them only.
+    fdm_boundary : str, default "cubic"
+        Boundary treatment of eq. (40) (:func:`formctl.fdm.derivatives`).
+    gain_scaling : {"paper", "normalised"}, default "paper"
+        Link weights of eq. (15) (:func:`formctl.consensus.coupling_matrix`).
+    stale : StaleMessages, optional
+        What to make of aged and missing messages (default: ``"shift"``
+        compensation, :class:`formctl.stale.StaleMessages`).
+
+    Raises
+    ------
+    TypeError, ValueError
+        On an argument of the wrong type or value.
+    formctl.TopologyError
+        If a prepared follower's rollout is unstable in any of the graphs
+        (the message names the follower and its spectral radius).
+    SolverError
+        If the MPC or LQT cannot be built (e.g. no stabilising DARE).
+    """
+
+    def __init__(
+        self,
+        topology: Topology | Sequence[Topology],
+        params: QuadrotorParams | None = None,
+        settings: ControllerSettings | None = None,
+        *,
+        gains: ConsensusGains | None = None,
+        followers: Sequence[int] | None = None,
+        fdm_boundary: str = fdm.DEFAULT_BOUNDARY,
+        gain_scaling: str = "paper",
+        stale: StaleMessages | None = None,
+    ) -> None:
+        graphs = (topology,) if isinstance(topology, Topology) else tuple(topology)
+        if not graphs or not all(isinstance(g, Topology) for g in graphs):
+            raise TypeError(
+                "topology must be a Topology or a non-empty sequence of Topology, "
+                f"got {type(topology).__name__}"
+            )
+        if any(g.n_followers != graphs[0].n_followers for g in graphs):
+            raise ValueError("every topology must have the same followers")
+        self.stale = StaleMessages() if stale is None else stale
+        if not isinstance(self.stale, StaleMessages):
+            raise TypeError(f"stale must be a StaleMessages, got {type(stale).__name__}")
+        if gain_scaling not in GAIN_SCALINGS:
+            raise ValueError(f"gain_scaling must be one of {GAIN_SCALINGS}, got {gain_scaling!r}")
+        if fdm_boundary not in fdm.BOUNDARIES:
+            raise ValueError(f"fdm_boundary must be one of {fdm.BOUNDARIES}, got {fdm_boundary!r}")
+        self.params = params or QuadrotorParams()
+        self.settings = settings or ControllerSettings.follower()
+        if not isinstance(self.settings, ControllerSettings):
+            raise TypeError(
+                f"settings must be a ControllerSettings, got {type(self.settings).__name__}"
+            )
+        self.fdm_boundary = fdm_boundary
+        self.topologies = graphs
+        self.followers = graphs[0].followers(followers, "followers")
+        s, p = self.settings, self.params
+        model = s.horizontal_model(p)
+        #: The consensus rollout of every graph, prepared for :attr:`followers`.
+        self.rollouts = tuple(
+            ConsensusRollout(
+                g,
+                model,
+                gains or ConsensusGains(),
+                s.horizon,
+                followers=self.followers,
+                scaling=gain_scaling,
+            )
+            for g in graphs
+        )
+        #: The horizontal MPC: the closed form, shared by every follower; with a
+        #: QP backend each follower of a fleet has its own (its warm start), and
+        #: this one serves for the design's closed form (``record_analytic``).
+        self.mpc: CondensedMPC = s.build_mpc(p)
+        self.lqt: LQT = s.build_lqt(p)
+        #: The observers' design (its estimates are the fleet's), or ``None``.
+        self.offset_free: OffsetFree | None = s.build_offset_free(p)
+        self.yaw = s.yaw_settings(p)
+        dt = s.dt
+        #: ``A^a`` (a = 0 .. max state age in steps): aged neighbour states predicted.
+        A = self.rollouts[0].A
+        powers = [np.eye(A.shape[0])]
+        for _ in range(self.stale.state_steps(dt)):
+            powers.append(A @ powers[-1])
+        self.powers = np.array(powers)
+        self.powers.setflags(write=False)
+
+    @property
+    def closed_form(self) -> bool:
+        """True when the horizontal MPC is the paper's closed form (no QP backend)."""
+        return self.mpc.backend is None
+
+
+@dataclass(frozen=True)
+class FleetOutput:
+    """What one step of the fleet produces, follower row ``f`` in row ``f``.
+
+    Attributes
+    ----------
+    controls : numpy.ndarray, shape (F, 4)
+        ``[T_total, M_phi, M_theta, M_psi]`` [N, N m].
+    horizontal : HorizontalSolve
+        The MPC solves: first controls ``[M~theta, M~phi]`` (body axes), the
+        yaw-frame ``[x0; r]`` rows, a QP backend's plans, solve time, the
+        closed form beside (``record_analytic``).
+    flight_paths : numpy.ndarray, shape (F, N+1, 8)
+        The consensus flight paths (inertial), before the offset-free correction.
+    desired : numpy.ndarray, shape (F, N+1, 8)
+        Each follower's own complete desired trajectory (FDM, aged).
+    vertical : numpy.ndarray, shape (F, 2 + 2 (N+1))
+        The LQT's stacked ``[xv; h_0, w_0, ..., h_N, w_N]`` rows.
+    """
+
+    controls: Array
+    horizontal: HorizontalSolve
+    flight_paths: Array
+    desired: Array
+    vertical: Array
+
+    @property
+    def moments(self) -> Array:
+        """The MPCs' first controls ``[M~theta, M~phi]`` (F, 2) (body axes)."""
+        return self.horizontal.first
+
+    @property
+    def plans(self) -> tuple[Plan, ...] | None:
+        """A QP backend's horizontal plans, one per follower (``None``: the closed form)."""
+        return self.horizontal.plans
+
+    @property
+    def solve_time(self) -> float:
+        """Wall time of the horizontal solves of all followers [s]."""
+        return self.horizontal.solve_time
+
+    @property
+    def analytic(self) -> Array | None:
+        """The closed-form first controls (F, 2) (``record_analytic``), else ``None``."""
+        return self.horizontal.analytic
+
+
+class FollowerFleet:
+    """Followers of one design stepped together: Fig. 5 on stacked arrays.
+
+    Parameters
+    ----------
+    design : FollowerDesign
+        What the followers share.
+    rows : sequence of int, optional
+        The followers (node numbers) of the fleet, in the order of its rows;
+        default every follower of the design.
+    initial_yaw : float, optional
+        The yaw reference at the start [rad] (default: each follower's yaw
+        measured at its first step); see ``settings.yaw_mode``.
+    record_analytic : bool, default False
+        Also return the closed-form first controls of eq. (29) at the same
+        states and flight paths (:attr:`FleetOutput.analytic`): one extra
+        product per step, outside the timed solve.
+
+    Notes
+    -----
+    Per step: :meth:`observe` (measure and estimate; what each follower
+    publishes), then :meth:`step` with what the network delivered.
+    """
+
+    def __init__(
+        self,
+        design: FollowerDesign,
+        rows: Sequence[int] | None = None,
+        *,
+        initial_yaw: float | None = None,
+        record_analytic: bool = False,
+    ) -> None:
+        if not isinstance(design, FollowerDesign):
+            raise TypeError(f"design must be a FollowerDesign, got {type(design).__name__}")
+        if not isinstance(record_analytic, bool):
+            raise TypeError(
+                f"record_analytic must be a bool, got {type(record_analytic).__name__}"
+            )
+        self.design = design
+        chosen = design.followers if rows is None else tuple(rows)
+        unknown = sorted(set(chosen) - set(design.followers))
+        if unknown or len(set(chosen)) != len(chosen):
+            raise ValueError(
+                f"rows must be distinct followers of the design {design.followers}, got "
+                f"{list(chosen)}"
+            )
+        self.rows = np.array(chosen, dtype=np.int64)
+        self.n = F = len(chosen)
+        self.record_analytic = record_analytic
+        s, p = design.settings, design.params
+        self.settings, self.params = s, p
+        self._graphs = [FleetRollouts(r, chosen) for r in design.rollouts]
+        self._mpc: CondensedMPC | list[CondensedMPC] = (
+            design.mpc if design.closed_form else [s.build_mpc(p) for _ in range(F)]
+        )
+        self.offset_free = None if design.offset_free is None else design.offset_free.fresh(F)
+        self.yaw = YawPI(design.yaw, count=F)
+        self.yaw_reference = s.build_yaw_reference(initial_yaw, count=F)
+        A = design.rollouts[0].A
+        self._ager = TrajectoryAger(A, s.dt, design.stale, F)
+        self._state_steps = design.stale.state_steps(s.dt)
+        self._trajectory_steps = design.stale.trajectory_steps(s.dt)
+        self._hold: Array | None = None  # (F, 3) [x, y, h] of the first step
+        self._step = 0  # steps taken: the clock of the trajectory messages' ages
+        self._estimated: tuple[Array, Array, Array] | None = None
+        self._fdm_cache: dict[int, Array] = {}
+        self.switch_topology(0)
+
+    # ------------------------------------------------------------------ topology
+    def switch_topology(self, which: int) -> None:
+        """Make topology ``which`` of the design active (its rollouts were built with it).
+
+        Parameters
+        ----------
+        which : int
+            Index into :attr:`FollowerDesign.topologies`.
+
+        Raises
+        ------
+        ValueError
+            If ``which`` is not a topology index.
+        """
+        graphs = self.design.topologies
+        if not isinstance(which, (int, np.integer)) or not 0 <= which < len(graphs):
+            raise ValueError(
+                f"which must be a topology index in 0..{len(graphs) - 1}, got {which!r}"
+            )
+        self.active_topology = int(which)
+        self.topology = graphs[which]
+        fr = self._graphs[which]
+        self._rollouts = fr
+        own = np.zeros(len(fr.nodes), dtype=bool)
+        own[fr.offsets[:-1]] = True
+        self._own = fr.offsets[:-1]  # each follower's own row
+        self._neighbours = np.flatnonzero(~own)  # the rows of the links, in link order
+        self._needed = np.unique(fr.nodes)  # the nodes whose desired states are read
+        self._position = np.zeros(self.topology.n_followers, dtype=np.int64)
+        self._position[self._needed] = np.arange(len(self._needed))
+        # The nodes each follower's message holds have changed.
+        self._ager.reset()
+        self._fdm_cache = {}
+
+    # ------------------------------------------------------------------ estimates
+    def observe(self, states: ArrayLike, measured: tuple[Array, Array] | None = None) -> Array:
+        """Measure and estimate every follower; what each publishes to its neighbours (F, 8).
+
+        Their normalised horizontal states (eq. 43) of the measured states;
+        with offset-free tracking, the estimates with the tilt pair replaced
+        by the net acceleration (:meth:`OffsetFree.compensated`), the state the
+        neighbours' consensus rollouts (design model) predict right.  Call once
+        per step, before :meth:`step`.
+
+        Parameters
+        ----------
+        states : array_like, shape (F, 12)
+            The followers' measured 6DOF states.
+        measured : (xh (F, 8), xv (F, 2)), optional
+            Their controller states (:meth:`ControllerSettings.measure`), when
+            the caller has already computed them.
+
+        Returns
+        -------
+        numpy.ndarray, shape (F, 8)
+        """
+        x = np.asarray(states, dtype=float)
+        xh, xv = self.settings.measure(x, self.params) if measured is None else measured
+        of = self.offset_free
+        if of is not None:
+            xh, xv = of.estimate(xh, xv)
+        published = xh if of is None else of.compensated(xh)
+        self._estimated = (xh, xv, published)
+        return published
+
+    @property
+    def estimates(self) -> tuple[Array, Array]:
+        """This step's controller states ``(xh (F, 8), xv (F, 2))`` (after :meth:`observe`)."""
+        if self._estimated is None:
+            raise RuntimeError("observe() must be called before the step")
+        return self._estimated[0], self._estimated[1]
+
+    @property
+    def disturbances(self) -> Array:
+        """The observers' estimates ``[a_n, a_e, d]`` (F, 3) [m/s^2, N]; zeros without."""
+        if self.offset_free is None:
+            return np.zeros((self.n, 3))
+        return self.offset_free.disturbances.reshape(self.n, 3)
+
+    # ------------------------------------------------------------------ the step
+    def step(self, states: ArrayLike, received: Received) -> FleetOutput:
+        """One control period of every follower.
+
+        Parameters
+        ----------
+        states : array_like, shape (F, 12)
+            The followers' measured states (those given to :meth:`observe`).
+        received : Received
+            What they hold.
+
+        Returns
+        -------
+        FleetOutput
+
+        Raises
+        ------
+        RuntimeError
+            If :meth:`observe` was not called for this step.
+        DimensionError
+            If ``received`` does not match the fleet and its active graph.
+        SolverError, NonFiniteError
+            From the MPC solve.
+        """
+        if self._estimated is None:
+            raise RuntimeError("observe() must be called before the step")
+        xh, xv, published = self._estimated
+        self._estimated = None
+        x = np.asarray(states, dtype=float)
+        s, p, stale = self.settings, self.params, self.design.stale
+        F, fr = self.n, self._rollouts
+        self._check(received)
+        if self._hold is None:
+            self._hold = np.column_stack([xh[:, 0], xh[:, 1], xv[:, 0]])
+        held = received.trajectory
+        alone = held == NO_MESSAGE
+        age = np.where(alone, 0, received.trajectory_age) if stale.shifts else np.zeros(F, int)
+        # Eq. (40) of every message once, then each follower's known nodes gathered.
+        desired = self._desired(received, held, alone)
+        if stale.shifts:
+            sent = np.where(alone, NEVER, self._step - age)
+            desired = self._ager.desired(desired, fr.owner, sent, age)
+        self._step += 1
+        rows = np.empty((len(fr.nodes), 8))
+        rows[self._own] = published
+        rows[self._neighbours] = self._neighbour_states(received, desired)
+        path = fr.flight_paths(rows, desired)
+        own = desired[self._own]
+        if alone.any():  # nothing to agree on yet: the hold itself is the flight path
+            path[alone] = own[alone]
+            path[alone, 0] = xh[alone]
+        of = self.offset_free
+        psi = x[:, 8]
+        target = path if of is None else of.reference(path)
+        hs = solve_horizontal(self._mpc, xh, target, psi, analytic=self.record_analytic)
+        vertical = self._vertical(xv, received, held, alone, age)
+        dT = self.design.lqt.first_controls(vertical)[:, 0]
+        first = hs.first
+        m_theta, m_phi = physical_moments(first, p)
+        tilt = s.tilt_factor(x)  # once for the thrust and its inverse
+        thrust = s.thrust(x, p, dT if of is None else of.thrust(dT), tilt)
+        velocity = xh[:, 2:4] if s.velocity == "inertial" else inertial_velocity(x)[:, :2]
+        psi_ref = self.yaw_reference.step_many(psi, velocity)
+        m_psi = s.yaw_moment(p, self.yaw.step_many(psi, x[:, 11], psi_ref))
+        if of is not None:
+            of.applied(first, psi, s.applied_dT(x, p, thrust, tilt))
+        controls = np.empty((F, 4))
+        for column, values in enumerate((thrust, m_phi, m_theta, m_psi)):
+            controls[:, column] = values
+        return FleetOutput(controls, hs, path, own, vertical)
+
+    def _check(self, received: Received) -> None:
+        F, E = self.n, len(self._neighbours)
+        M = self.settings.horizon + 1
+        f = received.formation
+        problems = []
+        if received.trajectory.shape != (F,) or received.trajectory_age.shape != (F,):
+            problems.append(f"trajectory and trajectory_age must have shape ({F},)")
+        if f.ndim != 4 or f.shape[1:] != (self.topology.n_followers, M, 2):
+            problems.append(
+                f"formation must have shape (T, {self.topology.n_followers}, {M}, 2), "
+                f"got {f.shape}"
+            )
+        elif received.altitude.shape != (len(f), M) or received.sent.shape != (len(f),):
+            problems.append(f"altitude must have shape ({len(f)}, {M}) and sent ({len(f)},)")
+        if received.neighbour_states.shape != (E, 8) or received.state_age.shape != (E,):
+            problems.append(
+                f"neighbour_states must have shape ({E}, 8) and state_age ({E},) "
+                "(the links of the active topology)"
+            )
+        if problems:
+            raise DimensionError("received does not match the fleet: " + "; ".join(problems))
+
+    def _desired(self, received: Received, held: Index, alone: NDArray[np.bool_]) -> Array:
+        """Every follower's known nodes' desired states (R, N+1, 8), as sent (eq. 40)."""
+        fr, dt, boundary = self._rollouts, self.settings.dt, self.design.fdm_boundary
+        cache: dict[int, Array] = {}
+        for t in np.unique(held[~alone]):
+            sent = int(received.sent[t])
+            d = self._fdm_cache.get(sent)
+            if d is None:
+                formation = received.formation[t][self._needed]
+                d = fdm.horizontal_desired_states(formation, dt, boundary=boundary)
+            cache[sent] = d
+        self._fdm_cache = cache  # the messages no follower holds any more are let go
+        out = np.empty((len(fr.nodes), self.settings.horizon + 1, 8))
+        for t in np.unique(held[~alone]):
+            rows = np.flatnonzero(held[fr.owner] == t)
+            out[rows] = cache[int(received.sent[t])][self._position[fr.nodes[rows]]]
+        if alone.any():  # the hold of the first step, eq. (40) of a constant
+            assert self._hold is not None  # set at the first step
+            rows = np.flatnonzero(alone[fr.owner])
+            hold = np.broadcast_to(
+                self._hold[fr.owner[rows], None, :2], (len(rows), out.shape[1], 2)
+            )
+            out[rows] = fdm.horizontal_desired_states(hold, dt, boundary=boundary)
+        return out
+
+    def _neighbour_states(self, received: Received, desired: Array) -> Array:
+        """The links' states for the consensus: predicted by their age, or on the slot.
+
+        A state older than ``max_state_age`` (with ``"shift"``), never
+        received or not finite is taken to be on its neighbour's desired
+        state now (its error term of eq. 15 vanishes).
+        """
+        states = received.neighbour_states.copy()
+        age = received.state_age
+        missing = (age < 0) | ~np.isfinite(states).all(axis=1)
+        if self.design.stale.shifts:
+            missing |= age > self._state_steps
+            aged = np.flatnonzero(~missing & (age > 0))
+            if aged.size:
+                states[aged] = np.einsum("eij,ej->ei", self.design.powers[age[aged]], states[aged])
+        if missing.any():
+            states[missing] = desired[self._neighbours[missing], 0]
+        return states
+
+    def _vertical(
+        self,
+        xv: Array,
+        received: Received,
+        held: Index,
+        alone: NDArray[np.bool_],
+        age: Index,
+    ) -> Array:
+        """The LQT's rows ``[xv; h_0, w_0, ..., h_N, w_N]`` (F, 2 + 2 (N+1))."""
+        F, M = self.n, self.settings.horizon + 1
+        altitude = received.altitude[np.where(alone, 0, held)] if len(received.altitude) else None
+        if altitude is None:
+            altitude = np.empty((F, M))
+        if alone.any():
+            assert self._hold is not None
+            altitude[alone] = self._hold[alone, 2:3]
+        if age.any():
+            altitude = shift_profile(altitude, age, hold_after=self._trajectory_steps)
+        ref = fdm.vertical_desired_states(
+            altitude, self.settings.dt, boundary=self.design.fdm_boundary
+        )
+        out = np.empty((F, 2 + 2 * M))
+        out[:, :2] = xv
+        out[:, 2:] = ref.reshape(F, -1)
+        return out
 
 
 @dataclass(frozen=True)
 class FollowerOutput:
-    """What one follower step produces.
+    """What one follower's step produces (:meth:`FollowerStrategy.step`).
 
     Attributes
     ----------
-    controls : (4,) ``[T_total, M_phi, M_theta, M_psi]`` [N, N m]
-    flight_path : (N+1, 8) the consensus flight path the MPC tracked
-    desired : (N+1, 8) the follower's own complete desired trajectory (FDM)
-    horizontal, vertical : the MPC and LQT plans
-    solve_time : wall time of the horizontal MPC solve [s]
-    analytic : (2,) or None, the unconstrained closed-form first control of
-        eq. (29) at the same state and flight path (``record_analytic``)
+    controls : numpy.ndarray, shape (4,)
+        ``[T_total, M_phi, M_theta, M_psi]`` [N, N m].
+    flight_path : numpy.ndarray, shape (N+1, 8)
+        The consensus flight path the MPC tracked.
+    desired : numpy.ndarray, shape (N+1, 8)
+        The follower's own complete desired trajectory (FDM).
+    horizontal, vertical : Plan
+        The MPC and LQT plans.
+    solve_time : float
+        Wall time of the horizontal MPC solve [s].
+    analytic : numpy.ndarray or None, shape (2,)
+        The unconstrained closed-form first control of eq. (29) at the same
+        state and flight path (``record_analytic``).
     """
 
-    controls: np.ndarray
-    flight_path: np.ndarray
-    desired: np.ndarray
+    controls: Array
+    flight_path: Array
+    desired: Array
     horizontal: Plan
     vertical: Plan
     solve_time: float = float("nan")
-    analytic: np.ndarray | None = None
+    analytic: Array | None = None
 
 
 class FollowerStrategy:
-    """Follower ``index`` of Fig. 5: FDM, consensus flight path, MPC; FDM + LQT.
+    """Follower ``index`` of Fig. 5 on its own: the fleet of one, with one vehicle's arguments.
 
     Parameters
     ----------
     index : int
         Zero-based follower index (node of ``topology``).
     topology : Topology or sequence of Topology
-        Communication graph (eq. 15); the follower uses its known nodes.  A
-        sequence: the graphs the network may switch among, the first active
-        (:meth:`switch_topology`); every rollout is built and checked here.
+        As :class:`FollowerDesign`.
     params : QuadrotorParams, optional
-        The follower's parameters (Table 4 by default).
+        As :class:`FollowerDesign`.
     settings : ControllerSettings, optional
-        Default: :meth:`ControllerSettings.follower` (eqs. 48-49).
+        As :class:`FollowerDesign`.
     gains : ConsensusGains, optional
-        Eq. (47) by default.
+        As :class:`FollowerDesign`.
     fdm_boundary : str, default "cubic"
-        Boundary treatment of eq. (40) (:func:`formctl.fdm.derivatives`).
+        As :class:`FollowerDesign`.
     gain_scaling : {"paper", "normalised"}, default "paper"
-        Link weights of eq. (15) (:func:`formctl.consensus.coupling_matrix`).
-        The rollout's stability is checked here: an unstable one raises
-        :class:`formctl.TopologyError` naming the follower and its radius.
+        As :class:`FollowerDesign`.
     initial_yaw : float, optional
-        The yaw reference at the start [rad] (default: the yaw measured at the
-        first step); see ``settings.yaw_mode``.
+        As :class:`FollowerFleet`.
     record_analytic : bool, default False
-        Also return the closed-form first control of eq. (29) at the same
-        state and flight path (:attr:`FollowerOutput.analytic`): one extra
-        matrix-vector product per step, outside the timed solve.
+        As :class:`FollowerFleet`.
     stale : StaleMessages, optional
-        What to make of aged and missing messages (default: ``"shift"``
-        compensation, :class:`formctl.stale.StaleMessages`).
-    template : FollowerStrategy, optional
-        Another follower built with the same ``settings`` and ``params``
-        objects: its designs that hold no per-vehicle state are shared (the
-        closed-form MPC, the LQT, the observers' filters) instead of built
-        again; a follower of a hundred costs one design, not a hundred.
+        As :class:`FollowerDesign`.
+
+    Raises
+    ------
+    TypeError, ValueError, formctl.TopologyError, SolverError
+        As :class:`FollowerDesign`.
     """
 
     def __init__(
@@ -118,235 +738,132 @@ class FollowerStrategy:
         initial_yaw: float | None = None,
         record_analytic: bool = False,
         stale: StaleMessages | None = None,
-        template: FollowerStrategy | None = None,
     ) -> None:
-        graphs = (topology,) if isinstance(topology, Topology) else tuple(topology)
-        if not graphs or not all(isinstance(g, Topology) for g in graphs):
-            raise TypeError(
-                "topology must be a Topology or a non-empty sequence of Topology, "
-                f"got {type(topology).__name__}"
-            )
-        stale_settings = StaleMessages() if stale is None else stale
-        if not isinstance(stale_settings, StaleMessages):
-            raise TypeError(f"stale must be a StaleMessages, got {type(stale).__name__}")
-        self.stale = stale_settings
-        if gain_scaling not in GAIN_SCALINGS:
-            raise ValueError(f"gain_scaling must be one of {GAIN_SCALINGS}, got {gain_scaling!r}")
-        if fdm_boundary not in fdm.BOUNDARIES:
-            raise ValueError(f"fdm_boundary must be one of {fdm.BOUNDARIES}, got {fdm_boundary!r}")
-        if not isinstance(record_analytic, bool):
-            raise TypeError(
-                f"record_analytic must be a bool, got {type(record_analytic).__name__}"
-            )
-        self.record_analytic = record_analytic
-        self.params = params or QuadrotorParams()
-        self.settings = settings or ControllerSettings.follower()
-        self.index = index
-        self.fdm_boundary = fdm_boundary
-        model = self.settings.horizontal_model(self.params)
-        self.rollouts = tuple(
-            ConsensusRollout(
-                g,
-                model,
-                gains or ConsensusGains(),
-                self.settings.horizon,
-                followers=[index],
-                scaling=gain_scaling,
-            )
-            for g in graphs
+        self.design = FollowerDesign(
+            topology,
+            params,
+            settings,
+            gains=gains,
+            followers=[index],
+            fdm_boundary=fdm_boundary,
+            gain_scaling=gain_scaling,
+            stale=stale,
         )
-        self.topologies = graphs
-        self.mpc: CondensedMPC
-        self.lqt: LQT
-        self.offset_free: OffsetFree | None
-        if (
-            template is not None
-            and template.settings is self.settings
-            and template.params is self.params
-        ):
-            # The same design: the stateless closed forms are shared, the observers
-            # copied without their estimates (a QP backend keeps per-vehicle warm starts).
-            closed = template.mpc.backend is None
-            self.mpc = template.mpc if closed else self.settings.build_mpc(self.params)
-            self.lqt = template.lqt
-            of = template.offset_free
-            self.offset_free = None if of is None else of.fresh()
-        else:
-            self.mpc = self.settings.build_mpc(self.params)
-            self.lqt = self.settings.build_lqt(self.params)
-            self.offset_free = self.settings.build_offset_free(self.params)
-        self._estimated: tuple[int, np.ndarray, np.ndarray] | None = None
-        self.yaw = self.settings.build_yaw()
-        self.yaw_reference = self.settings.build_yaw_reference(initial_yaw)
-        dt = self.settings.dt
-        self._state_steps = stale_settings.state_steps(dt)
-        self._trajectory_steps = stale_settings.trajectory_steps(dt)
-        # A^a for the prediction of a neighbour's state of age a <= max_state_age.
-        A = self.rollouts[0].A
-        powers = [np.eye(A.shape[0])]
-        for _ in range(self._state_steps):
-            powers.append(A @ powers[-1])
-        self._powers = np.array(powers)
-        self._hold: np.ndarray | None = None
-        self._step = 0  # steps taken: the clock of the trajectory messages' ages
-        self._ager = TrajectoryAger(A, dt, stale_settings)
-        self.switch_topology(0)
+        self.fleet = FollowerFleet(
+            self.design, initial_yaw=initial_yaw, record_analytic=record_analytic
+        )
+        self.index = self.design.followers[0]
+        self.params, self.settings = self.design.params, self.design.settings
+
+    @property
+    def known(self) -> tuple[int, ...]:
+        """Itself, then its follower in-neighbours (the active graph's known nodes)."""
+        return self.fleet.topology.known_nodes(self.index)
 
     def switch_topology(self, which: int) -> None:
-        """Make ``topologies[which]`` the active graph (its rollout was built at construction)."""
-        if not isinstance(which, (int, np.integer)) or not 0 <= which < len(self.topologies):
-            raise ValueError(
-                f"which must be a topology index in 0..{len(self.topologies) - 1}, got {which!r}"
-            )
-        self.active_topology = int(which)
-        self.topology = self.topologies[which]
-        self.rollout = self.rollouts[which]
-        self.known = self.topology.known_nodes(self.index)
-        n = len(self.known)
-        self._states = np.zeros((n, 8))
-        self._desired = np.zeros((n, self.settings.horizon + 1, 8))
-        self._ager.reset()
-
-    def step(
-        self,
-        state: np.ndarray,
-        formation: np.ndarray | None,
-        altitude: np.ndarray | None,
-        neighbour_states: np.ndarray,
-        *,
-        measured: tuple[np.ndarray, np.ndarray] | None = None,
-        trajectory_age: int | None = 0,
-        state_ages: Sequence[int | None] | None = None,
-    ) -> FollowerOutput:
-        """One control period.
+        """Make topology ``which`` active (:meth:`FollowerFleet.switch_topology`).
 
         Parameters
         ----------
-        state : (12,)
+        which : int
+            The topology's index.
+        """
+        self.fleet.switch_topology(which)
+
+    def published_state(
+        self, state: ArrayLike, measured: tuple[Array, Array] | None = None
+    ) -> Array:
+        """What this follower tells its neighbours of its horizontal state (8,) this step.
+
+        Parameters
+        ----------
+        state : array_like, shape (12,)
             The follower's measured state.
-        formation : (n, N+1, 2) or None
+        measured : (xh (8,), xv (2,)), optional
+            Its controller states, when the caller has them.
+
+        Returns
+        -------
+        numpy.ndarray, shape (8,)
+            :meth:`FollowerFleet.observe` of the one follower.
+        """
+        rows = None if measured is None else (measured[0][None], measured[1][None])
+        return self.fleet.observe(np.asarray(state, dtype=float)[None], rows)[0]
+
+    def step(
+        self,
+        state: ArrayLike,
+        formation: ArrayLike | None,
+        altitude: ArrayLike | None,
+        neighbour_states: ArrayLike,
+        *,
+        measured: tuple[Array, Array] | None = None,
+        trajectory_age: int | None = 0,
+        state_ages: Sequence[int | None] | None = None,
+    ) -> FollowerOutput:
+        """One control period (observes the state first unless :meth:`published_state` did).
+
+        Parameters
+        ----------
+        state : array_like, shape (12,)
+            The follower's measured state.
+        formation : array_like (n, N+1, 2) or None
             Desired formation positions from the leader for this follower's
-            known nodes (:meth:`Topology.known_nodes`: itself first, then its
-            follower in-neighbours); ``None`` before the first message (the
-            follower holds the position of its first step).
-        altitude : (N+1,) or None
+            known nodes (:attr:`known`: itself first, then its follower
+            in-neighbours); ``None`` before the first message (the follower
+            holds the position of its first step).
+        altitude : array_like (N+1,) or None
             Desired altitude over the horizon (the leader's prediction), sent
             with ``formation``.
-        neighbour_states : (n - 1, 8)
+        neighbour_states : array_like, shape (n - 1, 8)
             Normalised horizontal states (eq. 43) of the follower in-neighbours,
             in the same order; a row of NaN where none was received.
         measured : (xh (8,), xv (2,)), optional
-            This follower's controller states of ``state``
-            (:meth:`ControllerSettings.measure`), when the caller has already
-            computed them (e.g. to publish them on the network).
+            This follower's controller states of ``state``, when the caller
+            has them.
         trajectory_age : int or None, default 0
             Control steps since ``formation`` and ``altitude`` were sent.
         state_ages : sequence of (int or None), optional
             Steps since each neighbour state was sent (``None``: never
             received); default all fresh.
+
+        Returns
+        -------
+        FollowerOutput
         """
-        p, s, of = self.params, self.settings, self.offset_free
-        xh, xv = self.estimate(state, measured)
-        dt, boundary = s.dt, self.fdm_boundary
-        if self._hold is None:
-            self._hold = np.array([xh[0], xh[1], xv[0]])
-        age = 0
+        fleet = self.fleet
+        x = np.asarray(state, dtype=float)[None]
+        if fleet._estimated is None:
+            self.published_state(state, measured)
+        known = self.known
+        M = self.settings.horizon + 1
+        nb = np.asarray(neighbour_states, dtype=float).reshape(len(known) - 1, 8)
+        ages = [0] * len(nb) if state_ages is None else list(state_ages)
+        if len(ages) != len(nb):
+            raise ValueError(f"state_ages must hold {len(nb)} ages, got {len(ages)}")
         alone = formation is None or altitude is None
-        if alone:
-            formation = hold_path(self._hold[:2], len(self.known), s.horizon + 1)
-            altitude = np.full(s.horizon + 1, self._hold[2])
-        elif trajectory_age and self.stale.shifts:
-            age = trajectory_age
-            altitude = shift_profile(altitude, age, hold_after=self._trajectory_steps)
-        # All known nodes' trajectories through eq. (40) in one product.
-        desired = fdm.horizontal_desired_states(formation, dt, boundary=boundary)
-        if not alone and self.stale.shifts:
-            sent = self._step - (trajectory_age or 0)
-            desired = self._ager.desired(desired, sent, trajectory_age or 0)
-        self._step += 1
-        self._desired[:] = desired
-        if alone:  # nothing to agree on yet: the hold itself is the flight path
-            path = self._desired[0].copy()
-            path[0] = xh
-        else:
-            self._states[0] = xh if of is None else of.compensated(xh)
-            self._states[1:] = neighbour_states
-            if state_ages is not None or not np.isfinite(neighbour_states).all():
-                self._neighbours(state_ages)
-            path = self.rollout.flight_path(self.index, self._states, self._desired)
-        psi = float(state[8])
-        target = path if of is None else of.reference(path)
-        hs = solve_horizontal(self.mpc, xh, target, psi, analytic=self.record_analytic)
-        ref_v = fdm.vertical_desired_states(altitude, dt, boundary=boundary)
-        plan_v = self.lqt.solve(xv, ref_v)
-        m_theta, m_phi = physical_moments(hs.plan.first, p)
-        dT = float(plan_v.first[0])
-        tilt = s.tilt_factor(state)  # once for the thrust and its inverse
-        thrust = s.thrust(state, p, dT if of is None else of.thrust(dT), tilt)
-        velocity = xh[2:4] if s.velocity == "inertial" else inertial_velocity(state)[:2]
-        psi_ref = self.yaw_reference.step(psi, velocity)
-        m_psi = s.yaw_moment(p, self.yaw.step(psi, float(state[11]), psi_ref))
-        if of is not None:
-            of.applied(hs.plan.first, psi, s.applied_dT(state, p, thrust, tilt))
+        full = np.zeros((1, self.fleet.topology.n_followers, M, 2))
+        if not alone:
+            full[0, list(known)] = np.asarray(formation, dtype=float)
+        received = Received(
+            formation=full,
+            altitude=np.zeros((1, M)) if alone else np.asarray(altitude, dtype=float)[None],
+            sent=np.array([fleet._step - (trajectory_age or 0)]),
+            trajectory=np.array([NO_MESSAGE if alone else 0]),
+            trajectory_age=np.array([-1 if alone else (trajectory_age or 0)]),
+            neighbour_states=nb,
+            state_age=np.array([-1 if a is None else a for a in ages], dtype=np.int64),
+        )
+        out = fleet.step(x, received)
+        hs, mpc = out.horizontal, self.design.mpc
+        plan_h = hs.plans[0] if hs.plans is not None else mpc.solve_stacked(hs.xr[0])
+        plan_v = self.design.lqt.solve_stacked(out.vertical[0])
         return FollowerOutput(
-            controls=np.array([thrust, float(m_phi), float(m_theta), m_psi]),
-            flight_path=path,
-            desired=self._desired[0].copy(),
-            horizontal=hs.plan,
+            controls=out.controls[0],
+            flight_path=out.flight_paths[0],
+            desired=out.desired[0],
+            horizontal=plan_h,
             vertical=plan_v,
             solve_time=hs.solve_time,
-            analytic=hs.analytic,
+            analytic=None if hs.analytic is None else hs.analytic[0],
         )
-
-    def estimate(
-        self, state: np.ndarray, measured: tuple[np.ndarray, np.ndarray] | None = None
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """This step's controller states ``(xh (8,), xv (2,))`` of the measured ``state``.
-
-        With ``settings.offset_free`` they are the Kalman filter's estimates
-        (:class:`formctl.offset_free.OffsetFree`), computed once per step: a
-        caller may ask first (e.g. to publish them to the neighbours) and
-        :meth:`step` then uses the same.  ``measured`` are the controller
-        states of ``state`` when the caller already has them.
-        """
-        if self._estimated is not None and self._estimated[0] == self._step:
-            return self._estimated[1], self._estimated[2]
-        s = self.settings
-        xh, xv = s.measure(state, self.params) if measured is None else measured
-        if self.offset_free is not None:
-            xh, xv = self.offset_free.estimate(xh, xv)
-        self._estimated = (self._step, xh, xv)
-        return xh, xv
-
-    def published_state(
-        self, state: np.ndarray, measured: tuple[np.ndarray, np.ndarray] | None = None
-    ) -> np.ndarray:
-        """What this follower tells its neighbours of its horizontal state (8,) this step.
-
-        Its normalised horizontal state (eq. 43) of the measured ``state``;
-        with ``offset_free``, the estimate (:meth:`estimate`) with the tilt
-        pair replaced by the net acceleration
-        (:meth:`formctl.offset_free.OffsetFree.compensated`), the state the
-        neighbours' consensus rollouts (design model) predict right.
-        """
-        xh, _ = self.estimate(state, measured)
-        return xh if self.offset_free is None else self.offset_free.compensated(xh)
-
-    def _neighbours(self, ages: Sequence[int | None] | None) -> None:
-        """Predict aged neighbour states, and put missing or too old ones on their slots."""
-        rows = self._states[1:]
-        n = len(rows)
-        if ages is not None and len(ages) != n:
-            raise ValueError(f"state_ages must hold {n} ages, got {len(ages)}")
-        for k in range(n):
-            age = None if ages is None else ages[k]
-            missing = not np.isfinite(rows[k]).all()
-            if ages is not None and age is None:
-                missing = True
-            if not missing and age and self.stale.shifts:
-                if age > self._state_steps:
-                    missing = True  # too old: dropped from the consensus
-                else:
-                    rows[k] = self._powers[age] @ rows[k]
-            if missing:
-                rows[k] = self._desired[k + 1, 0]  # on its slot: its error term vanishes

@@ -175,7 +175,7 @@ class LeaderStrategy:
         self.mpc = self.settings.build_mpc(self.params)
         self.lqt = self.settings.build_lqt(self.params)
         self.offset_free = self.settings.build_offset_free(self.params)
-        self.yaw = self.settings.build_yaw()
+        self.yaw = self.settings.build_yaw(self.params)
         self.vertical_reference = VerticalReference(
             self.settings.horizon, self.settings.dt, default_rate=default_climb_rate
         )
@@ -201,10 +201,15 @@ class LeaderStrategy:
             if i in self.altitude_events:
                 self.command = self.altitude_events[i]
         target_h = ref_h if of is None else of.reference(ref_h)
-        hs = solve_horizontal(self.mpc, xh, target_h, psi, analytic=self.record_analytic)
+        mpc = self.mpc if self.mpc.backend is None else [self.mpc]
+        hs = solve_horizontal(
+            mpc, xh[None], target_h[None], state[8:9], analytic=self.record_analytic, plans=True
+        )
+        assert hs.plans is not None  # asked for
+        plan_h = hs.plans[0]
         ref_v = self.vertical_reference.reference(float(xv[0]), self.command)
         plan_v = self.lqt.solve(xv, ref_v)
-        first = hs.plan.first
+        first = plan_h.first
         m_theta, m_phi = physical_moments(first, p)
         dT = float(plan_v.first[0])
         tilt = s.tilt_factor(state)  # once for the thrust and its inverse
@@ -232,7 +237,7 @@ class LeaderStrategy:
             controls=controls,
             formation=formation,
             altitude=plan_v.states[:, 0].copy(),
-            horizontal=hs.plan,
+            horizontal=plan_h,
             vertical=plan_v,
             active_waypoint=self.waypoints.active,
             done=self.waypoints.done,
@@ -242,5 +247,5 @@ class LeaderStrategy:
                 float("nan") if self.command.target is None else float(self.command.target)
             ),
             solve_time=hs.solve_time,
-            analytic=hs.analytic,
+            analytic=None if hs.analytic is None else hs.analytic[0],
         )

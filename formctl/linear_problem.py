@@ -44,7 +44,7 @@ from solvers.validation import (
 )
 
 from .constraints import InputBox, StateConstraint
-from .mpc import CondensedMPC
+from .mpc import CondensedMPC, MPCSettings
 from .terminal import terminal_weight
 
 if TYPE_CHECKING:
@@ -285,11 +285,13 @@ class LinearMPCProblem:
             self.R,
             self.horizon if horizon is None else horizon,
             P=self._P,
-            solver=solver,
             constraints=constraints,
-            formulation=formulation,
-            solver_settings=solver_settings,
-            fallback=fallback,
+            settings=MPCSettings(
+                solver=solver,
+                formulation=formulation,
+                solver_settings=solver_settings or {},
+                fallback=fallback,
+            ),
         )
 
     def reference_rows(self, horizon: int | None = None) -> np.ndarray:

@@ -1,8 +1,12 @@
-"""Unconstrained condensed MPC, Eqs. (21)-(29) (Section 4.2.2).
+"""Condensed MPC, Eqs. (21)-(29) (Section 4.2.2): the closed form and constrained QPs.
 
-The paper uses it for the horizontal motion of leader and followers
-(Sections 5.1.1, 5.2.1) with the weights of Eqs. (45) and (48).  The QP data
-``H`` and ``F`` are exposed so that constrained QP backends can reuse them.
+The paper uses the unconstrained condensed QP, solved in closed form by
+eq. (29), for the horizontal motion of leader and followers (Sections 5.1.1,
+5.2.1) with the weights of Eqs. (45) and (48).  :class:`CondensedMPC` is that
+closed form, and the same tracking problem with constraints
+(:mod:`formctl.constraints`) solved by any :mod:`solvers` backend on the
+condensed or the sparse transcription (:mod:`formctl.transcription`);
+:class:`MPCSettings` says which, and what happens when a solve fails.
 """
 
 from __future__ import annotations
@@ -136,7 +140,7 @@ class MPCSettings:
             self.solver_settings,
             self.verify_tol,
         )
-        frozen = MappingProxyType(copy.deepcopy(dict(self.solver_settings)))
+        frozen = MappingProxyType(copy.deepcopy(dict(self.solver_settings or {})))
         object.__setattr__(self, "solver_settings", frozen)
         object.__setattr__(self, "verify_tol", tol)
 
@@ -149,20 +153,7 @@ class MPCSettings:
                 f"solver {self.solver!r} is not installed; installed backends: "
                 f"{', '.join(solvers.available())}"
             )
-        return CondensedMPC(
-            sysd,
-            Q,
-            R,
-            horizon,
-            P=P,
-            solver=self.solver,
-            constraints=constraints,
-            formulation=self.formulation,
-            solver_settings=dict(self.solver_settings),
-            fallback=self.fallback,
-            accept_inaccurate=self.accept_inaccurate,
-            verify_tol=self.verify_tol,
-        )
+        return CondensedMPC(sysd, Q, R, horizon, P=P, constraints=constraints, settings=self)
 
 
 class CondensedMPC(LinearPlanner):
@@ -201,44 +192,36 @@ class CondensedMPC(LinearPlanner):
         (Section 7.1, Ref. [18]); only allowed when ``C`` is the identity.
     C : array_like, shape (q, n), optional
         Output matrix; defaults to ``sysd.C``.
-    solver : str, default "analytic"
-        QP backend name from :func:`solvers.available` (``"analytic"``,
-        ``"osqp"``, ``"daqp"``, ``"qpsolvers:<name>"``, ``"casadi:<plugin>"``,
-        ``"casadi:opti"``).  ``"analytic"`` without constraints is the paper's
-        closed form, one matrix-vector product per step.
     constraints : sequence, optional
         :class:`~formctl.constraints.InputBox`,
         :class:`~formctl.constraints.InputRateBox` and any number of
         :class:`~formctl.constraints.StateConstraint` (e.g.
         :func:`~formctl.constraints.tilt_limit`).
-    formulation : {"condensed", "sparse"}, default "condensed"
-        QP transcription (:mod:`formctl.transcription`): condensed (variables
-        ``u~``, dense) or sparse (states kept, dynamics as equality rows).
-        Measured on the paper's follower with the tilt box active
-        (``benchmarks/bench_solvers.py --scaling``, horizons 10-320), the
-        condensed QP is faster for OSQP at every horizon: from N = 80 on an
-        OSQP iteration on the sparse QP is cheaper (2x at 80, 6x at 320), but
-        OSQP needs 5-20x more of them there.  Choose sparse when the dense
-        condensed matrices become too large to form or factor (memory grows
-        as N^2, the setup as N^3) or for a backend that exploits the band
-        structure; an active-set method on the condensed QP (``"daqp"``) is
-        the fastest exact choice at every horizon measured.
-    solver_settings : dict, optional
-        Passed to the backend (e.g. ``{"eps_abs": 1e-7}`` for OSQP,
-        ``{"on_constraints": "clip"}`` for the analytic backend).
-    fallback : {"raise", "previous", "analytic"}, default "raise"
-        When the backend does not return an accepted solution: raise
-        :class:`~formctl.exceptions.SolverError` with the status; reuse the
-        previous plan shifted one step; or the unconstrained analytic solution
-        clipped to the input box.  ``"previous"`` with no previous plan uses
-        ``"analytic"``.  The plan records the status and the fallback used.
-    accept_inaccurate : bool, default False
-        Accept ``OPTIMAL_INACCURATE`` solutions (still verified).
-    verify_tol : float, default 1e-5
-        An accepted solution must satisfy every hard constraint row and bound
-        of the QP to this tolerance, relative to that bound:
-        ``violation_i <= verify_tol * max(1, |bound_i|)``; otherwise it is
-        treated as a failure.
+    settings : MPCSettings, optional
+        How the QP is solved: the backend (``"analytic"`` without constraints
+        is the paper's closed form, one matrix-vector product per step;
+        ``"osqp"``, ``"daqp"``, ``"qpsolvers:<name>"``, ``"casadi:<plugin>"``,
+        ``"casadi:opti"``), its settings, the transcription, the failure
+        policy and the acceptance check (:class:`MPCSettings`, validated
+        there, once).  Default ``MPCSettings()``: the closed form.
+
+        On the transcription, measured on the paper's follower with the tilt
+        box active (``benchmarks/bench_solvers.py --scaling``, horizons
+        10-320): the condensed QP is faster for OSQP at every horizon (from
+        N = 80 on an OSQP iteration on the sparse QP is cheaper, 2x at 80 and
+        6x at 320, but OSQP needs 5-20x more of them there).  Choose sparse
+        when the dense condensed matrices become too large to form or factor
+        (memory grows as N^2, the setup as N^3) or for a backend that exploits
+        the band structure; an active-set method on the condensed QP
+        (``"daqp"``) is the fastest exact choice at every horizon measured.
+
+        On failure (the backend's answer not accepted): ``fallback="raise"``
+        raises :class:`~formctl.exceptions.SolverError` with the status;
+        ``"previous"`` reuses the previous plan shifted one step (the
+        analytic one before any); ``"analytic"`` the unconstrained solution
+        clipped to the input box.  The plan records the status and the
+        fallback used.  An accepted solution satisfies every hard row and
+        bound of the QP to ``verify_tol`` relative to that bound.
 
     Attributes
     ----------
@@ -288,14 +271,13 @@ class CondensedMPC(LinearPlanner):
         *,
         P: Any = None,
         C: Any = None,
-        solver: str = "analytic",
         constraints: Any = None,
-        formulation: str = "condensed",
-        solver_settings: dict[str, Any] | None = None,
-        fallback: str = "raise",
-        accept_inaccurate: bool = False,
-        verify_tol: float = 1e-5,
+        settings: MPCSettings | None = None,
     ) -> None:
+        if settings is None:
+            settings = MPCSettings()
+        if not isinstance(settings, MPCSettings):
+            raise TypeError(f"settings must be an MPCSettings, got {type(settings).__name__}")
         super().__init__(sysd, Q, R, horizon, C)
         if P is None:
             if not np.array_equal(self.C, np.eye(self.n_states)):
@@ -312,24 +294,16 @@ class CondensedMPC(LinearPlanner):
         except SolverError as exc:
             # The sparse QP keeps x as variables and needs no condensing: an
             # unstable A at a long horizon (A^N ~ 1e17) is exactly where it is used.
-            if formulation != "sparse":
+            if settings.formulation != "sparse":
                 raise
-            if fallback == "analytic":
+            if settings.fallback == "analytic":
                 raise ValueError(
                     f"fallback='analytic' needs the condensed closed form of eq. (29), which "
                     f"cannot be built here: {exc}; use fallback='previous' or 'raise'"
                 ) from exc
             self.condensing_error = str(exc)
             self.H = self.F = None  # type: ignore[assignment]  # sparse only
-        self._setup_backend(
-            solver,
-            constraints,
-            formulation,
-            solver_settings,
-            fallback,
-            accept_inaccurate,
-            verify_tol,
-        )
+        self._setup_backend(settings, constraints)
 
     def _condense(self) -> None:
         from scipy.linalg import block_diag  # lazy: `import formctl` stays light
@@ -359,16 +333,13 @@ class CondensedMPC(LinearPlanner):
         self._set_gains(gain[:, :n], Gr)
 
     # --- constrained MPC through a QP backend ----------------------------------
-    def _setup_backend(
-        self, solver, constraints, formulation, settings, fallback, accept_inaccurate, verify_tol
-    ) -> None:
-        self.verify_tol = _check_options(
-            solver, formulation, fallback, accept_inaccurate, settings, verify_tol
-        )
-        settings = None if settings is None else dict(settings)
+    def _setup_backend(self, settings: MPCSettings, constraints: Any) -> None:
+        #: How the QP is solved (validated by :class:`MPCSettings`, once).
+        self.settings = settings
+        solver, formulation = settings.solver, settings.formulation
         self.constraints = validate_constraints(constraints, self.n_states, self.n_inputs)
-        self.solver, self.formulation, self.fallback = solver, formulation, fallback
-        self.accept_inaccurate = accept_inaccurate
+        self.solver, self.formulation, self.fallback = solver, formulation, settings.fallback
+        self.accept_inaccurate, self.verify_tol = settings.accept_inaccurate, settings.verify_tol
         box = next((c for c in self.constraints if isinstance(c, InputBox)), None)
         m, N = self.n_inputs, self.horizon
         self._u_lo = np.tile(box.lower, N) if box is not None else None
@@ -378,10 +349,6 @@ class CondensedMPC(LinearPlanner):
         self.backend: solvers.Backend | None = None
         self.transcription: Transcription | None = None
         if solver == "analytic" and not self.constraints and formulation == "condensed":
-            if settings:
-                # Nothing is solved by the backend here, but its settings are
-                # still checked, so that a typo is not silently ignored.
-                AnalyticBackend(QP(self.H), **settings)
             return  # the paper's closed form: the gain path of LinearPlanner
         if solver == "analytic" and formulation == "sparse":
             raise ValueError(
@@ -391,7 +358,7 @@ class CondensedMPC(LinearPlanner):
         cls = CondensedTranscription if formulation == "condensed" else SparseTranscription
         self.transcription = cls(self, self.constraints)
         qp = self.transcription.qp
-        self.backend = solvers.make(solver, qp, **(settings or {}))
+        self.backend = solvers.make(solver, qp, **settings.solver_settings)
         self._u_prev = np.zeros(m)
         # For _accepted: the rows through the QP's own matrix (CSR for the
         # sparse formulation), and the box only where it is finite.

@@ -50,9 +50,10 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from solvers.validation import as_array, as_positive_scalar
+from solvers.validation import as_array, as_positive_int, as_positive_scalar
 
 from .discretization import discretize
+from .exceptions import DimensionError
 from .models import horizontal, vertical
 from .params import QuadrotorParams
 from .yawframe import to_inertial
@@ -184,6 +185,8 @@ class DisturbanceObserver:
         process_std: Any,
         disturbance_std: Any,
         measurement_std: Any,
+        *,
+        count: int = 1,
     ) -> None:
         import control as ct  # lazy: `import formctl` stays free of python-control (~1.4 s)
 
@@ -214,43 +217,85 @@ class DisturbanceObserver:
         self.gain = P @ C.T @ np.linalg.inv(C @ P @ C.T + RN)  # M, filtered form
         self.predictor_gain = np.asarray(L)
         self.poles = np.linalg.eigvals(self.A - self.predictor_gain @ C)
-        self._x: np.ndarray | None = None  # x^_k, augmented
-        self._prior: np.ndarray | None = None  # x^-_k
+        self.count = as_positive_int("count", count)
+        #: x^_k and x^-_k of every vehicle, augmented, (count, n + nd); None
+        #: before the first update (and after a step without a prediction).
+        self._x: np.ndarray | None = None
+        self._prior: np.ndarray | None = None
 
     @property
     def state(self) -> np.ndarray:
-        """The current estimate of ``x`` (a copy); zeros before :meth:`update`."""
-        return np.zeros(self.n) if self._x is None else self._x[..., : self.n].copy()
+        """The current estimate of ``x``: (n,) for one vehicle, else (count, n); a copy,
+        zeros before :meth:`update`."""
+        return self._part(0, self.n)
 
     @property
     def disturbance(self) -> np.ndarray:
-        """The current estimate of ``d`` (a copy); zeros before :meth:`update`."""
-        return np.zeros(self.nd) if self._x is None else self._x[..., self.n :].copy()
+        """The current estimate of ``d``: (nd,) for one vehicle, else (count, nd); a
+        copy, zeros before :meth:`update`."""
+        return self._part(self.n, self.n + self.nd)
+
+    def _part(self, start: int, stop: int) -> np.ndarray:
+        rows = np.zeros((self.count, stop - start)) if self._x is None else self._x[:, start:stop]
+        return rows[0].copy() if self.count == 1 else rows.copy()
+
+    def fresh(self, count: int | None = None) -> DisturbanceObserver:
+        """A filter of the same design (its matrices shared, read-only by use) with no
+        estimate yet, for ``count`` vehicles (default: as many as this one)."""
+        out = copy.copy(self)
+        out.count = self.count if count is None else as_positive_int("count", count)
+        out.reset()
+        return out
 
     def reset(self) -> None:
-        """Forget the estimate: the next :meth:`update` starts from its measurement."""
+        """Forget the estimates: the next :meth:`update` starts from its measurement."""
         self._x = self._prior = None
 
     def update(self, y: Any) -> np.ndarray:
-        """Correct with measurement ``y`` (n,); returns the state estimate (a new array).
+        """Correct with the measurements ``y``; returns the state estimates (a new array).
 
-        ``y`` may be stacked, ``(k, n)``: ``k`` vehicles of this one design
-        (:mod:`formctl.fleet`), each its own estimate.  The first call (or the
-        first after :meth:`reset` or a step with no :meth:`predict`) takes the
-        measurement as the state and ``d = 0``.
+        Parameters
+        ----------
+        y : array_like, shape (n,) or (count, n)
+            One vehicle's measurement (``count = 1``), or every vehicle's in rows.
+
+        Returns
+        -------
+        numpy.ndarray, the shape of ``y``
+
+        Notes
+        -----
+        The first call (or the first after :meth:`reset` or a step with no
+        :meth:`predict`) takes the measurement as the state and ``d = 0``.
         """
-        y = as_array("y", y, finite=False)
+        y, single = self._rows("y", y, self.n)
         if self._prior is None:
-            self._x = np.concatenate([y, np.zeros((*y.shape[:-1], self.nd))], axis=-1)
+            self._x = np.concatenate([y, np.zeros((self.count, self.nd))], axis=1)
         else:
-            self._x = self._prior + (y - self._prior[..., : self.n]) @ self.gain.T
+            self._x = self._prior + (y - self._prior[:, : self.n]) @ self.gain.T
         self._prior = None
-        return self._x[..., : self.n].copy()
+        out = self._x[:, : self.n]
+        return out[0].copy() if single else out.copy()
 
     def predict(self, u: Any) -> None:
-        """Propagate the estimate over one step with the applied input ``u`` (m,) or ``(k, m)``."""
+        """Propagate the estimates over one step with the applied inputs ``u``,
+        (m,) for one vehicle or (count, m)."""
         if self._x is not None:
-            self._prior = self._x @ self.A.T + as_array("u", u, finite=False) @ self.B.T
+            u_rows, _ = self._rows("u", u, self.B.shape[1])
+            self._prior = self._x @ self.A.T + u_rows @ self.B.T
+
+    def _rows(self, name: str, value: Any, width: int) -> tuple[np.ndarray, bool]:
+        """``value`` as (count, width) rows, and whether it was one vehicle's 1-D row."""
+        arr = value if type(value) is np.ndarray else as_array(name, value, finite=False)
+        if arr.shape == (self.count, width):
+            return arr, False
+        if arr.shape == (width,) and self.count == 1:
+            return arr[None, :], True
+        raise DimensionError(
+            f"{name} must have shape ({self.count}, {width})"
+            + (f" or ({width},)" if self.count == 1 else "")
+            + f", got shape {arr.shape}"
+        )
 
 
 def _sigmas(name: str, value: Any, n: int) -> np.ndarray:
@@ -261,7 +306,8 @@ def _sigmas(name: str, value: Any, n: int) -> np.ndarray:
 
 
 class OffsetFree:
-    """One vehicle's offset-free layer: both observers and the target corrections.
+    """The offset-free layer of ``count`` vehicles of one design: both observers, the
+    target corrections.
 
     Parameters
     ----------
@@ -273,11 +319,18 @@ class OffsetFree:
         MPC / LQT horizon ``N`` [steps].
     settings : ObserverSettings, optional
         Noise covariances; default :class:`ObserverSettings()`.
+    count : int, default 1
+        How many vehicles' estimates the layer holds.  Every per-vehicle
+        argument and result is then an array with ``count`` rows; with one
+        vehicle they may also be one vehicle's (``(8,)``, a float).
 
     Notes
     -----
-    Per step: :meth:`estimate` (the filtered states, which the controllers
-    use instead of the measurement), :meth:`reference` and :meth:`thrust`
+    The design (the two filters' gains, the forced response ``G``) is built
+    once and shared by :meth:`fresh` layers, read-only by use; only the
+    estimates are per vehicle.  Per step: :meth:`estimate` (the filtered
+    states, which the controllers use instead of the measurement),
+    :meth:`reference` and :meth:`thrust`
     (the corrected horizontal reference and vertical command), then
     :meth:`applied` with what was commanded.
     """
@@ -288,6 +341,8 @@ class OffsetFree:
         dt: float,
         horizon: int,
         settings: ObserverSettings | None = None,
+        *,
+        count: int = 1,
     ) -> None:
         s = settings or ObserverSettings()
         if not isinstance(s, ObserverSettings):
@@ -303,6 +358,7 @@ class OffsetFree:
             s.process_noise * r_h,
             np.full(2, s.horizontal_disturbance_rate * math.sqrt(dt)),
             r_h,
+            count=count,
         )
         v_model = discretize(vertical(params), dt)
         r_v = s.vertical_measurement()
@@ -313,7 +369,9 @@ class OffsetFree:
             s.process_noise * r_v,
             [s.vertical_disturbance_rate * math.sqrt(dt)],
             r_v,
+            count=count,
         )
+        self.count = self.horizontal.count
         # G_k = sum_{j<k} A^j B_d: the disturbance's forced response over the horizon.
         A = np.asarray(h_model.A)
         G = np.zeros((horizon + 1, 8, 2))
@@ -324,36 +382,49 @@ class OffsetFree:
 
     @property
     def horizontal_disturbance(self) -> np.ndarray:
-        """Estimated horizontal acceleration bias ``[a_n, a_e]`` [m/s^2], inertial."""
+        """Estimated horizontal acceleration bias ``[a_n, a_e]`` [m/s^2], inertial:
+        (2,) for one vehicle, else (count, 2)."""
         return self.horizontal.disturbance
 
     @property
     def vertical_disturbance(self) -> Any:
-        """Estimated vertical force bias ``d`` [N] (``w' = -(dT + d)/m``): a float, or
-        one per vehicle (k,) when the layer estimates stacked vehicles."""
-        d = self.vertical.disturbance[..., 0]
-        return float(d) if d.ndim == 0 else d
+        """Estimated vertical force bias ``d`` [N] (``w' = -(dT + d)/m``): a float for
+        one vehicle, else (count,)."""
+        d = self.vertical.disturbance
+        return float(d[0]) if d.ndim == 1 else d[:, 0]
 
     @property
     def disturbances(self) -> np.ndarray:
-        """Both estimates in one new array ``[a_n, a_e, d]``, (3,) or (k, 3) stacked:
-        :attr:`horizontal_disturbance` [m/s^2] and :attr:`vertical_disturbance` [N]."""
+        """Both estimates in one new array ``[a_n, a_e, d]``, (3,) for one vehicle, else
+        (count, 3): :attr:`horizontal_disturbance` [m/s^2], :attr:`vertical_disturbance` [N]."""
         h, v = self.horizontal._x, self.vertical._x
         if h is None or v is None:
-            return np.concatenate([self.horizontal.disturbance, self.vertical.disturbance])
-        return np.concatenate([h[..., self.horizontal.n :], v[..., self.vertical.n :]], axis=-1)
+            out = np.zeros((self.count, 3))
+        else:
+            out = np.concatenate([h[:, self.horizontal.n :], v[:, self.vertical.n :]], axis=1)
+        return out[0] if self.count == 1 else out
 
     def estimate(self, xh: np.ndarray, xv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Filtered controller states from measured ones (both new arrays)."""
+        """Filtered controller states from measured ones (both new arrays, their shapes).
+
+        Parameters
+        ----------
+        xh : numpy.ndarray, shape (8,) or (count, 8)
+            Measured normalised horizontal states (eq. 43), inertial.
+        xv : numpy.ndarray, shape (2,) or (count, 2)
+            Measured vertical states ``[h, w]`` [m, m/s].
+        """
         return self.horizontal.update(xh), self.vertical.update(xv)
 
     def reference(self, reference: np.ndarray) -> np.ndarray:
-        """The horizontal reference (N+1, 8), inertial, corrected for the disturbance."""
+        """The horizontal reference (N+1, 8) or (count, N+1, 8), inertial, corrected for
+        each vehicle's disturbance estimate (a new array)."""
         return self.corrected(reference, self.horizontal.disturbance)
 
     def corrected(self, reference: np.ndarray, d: np.ndarray) -> np.ndarray:
-        """``reference`` (N+1, 8) corrected for a disturbance ``d`` (2,) [m/s^2]:
-        :meth:`reference` at a given estimate (linear in both)."""
+        """``reference`` (N+1, 8) corrected for a disturbance ``d`` (2,) [m/s^2], or
+        stacked (k, N+1, 8) and (k, 2): :meth:`reference` at given estimates (linear in
+        both; a new array)."""
         # G_k d for every k (and every vehicle of a stacked layer, (k, N+1, 8)).
         out = reference - self._forced(d, reference.shape[-2])
         out[..., _TILT_ROWS] -= d[..., None, :]
@@ -366,7 +437,8 @@ class OffsetFree:
         return flat.reshape(*d.shape[:-1], samples, 8)
 
     def compensated(self, xh: np.ndarray) -> np.ndarray:
-        """``xh`` (8,) with its tilt pair replaced by the net acceleration ``th~ + d^``.
+        """``xh`` (8,) or (count, 8) with its tilt pair replaced by the net acceleration
+        ``th~ + d^`` (a new array).
 
         The compensated state follows the *nominal* model exactly (``(th~ + d)'
         = q~`` for a constant ``d``), so a rollout of eq. (15) or a prediction of
@@ -382,16 +454,18 @@ class OffsetFree:
         return states + self._forced(self.horizontal.disturbance, len(states))
 
     def thrust(self, dT: Any) -> Any:
-        """The vertical command ``dT - d^`` [N] that cancels the force bias."""
+        """The vertical command ``dT - d^`` [N] that cancels the force bias: ``dT`` a
+        float for one vehicle, else (count,)."""
         return dT - self.vertical_disturbance
 
     def applied(self, moments: np.ndarray, psi: Any, dT: Any) -> None:
         """Propagate both observers with what was commanded.
 
         ``moments`` are the body ``[M~theta, M~phi]`` of the MPC's plan (the yaw
-        frame, :mod:`formctl.yawframe`), turned into the inertial frame the
+        frame, :mod:`formctl.yawframe`), (2,) or (count, 2), turned by the yaws
+        ``psi`` [rad] (a float or (count,)) into the inertial frame the
         observers work in (the normalised model is the same in every frame);
-        ``dT`` is the vertical command actually sent [N].
+        ``dT`` is the vertical command actually sent [N], a float or (count,).
         """
         self.horizontal.predict(to_inertial(moments, psi))
         self.vertical.predict(np.asarray(dT, dtype=float)[..., None])
@@ -401,17 +475,18 @@ class OffsetFree:
         self.horizontal.reset()
         self.vertical.reset()
 
-    def fresh(self) -> OffsetFree:
-        """A new layer of the same design (filters, gains, corrections) with no estimate yet.
+    def fresh(self, count: int | None = None) -> OffsetFree:
+        """A new layer of the same design (filters, gains, corrections) with no estimate
+        yet, for ``count`` vehicles (default: as many as this one).
 
         The matrices are shared, read-only by use; only the estimates are
         per vehicle.  Building one costs two Kalman designs (``dlqe``), so a
         formation of identical vehicles builds it once.
         """
         out = copy.copy(self)
-        out.horizontal = copy.copy(self.horizontal)
-        out.vertical = copy.copy(self.vertical)
-        out.reset()
+        out.horizontal = self.horizontal.fresh(count)
+        out.vertical = self.vertical.fresh(count)
+        out.count = out.horizontal.count
         return out
 
 

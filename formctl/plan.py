@@ -13,7 +13,7 @@ solve returns.
 from __future__ import annotations
 
 from math import isfinite
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
@@ -27,9 +27,6 @@ from solvers.validation import (
 )
 
 from .exceptions import DimensionError, NonFiniteError
-
-if TYPE_CHECKING:
-    pass
 
 __all__ = ["LinearPlanner", "Plan", "prediction_matrices", "system_matrices"]
 
@@ -148,7 +145,7 @@ def _check_finite(xr: np.ndarray) -> None:
 
 
 def _not_finite() -> NonFiniteError:
-    """The error of a non-finite ``[x0; r]`` (the fleet's stacked closed form raises it too)."""
+    """The error of a non-finite ``[x0; r]``."""
     return NonFiniteError(
         "x0 and reference must be finite, got NaN or inf entries (or values so large "
         "that their squares overflow)"
@@ -282,6 +279,8 @@ class LinearPlanner:
         self._G = _read_only(np.ascontiguousarray(np.hstack([Gx, Gr])))
         Gc = Gr.reshape(mN, N + 1, q).sum(axis=1)
         self._Gc = _read_only(np.ascontiguousarray(np.hstack([Gx, Gc])))
+        # The first control's rows, transposed for (k, n + q (N+1)) @ (., m).
+        self._first_t = _read_only(self._G[: self.n_inputs].T.copy())
 
     def solve(self, x0: Any, reference: Any) -> Plan:
         """Minimise the tracking cost of Eq. (17) from ``x0``.
@@ -347,6 +346,15 @@ class LinearPlanner:
         reference into the yaw frame in one product): the plan keeps ``xr``.
         Only its shape and finiteness are checked.
 
+        Parameters
+        ----------
+        xr : numpy.ndarray, shape (n + q (N + 1),)
+            The stacked initial state and reference.
+
+        Returns
+        -------
+        Plan
+
         Raises
         ------
         DimensionError, NonFiniteError
@@ -358,6 +366,44 @@ class LinearPlanner:
             )
         _check_finite(xr)
         return Plan(self, xr, self._G.dot(xr))
+
+    def first_controls(self, xr: np.ndarray) -> np.ndarray:
+        """The first controls ``u_0`` of the unconstrained optimum of many problems at once.
+
+        One product of the stacked rows with the first ``m`` rows of the gain
+        (``u~ = G [x0; r_0..r_N]``): the closed form of Eq. (29) (or of the
+        LQT, Eq. (19)) for ``k`` vehicles of this design, e.g. every follower
+        of a formation in one step.  For a :class:`formctl.mpc.CondensedMPC`
+        with constraints this is still the *unconstrained* optimum (what the
+        paper's controller would command).
+
+        Parameters
+        ----------
+        xr : numpy.ndarray, shape (k, n + q (N + 1))
+            Rows ``[x0; r_0; ...; r_N]``, each a vehicle's initial state and
+            reference (``r_0`` does not change the optimum but is checked).
+
+        Returns
+        -------
+        numpy.ndarray, shape (k, m)
+            A new array.
+
+        Raises
+        ------
+        DimensionError
+            If ``xr`` is not a float array of that shape.
+        NonFiniteError
+            If ``xr`` holds NaN or inf.
+        """
+        if type(xr) is not np.ndarray or xr.ndim != 2 or xr.shape[1] != self._len_full:
+            raise DimensionError(
+                f"xr must be a float array of shape (k, {self._len_full}) "
+                f"([x0; r_0..r_N] rows), got {type(xr).__name__} of shape {np.shape(xr)}"
+            )
+        # One sum tells whether every row is finite (see _check_finite).
+        if not isfinite(float(np.einsum("ij,ij->", xr, xr))):
+            raise _not_finite()
+        return xr @ self._first_t
 
     def _reference_message(self, shape: tuple[int, ...]) -> str:
         N, q = self.horizon, self.n_outputs

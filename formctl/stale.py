@@ -38,6 +38,7 @@ communication as future work).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -48,6 +49,7 @@ from solvers.validation import as_array, as_positive_int, as_positive_scalar
 
 __all__ = [
     "COMPENSATIONS",
+    "NEVER",
     "TAIL_TIME",
     "StaleMessages",
     "TrajectoryAger",
@@ -68,8 +70,8 @@ TAIL_TIME = 1.0
 TAIL_TIME_STEPS = 10.0
 #: States of the normalised horizontal model, eq. (43).
 _N_STATES = 8
-#: An innovation not worked out yet.
-_UNSET = object()
+#: The send step of "no message" (:meth:`TrajectoryAger.desired`): one no message has.
+NEVER = int(np.iinfo(np.int64).min)
 
 
 @dataclass(frozen=True)
@@ -157,12 +159,16 @@ def extend_profile(values: Any, count: int, *, hold_after: int | None = None) ->
 
     Parameters
     ----------
-    values : array_like, shape (M,)
-        Samples, ``M >= 1``, one control step apart.
+    values : array_like, shape (M,) or (k, M)
+        Samples, ``M >= 1``, one control step apart; or ``k`` profiles in rows.
     count : int
         Samples to append, >= 0.
     hold_after : int, optional
         From this appended sample on (0-based) the value holds.
+
+    Returns
+    -------
+    numpy.ndarray, shape (M + count,) or (k, M + count)
 
     Examples
     --------
@@ -172,25 +178,50 @@ def extend_profile(values: Any, count: int, *, hold_after: int | None = None) ->
     [1.0, 2.0, 3.0, 4.0, 4.0, 4.0]
     """
     v = as_array("values", values)
-    if v.ndim != 1 or v.size < 1:
-        raise ValueError(f"values must have shape (M,) with M >= 1, got shape {v.shape}")
+    if v.ndim not in (1, 2) or v.shape[-1] < 1:
+        raise ValueError(f"values must have shape (M,) or (k, M) with M >= 1, got shape {v.shape}")
     count = as_positive_int("count", count, minimum=0)
-    if v.size >= 3:
-        rate = (3.0 * v[-1] - 4.0 * v[-2] + v[-3]) / 2.0
-        change = v[-1] - 2.0 * v[-2] + v[-3]
+    rows = v if v.ndim == 2 else v[None, :]
+    m = rows.shape[1]
+    if m >= 3:
+        rate = (3.0 * rows[:, -1] - 4.0 * rows[:, -2] + rows[:, -3]) / 2.0
+        change = rows[:, -1] - 2.0 * rows[:, -2] + rows[:, -3]
     else:
-        rate = v[-1] - v[-2] if v.size == 2 else 0.0
-        change = 0.0
+        rate = rows[:, -1] - rows[:, -2] if m == 2 else np.zeros(len(rows))
+        change = np.zeros(len(rows))
     k = np.arange(1, count + 1, dtype=float) - 0.5
-    steps = rate + change * TAIL_TIME_STEPS * (1.0 - np.exp(-k / TAIL_TIME_STEPS))
+    steps = rate[:, None] + change[:, None] * TAIL_TIME_STEPS * (
+        1.0 - np.exp(-k / TAIL_TIME_STEPS)
+    )
     if hold_after is not None:
         steps = np.where(np.arange(count) < hold_after, steps, 0.0)
-    return np.concatenate([v, v[-1] + np.cumsum(steps)])
+    out = np.concatenate([rows, rows[:, -1:] + np.cumsum(steps, axis=1)], axis=1)
+    return out if v.ndim == 2 else out[0]
+
+
+def _ages(age: Any, rows: int) -> np.ndarray:
+    """``age`` as one integer >= 0 per row, (rows,)."""
+    if isinstance(age, np.ndarray) and age.ndim == 1:
+        if age.shape != (rows,) or age.dtype.kind not in "iu":
+            raise ValueError(f"age must be {rows} integers, got {age.dtype} of shape {age.shape}")
+        if age.size and age.min() < 0:
+            raise ValueError(f"age must be >= 0, got {int(age.min())}")
+        return age
+    return np.full(rows, as_positive_int("age", age, minimum=0))
+
+
+def _continued(rows: np.ndarray, age: np.ndarray, tail: np.ndarray) -> np.ndarray:
+    """Each row of ``rows`` (k, M, ...) advanced by its own ``age`` samples, the samples
+    past its end taken from ``tail`` (k, J, ...), ``J >= max(age)``."""
+    m = rows.shape[1]
+    index = np.arange(m)[None, :] + age[:, None]  # (k, M) into [rows, tail]
+    both = np.concatenate([rows, tail], axis=1)
+    return np.take_along_axis(both, index.reshape(*index.shape, *([1] * (rows.ndim - 2))), axis=1)
 
 
 def shift_states(
     states: Any,
-    age: int,
+    age: Any,
     A: Any,
     dt: float,
     *,
@@ -214,16 +245,22 @@ def shift_states(
     ----------
     states : array_like, shape (n, M, 8)
         Desired normalised states ``[x, y, u, v, theta~, phi~, q~, p~]``.
-    age : int
-        Steps since the trajectory was sent, >= 0.
+    age : int or numpy.ndarray of int, shape (n,)
+        Steps since the trajectory was sent, >= 0: one for all rows, or one
+        per row (each row a trajectory of its own age).
     A : array_like, shape (8, 8)
         The discrete normalised model of eq. (44).
     dt : float
         Control period [s].
+    brake_after : int, optional
+        Steps after the send step from which the continuation brakes.
+    brake_accel : float, default 1.0
+        The braking deceleration [m/s^2], > 0.
 
     Returns
     -------
     numpy.ndarray, shape (n, M, 8)
+        A new array.
 
     Examples
     --------
@@ -239,46 +276,88 @@ def shift_states(
     d = as_array("states", states)
     if d.ndim != 3 or d.shape[2] != _N_STATES or d.shape[1] < 1:
         raise ValueError(f"states must have shape (n, M, 8) with M >= 1, got shape {d.shape}")
-    age = as_positive_int("age", age, minimum=0)
+    ages = _ages(age, len(d))
     A = as_array("A", A, shape=(_N_STATES, _N_STATES))
     h = as_positive_scalar("dt", dt)
     brake = as_positive_scalar("brake_accel", brake_accel)
     n, m, _ = d.shape
-    if age == 0:
+    count = int(ages.max()) if n else 0
+    if count == 0:
         return d.copy()
+    # The model's continuation is linear: sample j past the end is last @ P_j.
+    P = _continuation(A.tobytes(), h, count)
+    tail = (
+        d[:, -1]
+        @ P.reshape(count, _N_STATES, _N_STATES)
+        .transpose(1, 0, 2)
+        .reshape(_N_STATES, count * _N_STATES)
+    ).reshape(n, count, _N_STATES)
+    if brake_after is not None and m + count - 1 > brake_after:
+        _brake(d, ages, tail, brake_after, brake * h, h, P)
+    return _continued(d, ages, tail)
+
+
+@functools.lru_cache(maxsize=16)
+def _continuation_cached(a: bytes, h: float, count: int) -> np.ndarray:
+    A_t = np.frombuffer(a).reshape(_N_STATES, _N_STATES).T
     cubic = max(0, round(TAIL_TIME / h))
-    fade = math.exp(-h / TAIL_TIME)
-    last = d[:, -1].copy()
-    ext = np.empty((n, age, _N_STATES))
-    for j in range(age):
-        sent = m - 1 + j + 1  # steps since the send step of this sample
-        if brake_after is not None and sent > brake_after:
-            last[:, 4:] = 0.0
-            speed = np.hypot(last[:, 2], last[:, 3])
-            scale = np.where(
-                speed > _STILL, np.maximum(speed - brake * h, 0.0) / np.maximum(speed, _STILL), 0.0
-            )
-            last[:, 2:4] *= scale[:, None]
-            last[:, 0:2] += h * last[:, 2:4]
-        else:
-            if j >= cubic:
-                last[:, 6:] = 0.0
-                last[:, 4:6] *= fade
-            last = last @ A.T
-        ext[:, j] = last
-    if age >= m:
-        return ext[:, age - m :]
-    return np.concatenate([d[:, age:], ext], axis=1)
+    fade = np.diag([1.0, 1.0, 1.0, 1.0] + [math.exp(-h / TAIL_TIME)] * 2 + [0.0, 0.0])
+    faded = fade @ A_t
+    P = np.empty((count, _N_STATES, _N_STATES))
+    step = np.eye(_N_STATES)
+    for j in range(count):
+        step = step @ (A_t if j < cubic else faded)
+        P[j] = step
+    P.setflags(write=False)
+    return P
+
+
+def _continuation(a: bytes, h: float, count: int) -> np.ndarray:
+    """``P_j`` (count, 8, 8): sample ``j`` past the end of a trajectory is ``last @ P_j``,
+    the model run on (``A^T``) with, from :data:`TAIL_TIME` on, no jerk and a fading
+    acceleration; cached in blocks of 32 samples."""
+    blocks = -(-count // 32) * 32
+    return _continuation_cached(a, h, blocks)[:count]
+
+
+def _brake(
+    d: np.ndarray,
+    ages: np.ndarray,
+    tail: np.ndarray,
+    brake_after: int,
+    slow: float,
+    h: float,
+    P: np.ndarray,
+) -> None:
+    """Overwrite, in place, the samples of ``tail`` sent more than ``brake_after`` steps
+    ago: the velocity falls by ``slow`` per step to a stop, no acceleration or jerk."""
+    m = d.shape[1]
+    first = max(brake_after - m + 1, 0)  # the first tail sample that brakes
+    rows = np.flatnonzero(ages > first)
+    last = d[rows, -1] @ P[first - 1] if first else d[rows, -1].copy()
+    for j in range(first, int(ages[rows].max())):
+        last[:, 4:] = 0.0
+        speed = np.hypot(last[:, 2], last[:, 3])
+        scale = np.where(
+            speed > _STILL, np.maximum(speed - slow, 0.0) / np.maximum(speed, _STILL), 0.0
+        )
+        last[:, 2:4] *= scale[:, None]
+        last[:, 0:2] += h * last[:, 2:4]
+        tail[rows, j] = last
 
 
 class TrajectoryAger:
-    """A follower's view of the leader's trajectory messages, aged to the current step.
+    """The followers' views of the leader's trajectory messages, aged to the current step.
 
-    Holds the desired states of the newest message and the change from the
-    message before it (the *innovation*, per step of their send times), and
-    returns the newest as meant for now: :func:`shift_states` by its age,
-    plus ``innovation_gain * age`` innovations shifted alike (``"shift"``;
-    with ``"none"`` the message as held).
+    Holds, for each of ``count`` followers, the desired states of the newest
+    message it received and the change from the message before it (the
+    *innovation*, per step of their send times), and returns the newest as
+    meant for now: :func:`shift_states` by its age, plus ``innovation_gain *
+    age`` innovations shifted alike (``"shift"``; with ``"none"`` the message
+    as held).
+
+    A follower's message holds the desired states of its known nodes; their
+    rows are stacked, follower after follower (``owner`` says whose each row is).
 
     Parameters
     ----------
@@ -287,25 +366,29 @@ class TrajectoryAger:
     dt : float
         Control period [s].
     settings : StaleMessages
+    count : int, default 1
+        Followers.
     """
 
-    def __init__(self, A: Any, dt: float, settings: StaleMessages) -> None:
+    def __init__(self, A: Any, dt: float, settings: StaleMessages, count: int = 1) -> None:
         self._A = as_array("A", A, shape=(_N_STATES, _N_STATES))
         self._dt = as_positive_scalar("dt", dt)
         if not isinstance(settings, StaleMessages):
             raise TypeError(f"settings must be a StaleMessages, got {type(settings).__name__}")
         self.settings = settings
+        self.count = as_positive_int("count", count)
         self._brake = settings.trajectory_steps(self._dt)
+        self._gap = max(1, settings.state_steps(self._dt))
         self.reset()
 
     def reset(self) -> None:
         """Forget the messages (a topology switch changes the nodes they hold)."""
-        self._sent: int | None = None
-        self._states: np.ndarray | None = None
-        self._previous: tuple[int | None, np.ndarray | None] = (None, None)
-        self._innovation: Any = None
+        self._sent = np.full(self.count, NEVER)
+        self._before = np.full(self.count, NEVER)
+        self._states: np.ndarray | None = None  # newest message's rows (R, M, 8)
+        self._previous: np.ndarray | None = None  # the one before it, the same rows
 
-    def _shift(self, states: np.ndarray, age: int) -> np.ndarray:
+    def _shift(self, states: np.ndarray, age: Any) -> np.ndarray:
         return shift_states(
             states,
             age,
@@ -315,50 +398,86 @@ class TrajectoryAger:
             brake_accel=self.settings.brake_accel,
         )
 
-    def desired(self, states: np.ndarray, sent: int, age: int) -> np.ndarray:
-        """The desired states of a message sent at step ``sent``, ``age`` steps ago.
+    def desired(
+        self, states: np.ndarray, owner: np.ndarray, sent: np.ndarray, age: np.ndarray
+    ) -> np.ndarray:
+        """The desired states of each follower's newest message, as meant for now.
 
         Parameters
         ----------
-        states : (n, M, 8)
-            The message's desired states (eq. 40 of its positions).
-        sent : int
-            Its send step (any counter; only differences matter).
-        age : int
-            Steps since it was sent, >= 0.
+        states : numpy.ndarray, shape (R, M, 8)
+            The messages' desired states (eq. 40 of their positions), the rows
+            of every follower's known nodes, follower after follower.
+        owner : numpy.ndarray of int, shape (R,)
+            The follower of each row, ``0 .. count - 1``, non-decreasing.
+        sent : numpy.ndarray of int, shape (count,)
+            Each follower's message's send step (any counter; only
+            differences matter); :data:`NEVER` for a follower that holds none
+            (its rows are returned as given; its ``age`` must be 0).
+        age : numpy.ndarray of int, shape (count,)
+            Steps since each was sent, >= 0.
+
+        Returns
+        -------
+        numpy.ndarray, shape (R, M, 8)
+            ``states`` itself where nothing is to be aged, else a new array.
         """
         if not self.settings.shifts:
             return states
-        if sent != self._sent:  # a new message; its innovation is worked out when needed
-            self._previous = (self._sent, self._states)
-            self._sent, self._states, self._innovation = sent, states, _UNSET
-        if age == 0:
+        new = sent != self._sent
+        # Held by reference and replaced, never written into: the caller's arrays
+        # are not changed and need not be copied (a new message for every
+        # follower, the paper's network, costs nothing here).
+        held, previous = self._states, self._previous
+        if held is None or previous is None or held.shape != states.shape:
+            held, previous = states, np.full(states.shape, np.nan)
+            self._before = np.full(self.count, NEVER)
+        elif new.all():
+            held, previous = states, held
+            self._before = self._sent
+        elif new.any():
+            rows = new[owner][:, None, None]
+            held, previous = np.where(rows, states, held), np.where(rows, held, previous)
+            self._before = np.where(new, self._sent, self._before)
+        self._states, self._previous = held, previous
+        self._sent = sent.copy()
+        if not age.any():
             return states
-        out = self._shift(states, age)
+        row_age = age[owner]
+        aged = np.flatnonzero(row_age > 0)
+        out = states.copy()
+        out[aged] = self._shift(states[aged], row_age[aged])
         gain = self.settings.innovation_gain
-        innovation = self._innovation_now() if gain else None
-        if innovation is not None and age < states.shape[1]:
-            moved = np.concatenate(
-                [innovation[:, age:], np.repeat(innovation[:, -1:], age, axis=1)], axis=1
-            )
-            out = out + (gain * age) * moved
+        if not gain:
+            return out
+        gap = sent - self._before
+        known = (self._before != NEVER) & (gap > 0) & (gap <= self._gap) & (age > 0)
+        known &= age < states.shape[1]
+        rows = np.flatnonzero(known[owner])
+        if rows.size:
+            g = gap[owner[rows]]
+            innovation = (states[rows] - self._shift(previous[rows], g)) / g[:, None, None]
+            a = row_age[rows]
+            moved = _continued(innovation, a, np.repeat(innovation[:, -1:], int(a.max()), axis=1))
+            out[rows] += (gain * a)[:, None, None] * moved
         return out
 
-    def _innovation_now(self) -> np.ndarray | None:
-        """The newest message's change per send step from the one before (None: unknown)."""
-        if self._innovation is _UNSET:
-            self._innovation = None
-            before, old = self._previous
-            sent, new = self._sent, self._states
-            if before is not None and old is not None and new is not None and sent is not None:
-                gap = sent - before
-                if 0 < gap <= max(1, self.settings.state_steps(self._dt)):
-                    self._innovation = (new - self._shift(old, gap)) / gap
-        return self._innovation
 
-
-def shift_profile(values: Any, age: int, *, hold_after: int | None = None) -> np.ndarray:
+def shift_profile(values: Any, age: Any, *, hold_after: int | None = None) -> np.ndarray:
     """A profile sent ``age`` steps ago, advanced by ``age`` samples (:func:`extend_profile`).
+
+    Parameters
+    ----------
+    values : array_like, shape (M,) or (k, M)
+        One profile, or ``k`` in rows.
+    age : int or numpy.ndarray of int, shape (k,)
+        Steps since it was sent, >= 0 (one per row for ``k`` profiles).
+    hold_after : int, optional
+        Steps after the send step from which the value holds.
+
+    Returns
+    -------
+    numpy.ndarray, the shape of ``values``
 
     Examples
     --------
@@ -366,10 +485,14 @@ def shift_profile(values: Any, age: int, *, hold_after: int | None = None) -> np
     [2.0, 3.0, 4.0]
     """
     v = as_array("values", values)
-    age = as_positive_int("age", age, minimum=0)
-    m = v.shape[0] if v.ndim == 1 else 0
+    rows = v if v.ndim == 2 else v.reshape(1, -1)
+    ages = _ages(age, len(rows))
+    m = rows.shape[1]
+    count = int(ages.max()) if len(rows) else 0
     hold = None if hold_after is None else max(hold_after - (m - 1), 0)
-    return extend_profile(v, age, hold_after=hold)[age : age + m]
+    both = extend_profile(rows, count, hold_after=hold)
+    out = _continued(rows, ages, both[:, m:])
+    return out if v.ndim == 2 else out[0]
 
 
 def hold_path(position: Any, n_nodes: int, samples: int) -> np.ndarray:

@@ -13,6 +13,7 @@ import dataclasses
 import functools
 import math
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -30,7 +31,7 @@ from .models import horizontal, vertical
 from .mpc import CondensedMPC, MPCSettings
 from .offset_free import ObserverSettings, OffsetFree
 from .params import QuadrotorParams
-from .plan import LinearPlanner, Plan
+from .plan import Plan
 from .yaw import DEFAULT_YAW_RATE, YAW_MODES, YawPI, YawPISettings, YawReference
 from .yawframe import to_inertial, to_yaw_frame
 
@@ -148,8 +149,12 @@ class ControllerSettings:
     velocity : {"inertial", "body"}
         Which measured velocities fill the linear models' velocity states
         (:func:`formctl.measurement.controller_states`).
-    yaw : YawPISettings
-        Gains of the dual-loop yaw PI.
+    yaw : YawPISettings, optional
+        Gains of the dual-loop yaw PI.  Default ``None``: the documented
+        design (:class:`formctl.yaw.YawPISettings`) moved to the inertia of
+        the vehicle the PI is built for (:meth:`YawPISettings.for_inertia`,
+        in :meth:`yaw_settings`), so a vehicle built from its own parameters
+        gets gains for its own ``I_zz``.  Given gains are used as they are.
     yaw_mode : {"hold", "course"}
         What the yaw PI holds (:class:`formctl.yaw.YawReference`): the
         initial yaw (the paper's) or the course over ground.
@@ -182,7 +187,7 @@ class ControllerSettings:
     constraints: tuple = ()
     tilt_compensation: bool = True
     velocity: str = "inertial"
-    yaw: YawPISettings = field(default_factory=YawPISettings)
+    yaw: YawPISettings | None = None
     yaw_mode: str = "hold"
     yaw_rate_limit: float = DEFAULT_YAW_RATE
     offset_free: bool = True
@@ -199,6 +204,8 @@ class ControllerSettings:
             ("yaw", YawPISettings),
             ("observer", ObserverSettings),
         ):
+            if name == "yaw" and self.yaw is None:
+                continue
             if not isinstance(getattr(self, name), cls):
                 raise TypeError(
                     f"{name} must be a {cls.__name__}, got {type(getattr(self, name)).__name__}"
@@ -225,21 +232,65 @@ class ControllerSettings:
 
     @classmethod
     def leader(cls, **kwargs: Any) -> ControllerSettings:
-        """The leader's weights, eq. (45) horizontal and eq. (46) vertical."""
-        return cls(Weights.leader(), **kwargs)
+        """The leader's weights, eq. (45) horizontal and eq. (46) vertical.
+
+        Parameters
+        ----------
+        **kwargs
+            Any other field of :class:`ControllerSettings`.
+
+        Returns
+        -------
+        ControllerSettings
+
+        Raises
+        ------
+        TypeError
+            If ``weights`` is given (these are the paper's; build
+            ``ControllerSettings(weights=...)`` for others).
+        """
+        return cls(_paper_weights("leader", kwargs, Weights.leader()), **kwargs)
 
     @classmethod
     def follower(cls, **kwargs: Any) -> ControllerSettings:
-        """The followers' weights, eq. (48) horizontal and eq. (49) vertical."""
-        return cls(Weights.follower(), **kwargs)
+        """The followers' weights, eq. (48) horizontal and eq. (49) vertical.
+
+        Parameters
+        ----------
+        **kwargs
+            Any other field of :class:`ControllerSettings`.
+
+        Returns
+        -------
+        ControllerSettings
+
+        Raises
+        ------
+        TypeError
+            If ``weights`` is given (these are the paper's; build
+            ``ControllerSettings(weights=...)`` for others).
+        """
+        return cls(_paper_weights("follower", kwargs, Weights.follower()), **kwargs)
 
     # --- builders --------------------------------------------------------------
-    def horizontal_model(self, params: QuadrotorParams):
-        """The ZOH-discretised normalised model of eq. (44)."""
+    def horizontal_model(self, params: QuadrotorParams) -> Any:
+        """The ZOH-discretised normalised model of eq. (44) (a ``control.StateSpace``).
+
+        Parameters
+        ----------
+        params : QuadrotorParams
+            The vehicle's parameters.
+        """
         return discretize(horizontal(params), self.dt)
 
     def build_mpc(self, params: QuadrotorParams) -> CondensedMPC:
-        """The horizontal MPC (P from the DARE), with ``limits`` for ``params``."""
+        """The horizontal MPC (P from the DARE), with ``limits`` for ``params``.
+
+        Parameters
+        ----------
+        params : QuadrotorParams
+            The vehicle's parameters.
+        """
         Q, R = self.weights.horizontal()
         limits = self.limits
         budget = self.rotor_budget(params)
@@ -257,36 +308,87 @@ class ControllerSettings:
         )
 
     def build_lqt(self, params: QuadrotorParams) -> LQT:
-        """The vertical LQT of eq. (19) on the model of eq. (38)."""
+        """The vertical LQT of eq. (19) on the model of eq. (38).
+
+        Parameters
+        ----------
+        params : QuadrotorParams
+            The vehicle's parameters.
+        """
         Q, R, P = self.weights.vertical()
         return LQT(discretize(vertical(params), self.dt), Q, R, self.horizon, P=P)
 
-    def build_offset_free(self, params: QuadrotorParams) -> OffsetFree | None:
-        """The offset-free observers and target corrections (``None`` without them)."""
+    def build_offset_free(self, params: QuadrotorParams, count: int = 1) -> OffsetFree | None:
+        """The offset-free observers and target corrections (``None`` without them).
+
+        Parameters
+        ----------
+        params : QuadrotorParams
+            The vehicles' design parameters.
+        count : int, default 1
+            How many vehicles of this design the layer estimates.
+        """
         if not self.offset_free:
             return None
-        return OffsetFree(params, self.dt, self.horizon, self.observer)
+        return OffsetFree(params, self.dt, self.horizon, self.observer, count=count)
 
-    def for_vehicle(self, params: QuadrotorParams) -> ControllerSettings:
-        """These settings for a vehicle with ``params``: the yaw rate gains scaled to its ``Izz``.
+    def yaw_settings(self, params: QuadrotorParams) -> YawPISettings:
+        """The yaw PI's gains for a vehicle with ``params``.
 
-        The yaw PI's gains are the only absolute ones (the MPC and LQT work
-        on the normalised models of eqs. 38 and 44, built from ``params``);
-        :meth:`formctl.yaw.YawPISettings.for_inertia`.  Table 4's vehicle
-        gets these settings unchanged.
+        ``yaw`` as given, or (``yaw=None``) the documented design moved to the
+        vehicle's ``I_zz`` (:meth:`formctl.yaw.YawPISettings.for_inertia`):
+        the yaw PI's gains are the only absolute ones (the MPC and LQT work on
+        the normalised models of eqs. 38 and 44, built from ``params``).
+
+        Parameters
+        ----------
+        params : QuadrotorParams
+            The vehicle's parameters.
         """
-        yaw = self.yaw.for_inertia(params.Izz)
-        return self if yaw is self.yaw else dataclasses.replace(self, yaw=yaw)
+        return YawPISettings().for_inertia(params.Izz) if self.yaw is None else self.yaw
 
-    def build_yaw(self) -> YawPI:
-        return YawPI(self.yaw)
+    def build_yaw(self, params: QuadrotorParams, count: int = 1) -> YawPI:
+        """The yaw PIs of ``count`` vehicles with ``params`` (:meth:`yaw_settings`).
 
-    def build_yaw_reference(self, initial: float | None = None) -> YawReference:
-        """The yaw reference of ``yaw_mode``, from ``initial`` [rad] (default: first measured)."""
-        return YawReference(self.yaw_mode, initial, dt=self.dt, max_rate=self.yaw_rate_limit)
+        Parameters
+        ----------
+        params : QuadrotorParams
+            The vehicles' parameters.
+        count : int, default 1
+            How many vehicles.
+        """
+        return YawPI(self.yaw_settings(params), count=count)
+
+    def build_yaw_reference(self, initial: float | None = None, count: int = 1) -> YawReference:
+        """The yaw references of ``yaw_mode`` of ``count`` vehicles.
+
+        Parameters
+        ----------
+        initial : float, optional
+            The reference at the start [rad] (default: each vehicle's first measured yaw).
+        count : int, default 1
+            How many vehicles.
+        """
+        return YawReference(
+            self.yaw_mode, initial, dt=self.dt, max_rate=self.yaw_rate_limit, count=count
+        )
 
     def measure(self, state: np.ndarray, params: QuadrotorParams) -> tuple[np.ndarray, np.ndarray]:
-        """The horizontal and vertical controller states of a measured 12-state."""
+        """The horizontal and vertical controller states of measured 12-states.
+
+        Parameters
+        ----------
+        state : numpy.ndarray, shape (12,) or (k, 12)
+            Measured 6DOF states.
+        params : QuadrotorParams
+            The vehicles' parameters.
+
+        Returns
+        -------
+        xh : numpy.ndarray, shape (8,) or (k, 8)
+        xv : numpy.ndarray, shape (2,) or (k, 2)
+            :func:`formctl.measurement.controller_states`.
+        """
         return controller_states(state, params, self.velocity)
 
     def tilt_factor(self, state: np.ndarray) -> Any:
@@ -344,61 +446,129 @@ def _budget(params: QuadrotorParams, limits: tuple[float, float]) -> RotorBudget
     return rotor_budget(params, limits)
 
 
+def _paper_weights(role: str, kwargs: dict[str, Any], weights: Weights) -> Weights:
+    if "weights" in kwargs:
+        raise TypeError(
+            f"ControllerSettings.{role}() sets the paper's {role} weights; for other weights "
+            "build ControllerSettings(weights=Weights(...), ...) instead"
+        )
+    return weights
+
+
 @dataclass(frozen=True)
 class HorizontalSolve:
-    """One horizontal MPC solve in the yaw frame (:func:`solve_horizontal`).
+    """The horizontal MPC solves of ``k`` vehicles in their yaw frames (:func:`solve_horizontal`).
 
     Attributes
     ----------
-    plan : Plan
-        The MPC's plan in the yaw frame: ``plan.first`` is ``[M~theta, M~phi]``
-        of the body axes.
-    psi : float
-        The yaw [rad] whose frame the plan is in.
+    first : numpy.ndarray, shape (k, 2)
+        Each vehicle's first control ``[M~theta, M~phi]`` of the body axes (the
+        MPC's ``u_0`` in its yaw frame, eq. 43 units).
+    xr : numpy.ndarray, shape (k, 8 + 8 (N+1))
+        The stacked ``[x0; r_0..r_N]`` the MPC solved, in each yaw frame.
+    psi : numpy.ndarray, shape (k,)
+        The yaws [rad] of those frames.
     solve_time : float
-        Wall time of the MPC solve [s].
-    analytic : numpy.ndarray or None
-        The closed-form first control of eq. (29) at the same state and
-        reference (body axes), when asked for.
+        Wall time of the MPC solves [s], all vehicles.
+    plans : tuple of Plan or None
+        The plans, one per vehicle: always with a QP backend (each vehicle's
+        own solve), for the closed form only when asked for (``plans=True``).
+    analytic : numpy.ndarray or None, shape (k, 2)
+        The closed-form first controls of eq. (29) at the same states and
+        references (body axes), when asked for.
     """
 
-    plan: Plan
-    psi: float
+    first: np.ndarray
+    xr: np.ndarray
+    psi: np.ndarray
     solve_time: float
+    plans: tuple[Plan, ...] | None = None
     analytic: np.ndarray | None = None
 
-    def inertial_states(self) -> np.ndarray:
-        """The plan's predicted states, shape (N+1, 8), in the inertial frame."""
-        return to_inertial(self.plan.states, self.psi)
+    def inertial_states(self, i: int = 0) -> np.ndarray:
+        """Vehicle ``i``'s predicted states (N+1, 8) in the inertial frame (needs :attr:`plans`).
+
+        Parameters
+        ----------
+        i : int, default 0
+            The vehicle's row.
+        """
+        if self.plans is None:
+            raise ValueError("the predicted states need the plans: solve with plans=True")
+        return to_inertial(self.plans[i].states, float(self.psi[i]))
 
 
 def solve_horizontal(
-    mpc: CondensedMPC, xh: np.ndarray, reference: np.ndarray, psi: float, *, analytic: bool
+    mpc: CondensedMPC | Sequence[CondensedMPC],
+    xh: np.ndarray,
+    reference: np.ndarray,
+    psi: np.ndarray,
+    *,
+    analytic: bool = False,
+    plans: bool = False,
 ) -> HorizontalSolve:
-    """Solve the horizontal MPC at yaw ``psi``: state and reference into the yaw frame.
+    """Solve the horizontal MPC of ``k`` vehicles, each in its yaw frame.
 
     ``xh`` and ``reference`` are in the inertial frame (every planar pair
     ``[north, east]``, :func:`formctl.measurement.controller_states`); the
-    models of eqs. (13)/(44) hold in the yaw frame (:mod:`formctl.yawframe`).
+    models of eqs. (13)/(44) hold in the yaw frame (:mod:`formctl.yawframe`),
+    so state and reference are turned into it, all in one product, and the
+    first controls are body moments.
+
+    Parameters
+    ----------
+    mpc : CondensedMPC or sequence of CondensedMPC
+        One closed-form MPC (no QP backend) for every vehicle of the design,
+        or one MPC per vehicle (a QP backend keeps each vehicle's warm start).
+    xh : numpy.ndarray, shape (k, 8)
+        The vehicles' (estimated) normalised horizontal states, inertial.
+    reference : numpy.ndarray, shape (k, N+1, 8)
+        Their references (flight paths, or the leader's waypoint reference).
+    psi : numpy.ndarray, shape (k,)
+        Their yaws [rad].
+    analytic : bool, default False
+        Also return the closed-form first controls (:attr:`HorizontalSolve.analytic`).
+    plans : bool, default False
+        Return the closed form's plans too (a QP backend's always are).
+
+    Returns
+    -------
+    HorizontalSolve
+
+    Raises
+    ------
+    SolverError
+        If a QP backend's solution is not accepted and the MPC's fallback is ``"raise"``.
+    NonFiniteError
+        If a state or reference is not finite.
     """
-    closed_form = mpc.backend is None and np.shape(xh) == (mpc.n_states,)
-    if closed_form and np.shape(reference) == (mpc.horizon + 1, mpc.n_outputs):
-        # The closed form: state and reference turned into the yaw frame in one
-        # product, straight into the stacked [x0; r] the gain multiplies.
-        stacked = np.concatenate([np.asarray(xh, dtype=float), np.ravel(reference)])
-        xr = to_yaw_frame(stacked, psi)
-        t0 = time.perf_counter()
-        plan = mpc.solve_stacked(xr)
-        solve_time = time.perf_counter() - t0
-        return HorizontalSolve(plan, psi, solve_time, plan.first.copy() if analytic else None)
-    x_yaw = to_yaw_frame(xh, psi)
-    r_yaw = to_yaw_frame(reference, psi)
+    k = len(xh)
+    stacked = np.empty((k, xh.shape[1] + reference[0].size))
+    stacked[:, : xh.shape[1]] = xh
+    stacked[:, xh.shape[1] :] = reference.reshape(k, -1)
+    xr = to_yaw_frame(stacked, psi)
+    one = mpc if isinstance(mpc, CondensedMPC) else mpc[0]
+    n, q = one.n_states, one.n_outputs
     t0 = time.perf_counter()
-    plan = mpc.solve(x_yaw, r_yaw)
+    if isinstance(mpc, CondensedMPC):
+        if mpc.backend is not None:
+            raise ValueError(
+                "a QP backend's MPC keeps one vehicle's warm start: pass one per vehicle"
+            )
+        if plans:
+            solved = tuple(mpc.solve_stacked(row) for row in xr)
+            first = np.array([p.first for p in solved])
+        else:
+            solved, first = None, mpc.first_controls(xr)
+        solve_time = time.perf_counter() - t0
+        closed = first.copy() if analytic else None
+        return HorizontalSolve(first, xr, psi, solve_time, solved, closed)
+    if len(mpc) != k:
+        raise ValueError(f"mpc must hold one MPC per vehicle ({k}), got {len(mpc)}")
+    M = one.horizon + 1
+    solved = tuple(m.solve(row[:n], row[n:].reshape(M, q)) for m, row in zip(mpc, xr, strict=True))
     solve_time = time.perf_counter() - t0
-    closed = None
-    if analytic:
-        # Without a QP backend the plan already is the closed form.
-        same = plan if mpc.backend is None else LinearPlanner.solve(mpc, x_yaw, r_yaw)
-        closed = same.first.copy()
-    return HorizontalSolve(plan, psi, solve_time, closed)
+    first = np.array([p.first for p in solved])
+    # The same design: every vehicle's MPC has the same closed form.
+    closed = one.first_controls(xr) if analytic else None
+    return HorizontalSolve(first, xr, psi, solve_time, solved, closed)

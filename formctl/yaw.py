@@ -35,13 +35,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
-from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
-from solvers.validation import as_array, as_positive_scalar
+from solvers.validation import as_array, as_positive_int, as_positive_scalar
 
 from . import paper
+from .angles import wrap_angle
 
 __all__ = ["YAW_MODES", "YawPI", "YawPISettings", "YawReference", "wrap_angle"]
 
@@ -53,33 +54,6 @@ YAW_MODES = ("hold", "course")
 DEFAULT_YAW_RATE = math.radians(30.0)
 #: Speed over ground [m/s] below which the course (and the yaw reference) is held.
 DEFAULT_COURSE_MIN_SPEED = 1.0
-
-
-def wrap_angle(angle: float) -> float:
-    """``angle`` [rad] wrapped to ``(-pi, pi]``.
-
-    Examples
-    --------
-    >>> round(wrap_angle(math.radians(358.0)), 6) == round(math.radians(-2.0), 6)
-    True
-    >>> wrap_angle(-math.pi) == math.pi
-    True
-
-    Raises
-    ------
-    TypeError, NonFiniteError
-        If ``angle`` is not a finite real number.
-    """
-    return _wrap(float(as_array("angle", angle, shape=())))
-
-
-def _wrap(angle: float) -> float:
-    return math.pi - (math.pi - angle) % (2.0 * math.pi)
-
-
-def _wrap_many(angles: np.ndarray) -> np.ndarray:
-    """:func:`_wrap` element-wise (the same floor modulo)."""
-    return np.pi - np.mod(np.pi - angles, 2.0 * np.pi)
 
 
 @dataclass(frozen=True)
@@ -162,15 +136,24 @@ class YawPISettings:
 class YawPI:
     """The dual-loop PI yaw controller of Fig. 8: yaw angle -> yaw rate -> ``M_psi``.
 
+    One PI per vehicle of a group of ``count`` vehicles with the same
+    settings: the integrators are arrays ``(count,)`` from the start, stepped
+    together by :meth:`step_many`; :meth:`step` is the one-vehicle boundary
+    (``count = 1``) and takes and returns numbers.
+
     Parameters
     ----------
     settings : YawPISettings, optional
         Gains, period and limits; the documented defaults if omitted.
+    count : int, default 1
+        How many vehicles' PIs this holds.
 
     Raises
     ------
     TypeError
         If ``settings`` is not a :class:`YawPISettings`.
+    ValueError
+        If ``count`` is not an integer >= 1.
 
     Examples
     --------
@@ -178,35 +161,39 @@ class YawPI:
     >>> # r_c = 2.0 * 0.1 + 2.5 * 0.01 = 0.225; M = 0.013 * 0.225 + 0.025 * 0.0225
     >>> round(pi.step(psi=0.0, r=0.0, psi_ref=0.1), 6)  # N m
     0.003488
+    >>> YawPI(count=2).step_many(np.zeros(2), np.zeros(2), np.array([0.1, -0.1])).round(6)
+    array([ 0.003488, -0.003488])
     """
 
-    def __init__(self, settings: YawPISettings | None = None) -> None:
+    def __init__(self, settings: YawPISettings | None = None, *, count: int = 1) -> None:
         if settings is None:
             settings = YawPISettings()
         if not isinstance(settings, YawPISettings):
             raise TypeError(f"settings must be a YawPISettings, got {type(settings).__name__}")
         self.settings = settings
+        self.count = as_positive_int("count", count)
         self.reset()
 
     def reset(self) -> None:
-        """Zero both integrators."""
-        # Floats, or arrays (k,) for a stack of PIs (:meth:`step_many`).
-        self._z_angle: Any = 0.0
-        self._z_rate: Any = 0.0
-        self._rate_command: Any = 0.0
+        """Zero both integrators (and the latest rate command) of every vehicle."""
+        self._z_angle = np.zeros(self.count)
+        self._z_rate = np.zeros(self.count)
+        self._rate_command = np.zeros(self.count)
 
     @property
-    def rate_command(self) -> float:
-        """The yaw-rate command ``r_c`` [rad/s] of the latest :meth:`step`."""
-        return self._rate_command
+    def rate_command(self) -> float | NDArray[np.float64]:
+        """The yaw-rate command ``r_c`` [rad/s] of the latest step: a float for one
+        vehicle, else a copy ``(count,)``."""
+        return _out(self._rate_command)
 
     @property
-    def integrators(self) -> tuple[float, float]:
-        """``(z_psi [rad s], z_r [rad])``, the integrator states."""
-        return self._z_angle, self._z_rate
+    def integrators(self) -> tuple[float | NDArray[np.float64], float | NDArray[np.float64]]:
+        """``(z_psi [rad s], z_r [rad])``, the integrator states: floats for one
+        vehicle, else copies ``(count,)``."""
+        return _out(self._z_angle), _out(self._z_rate)
 
     def step(self, psi: float, r: float, psi_ref: float = 0.0) -> float:
-        """One control period: the yaw moment ``M_psi`` [N m] to hold until the next.
+        """One control period of the one vehicle: the yaw moment ``M_psi`` [N m].
 
         Parameters
         ----------
@@ -217,14 +204,54 @@ class YawPI:
         psi_ref : float, default 0.0
             Desired yaw angle [rad]; the paper holds 0 (Fig. 18).
 
+        Returns
+        -------
+        float
+            The moment to hold until the next step [N m].
+
         Raises
         ------
         TypeError, NonFiniteError
             If an argument is not a finite real number.
+        ValueError
+            If this PI holds more than one vehicle (use :meth:`step_many`).
         """
-        psi, r, psi_ref = _scalar("psi", psi), _scalar("r", r), _scalar("psi_ref", psi_ref)
+        if self.count != 1:
+            raise ValueError(
+                f"step is for one vehicle and this YawPI holds {self.count}; use step_many"
+            )
+        values = np.array([_scalar("psi", psi), _scalar("r", r), _scalar("psi_ref", psi_ref)])
+        return float(self.step_many(values[0:1], values[1:2], values[2:3])[0])
+
+    def step_many(
+        self, psi: NDArray[np.float64], r: NDArray[np.float64], psi_ref: NDArray[np.float64]
+    ) -> NDArray[np.float64]:
+        """One control period of every vehicle: the yaw moments ``(count,)`` [N m].
+
+        Parameters
+        ----------
+        psi, r, psi_ref : numpy.ndarray, shape (count,)
+            Yaw [rad], body yaw rate [rad/s] and desired yaw [rad] of each
+            vehicle; finite floats, as the controllers' measurements are
+            (they are not checked again here).
+
+        Returns
+        -------
+        numpy.ndarray, shape (count,)
+            A new array.
+
+        Raises
+        ------
+        ValueError
+            If an argument does not have shape ``(count,)``.
+        """
+        if psi.shape != self._z_angle.shape or r.shape != psi.shape or psi_ref.shape != psi.shape:
+            raise ValueError(
+                f"psi, r and psi_ref must have shape ({self.count},), got {np.shape(psi)}, "
+                f"{np.shape(r)} and {np.shape(psi_ref)}"
+            )
         s = self.settings
-        e_angle = _wrap(psi_ref - psi)
+        e_angle = wrap_angle(psi_ref - psi)
         self._z_angle, r_c = _pi(
             e_angle, self._z_angle, s.kp_angle, s.ki_angle, s.dt, s.rate_limit
         )
@@ -234,26 +261,13 @@ class YawPI:
         )
         return moment
 
-    def step_many(self, psi: np.ndarray, r: np.ndarray, psi_ref: np.ndarray) -> np.ndarray:
-        """:meth:`step` of ``k`` vehicles with these settings at once, each its own PI.
 
-        ``psi``, ``r`` and ``psi_ref`` are arrays (k,) of validated finite
-        values (:mod:`formctl.fleet`); the integrators become arrays (k,).
-        Returns the yaw moments (k,) [N m].
-        """
-        s = self.settings
-        e_angle = _wrap_many(psi_ref - psi)
-        self._z_angle, r_c = _pi_many(
-            e_angle, self._z_angle, s.kp_angle, s.ki_angle, s.dt, s.rate_limit
-        )
-        self._rate_command = r_c
-        self._z_rate, moment = _pi_many(
-            r_c - r, self._z_rate, s.kp_rate, s.ki_rate, s.dt, s.moment_limit
-        )
-        return moment
+def _out(values: NDArray[np.float64]) -> float | NDArray[np.float64]:
+    """A per-vehicle array at the public boundary: a float for one vehicle, else a copy."""
+    return float(values[0]) if values.shape == (1,) else values.copy()
 
 
-def _scalar(name: str, value: Any) -> float:
+def _scalar(name: str, value: ArrayLike) -> float:
     """A finite real number; Python and NumPy floats take the cheap path (every step)."""
     if type(value) is float or isinstance(value, np.floating):
         x = float(value)
@@ -263,24 +277,15 @@ def _scalar(name: str, value: Any) -> float:
 
 
 def _pi(
-    error: float, z: float, kp: float, ki: float, dt: float, limit: float | None
-) -> tuple[float, float]:
-    """A PI step with clamping anti-windup: the new integrator and the limited output."""
-    z_new = z + dt * error
-    out = kp * error + ki * z_new
-    if limit is None or abs(out) <= limit:
-        return z_new, out
-    if error * out > 0.0:
-        # Saturated and the error pushes further out: do not integrate.
-        z_new = z
-        out = kp * error + ki * z_new
-    return z_new, max(-limit, min(limit, out))
-
-
-def _pi_many(
-    error: np.ndarray, z: Any, kp: float, ki: float, dt: float, limit: float | None
-) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`_pi` element-wise (clamping anti-windup)."""
+    error: NDArray[np.float64],
+    z: NDArray[np.float64],
+    kp: float,
+    ki: float,
+    dt: float,
+    limit: float | None,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """A PI step with clamping anti-windup, element-wise: the new integrators and the
+    limited outputs (new arrays)."""
     z_new = z + dt * error
     out = kp * error + ki * z_new
     if limit is None:
@@ -288,6 +293,7 @@ def _pi_many(
     over = np.abs(out) > limit
     if not over.any():  # the usual step: nothing frozen, nothing to clip
         return z_new, out
+    # Saturated and the error pushes further out: do not integrate.
     frozen = over & (error * out > 0.0)
     z_new = np.where(frozen, z, z_new)
     out = np.where(frozen, kp * error + ki * z_new, out)
@@ -295,7 +301,7 @@ def _pi_many(
 
 
 class YawReference:
-    """The yaw the PI is asked to hold, one value per control period.
+    """The yaw the PI is asked to hold, one value per control period and vehicle.
 
     ``mode="hold"``
         The yaw of the start, held for the whole flight (the paper's, at 0:
@@ -306,20 +312,24 @@ class YawReference:
         undefined and the reference holds.
 
     The linear horizontal models are used in the yaw frame
-    (:mod:`formctl.yawframe`), so any yaw the PI holds is flown alike.
+    (:mod:`formctl.yawframe`), so any yaw the PI holds is flown alike.  As
+    :class:`YawPI`, it holds ``count`` vehicles' references, stepped together
+    by :meth:`step_many`; :meth:`step` is the one-vehicle boundary.
 
     Parameters
     ----------
     mode : {"hold", "course"}, default "hold"
     initial : float, optional
-        The reference at the start [rad]; default: the yaw measured at the
-        first :meth:`step`.
+        The reference at the start [rad], the same for every vehicle; default:
+        each vehicle's yaw measured at the first step.
     dt : float, default 0.1
         Control period [s], > 0.
     max_rate : float, default 30 deg/s
         Largest change of the course reference [rad/s], > 0.
     min_speed : float, default 1.0
         Speed over ground [m/s] below which the course is held, > 0.
+    count : int, default 1
+        How many vehicles' references this holds.
 
     Raises
     ------
@@ -343,6 +353,7 @@ class YawReference:
         dt: float = paper.SAMPLE_TIME,
         max_rate: float = DEFAULT_YAW_RATE,
         min_speed: float = DEFAULT_COURSE_MIN_SPEED,
+        count: int = 1,
     ) -> None:
         if mode not in YAW_MODES:
             raise ValueError(f"mode must be one of {YAW_MODES}, got {mode!r}")
@@ -350,16 +361,21 @@ class YawReference:
         self.dt = as_positive_scalar("dt", dt)
         self.max_rate = as_positive_scalar("max_rate", max_rate)
         self.min_speed = as_positive_scalar("min_speed", min_speed)
-        self._initial = None if initial is None else _scalar("initial", initial)
-        self._ref = self._initial
+        self.count = as_positive_int("count", count)
+        start = math.nan if initial is None else _scalar("initial", initial)
+        #: NaN until the first step latches the measured yaw (no ``initial``).
+        self._ref = np.full(self.count, start)
 
     @property
-    def reference(self) -> float | None:
-        """The latest reference [rad], or None before the first step without ``initial``."""
-        return self._ref
+    def reference(self) -> float | NDArray[np.float64] | None:
+        """The latest reference [rad]: a float for one vehicle (``None`` before the
+        first step without ``initial``), else a copy ``(count,)`` (NaN before it)."""
+        if self.count == 1 and math.isnan(self._ref[0]):
+            return None
+        return _out(self._ref)
 
-    def step(self, psi: float, velocity: Any) -> float:
-        """The reference [rad] for this period.
+    def step(self, psi: float, velocity: ArrayLike) -> float:
+        """The one vehicle's reference [rad] for this period.
 
         Parameters
         ----------
@@ -368,35 +384,53 @@ class YawReference:
             when no ``initial`` was given).
         velocity : array_like, shape (2,)
             The inertial horizontal velocity ``[v_north, v_east]`` [m/s].
-        """
-        if self._ref is None:
-            self._ref = _scalar("psi", psi)
-        if self.mode == "hold":
-            return self._ref
-        vn, ve = float(velocity[0]), float(velocity[1])
-        if math.hypot(vn, ve) >= self.min_speed:
-            step = self.max_rate * self.dt
-            turn = _wrap(math.atan2(ve, vn) - self._ref)
-            self._ref = _wrap(self._ref + max(-step, min(step, turn)))
-        return self._ref
 
-    def step_many(self, psi: np.ndarray, velocity: np.ndarray) -> np.ndarray:
-        """:meth:`step` of ``k`` vehicles at once: ``psi`` (k,), ``velocity`` (k, 2).
+        Returns
+        -------
+        float
 
-        Each vehicle its own reference (an array (k,) from the first call on);
-        the arrays are validated by the caller (:mod:`formctl.fleet`).
+        Raises
+        ------
+        ValueError
+            If this reference holds more than one vehicle (use :meth:`step_many`).
         """
-        held = self._ref
-        if held is None:
-            ref: np.ndarray = psi.copy()
-        elif isinstance(held, np.ndarray) and held.shape == psi.shape:
-            ref = held.copy()  # every step after the first: already one per vehicle
-        else:
-            ref = np.broadcast_to(held, psi.shape).copy()
+        if self.count != 1:
+            raise ValueError(
+                f"step is for one vehicle and this YawReference holds {self.count}; use step_many"
+            )
+        v = np.asarray(velocity, dtype=float).reshape(1, 2)
+        return float(self.step_many(np.array([_scalar("psi", psi)]), v)[0])
+
+    def step_many(
+        self, psi: NDArray[np.float64], velocity: NDArray[np.float64]
+    ) -> NDArray[np.float64]:
+        """Every vehicle's reference [rad] for this period, ``(count,)``, a new array.
+
+        Parameters
+        ----------
+        psi : numpy.ndarray, shape (count,)
+            Measured yaws [rad].
+        velocity : numpy.ndarray, shape (count, 2)
+            Inertial horizontal velocities ``[v_north, v_east]`` [m/s].
+
+        Raises
+        ------
+        ValueError
+            If an argument has the wrong shape.
+        """
+        if psi.shape != self._ref.shape or velocity.shape != (self.count, 2):
+            raise ValueError(
+                f"psi must have shape ({self.count},) and velocity ({self.count}, 2), got "
+                f"{np.shape(psi)} and {np.shape(velocity)}"
+            )
+        ref = self._ref
+        unset = np.isnan(ref)
+        if unset.any():
+            ref = np.where(unset, psi, ref)
         if self.mode == "course":
             moving = np.hypot(velocity[:, 0], velocity[:, 1]) >= self.min_speed
             step = self.max_rate * self.dt
-            turn = _wrap_many(np.arctan2(velocity[:, 1], velocity[:, 0]) - ref)
-            ref = np.where(moving, _wrap_many(ref + np.clip(turn, -step, step)), ref)
-        self._ref = ref  # type: ignore[assignment]  # a stack of references from now on
-        return ref
+            turn = wrap_angle(np.arctan2(velocity[:, 1], velocity[:, 0]) - ref)
+            ref = np.where(moving, wrap_angle(ref + np.clip(turn, -step, step)), ref)
+        self._ref = ref
+        return ref.copy()

@@ -23,7 +23,7 @@ different ways) and cross into the yaw frame at two boundaries, both here:
 * **measurement** (:func:`formctl.measurement.controller_states`): the body
   tilt blocks ``[th~, ph~]``, ``[q~, p~]`` (and body velocities with
   ``velocity="body"``) are turned into the inertial frame by ``R(psi)``;
-* **MPC** (:class:`formctl.strategy.YawFrameMPC` in the strategies): the
+* **MPC** (:func:`formctl.strategy.solve_horizontal` in the strategies): the
   state and reference are turned into the yaw frame by ``R(psi)^T``, the plan
   back by ``R(psi)``; the plan's inputs ``[M~theta, M~phi]`` are body moments
   already, so the command needs no rotation, and the MPC's tilt box bounds the
@@ -54,6 +54,8 @@ def _rotate(x: np.ndarray, psi: Any, sign: float) -> np.ndarray:
             return np.array([a * c - b * s, a * s + b * c])
         turn = np.array([[c, s], [-s, c]])
         return (x.reshape(-1, 2) @ turn).reshape(x.shape)
+    if type(psi) is np.ndarray and psi.shape == (1,) and len(x) == 1:
+        return _rotate(x, float(psi[0]), sign)  # one vehicle's rows (the leader's): one yaw
     if (
         x.ndim == 2
         and x.shape[1] == 2

@@ -36,6 +36,7 @@ import numpy as np
 
 from formctl.consensus import Topology
 from formctl.exceptions import DimensionError, TopologyError
+from formctl.follower import NO_MESSAGE, Received
 from solvers.validation import as_array, as_positive_int
 
 from .channels import Channel, DelayChannel, FaultChannel, IdealChannel, LossyChannel
@@ -48,6 +49,7 @@ __all__ = [
     "Inbox",
     "LossyChannel",
     "Network",
+    "Received",
 ]
 
 #: Length of the normalised horizontal state of eq. (43).
@@ -188,6 +190,7 @@ class Network:
         self._ideal = type(channel) is IdealChannel
         self._n_f = n_f
         self._step = -1
+        self._samples = 0  # of the trajectories, known from the first one sent
         # Held messages: (sent step, payload) per receiver.
         self._trajectories: list[tuple[int, tuple[np.ndarray, np.ndarray]] | None] = [None] * n_f
         self._links: list[list[tuple[int, tuple[np.ndarray, np.ndarray | None]] | None]] = []
@@ -212,6 +215,8 @@ class Network:
         self._slot = {(i, j): k for i in range(n_f) for k, j in enumerate(self._nodes[i][1:])}
         self._links = [[old.get((i, j)) for j in nodes[1:]] for i, nodes in enumerate(self._nodes)]
         self._neighbour_index = tuple(np.array(nodes[1:], dtype=int) for nodes in self._nodes)
+        # Every link's sender, receiver by receiver (the order of Received's links).
+        self._senders = np.array([j for nodes in self._nodes for j in nodes[1:]], dtype=np.int64)
         self._no_altitudes = tuple(np.full(len(nodes) - 1, np.nan) for nodes in self._nodes)
         for nan in self._no_altitudes:
             nan.setflags(write=False)
@@ -345,6 +350,7 @@ class Network:
             raise DimensionError(
                 f"horizontal must have shape ({self._n_f}, N+1, 2), got shape {h.shape}"
             )
+        self._samples = h.shape[1]
         payload = (h, _frozen_copy("vertical", vertical, (h.shape[1],)))
         if self._ideal:
             # Every follower holds it at once (what _send and _deliver would do one
@@ -428,10 +434,7 @@ class Network:
                 f"follower must be a follower index in 0..{self._n_f - 1}, got {follower}"
             )
         i = int(follower)
-        pending = self._pending
-        while pending and pending[0][0] <= self._step:
-            _, _, kind, sender, receiver, sent, payload = heapq.heappop(pending)
-            self._deliver(kind, sender, receiver, sent, payload)
+        self._deliver_due()
 
         nodes = self._nodes[i]
         held = self._trajectories[i]
@@ -453,6 +456,87 @@ class Network:
             neighbour_altitudes=altitudes,
             state_steps=steps,
         )
+
+    def received(self) -> Received:
+        """What every follower holds at the current step, stacked for the followers' step.
+
+        The batched form of :meth:`inbox` for followers ``0 .. N_F - 1``
+        (:class:`formctl.follower.Received`): the distinct trajectory messages
+        held, which one each follower holds and its age; every link's newest
+        state and its age, the links follower by follower in the order of
+        :meth:`Topology.known_nodes`.  Call it after the step's
+        :meth:`publish_states` and :meth:`send_trajectories`: messages due at
+        the current step are delivered first.
+
+        Returns
+        -------
+        formctl.follower.Received
+        """
+        self._deliver_due()
+        step, n_f = self._step, self._n_f
+        held = self._trajectories
+        first = held[0] if held else None
+        if first is not None and all(h is first for h in held):
+            # Every follower holds one message (always so on an ideal channel).
+            payloads, index = [first], np.zeros(n_f, dtype=np.int64)
+        else:
+            seen: dict[int, int] = {}
+            payloads, which = [], []
+            for h in held:
+                if h is None:
+                    which.append(NO_MESSAGE)
+                    continue
+                k = seen.setdefault(id(h[1]), len(payloads))
+                if k == len(payloads):
+                    payloads.append(h)
+                which.append(k)
+            index = np.array(which, dtype=np.int64)
+        M = self._samples
+        formation = np.empty((len(payloads), n_f, M, 2))
+        altitude = np.empty((len(payloads), M))
+        for k, (_, (h_all, vertical)) in enumerate(payloads):
+            formation[k] = h_all
+            altitude[k] = vertical
+        sent = np.array([p[0] for p in payloads], dtype=np.int64)
+        age = np.where(index >= 0, step - sent[np.maximum(index, 0)] if len(sent) else 0, -1)
+        states, state_age = self._link_states()
+        return Received(
+            formation=formation,
+            altitude=altitude,
+            sent=sent,
+            trajectory=index,
+            trajectory_age=age.astype(np.int64),
+            neighbour_states=states,
+            state_age=state_age,
+        )
+
+    def _link_states(self) -> tuple[np.ndarray, np.ndarray]:
+        """Every link's newest state (E, 8) (NaN: none) and its age (E,) (-1: none)."""
+        flat = [link for links in self._links for link in links]
+        states = np.full((len(flat), _N_HORIZONTAL), np.nan)
+        age = np.full(len(flat), -1, dtype=np.int64)
+        if not flat:
+            return states, age
+        first = flat[0]
+        if first is not None and all(link is first for link in flat):
+            sent, (s_all, _) = first
+            states[:] = s_all[self._senders]
+            age[:] = self._step - sent
+            return states, age
+        groups: dict[int, tuple[int, np.ndarray, list[int]]] = {}
+        for e, link in enumerate(flat):
+            if link is not None:
+                groups.setdefault(id(link[1]), (link[0], link[1][0], []))[2].append(e)
+        for sent, s_all, rows in groups.values():
+            states[rows] = s_all[self._senders[rows]]
+            age[rows] = self._step - sent
+        return states, age
+
+    def _deliver_due(self) -> None:
+        pending = self._pending
+        while pending and pending[0][0] <= self._step:
+            _, _, kind, sender, receiver, sent, payload = heapq.heappop(pending)
+            self._deliver(kind, sender, receiver, sent, payload)
 
     def _neighbour_data(self, i: int) -> tuple[np.ndarray, np.ndarray, tuple[int | None, ...]]:
         links = self._links[i]

@@ -28,8 +28,7 @@ import numpy as np
 
 import solvers
 from formctl.exceptions import SolverError
-from formctl.fleet import FleetOutput, FollowerFleet
-from formctl.follower import FollowerStrategy
+from formctl.follower import FollowerDesign, FollowerFleet
 from formctl.leader import LeaderStrategy
 from formctl.params import QuadrotorParams
 from formctl.references import WaypointReference
@@ -192,7 +191,8 @@ class Vehicles:
     scenario: Scenario
     params: QuadrotorParams
     leader: LeaderStrategy
-    followers: list[FollowerStrategy]
+    #: Every follower, stepped together (:class:`formctl.follower.FollowerFleet`).
+    followers: FollowerFleet
     network: Network
     plant: PlantInterface
     #: The network's generator, seeded with the scenario's ``seed``; the wind
@@ -200,9 +200,6 @@ class Vehicles:
     #: (:meth:`Scenario.rng`), so adding noise does not change the losses drawn.
     rng: np.random.Generator
     sensors: Sensors
-    #: The followers stepped together (:class:`formctl.fleet.FollowerFleet`),
-    #: or ``None``: each steps on its own (a faulty network, mixed designs).
-    fleet: FollowerFleet | None = None
 
 
 def build(
@@ -210,18 +207,12 @@ def build(
     params: QuadrotorParams | None = None,
     *,
     record_analytic: bool = False,
-    batch: bool = True,
 ) -> Vehicles:
     """Build every block of ``scenario`` (the MPCs' QPs are set up here, once).
 
     With ``record_analytic`` every strategy also returns the closed-form first
     control of eq. (29) at its own state and reference, and :func:`run` logs
     it beside the applied one (``SimulationLog.analytic_moments``).
-
-    With ``batch`` (the default) the followers are stepped together as a
-    :class:`formctl.fleet.FollowerFleet` where that gives the same run: on
-    the paper's network (``[network]`` ideal: every message arrives in the
-    step it is sent).  ``batch=False`` steps each follower on its own.
     """
     # is_available probes only the named family: the closed form imports no QP solver.
     if not solvers.is_available(scenario.controller.solver):
@@ -254,7 +245,7 @@ def build(
             route,
             scenario.formation_pattern(),
             p,
-            scenario.leader_settings().for_vehicle(p),
+            scenario.leader_settings(),
             altitude_events=scenario.altitude_events(),
             default_climb_rate=lead.default_climb_rate,
             formation_mode=c.formation_mode,
@@ -263,25 +254,17 @@ def build(
             initial_yaw=lead.psi,
             record_analytic=record_analytic,
         )
-    fsettings = scenario.follower_settings().for_vehicle(p)
     with _building("the followers", "[followers] weights, gains and [controller] settings"):
-        followers: list[FollowerStrategy] = []
-        for i in range(scenario.n_followers):
-            followers.append(
-                FollowerStrategy(
-                    i,
-                    graphs,
-                    p,
-                    fsettings,
-                    gains=scenario.consensus_gains(),
-                    fdm_boundary=c.fdm_boundary,
-                    gain_scaling=scenario.followers.gain_scaling,
-                    initial_yaw=lead.psi,
-                    record_analytic=record_analytic,
-                    stale=scenario.stale_messages(),
-                    template=followers[0] if followers else None,
-                )
-            )
+        design = FollowerDesign(
+            graphs,
+            p,
+            scenario.follower_settings(),
+            gains=scenario.consensus_gains(),
+            fdm_boundary=c.fdm_boundary,
+            gain_scaling=scenario.followers.gain_scaling,
+            stale=scenario.stale_messages(),
+        )
+        followers = FollowerFleet(design, initial_yaw=lead.psi, record_analytic=record_analytic)
     work = estimate_work(scenario)
     with _building("the plant", "[plant]"):
         plant = make_plant(
@@ -298,10 +281,7 @@ def build(
     network = Network(topology, scenario.channel(rng))
     dt = scenario.timing.control_period
     sensors = Sensors(scenario.sensors, dt, scenario.rng("sensors"))
-    fleet = None
-    if batch and scenario.network.ideal and FollowerFleet.mismatch(followers) is None:
-        fleet = FollowerFleet(followers)
-    return Vehicles(scenario, p, leader, followers, network, plant, rng, sensors, fleet)
+    return Vehicles(scenario, p, leader, followers, network, plant, rng, sensors)
 
 
 @contextmanager
@@ -402,9 +382,9 @@ def run(
 ) -> SimulationLog:
     """Fly the closed loop until it ends; everything up to the end is logged."""
     sc, plant, net = vehicles.scenario, vehicles.plant, vehicles.network
-    leader, followers, fleet = vehicles.leader, vehicles.followers, vehicles.fleet
+    leader, followers = vehicles.leader, vehicles.followers
     dt = sc.timing.control_period
-    n_f = len(followers)
+    n_f = followers.n
     V = n_f + 1
     k_max = round(sc.duration / dt)
     states = np.empty((k_max, V, 12))
@@ -415,10 +395,10 @@ def run(
     reference = np.full((k_max, 3), np.nan)
     target = np.full(k_max, np.nan)
     ages = np.full((k_max, n_f), -1, dtype=np.int32)
-    graphs = followers[0].topologies if followers else ()
+    graphs = followers.design.topologies
     switch_at = dict(zip(sc.network.switch_steps(dt), range(1, len(graphs)), strict=False))
     switched: list[dict[str, Any]] = []
-    recording = leader.record_analytic and all(f.record_analytic for f in followers)
+    recording = leader.record_analytic and followers.record_analytic
     shadow = _Shadow(k_max, V) if recording else None
     stats = SolverStats(sc.controller.solver)
     x = sc.initial_states()
@@ -427,17 +407,20 @@ def run(
     calm = sc.wind.is_calm
     sensors = vehicles.sensors
     seen = None if sc.sensors.is_perfect else np.empty((k_max, V, 12))
-    observers = [leader.offset_free, *(f.offset_free for f in followers)]
-    estimating = all(of is not None for of in observers)
+    estimating = leader.offset_free is not None and followers.offset_free is not None
     disturbance = np.full((k_max, V, 3), np.nan) if estimating else None
     status, message = ExitStatus.COMPLETED, f"reached t = {sc.duration:g} s (duration)"
     tol = sc.verdict_limits().altitude_tolerance_m
     hold_until: float | None = None
     done_at: float | None = None
     route_at: float | None = None
-    follower_names = sc.vehicle_names[1:]
+    names = sc.vehicle_names
     wall0 = time.perf_counter()
     k = 0
+    # A start beyond the plant's limits ends the run before any controller sees it.
+    start, why = plant.check(x, np.zeros((V, 4)))
+    if start is not None:
+        status, message, k_max = start, f"t = 0.0 s: {why}", 0
     try:
         for k in range(k_max):
             t = k * dt
@@ -445,31 +428,29 @@ def run(
             if k in switch_at:  # instantaneous: every rollout was built before flight
                 which = switch_at[k]
                 net.switch_topology(graphs[which])
-                if fleet is not None:
-                    fleet.switch_topology(which)  # and every follower's own
-                for f in () if fleet is not None else followers:
-                    f.switch_topology(which)
+                followers.switch_topology(which)
                 switched.append({"t_s": t, "topology": which, "edges": _edges(graphs[which])})
                 logger.info("t = %.1f s: topology switched to %r", t, graphs[which])
             y = sensors.measure(k, x)
             if seen is not None:
                 seen[k] = y
-            xh_f, xv_f = _measure_followers(followers, y[1:])
-            if fleet is not None:
-                xh_f, xv_f = fleet.estimate(xh_f, xv_f)
-                published = fleet.published_states()
-            else:
-                published = xh_f.copy()
-                for i, follower in enumerate(followers):  # what each publishes: its estimate
-                    xh_f[i], xv_f[i] = follower.estimate(y[i + 1], (xh_f[i], xv_f[i]))
-                    published[i] = follower.published_state(y[i + 1])
-            net.publish_states(k, published, xv_f[:, 0])
+            # What each follower publishes: its (estimated) state, eq. (43).
+            published = followers.observe(y[1:])
+            net.publish_states(k, published, followers.estimates[1][:, 0])
             lo = leader.step(y[0])
             u[0] = lo.controls
-            if _record(stats, lo.horizontal, lo.solve_time):
-                _log_fallback(stats, t, sc.vehicle_names[0], lo.horizontal)
-            if shadow is not None:
-                shadow.record(k, 0, lo.horizontal, lo.analytic)
+            _record(
+                stats,
+                shadow,
+                k,
+                t,
+                names,
+                _LEADER,
+                (lo.horizontal,),
+                lo.solve_time,
+                lo.horizontal.first[None],
+                None if lo.analytic is None else lo.analytic[None],
+            )
             net.send_trajectories(k, lo.formation, lo.altitude)
             active[k] = lo.active_waypoint
             heading[k] = lo.formation_heading
@@ -478,44 +459,31 @@ def run(
             target[k] = lo.altitude_target
             desired[k, :, :2] = lo.formation[:, 0]
             desired[k, :, 2] = lo.altitude[0]
-            if fleet is not None:
-                # The paper's network: each follower holds what was just sent.
-                fl = fleet.step(y[1:], lo.formation, lo.altitude, published)
-                u[1:] = fl.controls
-                ages[k] = 0
-                _record_fleet(stats, fl, shadow, k, t, follower_names)
-            else:
-                for i, follower in enumerate(followers):
-                    inbox = net.inbox(i)
-                    age = inbox.trajectory_age
-                    ages[k, i] = -1 if age is None else age
-                    state_ages = inbox.state_ages
-                    fresh = all(a == 0 for a in state_ages)
-                    fo = follower.step(
-                        y[i + 1],
-                        inbox.horizontal,
-                        inbox.vertical,
-                        inbox.neighbour_states,
-                        measured=(xh_f[i], xv_f[i]),  # measured once, also published above
-                        trajectory_age=age,
-                        state_ages=None if fresh else state_ages,
-                    )
-                    u[i + 1] = fo.controls
-                    if _record(stats, fo.horizontal, fo.solve_time):
-                        _log_fallback(stats, t, follower_names[i], fo.horizontal)
-                    if shadow is not None:
-                        shadow.record(k, i + 1, fo.horizontal, fo.analytic)
+            received = net.received()
+            fl = followers.step(y[1:], received)
+            u[1:] = fl.controls
+            ages[k] = received.trajectory_age
+            _record(
+                stats,
+                shadow,
+                k,
+                t,
+                names,
+                _FOLLOWERS,
+                fl.plans,
+                fl.solve_time,
+                fl.moments,
+                fl.analytic,
+            )
             controls[k] = u
-            if disturbance is not None:
-                for v, of in enumerate(observers[:1] if fleet is not None else observers):
-                    assert of is not None
-                    disturbance[k, v] = of.disturbances
-                if fleet is not None:
-                    disturbance[k, 1:] = fleet.disturbances
-            # After the first step x is the state the last post-step check passed,
-            # so only the new controls can fail; the check reads the controls
-            # first, so run in full when they fail it says what a full one says.
-            if k == 0 or not np.isfinite(u).all():
+            if disturbance is not None and leader.offset_free is not None:
+                disturbance[k, 0] = leader.offset_free.disturbances
+                disturbance[k, 1:] = followers.disturbances
+            # x is the state the last check passed (the start's, then each step's),
+            # so only the new controls can fail; the check reads the controls first,
+            # so run in full when they fail it says what a full one says.
+            bad = None
+            if not np.isfinite(u).all():
                 bad, why = plant.check(x, u)
             if bad is not None:
                 status, message = bad, f"t = {t:.1f} s: {why}"
@@ -601,6 +569,10 @@ def run(
     )
 
 
+#: The log's rows of the leader and of the followers.
+_LEADER, _FOLLOWERS = slice(0, 1), slice(1, None)
+
+
 def _edges(topology: Any) -> list[list[int]]:
     """A graph's links ``[receiver, sender]`` (node numbers), for the record."""
     a = topology.adjacency
@@ -640,21 +612,6 @@ def _network_record(net: Network, sc: Scenario, switched: list[dict[str, Any]]) 
     }
 
 
-def _measure_followers(
-    followers: list[FollowerStrategy], states: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """Every follower's controller states, each measured with its own settings.
-
-    Followers that share one settings object and parameter set (the usual
-    case) are measured in one batched call.
-    """
-    first = followers[0]
-    if all(f.settings is first.settings and f.params is first.params for f in followers):
-        return first.settings.measure(states, first.params)
-    pairs = [f.settings.measure(x, f.params) for f, x in zip(followers, states, strict=True)]
-    return np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs])
-
-
 class _Shadow:
     """Per step and vehicle: the MPC's first control, the closed form's, active rows."""
 
@@ -663,11 +620,21 @@ class _Shadow:
         self.analytic = np.full((k_max, n_vehicles, 2), np.nan)
         self.active = np.zeros((k_max, n_vehicles), dtype=int)
 
-    def record(self, k: int, v: int, plan: Any, analytic: np.ndarray | None) -> None:
-        self.moments[k, v] = plan.first
-        self.analytic[k, v] = analytic
-        if plan.solution is not None:
-            self.active[k, v] = plan.solution.active_constraints
+    def record(
+        self,
+        k: int,
+        rows: slice,
+        moments: np.ndarray,
+        analytic: np.ndarray | None,
+        plans: tuple[Any, ...] | None,
+    ) -> None:
+        self.moments[k, rows] = moments
+        if analytic is not None:
+            self.analytic[k, rows] = analytic
+        if plans is not None:
+            self.active[k, rows] = [
+                0 if p.solution is None else p.solution.active_constraints for p in plans
+            ]
 
     def fields(self, k: int) -> dict[str, np.ndarray]:
         return {
@@ -677,41 +644,32 @@ class _Shadow:
         }
 
 
-def _record(stats: SolverStats, plan: Any, solve_time: float) -> bool:
-    """Record one solve; True when its controls came from a fallback."""
-    sol = plan.solution
-    if sol is None:  # the closed form: timed around the call
-        stats.record(solve_time, plan.status.value, None, 0)
-        return False
-    stats.record(sol.solve_time, sol.status.value, plan.fallback, sol.iterations)
-    return plan.fallback is not None
-
-
-def _record_fleet(
+def _record(
     stats: SolverStats,
-    out: FleetOutput,
     shadow: _Shadow | None,
     k: int,
     t: float,
     names: tuple[str, ...],
+    rows: slice,
+    plans: tuple[Any, ...] | None,
+    solve_time: float,
+    moments: np.ndarray,
+    analytic: np.ndarray | None,
 ) -> None:
-    """The fleet's solves, one record per follower (the closed form's batched product
-    shared out equally: one product served them all)."""
-    n = len(out.controls)
-    if out.plans is None:
-        stats.record_many(n, out.solve_time / n, "optimal")
+    """One step's horizontal solves of the vehicles ``names[rows]`` (the leader, or the
+    followers): a QP backend's plans one by one (status, fallback, its own time,
+    iterations); the closed form's one product shared out equally."""
+    if plans is None or plans[0].solution is None:
+        n = len(moments)
+        stats.record_many(n, solve_time / n, "optimal")
     else:
-        for plan, name in zip(out.plans, names, strict=True):
-            if _record(stats, plan, float("nan")):
+        for plan, name in zip(plans, names[rows], strict=True):
+            sol = plan.solution
+            stats.record(sol.solve_time, sol.status.value, plan.fallback, sol.iterations)
+            if plan.fallback is not None:
                 _log_fallback(stats, t, name, plan)
     if shadow is not None:
-        shadow.moments[k, 1:] = out.moments
-        if out.analytic is not None:
-            shadow.analytic[k, 1:] = out.analytic
-        if out.plans is not None:
-            shadow.active[k, 1:] = [
-                0 if pl.solution is None else pl.solution.active_constraints for pl in out.plans
-            ]
+        shadow.record(k, rows, moments, analytic, plans)
 
 
 #: Fallbacks logged one by one; the rest are counted in the metrics.

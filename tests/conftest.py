@@ -231,6 +231,21 @@ TOL = {
     # minimiser, so DAQP (exact active set) agrees to round-off times cond(H)
     # ~3e2 (measured 1.1e-13); a wrong reference or gain shows at O(1).
     "shadow_inactive_rel": 1e-9,
+    # --- the follower law (tests/test_follower_law.py) -------------------------
+    # One block on k stacked rows against the same block row by row: the same
+    # operations on the same numbers, the products as one gemm instead of k gemv
+    # (a different summation order), so a few ulp of the rows' largest entry;
+    # a row given another row's data or age shows at O(1).
+    "stacked_rows_rel": 1e-13,
+    # The batched fleet against the one-vehicle oracle, given the same inputs at
+    # every step: the same operations on the same numbers, only grouped into
+    # stacked products (gemm where the oracle's are gemv, one FDM product per
+    # message for its rows), so round-off: a few ulp of the largest entry
+    # (positions <= 1e3 m), relative to the step's largest number (its flight
+    # path's positions: every product of the step rounds at their size).
+    # Measured <= 1.1e-13 on the short turn with every fault; a wrong row, gather,
+    # age or sign shows at >= 1e-6.
+    "follower_oracle_rel": 1e-12,
     # The comparison's requirement: a constrained backend holds the 25 deg limit on the
     # nonlinear plant within 0.5 deg (the linearisation of the tilt bound).
     "tilt_linearisation_deg": 0.5,

@@ -12,7 +12,6 @@ from hypothesis import strategies as st
 from formctl import paper
 from formctl.consensus import (
     ConsensusGains,
-    ConsensusRollout,
     Topology,
     UnstableRolloutWarning,
     closed_loop_matrix,
@@ -25,6 +24,7 @@ from formctl.discretization import discretize
 from formctl.exceptions import DimensionError, NonFiniteError, TopologyError
 from formctl.fdm import horizontal_desired_states
 from formctl.models import horizontal
+from formctl.rollout import ConsensusRollout
 
 DT = paper.SAMPLE_TIME
 

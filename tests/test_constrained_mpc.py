@@ -44,7 +44,7 @@ from formctl.constraints import (
 from formctl.discretization import discretize
 from formctl.exceptions import DimensionError, SolverError
 from formctl.models import horizontal, vertical
-from formctl.mpc import CondensedMPC
+from formctl.mpc import CondensedMPC, MPCSettings
 from solvers import Backend, Status
 from solvers.registry import BackendNotAvailableError
 
@@ -98,10 +98,8 @@ def follower(solver: str, constraints, formulation: str = "condensed", **kw) -> 
         Q_H,
         R_H,
         N,
-        solver=solver,
         constraints=constraints,
-        formulation=formulation,
-        **kw,
+        settings=MPCSettings(solver=solver, formulation=formulation, **kw),
     )
 
 
@@ -233,10 +231,8 @@ def test_inactive_constraints_give_the_analytic_first_control(name, formulation)
         R_V,
         N,
         P=P_V,
-        solver=name,
         constraints=INACTIVE_V,
-        formulation=formulation,
-        solver_settings=tight(name),
+        settings=MPCSettings(solver=name, formulation=formulation, solver_settings=tight(name)),
     )
     plan_v = mpc_v.solve(X0_V, GOAL_V)
     assert plan_v.status is Status.OPTIMAL
@@ -281,10 +277,8 @@ def test_inactive_constraints_random(name, formulation, case):
         R,
         horizon,
         P=P,
-        solver=name,
         constraints=constraints,
-        formulation=formulation,
-        solver_settings=tight(name),
+        settings=MPCSettings(solver=name, formulation=formulation, solver_settings=tight(name)),
     )
     plan = mpc.solve(x0, ref)
     assert plan.status is Status.OPTIMAL
@@ -567,10 +561,8 @@ def _two_rows_mpc(fallback: str = "analytic") -> CondensedMPC:
         np.eye(2),
         1,
         P=np.eye(2),
-        solver="osqp",
         constraints=[rows],
-        fallback=fallback,
-        verify_tol=1e-6,  # explicit: the cases below are written for it
+        settings=MPCSettings(solver="osqp", fallback=fallback, verify_tol=1e-6),
     )
 
 
@@ -641,10 +633,8 @@ def test_verification_checks_the_input_box_per_bound():
         np.eye(2),
         1,
         P=np.eye(2),
-        solver="osqp",
         constraints=[box],
-        fallback="analytic",
-        verify_tol=1e-6,
+        settings=MPCSettings(solver="osqp", fallback="analytic", verify_tol=1e-6),
     )
     for z, fallback in (([0.01 + 1e-5, 0.0], "analytic"), ([0.0, 1e6 + 0.5], None)):
         mpc.backend = Scripted(mpc.qp, np.array(z), Status.OPTIMAL)
@@ -731,9 +721,8 @@ def test_random_constrained_problems(case):
             R,
             horizon,
             P=P,
-            solver=EXACT,
             constraints=constraints,
-            formulation=formulation,
+            settings=MPCSettings(solver=EXACT, formulation=formulation),
         )
         plans.append(mpc.solve(x0, reference, u_prev=u_prev))
         mpcs.append(mpc)
@@ -753,8 +742,10 @@ def test_random_constrained_problems(case):
 # --------------------------------------------------------------------------- validation
 
 
-def vertical_mpc(**kw) -> CondensedMPC:
-    return CondensedMPC(SYSD_V, Q_V, R_V, 5, P=P_V, **kw)
+def vertical_mpc(constraints=(), **kw) -> CondensedMPC:
+    return CondensedMPC(
+        SYSD_V, Q_V, R_V, 5, P=P_V, constraints=constraints, settings=MPCSettings(**kw)
+    )
 
 
 @pytest.mark.parametrize(

@@ -294,7 +294,7 @@ def test_both_disturbance_estimates_in_one_array(k):
     """OffsetFree.disturbances is [horizontal_disturbance, vertical_disturbance], before the
     first update and after some, for one vehicle and for k stacked."""
     rng = np.random.default_rng(4)
-    of = OffsetFree(QuadrotorParams(), 0.1, 20)
+    of = OffsetFree(QuadrotorParams(), 0.1, 20, count=1 if k is None else k)
     lead = () if k is None else (k,)
 
     def expected() -> np.ndarray:
@@ -302,7 +302,7 @@ def test_both_disturbance_estimates_in_one_array(k):
         h = of.horizontal_disturbance
         return np.concatenate([h, np.broadcast_to(v, h.shape[:-1])[..., None]], axis=-1)
 
-    np.testing.assert_array_equal(of.disturbances, np.zeros(3))
+    np.testing.assert_array_equal(of.disturbances, np.zeros((*lead, 3)))
     for _ in range(5):
         of.estimate(rng.normal(size=(*lead, 8)), rng.normal(size=(*lead, 2)))
         of.applied(rng.normal(size=(*lead, 2)), rng.normal(size=lead), rng.normal(size=lead))

@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 import pytest
+from conftest import TOL
 from hypothesis import given
 from hypothesis import strategies as st
 
@@ -190,15 +191,42 @@ def test_the_innovation_of_a_linear_drift_is_carried_forward():
     drift[0, :, 0] = 0.05
     base = _line_states(np.array([[2.0, 0.0]]), 21)
     ager = TrajectoryAger(A, 0.1, StaleMessages(innovation_gain=1.0))
+    owner, zero = np.zeros(1, dtype=int), np.zeros(1, dtype=int)
     for sent in range(5):
         message = shift_states(base, sent, A, 0.1) + sent * drift
-        view = ager.desired(message, sent, 0)
-    now = ager.desired(message, 4, 3)
+        view = ager.desired(message, owner, np.array([sent]), zero)
+    now = ager.desired(message, owner, np.array([4]), np.array([3]))
     expected = shift_states(base, 7, A, 0.1) + 7 * drift
     assert np.allclose(now, expected, atol=1e-9)
     assert view is message
     none = TrajectoryAger(A, 0.1, StaleMessages(compensation="none"))
-    assert none.desired(message, 4, 3) is message
+    assert none.desired(message, owner, np.array([4]), np.array([3])) is message
+
+
+def test_the_ager_of_many_followers_ages_each_by_its_own_messages():
+    """Three followers (one of two rows), each with its own message history and age: each
+    row is what an ager of its follower alone returns."""
+    rng = np.random.default_rng(8)
+    settings = StaleMessages(innovation_gain=0.5)
+    owner = np.array([0, 0, 1, 2])
+    together = TrajectoryAger(A, 0.1, settings, count=3)
+    alone = [TrajectoryAger(A, 0.1, settings) for _ in range(3)]
+    sent = np.zeros(3, dtype=int)
+    for step in range(12):
+        states = rng.normal(size=(4, 21, 8))
+        arrived = rng.random(3) < 0.5
+        sent = np.where(arrived, step, sent)
+        age = step - sent
+        got = together.desired(states, owner, sent, age)
+        for f in range(3):
+            rows = owner == f
+            one = alone[f].desired(
+                states[rows], np.zeros(rows.sum(), dtype=int), sent[f : f + 1], age[f : f + 1]
+            )
+            scale = np.max(np.abs(one))
+            np.testing.assert_allclose(
+                got[rows], one, rtol=0, atol=TOL["stacked_rows_rel"] * scale
+            )
 
 
 def test_stale_message_settings_are_validated():

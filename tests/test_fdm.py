@@ -277,7 +277,11 @@ def test_rejects_unknown_boundary():
 def test_rejects_wrong_shapes_and_types():
     with pytest.raises(DimensionError, match=r"positions must have shape \(any, 2\), got shape"):
         horizontal_desired_states(np.zeros((8, 3)), 0.1)
-    with pytest.raises(DimensionError, match=r"altitudes must have shape 1-D, got shape \(8, 1\)"):
+    with pytest.raises(
+        DimensionError, match=r"altitudes must have shape \(N\+1,\) or \(m, N\+1\), got shape"
+    ):
+        vertical_desired_states(np.zeros((2, 8, 1)), 0.1)
+    with pytest.raises(DimensionError, match=r"altitudes must hold at least 4 samples per"):
         vertical_desired_states(np.zeros((8, 1)), 0.1)
     with pytest.raises(TypeError, match="samples must be a real numeric array, got str"):
         derivatives("abcdefgh", 0.1)
@@ -293,6 +297,18 @@ def test_differentiation_matrices_equal_derivatives(boundary, rng):
         differentiation_matrices(15, 0.1, boundary="quadratic")
     with pytest.raises(ValueError, match=r"n must be >= 4, got 3"):
         differentiation_matrices(3, 0.1, boundary="cubic")
+
+
+@pytest.mark.parametrize("boundary", BOUNDARIES)
+def test_batched_vertical_desired_states_equal_one_by_one(boundary, rng):
+    profiles = rng.standard_normal((4, 21))
+    together = vertical_desired_states(profiles, 0.1, boundary=boundary)
+    assert together.shape == (4, 21, 2)
+    for row, alt in zip(together, profiles, strict=True):
+        # One product (gemm) against one matrix-vector product: round-off only.
+        np.testing.assert_allclose(
+            row, vertical_desired_states(alt, 0.1, boundary=boundary), rtol=1e-12, atol=1e-12
+        )
 
 
 def test_batched_desired_states_equal_one_by_one(rng):

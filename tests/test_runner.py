@@ -126,12 +126,10 @@ def assert_clean_log(log, rows: int) -> None:
     np.testing.assert_allclose(log.t, np.arange(rows) * log.control_period)
 
 
-@pytest.mark.parametrize("batch", [False, True], ids=["one by one", "fleet"])
-def test_nan_controls_end_the_run_as_non_finite_before_the_plant_sees_them(batch):
-    vehicles = build(short("straight", 10.0), batch=batch)
+def test_nan_controls_end_the_run_as_non_finite_before_the_plant_sees_them():
+    vehicles = build(short("straight", 10.0))
     # follower2's controls turn NaN from the 21st step on.
-    block = vehicles.fleet if batch else vehicles.followers[1]
-    assert block is not None
+    block = vehicles.followers
     step, calls = block.step, []
 
     def poisoned(*args, **kwargs):
@@ -139,8 +137,6 @@ def test_nan_controls_end_the_run_as_non_finite_before_the_plant_sees_them(batch
         calls.append(None)
         if len(calls) <= 20:
             return out
-        if not batch:
-            return dataclasses.replace(out, controls=np.full(4, np.nan))
         controls = out.controls.copy()
         controls[1] = np.nan
         return dataclasses.replace(out, controls=controls)

@@ -27,7 +27,7 @@ from formctl.constraints import (
     speed_limit,
     tilt_limit,
 )
-from formctl.mpc import CondensedMPC
+from formctl.mpc import CondensedMPC, MPCSettings
 from formctl.params import QuadrotorParams
 
 FORMULATIONS = ("condensed", "sparse")
@@ -64,9 +64,8 @@ class Case:
             self.N,
             P=self.P,
             C=self.C,
-            solver="osqp",
             constraints=self.constraints,
-            formulation=formulation,
+            settings=MPCSettings(solver="osqp", formulation=formulation),
         )
 
 

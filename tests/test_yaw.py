@@ -289,9 +289,9 @@ def test_a_stack_of_pis_is_the_pis_one_by_one(spread):
     rng = np.random.default_rng(5)
     settings = YawPISettings(rate_limit=0.3, moment_limit=0.004)
     k = 6
-    stack, alone = YawPI(settings), [YawPI(settings) for _ in range(k)]
+    stack, alone = YawPI(settings, count=k), [YawPI(settings) for _ in range(k)]
     refs = (
-        YawReference("course", 0.0, max_rate=0.4),
+        YawReference("course", 0.0, max_rate=0.4, count=k),
         [YawReference("course", 0.0, max_rate=0.4) for _ in range(k)],
     )
     for _ in range(60):
@@ -308,3 +308,34 @@ def test_a_stack_of_pis_is_the_pis_one_by_one(spread):
             for pi, a, b, c in zip(alone, psi, r, psi_ref, strict=True)
         ]
         assert np.array_equal(moments, expected)
+
+
+@pytest.mark.parametrize("limits", [{}, {"moment_limit": 0.001}], ids=["free", "moment limit"])
+@pytest.mark.parametrize("mode", ["hold", "course"])
+def test_the_one_vehicle_step_stays_a_float_after_a_stacked_step(limits, mode):
+    """One vehicle's PI and reference keep their shape whichever step ran before: step
+    returns a float (it returned an ndarray, or raised 'truth value of an array is
+    ambiguous' with a moment limit or in course mode, after step_many)."""
+    pi = YawPI(YawPISettings(**limits))
+    ref = YawReference(mode, initial=0.0)
+    one = np.array([0.2])
+    psi_ref = ref.step_many(one, np.array([[0.0, 3.0]]))
+    pi.step_many(one, np.zeros(1), psi_ref)
+    r = ref.step(0.2, [0.0, 3.0])
+    out = pi.step(0.2, 0.0, r)
+    assert type(r) is float
+    assert type(out) is float
+    assert type(pi.rate_command) is float
+    assert all(type(z) is float for z in pi.integrators)
+
+
+def test_a_stack_is_stepped_whole_and_says_so():
+    pi, ref = YawPI(count=3), YawReference(count=3)
+    with pytest.raises(ValueError, match="step is for one vehicle and this YawPI holds 3"):
+        pi.step(0.0, 0.0)
+    with pytest.raises(ValueError, match="step is for one vehicle and this YawReference holds 3"):
+        ref.step(0.0, [0.0, 0.0])
+    with pytest.raises(ValueError, match=r"psi, r and psi_ref must have shape \(3,\)"):
+        pi.step_many(np.zeros(2), np.zeros(2), np.zeros(2))
+    with pytest.raises(ValueError, match="count must be >= 1"):
+        YawPI(count=0)

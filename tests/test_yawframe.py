@@ -114,18 +114,36 @@ def test_body_velocity_reading_is_turned_too(yaw):
 
 
 @pytest.mark.parametrize("yaw", [0.0, 0.7, -2.9])
-def test_the_closed_form_turns_state_and_reference_in_one_product(yaw):
-    """solve_horizontal's closed form (one turn of the stacked [x0; r], LinearPlanner.
-    solve_stacked) plans what the MPC plans from the state and reference turned apart."""
+def test_the_horizontal_solve_turns_state_and_reference_in_one_product(yaw):
+    """solve_horizontal (one turn of the stacked [x0; r] of every vehicle) plans what the
+    MPC plans from each vehicle's state and reference turned apart, one vehicle or many."""
     mpc = ControllerSettings.leader().build_mpc(QuadrotorParams())
     rng = np.random.default_rng(5)
-    xh, ref = rng.normal(size=8), 10.0 * rng.normal(size=(mpc.horizon + 1, 8))
-    hs = solve_horizontal(mpc, xh, ref, yaw, analytic=True)
-    plan = mpc.solve(to_yaw_frame(xh, yaw), to_yaw_frame(ref, yaw))
-    np.testing.assert_allclose(hs.plan.controls, plan.controls, rtol=1e-12, atol=1e-12)
-    np.testing.assert_allclose(hs.inertial_states(), to_inertial(plan.states, yaw), atol=1e-12)
-    np.testing.assert_array_equal(hs.analytic, hs.plan.first)
+    k = 5
+    xh, ref = rng.normal(size=(k, 8)), 10.0 * rng.normal(size=(k, mpc.horizon + 1, 8))
+    psi = yaw + rng.uniform(-1.0, 1.0, k)
+    psi[0] = yaw
+    many = solve_horizontal(mpc, xh, ref, psi, analytic=True, plans=True)
+    one = solve_horizontal(mpc, xh[:1], ref[:1], psi[:1], plans=True)
+    for i in range(k):
+        plan = mpc.solve(to_yaw_frame(xh[i], psi[i]), to_yaw_frame(ref[i], psi[i]))
+        scale = np.max(np.abs(plan.controls))
+        np.testing.assert_allclose(
+            many.plans[i].controls, plan.controls, rtol=0, atol=1e-12 * scale
+        )
+        np.testing.assert_allclose(
+            many.inertial_states(i), to_inertial(plan.states, psi[i]), atol=1e-12
+        )
+    np.testing.assert_array_equal(many.analytic, many.first)
+    np.testing.assert_allclose(one.first[0], many.first[0], rtol=0, atol=1e-12)
+    fast = solve_horizontal(mpc, xh, ref, psi)  # first controls only, one product
+    assert fast.plans is None
+    np.testing.assert_allclose(
+        fast.first, many.first, rtol=0, atol=1e-12 * np.max(np.abs(many.first))
+    )
     with pytest.raises(NonFiniteError, match="x0 and reference must be finite"):
-        solve_horizontal(mpc, np.full(8, np.nan), ref, yaw, analytic=False)
+        solve_horizontal(mpc, np.full((1, 8), np.nan), ref[:1], psi[:1])
     with pytest.raises(DimensionError, match="xr must have shape"):
         mpc.solve_stacked(np.zeros(8))
+    with pytest.raises(DimensionError, match=r"xr must be a float array of shape \(k, 176\)"):
+        mpc.first_controls(np.zeros((2, 8)))
