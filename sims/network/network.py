@@ -49,7 +49,6 @@ __all__ = [
     "Inbox",
     "LossyChannel",
     "Network",
-    "Received",
 ]
 
 #: Length of the normalised horizontal state of eq. (43).
