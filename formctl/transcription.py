@@ -235,7 +235,6 @@ class CondensedTranscription(Transcription):
         lb, ub = self._variable_bounds()
         D, dlo, dhi = self._rate_rows(nz)
         EX: list[np.ndarray] = []
-        self._EA: list[np.ndarray] = []
         for c in self.states:
             EN = np.kron(np.eye(self.N), c.matrix)
             ex = np.zeros((EN.shape[0], nz))
