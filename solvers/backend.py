@@ -209,7 +209,7 @@ class Backend:
             self.l, self.lb = self._lo[:m], self._lo[m:]
             self.u, self.ub = self._hi[:m], self._hi[m:]
             rows, box = slice(0, m), slice(m, m + n)
-        self._rows, self._box_slice = rows, box
+        self._rows = rows
         # Matrices for the per-step products (objective, residual), CSR when
         # large and sparse (the sparse MPC formulation), dense otherwise.
         self._H_op, self._A_op = problem.H_operator, problem.A_operator
