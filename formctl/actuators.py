@@ -20,10 +20,12 @@ heavier than designed, or with weaker rotors, has less than this.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import overload
 
 import numpy as np
+from numpy.typing import NDArray
 
 from solvers.validation import as_positive_scalar
 
@@ -39,7 +41,9 @@ DEFAULT_SHARES = (0.5, 0.2, 0.1)
 class RotorBudget:
     """Bounds of the commands that keep every rotor inside its limits.
 
-    Attributes
+    Built by :func:`rotor_budget`; the fields are stored as given.
+
+    Parameters
     ----------
     thrust : (float, float)
         ``T_total`` range [N].
@@ -49,6 +53,10 @@ class RotorBudget:
         ``|M_psi| <=`` this [N m].
     rotor_limits : (float, float)
         The per-rotor thrust range [N] it was derived from.
+
+    See Also
+    --------
+    rotor_budget : The budget of a vehicle and its per-rotor limits.
     """
 
     thrust: tuple[float, float]
@@ -56,23 +64,71 @@ class RotorBudget:
     yaw_moment: float
     rotor_limits: tuple[float, float]
 
-    def clip_thrust(self, thrust: Any) -> Any:
-        """``thrust`` [N] (a number or an array) clipped to :attr:`thrust`."""
+    @overload
+    def clip_thrust(self, thrust: float) -> float: ...
+    @overload
+    def clip_thrust(self, thrust: NDArray[np.float64]) -> NDArray[np.float64]: ...
+
+    def clip_thrust(self, thrust: float | NDArray[np.float64]) -> float | NDArray[np.float64]:
+        """Clip a total thrust to the budget's range.
+
+        Parameters
+        ----------
+        thrust : float or numpy.ndarray
+            Total thrust ``T_total`` [N] of one vehicle, or an array of them.
+
+        Returns
+        -------
+        float or numpy.ndarray
+            ``thrust`` clipped to :attr:`thrust`, of the same kind as the input.
+        """
         lo, hi = self.thrust
         if isinstance(thrust, np.ndarray):
             return np.minimum(np.maximum(thrust, lo), hi)
         return min(max(thrust, lo), hi)
 
-    def clip_yaw(self, m_psi: Any) -> Any:
-        """``m_psi`` [N m] (a number or an array) clipped to ``+-`` :attr:`yaw_moment`."""
+    @overload
+    def clip_yaw(self, m_psi: float) -> float: ...
+    @overload
+    def clip_yaw(self, m_psi: NDArray[np.float64]) -> NDArray[np.float64]: ...
+
+    def clip_yaw(self, m_psi: float | NDArray[np.float64]) -> float | NDArray[np.float64]:
+        """Clip a yaw moment to ``+-`` :attr:`yaw_moment`.
+
+        Parameters
+        ----------
+        m_psi : float or numpy.ndarray
+            Yaw moment ``M_psi`` [N m] of one vehicle, or an array of them.
+
+        Returns
+        -------
+        float or numpy.ndarray
+            ``m_psi`` clipped to ``[-yaw_moment, yaw_moment]``, of the same kind as the input.
+        """
         y = self.yaw_moment
         if isinstance(m_psi, np.ndarray):
             return np.minimum(np.maximum(m_psi, -y), y)
         return min(max(m_psi, -y), y)
 
 
-def rotor_pair(rotor_limits: Any) -> tuple[float, float]:
-    """``rotor_limits`` checked as a pair ``0 <= t_min < t_max`` [N].
+def rotor_pair(rotor_limits: Sequence[float]) -> tuple[float, float]:
+    """Check a per-rotor thrust range.
+
+    Parameters
+    ----------
+    rotor_limits : (t_min, t_max)
+        Per-rotor thrust range [N], ``0 <= t_min < t_max``; any pair of real numbers.
+
+    Returns
+    -------
+    (float, float)
+        ``(t_min, t_max)`` as floats.
+
+    Raises
+    ------
+    ValueError
+        If ``rotor_limits`` is not a pair, or its values are not finite with
+        ``0 <= t_min < t_max``.
 
     Examples
     --------
@@ -96,7 +152,7 @@ def rotor_pair(rotor_limits: Any) -> tuple[float, float]:
 
 def rotor_budget(
     params: QuadrotorParams,
-    rotor_limits: tuple[float, float] | Any,
+    rotor_limits: Sequence[float],
     shares: tuple[float, float, float] = DEFAULT_SHARES,
 ) -> RotorBudget:
     """The :class:`RotorBudget` of ``rotor_limits`` for a vehicle of ``params``.
@@ -111,8 +167,15 @@ def rotor_budget(
         Shares of the headroom for thrust, each of roll and pitch, and yaw;
         positive, ``s_T + 2 s_M + s_psi <= 1``.
 
+    Returns
+    -------
+    RotorBudget
+        The thrust range and the moment bounds of the module's formula.
+
     Raises
     ------
+    TypeError
+        If ``params`` is not a :class:`~formctl.params.QuadrotorParams`.
     ValueError
         If the limits cannot hold hover with headroom, or the shares are not
         as above.

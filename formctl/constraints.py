@@ -19,9 +19,9 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from solvers.problem import check_bounds
 from solvers.validation import as_array, as_matrix, as_positive_int, as_positive_scalar
@@ -41,7 +41,9 @@ __all__ = [
 ]
 
 
-def _bounds(lower: Any, upper: Any, n: int | None) -> tuple[np.ndarray, np.ndarray]:
+def _bounds(
+    lower: ArrayLike, upper: ArrayLike, n: int | None
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     lo = as_array("lower", lower, ndim=1, finite=False)
     hi = as_array("upper", upper, ndim=1, finite=False)
     if lo.shape != hi.shape:
@@ -60,8 +62,9 @@ def _bounds(lower: Any, upper: Any, n: int | None) -> tuple[np.ndarray, np.ndarr
 class _Box:
     """Elementwise bounds on the inputs, validated and read-only."""
 
-    lower: np.ndarray
-    upper: np.ndarray
+    # Given as array_like, stored as read-only float arrays by __post_init__.
+    lower: NDArray[np.float64]
+    upper: NDArray[np.float64]
 
     def __post_init__(self) -> None:
         lo, hi = _bounds(self.lower, self.upper, None)
@@ -76,12 +79,39 @@ class InputBox(_Box):
     Parameters
     ----------
     lower, upper : array_like, shape (m,)
-        Bounds per input; ``-inf`` / ``inf`` for none.
+        Bounds per input [input units]; ``-inf`` / ``inf`` for none.  Stored as
+        read-only float arrays.
+
+    Raises
+    ------
+    ValueError
+        If the bounds are not 1-D of one shape, are NaN, or ``lower > upper``.
+
+    Examples
+    --------
+    >>> InputBox([-1.0, -2.0], [1.0, 2.0]).upper
+    array([1., 2.])
     """
 
     @classmethod
-    def symmetric(cls, limit: Any) -> InputBox:
-        """``-limit <= u_k <= limit`` (``limit`` >= 0, per input)."""
+    def symmetric(cls, limit: ArrayLike) -> InputBox:
+        """The box ``-limit <= u_k <= limit``.
+
+        Parameters
+        ----------
+        limit : array_like, shape (m,)
+            Bound per input [input units], >= 0 (``inf`` for none).
+
+        Returns
+        -------
+        InputBox
+            The symmetric box.
+
+        Raises
+        ------
+        ValueError
+            If any ``limit`` is negative.
+        """
         lim = as_array("limit", limit, ndim=1, finite=False)
         if np.any(lim < 0):
             raise ValueError(f"limit must be >= 0, got {lim.tolist()}")
@@ -94,6 +124,17 @@ class InputRateBox(_Box):
 
     ``u_{-1}`` is the input applied at the previous control period, passed
     to the controller's ``solve`` (``u_prev``); zero if never given.
+
+    Parameters
+    ----------
+    lower, upper : array_like, shape (m,)
+        Bounds on the change of each input per control period; ``-inf`` /
+        ``inf`` for none.  Stored as read-only float arrays.
+
+    Raises
+    ------
+    ValueError
+        If the bounds are not 1-D of one shape, are NaN, or ``lower > upper``.
     """
 
 
@@ -116,13 +157,22 @@ class StateConstraint:
         Quadratic slack weight (> 0).
     linear_penalty : float, default 1e4
         Linear slack weight (>= 0).
-    name : str, optional
+    name : str, default "state"
         Label used in reports.
+
+    Raises
+    ------
+    TypeError
+        If ``soft`` is not a bool.
+    ValueError
+        If the shapes disagree, a bound is NaN, ``lower > upper``, or a
+        penalty is out of range.
     """
 
-    matrix: np.ndarray
-    lower: np.ndarray
-    upper: np.ndarray
+    # Given as array_like, stored as read-only float arrays by __post_init__.
+    matrix: NDArray[np.float64]
+    lower: NDArray[np.float64]
+    upper: NDArray[np.float64]
     soft: bool = False
     penalty: float = 1e3
     linear_penalty: float = 1e4
@@ -150,12 +200,49 @@ class StateConstraint:
         return self.matrix.shape[0]
 
     @classmethod
-    def box(cls, lower: Any, upper: Any, **kwargs: Any) -> StateConstraint:
-        """``lower <= x_k <= upper`` on every state (``E = I``)."""
+    def box(
+        cls,
+        lower: ArrayLike,
+        upper: ArrayLike,
+        *,
+        soft: bool = False,
+        penalty: float = 1e3,
+        linear_penalty: float = 1e4,
+        name: str = "state",
+    ) -> StateConstraint:
+        """The box ``lower <= x_k <= upper`` on every state (``E = I``).
+
+        Parameters
+        ----------
+        lower, upper : array_like, shape (n,)
+            Bounds per state; ``-inf`` / ``inf`` for none.
+        soft : bool, default False
+            Slack-penalised instead of hard, as in the class.
+        penalty : float, default 1e3
+            Quadratic slack weight (> 0).
+        linear_penalty : float, default 1e4
+            Linear slack weight (>= 0).
+        name : str, default "state"
+            Label used in reports.
+
+        Returns
+        -------
+        StateConstraint
+            The constraint with ``matrix = I``.
+        """
         lo = as_array("lower", lower, ndim=1, finite=False)
-        return cls(np.eye(lo.shape[0]), lo, upper, **kwargs)
+        return cls(
+            np.eye(lo.shape[0]),
+            lo,
+            as_array("upper", upper, ndim=1, finite=False),
+            soft=soft,
+            penalty=penalty,
+            linear_penalty=linear_penalty,
+            name=name,
+        )
 
 
+#: Any one of the three constraint kinds a transcription understands.
 Constraint = InputBox | InputRateBox | StateConstraint
 
 
@@ -165,7 +252,8 @@ def tilt_limit(
     *,
     margin_deg: float = 0.0,
     soft: bool = False,
-    **kwargs: Any,
+    penalty: float = 1e3,
+    linear_penalty: float = 1e4,
 ) -> StateConstraint:
     """``|theta|, |phi| <= max_deg - margin_deg`` on the normalised state of eq. (43).
 
@@ -173,6 +261,26 @@ def tilt_limit(
     ``|th~|, |ph~| <= g * radians(max_deg - margin_deg)`` (linear in the
     angle, as the model of eq. 44 is).  ``margin_deg`` leaves room for what
     the linear model does not see on the nonlinear plant.
+
+    Parameters
+    ----------
+    max_deg : float, default 25.0
+        Tilt limit [deg], > 0.
+    params : QuadrotorParams, optional
+        The vehicle (its ``g``); Table 4 by default.
+    margin_deg : float, default 0.0
+        Taken off ``max_deg`` [deg], ``0 <= margin_deg < max_deg``.
+    soft : bool, default False
+        Slack-penalised instead of hard (:class:`StateConstraint`).
+    penalty : float, default 1e3
+        Quadratic slack weight (> 0), used when ``soft``.
+    linear_penalty : float, default 1e4
+        Linear slack weight (>= 0), used when ``soft``.
+
+    Returns
+    -------
+    StateConstraint
+        Two rows, on ``th~`` and ``ph~`` (states 4 and 5 of eq. 43), named ``"tilt"``.
 
     Raises
     ------
@@ -192,11 +300,18 @@ def tilt_limit(
     E = np.zeros((2, 8))
     E[0, 4] = E[1, 5] = 1.0
     lo, hi = np.full(2, -bound), np.full(2, bound)
-    return StateConstraint(E, lo, hi, soft=soft, name="tilt", **kwargs)
+    return StateConstraint(
+        E, lo, hi, soft=soft, penalty=penalty, linear_penalty=linear_penalty, name="tilt"
+    )
 
 
 def speed_limit(
-    max_speed: float, *, sides: int = 8, soft: bool = False, **kwargs: Any
+    max_speed: float,
+    *,
+    sides: int = 8,
+    soft: bool = False,
+    penalty: float = 1e3,
+    linear_penalty: float = 1e4,
 ) -> StateConstraint:
     """Horizontal speed ``||(u, v)|| <= max_speed`` [m/s] as an inscribed polygon.
 
@@ -204,6 +319,31 @@ def speed_limit(
     for ``sides`` equally spaced directions describe a regular polygon
     inscribed in the circle, so every admitted velocity satisfies the limit;
     the polygon admits at least ``cos(pi/sides)`` of it in every direction.
+
+    Parameters
+    ----------
+    max_speed : float
+        Speed limit [m/s], > 0.
+    sides : int, default 8
+        Number of sides of the polygon, >= 3.
+    soft : bool, default False
+        Slack-penalised instead of hard (:class:`StateConstraint`).
+    penalty : float, default 1e3
+        Quadratic slack weight (> 0), used when ``soft``.
+    linear_penalty : float, default 1e4
+        Linear slack weight (>= 0), used when ``soft``.
+
+    Returns
+    -------
+    StateConstraint
+        ``sides`` rows on ``(u, v)`` (states 2 and 3 of eq. 43), named ``"speed"``.
+
+    Raises
+    ------
+    TypeError
+        If ``sides`` is not an integer.
+    ValueError
+        If ``max_speed <= 0`` or ``sides < 3``.
     """
     vmax = as_positive_scalar("max_speed", max_speed)
     sides = as_positive_int("sides", sides, minimum=3)
@@ -212,15 +352,42 @@ def speed_limit(
     E[:, 2], E[:, 3] = np.cos(a), np.sin(a)
     bound = vmax * math.cos(math.pi / sides)
     return StateConstraint(
-        E, np.full(sides, -np.inf), np.full(sides, bound), soft=soft, name="speed", **kwargs
+        E,
+        np.full(sides, -np.inf),
+        np.full(sides, bound),
+        soft=soft,
+        penalty=penalty,
+        linear_penalty=linear_penalty,
+        name="speed",
     )
 
 
-def validate_constraints(constraints: Any, n: int, m: int) -> tuple[Constraint, ...]:
-    """Check a sequence of constraints against a model with ``n`` states, ``m`` inputs.
+def validate_constraints(
+    constraints: Constraint | Iterable[Constraint] | None, n: int, m: int
+) -> tuple[Constraint, ...]:
+    """Check constraints against a model with ``n`` states and ``m`` inputs.
 
-    At most one :class:`InputBox` and one :class:`InputRateBox`; any number of
-    :class:`StateConstraint`.
+    Parameters
+    ----------
+    constraints : Constraint, iterable of Constraint, or None
+        At most one :class:`InputBox` and one :class:`InputRateBox`; any
+        number of :class:`StateConstraint`.  ``None`` for none.
+    n : int
+        Number of states of the model.
+    m : int
+        Number of inputs of the model.
+
+    Returns
+    -------
+    tuple of Constraint
+        The constraints, in the order given.
+
+    Raises
+    ------
+    TypeError
+        If an item is not one of the three constraint classes.
+    ValueError
+        If a kind appears twice or a constraint does not fit ``n`` / ``m``.
     """
     if constraints is None:
         return ()
@@ -266,7 +433,7 @@ MAX_TILT_DEG = 90.0
 class HorizontalLimits:
     """The usual limits of a quadrotor's horizontal MPC, as settings (all optional).
 
-    Attributes
+    Parameters
     ----------
     tilt_limit_deg : float, optional
         ``|roll|, |pitch| <=`` this on the predicted states [deg], in (0, 90)
@@ -347,6 +514,12 @@ class HorizontalLimits:
         ----------
         params : QuadrotorParams, optional
             The vehicle (``g`` for the tilt bound); Table 4 by default.
+
+        Returns
+        -------
+        tuple of Constraint
+            An :class:`InputBox`, an :class:`InputRateBox`, the tilt and the
+            speed constraints, those that are set, in this order.
         """
         out: list[Constraint] = []
         if self.input_limit is not None:

@@ -30,6 +30,7 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from solvers.validation import as_array, as_positive_int, as_positive_scalar
 
@@ -73,7 +74,7 @@ _CENTRAL = {
 _ONE_SIDED_WIDTH = 7
 
 
-def _fornberg_weights(x0: float, nodes: np.ndarray, order: int) -> np.ndarray:
+def _fornberg_weights(x0: float, nodes: NDArray[np.float64], order: int) -> NDArray[np.float64]:
     """Finite-difference weights for the ``order``-th derivative at ``x0`` on ``nodes``.
 
     Fornberg's recursion (Math. Comp. 51, 1988, 699-706), stable for any node
@@ -117,7 +118,7 @@ _ONE_SIDED = {
 }
 
 
-def _pad(f: np.ndarray, ghosts: np.ndarray) -> np.ndarray:
+def _pad(f: NDArray[np.float64], ghosts: NDArray[np.float64]) -> NDArray[np.float64]:
     """``f`` with three extrapolated samples before its start and after its end."""
     k = ghosts.shape[1]
     before = np.tensordot(ghosts, f[:k], axes=1)[::-1]
@@ -126,7 +127,7 @@ def _pad(f: np.ndarray, ghosts: np.ndarray) -> np.ndarray:
     return np.concatenate((before, f, after))
 
 
-def _central(padded: np.ndarray, order: int, h: float) -> np.ndarray:
+def _central(padded: NDArray[np.float64], order: int, h: float) -> NDArray[np.float64]:
     """Eq. (40) on every sample of the unpadded range of ``padded``."""
     weights, denominator = _CENTRAL[order]
     n = padded.shape[0] - 6
@@ -137,7 +138,7 @@ def _central(padded: np.ndarray, order: int, h: float) -> np.ndarray:
     return out / (denominator * h**order)
 
 
-def _one_sided(f: np.ndarray, order: int, h: float) -> np.ndarray:
+def _one_sided(f: NDArray[np.float64], order: int, h: float) -> NDArray[np.float64]:
     """Eq. (40) inside, seven-point one-sided stencils on the first/last three points."""
     n = f.shape[0]
     padded = np.concatenate((np.zeros((3, *f.shape[1:])), f, np.zeros((3, *f.shape[1:]))))
@@ -152,12 +153,12 @@ def _one_sided(f: np.ndarray, order: int, h: float) -> np.ndarray:
 
 
 def _checked(
-    name: str, samples: Any, dt: Any, boundary: str, *, converted: bool = False
-) -> tuple[np.ndarray, float]:
+    name: str, samples: ArrayLike, dt: float, boundary: str, *, converted: bool = False
+) -> tuple[NDArray[np.float64], float]:
     """Validated ``(samples, dt)``; ``converted``: ``samples`` already passed ``as_array``."""
     if boundary not in BOUNDARIES:
         raise ValueError(f"boundary must be one of {BOUNDARIES}, got {boundary!r}")
-    f = samples if converted else as_array(name, samples)
+    f = np.asarray(samples) if converted else as_array(name, samples)
     # The followers call this every control step with a float dt: the same
     # check as as_positive_scalar, without its generic conversion.
     h = dt if type(dt) is float and 0.0 < dt < math.inf else as_positive_scalar("dt", dt)
@@ -171,7 +172,9 @@ def _checked(
     return f, h
 
 
-def _derivative_fn(f: np.ndarray, h: float, boundary: str) -> Callable[[int], np.ndarray]:
+def _derivative_fn(
+    f: NDArray[np.float64], h: float, boundary: str
+) -> Callable[[int], NDArray[np.float64]]:
     """A function of the derivative order; the padding is built once for all orders."""
     if boundary == "one_sided":
         return lambda order: _one_sided(f, order, h)
@@ -180,8 +183,8 @@ def _derivative_fn(f: np.ndarray, h: float, boundary: str) -> Callable[[int], np
 
 
 def derivatives(
-    samples: Any, dt: float, *, boundary: str = DEFAULT_BOUNDARY
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    samples: ArrayLike, dt: float, *, boundary: str = DEFAULT_BOUNDARY
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     """First, second and third time derivatives of uniformly sampled data, eq. (40).
 
     Parameters
@@ -269,7 +272,7 @@ def derivatives(
 
 
 @functools.lru_cache(maxsize=64)
-def _operator(n: int, h: float, boundary: str) -> np.ndarray:
+def _operator(n: int, h: float, boundary: str) -> NDArray[np.float64]:
     """``[I; D1; D2; D3]`` of shape (4 n, n): eq. (40) on ``n`` samples as one matrix.
 
     Every boundary treatment is linear in the samples, so applying
@@ -284,10 +287,33 @@ def _operator(n: int, h: float, boundary: str) -> np.ndarray:
 
 def differentiation_matrices(
     n: int, dt: float, *, boundary: str = DEFAULT_BOUNDARY
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     """Matrices ``D1, D2, D3`` (each ``n x n``) with ``D_m @ f`` = :func:`derivatives` of ``f``.
 
-    Cached per ``(n, dt, boundary)``; read-only.
+    Every boundary treatment is linear in the samples, so eq. (40) on ``n``
+    samples is one matrix per derivative order.
+
+    Parameters
+    ----------
+    n : int
+        Number of samples, at least :data:`MIN_SAMPLES` ``[boundary]``.
+    dt : float
+        Sample interval ``h`` [s], > 0.
+    boundary : {"cubic", "linear", "one_sided"}, default "cubic"
+        Boundary treatment, see :func:`derivatives`.
+
+    Returns
+    -------
+    D1, D2, D3 : numpy.ndarray, shape (n, n)
+        First, second and third derivative operators [1/s, 1/s^2, 1/s^3];
+        cached per ``(n, dt, boundary)`` and read-only.
+
+    Raises
+    ------
+    ValueError
+        If ``boundary`` is unknown, ``n`` is too small or ``dt`` is not > 0.
+    TypeError
+        If ``n`` is not an integer.
 
     Examples
     --------
@@ -304,8 +330,13 @@ def differentiation_matrices(
 
 
 def horizontal_desired_states(
-    positions: Any, dt: float, *, boundary: str = DEFAULT_BOUNDARY
-) -> np.ndarray:
+    # Any, not ArrayLike, only because formctl.follower passes an Optional it has narrowed
+    # by a flag mypy cannot follow.  TODO(issue 22): ArrayLike once follower is rewritten.
+    positions: Any,
+    dt: float,
+    *,
+    boundary: str = DEFAULT_BOUNDARY,
+) -> NDArray[np.float64]:
     """Normalised desired horizontal states of eq. (43) from desired positions.
 
     In the normalised model of eq. (44) each axis is a chain of integrators,
@@ -372,8 +403,13 @@ def horizontal_desired_states(
 
 
 def vertical_desired_states(
-    altitudes: Any, dt: float, *, boundary: str = DEFAULT_BOUNDARY
-) -> np.ndarray:
+    # Any, not ArrayLike, only because formctl.follower passes an Optional it has narrowed
+    # by a flag mypy cannot follow.  TODO(issue 22): ArrayLike once follower is rewritten.
+    altitudes: Any,
+    dt: float,
+    *,
+    boundary: str = DEFAULT_BOUNDARY,
+) -> NDArray[np.float64]:
     """Desired vertical states ``[h, w]`` of eq. (38) from desired altitudes.
 
     With ``h = -z`` the altitude and ``w`` the body z-velocity (down positive),

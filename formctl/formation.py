@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from solvers.validation import as_array, as_positive_int, as_positive_scalar
 
@@ -55,14 +56,14 @@ COINCIDENCE_TOL = 1e-6
 class FormationPattern:
     """Slots of the followers in the leader's velocity frame, Eq. (31).
 
-    Attributes
+    Parameters
     ----------
-    offsets : numpy.ndarray, shape (N_F, 2)
+    offsets : array_like, shape (N_F, 2)
         Row ``i`` is ``(rho_par, rho_perp)`` [m] of follower ``i + 1``:
         ``rho_par`` along the leader's velocity (negative = behind),
         ``rho_perp`` positive to the right of the velocity.  Stored as a
         read-only copy.
-    name : str
+    name : str, default "custom"
         A label for plots and logs.
 
     Raises
@@ -86,10 +87,11 @@ class FormationPattern:
     5.0
     """
 
-    offsets: np.ndarray
+    # Given as array_like, stored as a read-only float array by __post_init__.
+    offsets: NDArray[np.float64]
     name: str = "custom"
     #: Each slot as ``rho_par + i rho_perp``, a column (N_F, 1), for :func:`desired_positions`.
-    _slots: np.ndarray = field(init=False, repr=False, compare=False)
+    _slots: NDArray[np.complex128] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         off = as_array("offsets", self.offsets, shape=(None, 2)).copy()
@@ -142,9 +144,22 @@ class FormationPattern:
         return float(np.min(_pairwise(with_leader)))
 
     @classmethod
-    def custom(cls, offsets: Any, name: str = "custom") -> FormationPattern:
-        """Any pattern, from rows ``(rho_par, rho_perp)`` [m]."""
-        return cls(offsets, name)
+    def custom(cls, offsets: ArrayLike, name: str = "custom") -> FormationPattern:
+        """Any pattern, from rows ``(rho_par, rho_perp)`` [m].
+
+        Parameters
+        ----------
+        offsets : array_like, shape (N_F, 2)
+            The slots ``(rho_par, rho_perp)`` [m], as for the class.
+        name : str, default "custom"
+            Label of the pattern.
+
+        Returns
+        -------
+        FormationPattern
+            The pattern, validated as the class validates it.
+        """
+        return cls(as_array("offsets", offsets, shape=(None, 2)), name)
 
     @classmethod
     def triangle(cls, spacing: float = DEFAULT_SPACING) -> FormationPattern:
@@ -228,20 +243,20 @@ class FormationPattern:
         return cls(np.array([[-s, -s], [-s, s], [-2.0 * s, 0.0]]), "diamond")
 
 
-def _pairwise(points: np.ndarray) -> np.ndarray:
+def _pairwise(points: NDArray[np.float64]) -> NDArray[np.float64]:
     """Distances between rows, with ``inf`` on and below the diagonal."""
     d = np.linalg.norm(points[:, None, :] - points[None, :, :], axis=-1)
     d[np.tril_indices(len(points))] = np.inf
     return d
 
 
-def _check_pattern(pattern: Any) -> FormationPattern:
+def _check_pattern(pattern: object) -> FormationPattern:
     if not isinstance(pattern, FormationPattern):
         raise TypeError(f"pattern must be a FormationPattern, got {type(pattern).__name__}")
     return pattern
 
 
-def formation_offsets(pattern: FormationPattern, heading: Any) -> np.ndarray:
+def formation_offsets(pattern: FormationPattern, heading: ArrayLike) -> NDArray[np.float64]:
     r"""Slots rotated into the inertial frame, ``r_L2F,I`` of Eqs. (32) and (35).
 
     .. math::
@@ -258,7 +273,7 @@ def formation_offsets(pattern: FormationPattern, heading: Any) -> np.ndarray:
 
     Returns
     -------
-    numpy.ndarray, shape (N_F, *S, 2)
+    numpy.ndarray, shape (N_F, S..., 2)
         ``[north, east]`` offset [m] of each follower from the leader.
 
     Raises
@@ -288,8 +303,8 @@ def formation_offsets(pattern: FormationPattern, heading: Any) -> np.ndarray:
 
 
 def desired_positions(
-    leader_positions: Any, headings: Any, pattern: FormationPattern
-) -> np.ndarray:
+    leader_positions: ArrayLike, headings: ArrayLike, pattern: FormationPattern
+) -> NDArray[np.float64]:
     """Desired formation trajectories of all followers, Eq. (36) at every horizon point.
 
     Parameters
@@ -323,7 +338,9 @@ def desired_positions(
     >>> desired_positions([[0.0, 0.0], [1.0, 0.0]], 0.0, p)[:, 1].tolist()
     [[-4.0, 0.0], [-4.0, -5.0], [-4.0, 5.0]]
     """
-    r, th = leader_positions, headings
+    # Any: is_loop_track checks the types, which mypy does not see through.
+    r: Any = leader_positions
+    th: Any = headings
     if is_loop_track(r, th, ()) and isinstance(pattern, FormationPattern):
         # Every control step (the leader's arrays): the checks below only when the
         # result is not finite, which they then explain (a NaN in, a NaN out).
@@ -340,7 +357,9 @@ def desired_positions(
     return _slot_positions(r, th, _check_pattern(pattern))
 
 
-def _slot_positions(r: np.ndarray, th: np.ndarray, pattern: FormationPattern) -> np.ndarray:
+def _slot_positions(
+    r: NDArray[np.float64], th: NDArray[np.float64], pattern: FormationPattern
+) -> NDArray[np.float64]:
     """Eq. (36) on checked arrays, in complex numbers: the leader at ``x + i y`` plus each
     slot ``rho_par + i rho_perp`` turned by ``e^(i theta)``, i.e. ``formation_offsets``
     with its products written out (``x + rho_par cos - rho_perp sin``, ...)."""

@@ -36,6 +36,7 @@ import math
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from solvers.validation import as_array, as_positive_scalar
 
@@ -73,7 +74,23 @@ SPIN_UP_TIME = 1.0
 
 
 def wrap(angle: float) -> float:
-    """``angle`` [rad] wrapped to ``(-pi, pi]``."""
+    """Wrap an angle to ``(-pi, pi]``.
+
+    Parameters
+    ----------
+    angle : float
+        Angle [rad], any real number.
+
+    Returns
+    -------
+    float
+        The same direction [rad] in ``(-pi, pi]``.
+
+    Examples
+    --------
+    >>> round(wrap(3 * math.pi / 2), 6)
+    -1.570796
+    """
     return _wrap(float(angle))
 
 
@@ -113,7 +130,7 @@ def heading(vx: float, vy: float) -> float:
     return math.atan2(y, x)
 
 
-def headings(velocities: Any) -> np.ndarray:
+def headings(velocities: ArrayLike) -> NDArray[np.float64]:
     """Vectorised :func:`heading` over an array of velocities ``(..., 2)``.
 
     Parameters
@@ -179,8 +196,18 @@ class HeadingTracker:
         """The current heading [rad]."""
         return self._heading
 
-    def update(self, velocity: Any) -> float:
-        """Heading [rad] for the current velocity ``[v_north, v_east]`` [m/s].
+    def update(self, velocity: ArrayLike) -> float:
+        """Advance to the current velocity and return the heading.
+
+        Parameters
+        ----------
+        velocity : array_like, shape (2,)
+            The current velocity ``[v_north, v_east]`` [m/s].
+
+        Returns
+        -------
+        float
+            Its heading [rad], or the one held while the speed is below ``min_speed``.
 
         Raises
         ------
@@ -192,7 +219,7 @@ class HeadingTracker:
             self._heading = math.atan2(v[1], v[0])
         return self._heading
 
-    def predict(self, velocities: Any) -> np.ndarray:
+    def predict(self, velocities: ArrayLike) -> NDArray[np.float64]:
         """Headings along a velocity sequence, without changing the state.
 
         Each slow point (speed below ``min_speed``) takes the heading of the
@@ -207,19 +234,31 @@ class HeadingTracker:
         Returns
         -------
         numpy.ndarray, shape (M,)
+            Heading [rad] at each point.
+
+        Raises
+        ------
+        DimensionError, NonFiniteError
+            If ``velocities`` is not a finite (M, 2) array.
         """
         v = as_array("velocities", velocities, shape=(None, 2))
         return _forward_fill(v, v, self.min_speed, self._heading)
 
     def reset(self, heading: float | None = None) -> None:
-        """Forget the history; restart from ``heading`` [rad] or the initial heading."""
+        """Forget the history and restart.
+
+        Parameters
+        ----------
+        heading : float, optional
+            Heading [rad] to restart from; the initial heading by default.
+        """
         if heading is None:
             self._heading = self._initial
         else:
             self._heading = float(as_array("heading", heading, shape=()))
 
 
-def is_loop_track(points: Any, values: Any, tail: tuple[int, ...]) -> bool:
+def is_loop_track(points: object, values: object, tail: tuple[int, ...]) -> bool:
     """Whether ``points`` is a float ndarray (M, 2), M >= 1, and ``values`` one of shape
     ``(M, *tail)``: the leader's own arrays, passed every control step, which need no
     conversion (only a check that they are finite)."""
@@ -234,9 +273,13 @@ def is_loop_track(points: Any, values: Any, tail: tuple[int, ...]) -> bool:
     )
 
 
-def _checked(velocities: Any, intent: Any) -> tuple[np.ndarray, np.ndarray]:
+def _checked(
+    velocities: ArrayLike, intent: ArrayLike | None
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """``(velocities, intent)`` as finite (M, 2) arrays, M >= 1 (``intent`` default: the first)."""
-    v, w = velocities, velocities if intent is None else intent
+    # Any: is_loop_track checks the types, which mypy does not see through.
+    v: Any = velocities
+    w: Any = velocities if intent is None else intent
     if is_loop_track(v, w, (2,)) and math.isfinite(float(v.sum()) + float(w.sum())):
         return v, w  # the leader's arrays, every control step
     v = as_array("velocities", velocities, shape=(None, 2))
@@ -246,13 +289,15 @@ def _checked(velocities: Any, intent: Any) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _forward_fill(
-    velocity: np.ndarray, intent: np.ndarray, min_speed: float, held: float
-) -> np.ndarray:
+    velocity: NDArray[np.float64], intent: NDArray[np.float64], min_speed: float, held: float
+) -> NDArray[np.float64]:
     """Headings of ``velocity`` where it and ``intent`` are fast, else the last such one."""
     return np.array(_filled(velocity, intent, min_speed, held))
 
 
-def _filled(velocity: np.ndarray, intent: np.ndarray, min_speed: float, held: float) -> list:
+def _filled(
+    velocity: NDArray[np.float64], intent: NDArray[np.float64], min_speed: float, held: float
+) -> list[float]:
     """:func:`_forward_fill` as a list of floats (every control step: a loop over the
     horizon's points costs less than the five array operations of a vectorised fill)."""
     raw = np.arctan2(velocity[:, 1], velocity[:, 0]).tolist()
@@ -351,7 +396,13 @@ class FormationHeading:
         self.reset()
 
     def reset(self, heading: float | None = None) -> None:
-        """Restart at rest from ``heading`` [rad] (default: the initial heading)."""
+        """Restart at rest (zero rate and angular acceleration).
+
+        Parameters
+        ----------
+        heading : float, optional
+            Heading [rad] to restart from; the initial heading by default.
+        """
         start = self._initial if heading is None else float(as_array("heading", heading, shape=()))
         self._psi = start
         self._rate = 0.0
@@ -368,7 +419,9 @@ class FormationHeading:
         """The current turn rate ``omega`` [rad/s]."""
         return self._rate
 
-    def predict(self, velocities: Any, intent: Any = None) -> np.ndarray:
+    def predict(
+        self, velocities: ArrayLike, intent: ArrayLike | None = None
+    ) -> NDArray[np.float64]:
         """Headings over a horizon from the current state, without changing it.
 
         Parameters
@@ -394,11 +447,31 @@ class FormationHeading:
         """
         return self._run(velocities, intent, advance=False)
 
-    def step(self, velocities: Any, intent: Any = None) -> np.ndarray:
-        """:meth:`predict`, then advance the state one period (to the prediction's entry 1)."""
+    def step(self, velocities: ArrayLike, intent: ArrayLike | None = None) -> NDArray[np.float64]:
+        """:meth:`predict`, then advance the state one period (to the prediction's entry 1).
+
+        Parameters
+        ----------
+        velocities : array_like, shape (M, 2)
+            As in :meth:`predict`.
+        intent : array_like, shape (M, 2), optional
+            As in :meth:`predict`.
+
+        Returns
+        -------
+        numpy.ndarray, shape (M,)
+            The prediction made before advancing, as :meth:`predict` returns it.
+
+        Raises
+        ------
+        DimensionError, NonFiniteError
+            If an argument is not a finite (M, 2) array with M >= 1.
+        """
         return self._run(velocities, intent, advance=True)
 
-    def _run(self, velocities: Any, intent: Any, *, advance: bool) -> np.ndarray:
+    def _run(
+        self, velocities: ArrayLike, intent: ArrayLike | None, *, advance: bool
+    ) -> NDArray[np.float64]:
         v, w = _checked(velocities, intent)
         theta = _filled(v, w, self.min_speed, self._target)
         n = len(theta)

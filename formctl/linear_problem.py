@@ -34,6 +34,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from solvers.validation import (
     as_array,
@@ -43,7 +44,7 @@ from solvers.validation import (
     as_psd,
 )
 
-from .constraints import InputBox, StateConstraint
+from .constraints import Constraint, InputBox, StateConstraint
 from .mpc import CondensedMPC
 from .terminal import terminal_weight
 
@@ -56,7 +57,7 @@ __all__ = ["TERMINALS", "LinearMPCProblem"]
 TERMINALS = ("dare", "none")
 
 
-def _weight(name: str, value: Any, n: int, *, positive: bool) -> np.ndarray:
+def _weight(name: str, value: ArrayLike, n: int, *, positive: bool) -> NDArray[np.float64]:
     """A diagonal (length ``n``) or full ``n x n`` weight, by the solvers' validators."""
     arr = as_array(name, value)
     if arr.ndim == 1:
@@ -66,7 +67,7 @@ def _weight(name: str, value: Any, n: int, *, positive: bool) -> np.ndarray:
     return (as_positive_definite if positive else as_psd)(name, arr, n)
 
 
-def _bounds(name: str, value: Any, n: int, default: float) -> np.ndarray:
+def _bounds(name: str, value: ArrayLike | None, n: int, default: float) -> NDArray[np.float64]:
     if value is None:
         return np.full(n, default)
     arr = as_array(name, value, shape=(n,), finite=False)
@@ -79,31 +80,41 @@ def _bounds(name: str, value: Any, n: int, default: float) -> np.ndarray:
 class LinearMPCProblem:
     """A discrete linear MPC problem and the closed loop it is flown in.
 
-    Attributes
+    The tracking MPC of eqs. (16)-(29) for any model: every array is validated
+    and stored as a float array (the attributes have the parameters' names).
+
+    Parameters
     ----------
     name : str
-    A, B : numpy.ndarray
-        Discrete model ``x+ = A x + B u`` (n x n, n x m), sample time ``dt``.
+        Label of the problem in reports.
+    A, B : array_like, shape (n, n) and (n, m)
+        Discrete model ``x+ = A x + B u``, sample time ``dt``.
     dt : float
-        Sample time [s].
-    Q, R : numpy.ndarray
-        Stage weights (n x n PSD, m x m PD).
-    terminal : "dare", "none" or numpy.ndarray
-        Terminal weight ``P``: the DARE solution (the LQR cost-to-go), zero, or given.
-    u_min, u_max, x_min, x_max : numpy.ndarray
-        Box bounds on inputs and states (``-inf``/``inf``: none).
-    soft : bool
+        Sample time [s], > 0.
+    Q : array_like, shape (n,) or (n, n)
+        Stage state weight, PSD; a vector is its diagonal.
+    R : array_like, shape (m,) or (m, m)
+        Stage input weight, PD; a vector is its diagonal.
+    terminal : {"dare", "none"} or array_like, shape (n, n), default "dare"
+        Terminal weight ``P``: the DARE solution (the LQR cost-to-go), zero, or given (PSD).
+    u_min, u_max : array_like, shape (m,), optional
+        Input bounds (``-inf``/``inf`` or omitted: none).
+    x_min, x_max : array_like, shape (n,), optional
+        State bounds (``-inf``/``inf`` or omitted: none).
+    soft : bool, default False
         State bounds slack-penalised (:class:`formctl.constraints.StateConstraint`).
-    x0, reference : numpy.ndarray
-        Initial state and constant reference (n,).
-    steps : int
-        Closed-loop steps.
-    horizon : int
-        Default horizon ``N``.
-    noise : float
+    x0 : array_like, shape (n,), optional
+        Initial state of the closed loop; zero by default.
+    reference : array_like, shape (n,), optional
+        Constant state reference; zero by default.
+    steps : int, default 100
+        Closed-loop steps, >= 1.
+    horizon : int, default 20
+        Default horizon ``N``, >= 1.
+    noise : float, default 0.0
         1-sigma of additive Gaussian state noise per step on the plant (0: none).
     soft_penalty : float, optional
-        Linear penalty of the soft state bounds; default from
+        Linear penalty of the soft state bounds, > 0; default from
         :meth:`default_soft_penalty`.
 
     Raises
@@ -113,12 +124,15 @@ class LinearMPCProblem:
     """
 
     name: str
-    A: np.ndarray
-    B: np.ndarray
+    # Given as array_like, stored as float arrays by __post_init__.
+    A: NDArray[np.float64]
+    B: NDArray[np.float64]
     dt: float
-    Q: np.ndarray
-    R: np.ndarray
-    terminal: Any = "dare"
+    Q: NDArray[np.float64]
+    R: NDArray[np.float64]
+    terminal: str | ArrayLike = "dare"
+    # Any: given as array_like or None, stored as a float array by __post_init__; a
+    # dataclass field has one type for both, and readers need the array's.
     u_min: Any = None
     u_max: Any = None
     x_min: Any = None
@@ -130,7 +144,7 @@ class LinearMPCProblem:
     horizon: int = 20
     noise: float = 0.0
     soft_penalty: float | None = None
-    _P: np.ndarray = field(init=False, repr=False)
+    _P: NDArray[np.float64] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         A = as_array("A", self.A, ndim=2)
@@ -174,7 +188,7 @@ class LinearMPCProblem:
             s(self, "soft_penalty", as_positive_scalar("soft_penalty", self.soft_penalty))
         s(self, "_P", self._terminal(n))
 
-    def _terminal(self, n: int) -> np.ndarray:
+    def _terminal(self, n: int) -> NDArray[np.float64]:
         t = self.terminal
         if isinstance(t, str):
             if t not in TERMINALS:
@@ -186,9 +200,31 @@ class LinearMPCProblem:
 
     @classmethod
     def from_continuous(
-        cls, name: str, A: Any, B: Any, dt: float, **kwargs: Any
+        cls,
+        name: str,
+        A: ArrayLike,
+        B: ArrayLike,
+        dt: float,
+        **kwargs: Any,  # Any: the other fields of the class, of their several types
     ) -> LinearMPCProblem:
-        """The problem of a continuous model discretised with python-control's ``c2d`` (ZOH)."""
+        """The problem of a continuous model discretised with python-control's ``c2d`` (ZOH).
+
+        Parameters
+        ----------
+        name : str
+            Label of the problem in reports.
+        A, B : array_like, shape (n, n) and (n, m)
+            Continuous model ``x' = A x + B u``.
+        dt : float
+            Sample time [s] of the discretisation, > 0.
+        **kwargs
+            The other parameters of the class (``Q``, ``R``, bounds, ...).
+
+        Returns
+        -------
+        LinearMPCProblem
+            The problem of the discretised model.
+        """
         import control as ct  # lazy: `import formctl` stays free of python-control (~1.4 s)
 
         A = as_array("A", A, ndim=2)
@@ -200,10 +236,12 @@ class LinearMPCProblem:
     # --- what a comparison needs ---------------------------------------------------
     @property
     def n_states(self) -> int:
+        """Number of states ``n``."""
         return int(self.A.shape[0])
 
     @property
     def n_inputs(self) -> int:
+        """Number of inputs ``m``."""
         return int(self.B.shape[1])
 
     @property
@@ -215,12 +253,13 @@ class LinearMPCProblem:
         return ct.ss(self.A, self.B, np.eye(n), np.zeros((n, m)), self.dt)
 
     @property
-    def P(self) -> np.ndarray:
+    def P(self) -> NDArray[np.float64]:
         """The terminal weight (a copy)."""
         return self._P.copy()
 
     @property
     def has_constraints(self) -> bool:
+        """True when any input or state bound is finite."""
         return bool(
             np.isfinite(self.u_min).any()
             or np.isfinite(self.u_max).any()
@@ -245,13 +284,26 @@ class LinearMPCProblem:
         N = 40 the condensed ``H`` is too ill-conditioned for the first-order
         solvers with any penalty (hard bounds too; ``--formulation sparse``).
         ``tests/test_linear_problem.py`` checks exactness and every backend.
+
+        Returns
+        -------
+        float
+            ``10 max(|Q|, |P|, 1)``, elementwise maxima.
         """
         scale = max(float(np.abs(self.Q).max()), float(np.abs(self._P).max()), 1.0)
         return 10.0 * scale
 
-    def constraints(self) -> list[Any]:
-        """The :mod:`formctl.constraints` objects of the box bounds."""
-        out: list[Any] = []
+    def constraints(self) -> list[Constraint]:
+        """The :mod:`formctl.constraints` objects of the box bounds.
+
+        Returns
+        -------
+        list of Constraint
+            An :class:`~formctl.constraints.InputBox` if an input bound is
+            finite, a :class:`~formctl.constraints.StateConstraint` on the
+            states with a finite bound (soft if :attr:`soft`).
+        """
+        out: list[Constraint] = []
         if np.isfinite(self.u_min).any() or np.isfinite(self.u_max).any():
             out.append(InputBox(self.u_min, self.u_max))
         rows = np.flatnonzero(np.isfinite(self.x_min) | np.isfinite(self.x_max))
@@ -270,6 +322,7 @@ class LinearMPCProblem:
         horizon: int | None = None,
         *,
         formulation: str = "condensed",
+        # Any: each backend's settings have their own types (solvers.check_settings).
         solver_settings: dict[str, Any] | None = None,
         fallback: str = "raise",
     ) -> CondensedMPC:
@@ -277,6 +330,24 @@ class LinearMPCProblem:
 
         The analytic backend gets no constraints (the unconstrained closed form
         of eq. 29, the paper's); every other backend gets all of them.
+
+        Parameters
+        ----------
+        solver : str, default "analytic"
+            A backend name of :func:`solvers.available`.
+        horizon : int, optional
+            Horizon ``N``; :attr:`horizon` by default.
+        formulation : {"condensed", "sparse"}, default "condensed"
+            QP transcription (:mod:`formctl.transcription`).
+        solver_settings : dict, optional
+            The backend's settings (:func:`solvers.check_settings`).
+        fallback : str, default "raise"
+            What the controller does when a solve fails (:class:`formctl.CondensedMPC`).
+
+        Returns
+        -------
+        CondensedMPC
+            The controller, with this problem's model, weights and ``P``.
         """
         constraints = [] if solver == "analytic" else self.constraints()
         return CondensedMPC(
@@ -292,15 +363,45 @@ class LinearMPCProblem:
             fallback=fallback,
         )
 
-    def reference_rows(self, horizon: int | None = None) -> np.ndarray:
-        """The constant reference over a horizon, shape (N + 1, n)."""
+    def reference_rows(self, horizon: int | None = None) -> NDArray[np.float64]:
+        """The constant reference over a horizon.
+
+        Parameters
+        ----------
+        horizon : int, optional
+            Horizon ``N``; :attr:`horizon` by default.
+
+        Returns
+        -------
+        numpy.ndarray, shape (N + 1, n)
+            :attr:`reference` in every row.
+        """
         n = self.horizon if horizon is None else horizon
         return np.tile(self.reference, (n + 1, 1))
 
     def step(
-        self, x: np.ndarray, u: np.ndarray, rng: np.random.Generator | None = None
-    ) -> np.ndarray:
-        """The plant: ``A x + B u`` plus the state noise (drawn from ``rng``)."""
+        self,
+        x: NDArray[np.float64],
+        u: NDArray[np.float64],
+        rng: np.random.Generator | None = None,
+    ) -> NDArray[np.float64]:
+        """The plant: ``A x + B u`` plus the state noise (drawn from ``rng``).
+
+        Parameters
+        ----------
+        x : numpy.ndarray, shape (n,)
+            State.
+        u : numpy.ndarray, shape (m,)
+            Input applied over the step.
+        rng : numpy.random.Generator, optional
+            Source of the noise; without it (or with ``noise == 0``) the step
+            is noiseless.
+
+        Returns
+        -------
+        numpy.ndarray, shape (n,)
+            The next state.
+        """
         out = self.A @ x + self.B @ u
         if self.noise and rng is not None:
             out = out + self.noise * rng.standard_normal(self.n_states)

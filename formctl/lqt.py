@@ -6,12 +6,16 @@ The paper uses it for the vertical motion of leader and followers
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .exceptions import SolverError
 from .plan import LinearPlanner, Plan, _read_only
+
+if TYPE_CHECKING:
+    import control as ct
 
 __all__ = ["LQT"]
 
@@ -85,7 +89,16 @@ class LQT(LinearPlanner):
     [0.5]
     """
 
-    def __init__(self, sysd: Any, Q: Any, R: Any, horizon: Any, *, P: Any, C: Any = None) -> None:
+    def __init__(
+        self,
+        sysd: ct.StateSpace,
+        Q: ArrayLike,
+        R: ArrayLike,
+        horizon: int,
+        *,
+        P: ArrayLike,
+        C: ArrayLike | None = None,
+    ) -> None:
         super().__init__(sysd, Q, R, horizon, C)
         self.P = self._check_terminal(P)
         self._riccati()
@@ -140,11 +153,28 @@ class LQT(LinearPlanner):
             Xx, Xr = A @ Xx + B @ Ux, A @ Xr + B @ Ur
         self._set_gains(Gx, Gr)
 
-    def solve_recursive(self, x0: Any, reference: Any) -> Plan:
+    def solve_recursive(self, x0: ArrayLike, reference: ArrayLike) -> Plan:
         """Solve by running Eq. (19) step by step (backward ``v``, forward ``u``).
 
         Same arguments, result and errors as :meth:`solve`; slower (a Python
         loop over the horizon), kept as the literal form of Eq. (19).
+
+        Parameters
+        ----------
+        x0 : array_like, shape (n,)
+            Initial state ``x_0``.
+        reference : array_like, shape (N + 1, q)
+            Output reference ``r_0..r_N``.
+
+        Returns
+        -------
+        Plan
+            The optimal inputs ``u_0..u_{N-1}`` and their predicted states.
+
+        Raises
+        ------
+        DimensionError, NonFiniteError
+            If ``x0`` or ``reference`` has the wrong shape or non-finite values.
         """
         x0, r = self._inputs(x0, reference)
         A, B, C = self.A, self.B, self.C

@@ -16,9 +16,10 @@ from __future__ import annotations
 
 import functools
 import math
-from typing import TYPE_CHECKING, Any, NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from .dynamics import (
     _N_CONTROLS,
@@ -122,6 +123,11 @@ def linearized(params: QuadrotorParams | None = None) -> ct.StateSpace:
     ``Delta x`` and ``Delta u`` of Tables 1-2, in the orders of
     :data:`STATES` and :data:`CONTROLS`.
 
+    Parameters
+    ----------
+    params : QuadrotorParams, optional
+        The vehicle; Table 4 by default.
+
     Returns
     -------
     control.StateSpace
@@ -155,11 +161,21 @@ def linearized(params: QuadrotorParams | None = None) -> ct.StateSpace:
 
 
 # --------------------------------------------------------------------------- eq. (43)-(44)
-def state_transform(params: QuadrotorParams | None = None) -> np.ndarray:
+def state_transform(params: QuadrotorParams | None = None) -> NDArray[np.float64]:
     """``T_s`` of eq. (43): physical ``x_h = T_s @ x~_h``.
 
     ``x_h = [x, y, u, v, theta, phi, q, p]`` and
     ``x~_h = [x, y, u, v, -g theta, g phi, -g q, g p]``.
+
+    Parameters
+    ----------
+    params : QuadrotorParams, optional
+        Supplies ``g``; Table 4 by default.
+
+    Returns
+    -------
+    numpy.ndarray, shape (8, 8)
+        ``diag(1, 1, 1, 1, -1/g, 1/g, -1/g, 1/g)``.
 
     Raises
     ------
@@ -170,8 +186,18 @@ def state_transform(params: QuadrotorParams | None = None) -> np.ndarray:
     return np.diag([1.0, 1.0, 1.0, 1.0, -1.0 / p.g, 1.0 / p.g, -1.0 / p.g, 1.0 / p.g])
 
 
-def control_transform(params: QuadrotorParams | None = None) -> np.ndarray:
+def control_transform(params: QuadrotorParams | None = None) -> NDArray[np.float64]:
     """``T_u`` of eq. (43): physical ``[M_theta, M_phi] = T_u @ [M~_theta, M~_phi]``.
+
+    Parameters
+    ----------
+    params : QuadrotorParams, optional
+        Supplies ``g``, ``Ixx``, ``Iyy``; Table 4 by default.
+
+    Returns
+    -------
+    numpy.ndarray, shape (2, 2)
+        ``diag(-Iyy/g, Ixx/g)`` [kg m^2 / (m/s^2)].
 
     Raises
     ------
@@ -191,6 +217,11 @@ def horizontal(params: QuadrotorParams | None = None) -> ct.StateSpace:
     ``A~ = T_s^-1 A T_s``, ``B~ = T_s^-1 B T_u``, which gives the pure chain of
     integrators of eq. (44), independent of the parameters (up to round-off
     in the products ``g * (1/g)``).
+
+    Parameters
+    ----------
+    params : QuadrotorParams, optional
+        The vehicle; Table 4 by default.
 
     Returns
     -------
@@ -233,6 +264,16 @@ def vertical(params: QuadrotorParams | None = None) -> ct.StateSpace:
     ``h = -z`` is the altitude [m] (up positive) and ``w`` the body z-velocity
     [m/s] (down positive), so ``h' = -w`` and ``w' = -dT / m`` (eq. 14).
 
+    Parameters
+    ----------
+    params : QuadrotorParams, optional
+        Supplies ``m``; Table 4 by default.
+
+    Returns
+    -------
+    control.StateSpace
+        Continuous-time, state ``[h, w]``, input ``dT`` [N], output ``C = I_2``.
+
     Raises
     ------
     TypeError
@@ -254,7 +295,9 @@ def vertical(params: QuadrotorParams | None = None) -> ct.StateSpace:
     )
 
 
-def horizontal_state(state12: Any, params: QuadrotorParams | None = None) -> np.ndarray:
+def horizontal_state(
+    state12: ArrayLike, params: QuadrotorParams | None = None
+) -> NDArray[np.float64]:
     """Normalised horizontal state ``x~_h`` of eq. (43) from full 12-states.
 
     ``x~_h = T_s^-1 x_h = [x, y, u, v, -g theta, g phi, -g q, g p]``.
@@ -286,12 +329,12 @@ def horizontal_state(state12: Any, params: QuadrotorParams | None = None) -> np.
     return _horizontal_unchecked(x, _params(params))
 
 
-def _horizontal_unchecked(x: np.ndarray, p: QuadrotorParams) -> np.ndarray:
+def _horizontal_unchecked(x: NDArray[np.float64], p: QuadrotorParams) -> NDArray[np.float64]:
     """Eq. (43)'s ``T_s^-1`` on validated 12-states (the one place it is written)."""
     return x[..., _HORIZONTAL_IDX] * _derived(p).horizontal_scale
 
 
-def vertical_state(state12: Any) -> np.ndarray:
+def vertical_state(state12: ArrayLike) -> NDArray[np.float64]:
     """Vertical state ``[h, w]`` of eq. (38) from full 12-states, ``h = -z`` [m].
 
     Parameters
@@ -302,6 +345,7 @@ def vertical_state(state12: Any) -> np.ndarray:
     Returns
     -------
     numpy.ndarray, shape (2,) or (n, 2)
+        ``[h, w]`` [m, m/s] in the order of :data:`VERTICAL_STATES`.
 
     Raises
     ------
@@ -318,8 +362,8 @@ def vertical_state(state12: Any) -> np.ndarray:
 
 
 def physical_moments(
-    mtilde: Any, params: QuadrotorParams | None = None
-) -> tuple[np.ndarray, np.ndarray]:
+    mtilde: ArrayLike, params: QuadrotorParams | None = None
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Physical moments from the normalised controls: ``U_h = T_u u~_h`` (eq. 43).
 
     Parameters

@@ -7,12 +7,49 @@ climb rate, waypoint radii, Figure 12's coordinates) are chosen elsewhere and
 documented where they are chosen; they are deliberately absent here.
 
 Weights are stored as plain tuples so that nothing here can be mutated; build
-matrices with :func:`numpy.diag` or the helpers below.
+matrices with :func:`numpy.diag` or the helpers below, which return new arrays.
 """
 
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import NDArray
+
+__all__ = [
+    "ARM_LENGTH",
+    "CIRCLE_CLIMB_RATE",
+    "CIRCLE_TOP_ALTITUDE",
+    "CONSENSUS_GAINS",
+    "FINAL_DESCENT_RATE",
+    "FOLLOWER_H_P_DECIMALS",
+    "FOLLOWER_H_P_PRINTED",
+    "FOLLOWER_H_Q_DIAG",
+    "FOLLOWER_H_R_DIAG",
+    "FOLLOWER_V_P_DIAG",
+    "FOLLOWER_V_Q_DIAG",
+    "FOLLOWER_V_R",
+    "GRAVITY",
+    "IXX",
+    "IYY",
+    "IZZ",
+    "LEADER_H_Q_DIAG",
+    "LEADER_H_R_DIAG",
+    "LEADER_V_P_DIAG",
+    "LEADER_V_Q_DIAG",
+    "LEADER_V_R",
+    "MASS",
+    "N_FOLLOWERS",
+    "N_WAYPOINTS",
+    "SAMPLE_TIME",
+    "TERRAIN_ALTITUDE",
+    "TERRAIN_CLIMB_RATE",
+    "TERRAIN_DESCENT_RATE",
+    "TILT_LIMIT_DEG",
+    "follower_horizontal_weights",
+    "follower_vertical_weights",
+    "leader_horizontal_weights",
+    "leader_vertical_weights",
+]
 
 # --- Table 4: parameters of the quadrotor --------------------------------
 MASS = 1.5  #: m [kg], Table 4
@@ -77,21 +114,62 @@ FINAL_DESCENT_RATE = -2.0  #: [m/s] from WP38 to 0 m, Section 7.2
 N_WAYPOINTS = 47  #: Section 7.2
 
 
-def leader_horizontal_weights() -> tuple[np.ndarray, np.ndarray]:
-    """``(Q, R)`` of eq. (45) as new arrays."""
+def leader_horizontal_weights() -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The leader's horizontal QP weights, eq. (45).
+
+    Returns
+    -------
+    Q : numpy.ndarray, shape (8, 8)
+        ``I_8``, on the normalised state of eq. (43).
+    R : numpy.ndarray, shape (2, 2)
+        ``0.5 I_2``.  ``P`` comes from the DARE (Section 7.1, Ref. [18]).
+    """
     return np.diag(LEADER_H_Q_DIAG), np.diag(LEADER_H_R_DIAG)
 
 
-def follower_horizontal_weights() -> tuple[np.ndarray, np.ndarray]:
-    """``(Q, R)`` of eq. (48) as new arrays (P comes from the DARE)."""
+def follower_horizontal_weights() -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The followers' horizontal QP weights, eq. (48).
+
+    Returns
+    -------
+    Q : numpy.ndarray, shape (8, 8)
+        ``I_8``, on the normalised state of eq. (43).
+    R : numpy.ndarray, shape (2, 2)
+        ``0.3 I_2``.  ``P`` comes from the DARE; the printed one is
+        :data:`FOLLOWER_H_P_PRINTED`.
+    """
     return np.diag(FOLLOWER_H_Q_DIAG), np.diag(FOLLOWER_H_R_DIAG)
 
 
-def leader_vertical_weights() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(Q, R, P)`` of eq. (46) as new arrays."""
+def leader_vertical_weights() -> tuple[
+    NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]
+]:
+    """The leader's vertical LQT weights, eq. (46).
+
+    Returns
+    -------
+    Q : numpy.ndarray, shape (2, 2)
+        ``diag(3, 10)`` on ``[h, w]`` (eq. 38).
+    R : numpy.ndarray, shape (1, 1)
+        ``0.5``.
+    P : numpy.ndarray, shape (2, 2)
+        ``P = Q``.
+    """
     return np.diag(LEADER_V_Q_DIAG), np.array([[LEADER_V_R]]), np.diag(LEADER_V_P_DIAG)
 
 
-def follower_vertical_weights() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(Q, R, P)`` of eq. (49) as new arrays."""
+def follower_vertical_weights() -> tuple[
+    NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]
+]:
+    """The followers' vertical LQT weights, eq. (49).
+
+    Returns
+    -------
+    Q : numpy.ndarray, shape (2, 2)
+        ``diag(3, 10)`` on ``[h, w]`` (eq. 38).
+    R : numpy.ndarray, shape (1, 1)
+        ``0.5``.
+    P : numpy.ndarray, shape (2, 2)
+        ``P = Q``.
+    """
     return np.diag(FOLLOWER_V_Q_DIAG), np.array([[FOLLOWER_V_R]]), np.diag(FOLLOWER_V_P_DIAG)

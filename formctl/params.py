@@ -19,17 +19,17 @@ class QuadrotorParams:
     Defaults are the lab quadrotor of Table 4 of the paper; the rotor torque
     coefficient is not in the paper (see ``k_tau``).
 
-    Attributes
+    Parameters
     ----------
-    m : float
+    m : float, default 1.5
         Mass [kg].  Table 4: 1.5.
-    g : float
+    g : float, default 9.807
         Gravitational acceleration [m/s^2].  Table 4: 9.807.
-    L : float
+    L : float, default 0.225
         Arm length, centre of gravity to rotor axis [m].  Table 4: 0.225.
-    Ixx, Iyy, Izz : float
+    Ixx, Iyy, Izz : float, default 0.022, 0.022, 0.0018
         Principal moments of inertia [kg m^2].  Table 4: 0.022, 0.022, 0.0018.
-    k_tau : float
+    k_tau : float, default 0.016
         Rotor drag-torque coefficient [m]: rotor ``i`` produces a reaction
         torque ``tau_i = k_tau * T_i`` (eq. 2).  The paper gives no value; the
         default 0.016 m is a typical ratio for 8-10 inch propellers and only

@@ -21,6 +21,7 @@ import math
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from solvers.validation import as_array, as_positive_scalar
 
@@ -64,7 +65,7 @@ class Route:
     ([[9.414214, 0.585786]], [[0.707107, 0.707107]])
     """
 
-    def __init__(self, vertices, turn_radius: float = 0.0) -> None:
+    def __init__(self, vertices: ArrayLike, turn_radius: float = 0.0) -> None:
         v = as_array("vertices", vertices, shape=(None, 2))
         if v.shape[0] < 1:
             raise ValueError("vertices must hold at least one point, got none")
@@ -167,8 +168,21 @@ class Route:
         self._start_list = self._start.tolist()
         self._rows = self._table.tolist()
 
-    def evaluate(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Positions (M, 2) and unit tangents (M, 2) at arc lengths ``s`` (clipped)."""
+    def evaluate(self, s: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Positions and unit tangents of the route at some arc lengths.
+
+        Parameters
+        ----------
+        s : array_like, shape (M,)
+            Arc lengths [m], clipped to ``[0, length]``.
+
+        Returns
+        -------
+        positions : numpy.ndarray, shape (M, 2)
+            Points of the route [m].
+        tangents : numpy.ndarray, shape (M, 2)
+            Unit tangents (direction of travel) there.
+        """
         # np.minimum/np.maximum rather than np.clip: the same values, without
         # np.clip's per-call Python overhead (it dominates on 21 points).
         s = np.minimum(np.maximum(np.asarray(s, dtype=float), 0.0), self.length)
@@ -186,10 +200,20 @@ class Route:
         return pos, tan
 
     def at(self, s: float) -> tuple[float, float, float, float]:
-        """:meth:`evaluate` at one arc length ``s`` [m]: ``(x, y, t_x, t_y)`` as floats.
+        """:meth:`evaluate` at one arc length, in floats.
 
         The same operations in floats, for the one point per control step the
         leader's carrot needs (``tests/test_path.py`` checks the two agree).
+
+        Parameters
+        ----------
+        s : float
+            Arc length [m], clipped to ``[0, length]``.
+
+        Returns
+        -------
+        (x, y, t_x, t_y) : tuple of float
+            The point [m] and the unit tangent there.
         """
         s = min(max(s, 0.0), self.length)
         j = min(max(bisect.bisect_right(self._start_list, s) - 1, 0), self._last_segment)

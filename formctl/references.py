@@ -19,9 +19,10 @@ from __future__ import annotations
 import bisect
 import math
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Literal
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from solvers.validation import as_array, as_positive_int, as_positive_scalar
 
@@ -79,16 +80,20 @@ REFERENCE_MODES = ("carrot", "setpoint")
 _COINCIDENT = 1e-6
 
 
-def _real(name: str, value: Any) -> float:
+def _real(name: str, value: object) -> float:
     if type(value) is float and math.isfinite(value):
         return value  # every control step: nothing to convert or check
     return float(as_array(name, value, shape=()))
 
 
-def _position(value: Any) -> np.ndarray:
+def _position(value: ArrayLike) -> NDArray[np.float64]:
     """A finite ``[x, y]`` (2,); the leader's own float array (every step) as it is."""
-    fast = type(value) is np.ndarray and value.shape == (2,) and value.dtype == np.float64
-    if fast and math.isfinite(float(value[0]) + float(value[1])):
+    if (
+        type(value) is np.ndarray
+        and value.shape == (2,)
+        and value.dtype == np.float64
+        and math.isfinite(float(value[0]) + float(value[1]))
+    ):
         return value
     return as_array("position", value, shape=(2,))
 
@@ -100,11 +105,11 @@ def _position(value: Any) -> np.ndarray:
 class AltitudeCommand:
     """What the leader is asked to do vertically: the four cases of Table 3.
 
-    Attributes
+    Parameters
     ----------
-    target : float or None
+    target : float, optional
         Desired altitude [m], up positive (``h = -z``).  ``None``: not given.
-    rate : float or None
+    rate : float, optional
         Desired climb rate [m/s], up positive, nonzero.  ``None``: not given.
 
     Raises
@@ -241,7 +246,7 @@ class VerticalReference:
         self._hold = None
         self._ramp_of = None
 
-    def reference(self, h_now: float, command: AltitudeCommand) -> np.ndarray:
+    def reference(self, h_now: float, command: AltitudeCommand) -> NDArray[np.float64]:
         """Reference rows ``[h_ref, w_ref]`` for ``k = 0..N``, shape (N+1, 2).
 
         Parameters
@@ -250,6 +255,12 @@ class VerticalReference:
             The leader's current altitude ``L_p`` of Eq. (39) [m], up positive.
         command : AltitudeCommand
             Desired altitude and/or climb rate.
+
+        Returns
+        -------
+        numpy.ndarray, shape (N+1, 2)
+            ``[h_ref, w_ref]`` [m, m/s] of eq. (38)'s state for ``k = 0..N``
+            (``w`` down positive, so a climb has ``w_ref < 0``).
 
         Raises
         ------
@@ -286,7 +297,7 @@ class VerticalReference:
             ref[beyond] = (target, 0.0)
         return ref
 
-    def _latched(self, h: float, command: AltitudeCommand) -> np.ndarray:
+    def _latched(self, h: float, command: AltitudeCommand) -> NDArray[np.float64]:
         """Cases II-IV on a ramp latched where ``command`` began (``anchor="latched"``)."""
         if self._ramp_of is None or command != self._ramp_of:
             self._ramp_of, self._start, self._steps = command, h, 0
@@ -310,12 +321,12 @@ class VerticalReference:
         ref[beyond] = (target, 0.0)
         return ref
 
-    def _constant(self, h: float) -> np.ndarray:
+    def _constant(self, h: float) -> NDArray[np.float64]:
         ref = np.zeros((self.horizon + 1, 2))
         ref[:, 0] = h
         return ref
 
-    def _ramp(self, h: float, rc: float) -> np.ndarray:
+    def _ramp(self, h: float, rc: float) -> NDArray[np.float64]:
         """Eq. (39): ``h + RC k dt`` with ``w = -RC`` (w is down positive)."""
         ref = np.empty((self.horizon + 1, 2))
         ref[:, 0] = h + rc * self._t
@@ -412,8 +423,8 @@ class WaypointReference:
 
     def __init__(
         self,
-        waypoints: Any,
-        cruise_speed: Any,
+        waypoints: ArrayLike,
+        cruise_speed: ArrayLike,
         horizon: int,
         dt: float,
         *,
@@ -453,7 +464,7 @@ class WaypointReference:
         self.reset()
 
     @staticmethod
-    def _speeds(cruise_speed: Any, k: int) -> np.ndarray:
+    def _speeds(cruise_speed: ArrayLike, k: int) -> NDArray[np.float64]:
         v = as_array("cruise_speed", cruise_speed)
         if v.ndim == 0:
             v = np.full(k, float(v))
@@ -478,7 +489,7 @@ class WaypointReference:
         self._newly: tuple[int, ...] = ()
         self._tau = 0.0
         # The latest horizon: its path time, positions and velocities (:meth:`_horizon`).
-        self._last_path: tuple[float, np.ndarray, np.ndarray] | None = None
+        self._last_path: tuple[float, NDArray[np.float64], NDArray[np.float64]] | None = None
 
     # --- state -----------------------------------------------------------------------
 
@@ -503,7 +514,7 @@ class WaypointReference:
         return self._newly
 
     @property
-    def carrot(self) -> np.ndarray:
+    def carrot(self) -> NDArray[np.float64]:
         """Current carrot position [m] (carrot mode, after the first step)."""
         if self.mode != "carrot" or not self._started:
             raise RuntimeError("carrot exists in carrot mode after the first step() call")
@@ -511,7 +522,7 @@ class WaypointReference:
 
     # --- step ------------------------------------------------------------------------
 
-    def step(self, position: Any) -> np.ndarray:
+    def step(self, position: ArrayLike) -> NDArray[np.float64]:
         """Advance one control step and return the horizon reference, shape (N+1, 8).
 
         Parameters
@@ -551,7 +562,7 @@ class WaypointReference:
         ref[:, 2:4] = vel
         return ref
 
-    def _start(self, p: np.ndarray) -> None:
+    def _start(self, p: NDArray[np.float64]) -> None:
         """Build the route's constant data once: the route and each leg's time span."""
         self._started = True
         self._tau = 0.0
@@ -578,7 +589,9 @@ class WaypointReference:
             )
         self._times_list = self._times.tolist()
 
-    def _speed_profile(self, reach: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _speed_profile(
+        self, reach: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
         """Arc length, speed and time of the acceleration-limited carrot, on a grid.
 
         The speed is the legs' speed, capped by ``sqrt(v_stop^2 + 2 a d)`` at
@@ -619,13 +632,13 @@ class WaypointReference:
         self._cell_accel = np.append((v[1:] ** 2 - v[:-1] ** 2) / (2.0 * ds), 0.0)
         return s, v, t
 
-    def _leg(self, tau: np.ndarray) -> np.ndarray:
+    def _leg(self, tau: NDArray[np.float64]) -> NDArray[np.intp]:
         """Index of the leg the path time ``tau`` [s] is on (exact corners: the next leg)."""
         idx = np.searchsorted(self._times, tau, side="right") - 1
         # np.minimum/np.maximum: np.clip's per-call overhead, every control step, for nothing.
         return np.minimum(np.maximum(idx, 0), len(self._dur) - 1)
 
-    def _path(self, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _path(self, tau: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Position and velocity of the carrot schedule at path times ``tau``."""
         if self._profile is not None:
             s_grid, _, t_grid = self._profile
@@ -644,7 +657,7 @@ class WaypointReference:
         moving = (tau < self._times[-1])[:, None]
         return pos, np.where(moving, tangent * self.speeds[i][:, None], 0.0)
 
-    def _horizon(self) -> tuple[np.ndarray, np.ndarray]:
+    def _horizon(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """:meth:`_path` at the horizon's path times ``tau + k dt``, ``k = 0..N``.
 
         In most steps the carrot has moved exactly ``dt``: the previous
@@ -682,10 +695,10 @@ class WaypointReference:
         x, y, tx, ty = self._route.at(float(s))
         return x, y, tx * speed, ty * speed
 
-    def _at(self, tau: float) -> np.ndarray:
+    def _at(self, tau: float) -> NDArray[np.float64]:
         return self._path(np.array([tau]))[0][0]
 
-    def _advance(self, p: np.ndarray) -> None:
+    def _advance(self, p: NDArray[np.float64]) -> None:
         """Move the carrot ``dt`` along the path, but not away from ``p`` beyond ``max_lead``.
 
         The allowed region is the disc of radius ``max(max_lead, |carrot - p|)``
@@ -727,7 +740,7 @@ class WaypointReference:
         self._passed.extend(range(self._active, reached))
         self._active = min(reached, k - 1)
 
-    def _switch(self, p: np.ndarray) -> None:
+    def _switch(self, p: NDArray[np.float64]) -> None:
         """Setpoint mode: advance while the vehicle is within ``d2`` of the active waypoint."""
         last = len(self.waypoints) - 1
         while (
@@ -737,7 +750,7 @@ class WaypointReference:
             self._passed.append(self._active)
             self._active += 1
 
-    def _check_arrival(self, p: np.ndarray) -> None:
+    def _check_arrival(self, p: NDArray[np.float64]) -> None:
         last = len(self.waypoints) - 1
         on_last = self._active == last if self.mode == "setpoint" else self._tau >= self._times[-1]
         gap = p - self.waypoints[last]

@@ -8,14 +8,18 @@ and the first MPC control equals the LQR control when no constraint is active.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from solvers.validation import as_positive_definite, as_psd
 
 from .exceptions import SolverError
 from .plan import system_matrices
+
+if TYPE_CHECKING:
+    import control as ct
 
 __all__ = ["STABILITY_MARGIN", "terminal_weight"]
 
@@ -25,7 +29,7 @@ __all__ = ["STABILITY_MARGIN", "terminal_weight"]
 STABILITY_MARGIN = 1e-9
 
 
-def terminal_weight(sysd: Any, Q: Any, R: Any) -> np.ndarray:
+def terminal_weight(sysd: ct.StateSpace, Q: ArrayLike, R: ArrayLike) -> NDArray[np.float64]:
     """Stabilising solution ``P`` of the DARE (Section 7.1, Ref. [18]).
 
     .. math::

@@ -26,8 +26,10 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from solvers import QP
+from solvers.validation import as_array
 
 from .constraints import Constraint, InputBox, InputRateBox, StateConstraint
 
@@ -47,16 +49,38 @@ def _split(
 
 
 class Transcription:
-    """Common part: variable layout, input bounds, rate rows and warm starts."""
+    """Common part: variable layout, input bounds, rate rows and warm starts.
+
+    Built once per controller (by :class:`formctl.CondensedMPC`, from its
+    ``formulation``); the subclasses differ in their variables and rows.
+
+    Parameters
+    ----------
+    mpc : CondensedMPC
+        The controller whose model, weights, prediction matrices (eq. 23) and
+        condensed ``H``, ``F`` (eq. 27) are transcribed; read, not copied.
+    constraints : tuple of Constraint
+        Validated constraints (:func:`formctl.constraints.validate_constraints`).
+
+    Attributes
+    ----------
+    qp : solvers.QP
+        The QP whose structure ``(H, A)`` is fixed; its data are replaced
+        every step by :meth:`step_data`.
+    n_controls : int
+        Number of decision variables that are controls (``m N``).
+    n_slack : int
+        Number of slack variables of the soft state constraints.
+    """
 
     #: Number of decision variables that are controls (``m N``).
     n_controls: int
     # Set by _build: the constant row bounds, and the rows that move with x0
     # (``None``: none) with the matrix they move by (l = l0 - Mx x0 there).
-    _l0: np.ndarray
-    _u0: np.ndarray
+    _l0: NDArray[np.float64]
+    _u0: NDArray[np.float64]
     _moving: slice | None
-    _Mx: np.ndarray | None
+    _Mx: NDArray[np.float64] | None
 
     def __init__(self, mpc: CondensedMPC, constraints: tuple[Constraint, ...]) -> None:
         # The MPC already holds everything a transcription needs (model,
@@ -78,7 +102,7 @@ class Transcription:
     def _slack_offset(self) -> int:
         return self.n_controls + self._n_state_vars()
 
-    def _variable_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+    def _variable_bounds(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         nz = self._slack_offset() + self.n_slack
         lb, ub = np.full(nz, -np.inf), np.full(nz, np.inf)
         if self.box is not None:
@@ -87,7 +111,9 @@ class Transcription:
         lb[self._slack_offset() :] = 0.0
         return lb, ub
 
-    def _rate_rows(self, nz: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _rate_rows(
+        self, nz: int
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
         """``u_k - u_{k-1}`` rows; bounds without the ``u_prev`` shift of row block 0."""
         m, N = self.m, self.N
         if self.rate is None:
@@ -96,7 +122,7 @@ class Transcription:
         D[:, : m * N] = np.eye(m * N) - np.eye(m * N, k=-m)
         return D, np.tile(self.rate.lower, N), np.tile(self.rate.upper, N)
 
-    def _slack_penalties(self) -> tuple[np.ndarray, np.ndarray]:
+    def _slack_penalties(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         quad, lin = [], []
         for c in self.states:
             if c.soft:
@@ -107,8 +133,13 @@ class Transcription:
         return np.concatenate(quad), np.concatenate(lin)
 
     def _state_rows(
-        self, EX: list[np.ndarray], nz: int
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[tuple[slice, StateConstraint]]]:
+        self, EX: list[NDArray[np.float64]], nz: int
+    ) -> tuple[
+        NDArray[np.float64],
+        NDArray[np.float64],
+        NDArray[np.float64],
+        list[tuple[slice, StateConstraint]],
+    ]:
         """Rows for every state constraint, given ``EX[i]``: ``(I (x) E_i)`` times the
         map from the variables to ``x_1..x_N`` (without the ``x0`` part).
 
@@ -165,22 +196,50 @@ class Transcription:
         )
 
     def data(
-        self, x0: np.ndarray, reference: np.ndarray, u_prev: np.ndarray | None
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(q, l, u)`` for state ``x0``, reference ``(N+1, q)`` or ``(q,)`` and
-        previous input: new arrays, validated as :meth:`CondensedMPC.solve` does."""
+        self, x0: ArrayLike, reference: ArrayLike, u_prev: ArrayLike | None
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        """The QP data ``(q, l, u)`` of one step, validated as :meth:`CondensedMPC.solve` does.
+
+        Parameters
+        ----------
+        x0 : array_like, shape (n,)
+            Initial state.
+        reference : array_like, shape (N+1, q) or (q,)
+            Output reference ``r_0..r_N``, or one constant reference.
+        u_prev : array_like, shape (m,), optional
+            Input applied at the previous period (the rate rows' ``u_{-1}``);
+            ``None``: the rate rows bound ``u_0`` itself.
+
+        Returns
+        -------
+        q, l, u : numpy.ndarray
+            Gradient and row bounds of :attr:`qp` for this step, new arrays.
+        """
         xr, full = self.model._stacked(x0, reference)
-        return tuple(a.copy() for a in self.step_data(xr, full, u_prev))  # type: ignore[return-value]
+        prev = None if u_prev is None else as_array("u_prev", u_prev, shape=(self.m,))
+        q, l, u = self.step_data(xr, full, prev)
+        return q.copy(), l.copy(), u.copy()
 
     def step_data(
-        self, xr: np.ndarray, full: bool, u_prev: np.ndarray | None
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        self, xr: NDArray[np.float64], full: bool, u_prev: NDArray[np.float64] | None
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
         """:meth:`data` on the per-step path: ``(q, l, u)`` for ``xr = [x0; r]``.
 
-        ``xr`` is validated by the caller (:meth:`LinearPlanner._stacked`):
-        the full reference ``r_0..r_N`` stacked when ``full``, one constant
-        reference otherwise.  The three arrays are this transcription's
-        buffers, overwritten by the next call.
+        Parameters
+        ----------
+        xr : numpy.ndarray
+            ``[x0; r]``, validated by the caller (:meth:`LinearPlanner._stacked`):
+            the full reference ``r_0..r_N`` stacked when ``full``, one constant
+            reference otherwise.
+        full : bool
+            Whether ``xr`` holds the full reference.
+        u_prev : numpy.ndarray, shape (m,), optional
+            As in :meth:`data`.
+
+        Returns
+        -------
+        q, l, u : numpy.ndarray
+            This transcription's buffers, overwritten by the next call.
         """
         q, l, u = self._q, self._l, self._u
         self._gradient(xr, full, q)
@@ -199,17 +258,39 @@ class Transcription:
                 np.add(self._u0[:m], u_prev, out=u[:m])
         return q, l, u
 
-    def _gradient(self, xr: np.ndarray, full: bool, out: np.ndarray) -> None:
+    def _gradient(self, xr: NDArray[np.float64], full: bool, out: NDArray[np.float64]) -> None:
         """Write ``q`` for ``xr`` into ``out``."""
         raise NotImplementedError
 
-    def controls(self, z: np.ndarray) -> np.ndarray:
-        """The stacked controls ``u~`` (``m N``) inside a solution ``z``."""
+    def controls(self, z: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The stacked controls ``u~`` inside a solution.
+
+        Parameters
+        ----------
+        z : numpy.ndarray, shape (n_z,)
+            A solution of :attr:`qp`.
+
+        Returns
+        -------
+        numpy.ndarray, shape (m N,)
+            Its first ``m N`` entries, a view.
+        """
         return z[: self.n_controls]
 
-    def shifted(self, z: np.ndarray) -> np.ndarray:
-        """Warm start for the next step: every block moved one step earlier,
-        the last one repeated."""
+    def shifted(self, z: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Warm start for the next step.
+
+        Parameters
+        ----------
+        z : numpy.ndarray, shape (n_z,)
+            A solution of :attr:`qp`.
+
+        Returns
+        -------
+        numpy.ndarray, shape (n_z,)
+            A copy with every block of controls (and states) moved one step
+            earlier, the last one repeated; the slacks as they were.
+        """
         out = z.copy()
         m = self.m
         out[: self.n_controls - m] = z[m : self.n_controls]
@@ -221,7 +302,15 @@ class Transcription:
 
 
 class CondensedTranscription(Transcription):
-    """Variables ``[u~; s]``; ``H`` of eq. (27) plus the slack penalties."""
+    """Variables ``[u~; s]``; ``H`` of eq. (27) plus the slack penalties.
+
+    Parameters
+    ----------
+    mpc : CondensedMPC
+        As for :class:`Transcription`.
+    constraints : tuple of Constraint
+        As for :class:`Transcription`.
+    """
 
     def _build(self) -> QP:
         from scipy.linalg import block_diag  # lazy: `import formctl` stays light
@@ -234,7 +323,7 @@ class CondensedTranscription(Transcription):
         self._q_slack = lin
         lb, ub = self._variable_bounds()
         D, dlo, dhi = self._rate_rows(nz)
-        EX: list[np.ndarray] = []
+        EX: list[NDArray[np.float64]] = []
         for c in self.states:
             EN = np.kron(np.eye(self.N), c.matrix)
             ex = np.zeros((EN.shape[0], nz))
@@ -270,12 +359,20 @@ class CondensedTranscription(Transcription):
         self._q[self.n_controls :] = self._q_slack
         self._q_controls = self._q[: self.n_controls]
 
-    def _gradient(self, xr: np.ndarray, full: bool, out: np.ndarray) -> None:
+    def _gradient(self, xr: NDArray[np.float64], full: bool, out: NDArray[np.float64]) -> None:
         np.dot(self._F_full if full else self._F_const, xr, out=self._q_controls)
 
 
 class SparseTranscription(Transcription):
-    """Variables ``[u~; x_1..x_N; s]`` with the dynamics as equality rows."""
+    """Variables ``[u~; x_1..x_N; s]`` with the dynamics as equality rows.
+
+    Parameters
+    ----------
+    mpc : CondensedMPC
+        As for :class:`Transcription`.
+    constraints : tuple of Constraint
+        As for :class:`Transcription`.
+    """
 
     def _n_state_vars(self) -> int:
         return self.n * self.N
@@ -327,7 +424,7 @@ class SparseTranscription(Transcription):
         self._q[nu + nx :] = self._q_slack
         self._q_states = self._q[nu : nu + nx]
 
-    def _gradient(self, xr: np.ndarray, full: bool, out: np.ndarray) -> None:
+    def _gradient(self, xr: NDArray[np.float64], full: bool, out: NDArray[np.float64]) -> None:
         n, q_out = self.n, self.model.n_outputs
         if full:
             self._q_states[:] = self._Qr.dot(xr[n + q_out :])
