@@ -63,7 +63,7 @@ IZZ = 0.0018  #: I_zz [kg m^2], Table 4
 SAMPLE_TIME = 0.1  #: control period and discretisation step [s], Section 6.1
 
 # --- Section 8: tilt envelope ---------------------------------------------
-TILT_LIMIT_DEG = 25.0  #: acceptable |roll|, |pitch| [deg], Section 8
+TILT_LIMIT_DEG = 25.0  #: acceptable ``|roll|``, ``|pitch|`` [deg], Section 8
 
 # --- Eq. (45): leader horizontal QP, normalised 8-state model ------------
 LEADER_H_Q_DIAG = (1.0,) * 8  #: Q = I_8, eq. (45)

@@ -9,6 +9,7 @@ from __future__ import annotations
 from typing import Any, ClassVar
 
 import numpy as np
+from numpy.typing import NDArray
 
 from .backend import Backend, Outcome
 from .exceptions import DefinitenessError
@@ -23,20 +24,26 @@ _DEFAULTS: dict[str, Any] = {"on_constraints": "raise"}
 class AnalyticBackend(Backend):
     """Unconstrained minimiser ``z = -H^{-1} q`` (``H`` must be positive definite).
 
-    Settings
-    --------
-    on_constraints : {"raise", "ignore", "clip"}, default "raise"
-        What to do when the problem has finite constraints, which this backend
-        cannot honour: ``"raise"`` refuses at construction; ``"ignore"``
-        returns the unconstrained solution flagged ``constraints_ignored``;
-        ``"clip"`` does the same and then clips ``z`` into the variable box
-        ``[lb, ub]`` (general rows ``l <= Az <= u`` stay ignored).  Neither is
-        the constrained optimum; the flag says so.
+    The closed form of eq. (29) of the paper, as a backend.  Multipliers:
+    ``y = 0`` and ``y_box = 0`` while every row and bound is infinite (``z``
+    is then the exact minimiser and no bound exists to push on); ``None`` as
+    soon as one is finite, since no multipliers make the unconstrained (or
+    clipped) ``z`` a KKT point of a constrained problem.
 
-    Multipliers: ``y = 0`` and ``y_box = 0`` while every row and bound is
-    infinite (``z`` is then the exact minimiser and no bound exists to push
-    on); ``None`` as soon as one is finite, since no multipliers make the
-    unconstrained (or clipped) ``z`` a KKT point of a constrained problem.
+    Parameters
+    ----------
+    problem : QP
+        Structure (``H``, ``A``) and initial data.
+    **settings
+        The backend's settings, each with its default:
+
+        on_constraints : {"raise", "ignore", "clip"}, default "raise"
+            What to do when the problem has finite constraints, which this backend
+            cannot honour: ``"raise"`` refuses at construction; ``"ignore"``
+            returns the unconstrained solution flagged ``constraints_ignored``;
+            ``"clip"`` does the same and then clips ``z`` into the variable box
+            ``[lb, ub]`` (general rows ``l <= Az <= u`` stay ignored).  Neither is
+            the constrained optimum; the flag says so.
     """
 
     name = "analytic"
@@ -76,7 +83,7 @@ class AnalyticBackend(Backend):
         super()._bounds_changed(rows, box)
         self._unconstrained = not (np.isfinite(self._lo).any() or np.isfinite(self._hi).any())
 
-    def _solve(self, warm_start: np.ndarray | None) -> Outcome:
+    def _solve(self, warm_start: NDArray[np.float64] | None) -> Outcome:
         z = self.gain @ self.q
         if self._clip:
             z = np.clip(z, self.lb, self.ub)

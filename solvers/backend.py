@@ -10,6 +10,7 @@ from types import MappingProxyType
 from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from .problem import ACTIVE_TOL, QP, check_bounds
 from .solution import QPSolution, Status
@@ -21,26 +22,43 @@ __all__ = ["ACTIVE_TOL", "Backend", "Outcome", "check_setting_types"]
 class Outcome(NamedTuple):
     """What :meth:`Backend._solve` returns.
 
-    ``y`` and ``y_box`` are the multipliers in the convention of
-    :class:`QPSolution` (``H z + q + A^T y + y_box = 0``), arrays the backend
-    does not write to again; ``None`` where the backend has none.  A plain
-    tuple ``(z, status, iterations, extras)`` is accepted too (no multipliers).
+    A plain tuple ``(z, status, iterations, extras)`` is accepted too (no
+    multipliers).
 
-    ``duals``, if given, replaces ``y`` and ``y_box`` (leave them ``None``):
-    a function of no arguments returning ``(y, y_box)``, called on the first
-    access of :attr:`QPSolution.y` or :attr:`QPSolution.y_box` (never if
-    nothing was found).  For a backend whose conversion of the multipliers
-    costs more than the rest of its bookkeeping; the function must read
-    only data that no later solve changes.
+    Parameters
+    ----------
+    z : numpy.ndarray, shape (n,)
+        The backend's primal answer.
+    status : Status
+        Its outcome, in the common vocabulary.
+    iterations : int
+        Iterations the solver reports.
+    extras : dict
+        Backend-specific information, values of any type (raw status, timings).
+    y : numpy.ndarray, shape (m,), optional
+        Row multipliers in the convention of :class:`QPSolution`
+        (``H z + q + A^T y + y_box = 0``), an array the backend does not
+        write to again; ``None`` where the backend has none.
+    y_box : numpy.ndarray, shape (n,), optional
+        Bound multipliers, likewise.
+    duals : callable, optional
+        Replaces ``y`` and ``y_box`` (leave them ``None``): a function of no
+        arguments returning ``(y, y_box)``, called on the first access of
+        :attr:`QPSolution.y` or :attr:`QPSolution.y_box` (never if nothing
+        was found).  For a backend whose conversion of the multipliers costs
+        more than the rest of its bookkeeping; the function must read only
+        data that no later solve changes.
     """
 
-    z: np.ndarray
+    z: NDArray[np.float64]
     status: Status
     iterations: int
     extras: dict[str, Any]
-    y: np.ndarray | None = None
-    y_box: np.ndarray | None = None
-    duals: Callable[[], tuple[np.ndarray | None, np.ndarray | None]] | None = None
+    y: NDArray[np.float64] | None = None
+    y_box: NDArray[np.float64] | None = None
+    duals: Callable[[], tuple[NDArray[np.float64] | None, NDArray[np.float64] | None]] | None = (
+        None
+    )
 
 
 _FLOAT = np.dtype(np.float64)
@@ -76,6 +94,20 @@ def check_setting_types(
     a string, a table); settings whose default is ``None`` are checked by the
     backend.  The message names the setting first.
 
+    Parameters
+    ----------
+    name : str
+        The backend's registry name, for the message.
+    defaults : Mapping
+        Every accepted setting with its default (values of any type).
+    settings : Mapping
+        The settings given.
+
+    Raises
+    ------
+    TypeError
+        If a setting is unknown or its value is not of its default's type.
+
     Examples
     --------
     >>> check_setting_types("osqp", {"max_iter": 100}, {"max_iter": "abc"})
@@ -99,12 +131,12 @@ def check_setting_types(
             )
 
 
-def _finite(v: np.ndarray) -> bool:
+def _finite(v: NDArray[np.float64]) -> bool:
     """Every entry of ``v`` is finite (counting beats ``.all()``: half the cost)."""
     return np.count_nonzero(np.isfinite(v)) == v.size
 
 
-def _vector(name: str, value: Any, n: int, *, finite: bool) -> np.ndarray:
+def _vector(name: str, value: ArrayLike, n: int, *, finite: bool) -> NDArray[np.float64]:
     """Per-step validation of a data vector, cheap on the common path.
 
     A float64 array of the right shape is returned as is (no copy), checked
@@ -112,14 +144,18 @@ def _vector(name: str, value: Any, n: int, *, finite: bool) -> np.ndarray:
     validator, which converts and names the problem.  Bounds (``finite=False``)
     are checked for NaN by the caller's ``lo <= hi`` test, which fails on NaN.
     """
-    plain = type(value) is np.ndarray and value.dtype == _FLOAT and value.shape == (n,)
-    if plain and (not finite or _finite(value)):
+    if (
+        type(value) is np.ndarray
+        and value.dtype == _FLOAT
+        and value.shape == (n,)
+        and (not finite or _finite(value))
+    ):
         return value
     return as_array(name, value, shape=(n,), finite=finite)
 
 
 def _as_fields(
-    duals: Callable[[], tuple[np.ndarray | None, np.ndarray | None]],
+    duals: Callable[[], tuple[NDArray[np.float64] | None, NDArray[np.float64] | None]],
 ) -> Callable[[], dict[str, Any]]:
     """An :attr:`Outcome.duals` function as a deferred-field function of :class:`QPSolution`."""
 
@@ -130,7 +166,7 @@ def _as_fields(
     return fields
 
 
-def _no_rows(l: Any, u: Any) -> None:
+def _no_rows(l: ArrayLike | None, u: ArrayLike | None) -> None:
     """Validate the (empty) ``l`` and ``u`` of a problem without rows."""
     for name, value in (("l", l), ("u", u)):
         if value is not None and not (type(value) is np.ndarray and value.shape == (0,)):
@@ -161,15 +197,34 @@ class Backend:
         Backend-specific settings; unknown names, and values of another type
         than the setting's default (:func:`check_setting_types`), raise
         ``TypeError``.
+
+    Attributes
+    ----------
+    name : str
+        Registry name, e.g. ``"osqp"`` or ``"qpsolvers:daqp"`` (families with
+        variants set it per instance).
+    supports_constraints : bool
+        Whether the backend honours constraints.
+    default_settings : Mapping
+        Settings accepted by the backend, with defaults (per instance where
+        they depend on the variant).
+    settings : dict
+        The defaults updated with the settings given.
+    problem : QP
+        The problem the backend was built for.
+
+    Raises
+    ------
+    TypeError
+        If ``problem`` is not a :class:`QP`, or a setting is unknown or of
+        the wrong type.
     """
 
-    #: Registry name, e.g. ``"osqp"`` or ``"qpsolvers:daqp"`` (families with
-    #: variants set it per instance).
+    # Documented in the class docstring (Attributes); no `#:` comments, which would
+    # make autodoc document them once more, as members.
     name: str = "backend"
-    #: Whether the backend honours constraints.
     supports_constraints: ClassVar[bool] = True
-    #: Settings accepted by the backend, with defaults (per instance where
-    #: they depend on the variant).
+    # Any: every backend's settings have their own types.
     default_settings: Mapping[str, Any] = MappingProxyType({})
     #: Order of the stacked bounds: ``[lb; l]`` when True, ``[l; lb]`` otherwise.
     _box_first: ClassVar[bool] = False
@@ -181,7 +236,11 @@ class Backend:
     #: backends whose solver reports success without a certificate of it.
     _residual_limit: float | None = None
 
-    def __init__(self, problem: QP, **settings: Any) -> None:
+    def __init__(
+        self,
+        problem: QP,
+        **settings: Any,  # Any: each backend's settings have their own types
+    ) -> None:
         if not isinstance(problem, QP):
             raise TypeError(f"problem must be a solvers.QP, got {type(problem).__name__}")
         check_setting_types(self.name, self.default_settings, settings)
@@ -218,7 +277,7 @@ class Backend:
         self._v, self._gap_hi = np.zeros(m + n), np.empty(m + n)
         self._v_rows, self._v_box = self._v[rows], self._v[box]
         self._A_dense = type(self._A_op) is np.ndarray and self._A_op.flags.c_contiguous
-        self._last_z: np.ndarray | None = None
+        self._last_z: NDArray[np.float64] | None = None
         self._box_bounds_changed()
         self._setup()
 
@@ -226,7 +285,7 @@ class Backend:
     def _setup(self) -> None:
         """Build the solver workspace for ``self.problem`` (called once)."""
 
-    def _solve(self, warm_start: np.ndarray | None) -> Outcome:
+    def _solve(self, warm_start: NDArray[np.float64] | None) -> Outcome:
         """Solve with the current data; return ``z``, status, iterations, extras, multipliers."""
         raise NotImplementedError
 
@@ -242,13 +301,13 @@ class Backend:
     # --- shared ------------------------------------------------------------
     def solve(
         self,
-        q: np.ndarray | None = None,
-        l: np.ndarray | None = None,
-        u: np.ndarray | None = None,
-        lb: np.ndarray | None = None,
-        ub: np.ndarray | None = None,
+        q: ArrayLike | None = None,
+        l: ArrayLike | None = None,
+        u: ArrayLike | None = None,
+        lb: ArrayLike | None = None,
+        ub: ArrayLike | None = None,
         *,
-        warm_start: np.ndarray | None = None,
+        warm_start: ArrayLike | None = None,
     ) -> QPSolution:
         """Solve the QP with updated data.
 
@@ -303,11 +362,11 @@ class Backend:
 
     def step(
         self,
-        q: np.ndarray,
-        l: np.ndarray,
-        u: np.ndarray,
+        q: NDArray[np.float64],
+        l: NDArray[np.float64],
+        u: NDArray[np.float64],
         *,
-        warm_start: np.ndarray | None = None,
+        warm_start: NDArray[np.float64] | None = None,
     ) -> QPSolution:
         """:meth:`solve` for a caller that guarantees its data: the per-step path.
 
@@ -347,7 +406,7 @@ class Backend:
             self._bounds_changed(True, False)
         return self._solve_and_finish(t0, warm_start)
 
-    def _solve_and_finish(self, t0: float, warm_start: np.ndarray | None) -> QPSolution:
+    def _solve_and_finish(self, t0: float, warm_start: NDArray[np.float64] | None) -> QPSolution:
         """The native solve, timed, and its answer checked (the data are stored)."""
         t_native = time.perf_counter()
         outcome = self._solve(warm_start)
@@ -359,13 +418,13 @@ class Backend:
     @staticmethod
     def _pair(
         name_lo: str,
-        lo: Any,
-        cur_lo: np.ndarray,
+        lo: ArrayLike | None,
+        cur_lo: NDArray[np.float64],
         name_hi: str,
-        hi: Any,
-        cur_hi: np.ndarray,
+        hi: ArrayLike | None,
+        cur_hi: NDArray[np.float64],
         k: int,
-    ) -> tuple[np.ndarray, np.ndarray]:
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         lo_ = cur_lo if lo is None else _vector(name_lo, lo, k, finite=False)
         hi_ = cur_hi if hi is None else _vector(name_hi, hi, k, finite=False)
         if np.count_nonzero(lo_ <= hi_) != k:  # NaN compares false too
@@ -382,7 +441,7 @@ class Backend:
             return
         self._check_views = (self._v[part], self._lo[part], self._hi[part], self._gap_hi[part])
 
-    def _check(self, z: np.ndarray) -> tuple[float, Callable[[], dict[str, Any]] | None]:
+    def _check(self, z: NDArray[np.float64]) -> tuple[float, Callable[[], dict[str, Any]] | None]:
         """Largest violation at ``z``, and the count of active rows/bounds, deferred.
 
         Rows and bounds are checked together as ``lo <= [A; I] z <= hi`` on

@@ -36,6 +36,7 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
+from numpy.typing import NDArray
 
 from .backend import Backend, Outcome
 from .casadi_plugins import PLUGINS, installed_plugins, merge_options, sparse_dm
@@ -251,7 +252,14 @@ class CasadiConicBackend(CasadiBackend):
     to OSQP at every call (one refactorisation per solve) and its DAQP
     interface refactorises ``H`` per call.
 
-    See :class:`CasadiBackend` for the settings.
+    Parameters
+    ----------
+    problem : QP
+        Structure and initial data.
+    variant : str
+        A plugin name from :func:`installed_plugins`.
+    **settings
+        As for :class:`CasadiBackend`.
     """
 
     def _check_variant(self, variant: str) -> str:
@@ -345,7 +353,7 @@ class CasadiConicBackend(CasadiBackend):
         for i, key in enumerate(solver.name_out()):
             self._buffer.set_res(i, self._out[key].data)  # type: ignore[call-arg]
 
-    def _solve(self, warm_start: np.ndarray | None) -> Outcome:
+    def _solve(self, warm_start: NDArray[np.float64] | None) -> Outcome:
         x0 = warm_start if warm_start is not None else self._last_z
         inp = self._in
         np.copyto(inp["g"], self.q)
@@ -431,6 +439,15 @@ class CasadiOptiBackend(CasadiBackend):
     are reported only for the QP's own formulation; an interior-point
     method leaves those of inactive constraints at the size of its ``tol``.
 
+    Parameters
+    ----------
+    problem : QP
+        Structure and initial data.
+    variant : {"opti"}, default "opti"
+        The only variant.
+    **settings
+        As for :class:`CasadiBackend`.
+
     Examples
     --------
     A subclass adding a constraint, as nonlinear MPC adds its dynamics:
@@ -457,7 +474,16 @@ class CasadiOptiBackend(CasadiBackend):
     def formulate(self, opti: ca.Opti, z: ca.MX, parameters: dict[str, ca.MX]) -> None:
         """Objective and constraints of the QP (Eq. (20) of the paper).
 
-        Override for nonlinear MPC.  ``parameters`` holds ``q, l, u, lb, ub``.
+        Override for nonlinear MPC.
+
+        Parameters
+        ----------
+        opti : casadi.Opti
+            The problem being built; add the objective and constraints to it.
+        z : casadi.MX
+            The decision variables, shape (n, 1).
+        parameters : dict of str to casadi.MX
+            The per-step data ``q, l, u, lb, ub`` as Opti parameters.
         """
         p = self.problem
         H, A = sparse_dm(p.H), sparse_dm(p.A)
@@ -503,7 +529,7 @@ class CasadiOptiBackend(CasadiBackend):
                 f"CasADi rejected the options for opti: {_casadi_message(exc)}"
             ) from exc
 
-    def _solve(self, warm_start: np.ndarray | None) -> Outcome:
+    def _solve(self, warm_start: NDArray[np.float64] | None) -> Outcome:
         p = self.problem
         if not p.has_box and (np.isfinite(self.lb).any() or np.isfinite(self.ub).any()):
             raise ValueError(
@@ -552,7 +578,7 @@ class CasadiOptiBackend(CasadiBackend):
             status = self._verify(status, extras)
         return Outcome(np.full(p.n, np.nan), status, iterations, extras)
 
-    def _multipliers(self, sol: ca.OptiSol) -> tuple[np.ndarray, np.ndarray]:
+    def _multipliers(self, sol: ca.OptiSol) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """``y``, ``y_box`` from IPOPT's ``lam_g`` (the layout of :meth:`formulate`)."""
         p = self.problem
         if not self.opti.ng:
@@ -563,6 +589,6 @@ class CasadiOptiBackend(CasadiBackend):
         return y, y_box
 
 
-def _vector(value: Any) -> np.ndarray:
+def _vector(value: Any) -> NDArray[np.float64]:
     """A CasADi value (float, DM or array) as a 1-D float array."""
     return np.atleast_1d(np.asarray(value, dtype=float)).ravel()

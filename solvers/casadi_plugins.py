@@ -19,6 +19,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 import scipy.sparse as sp
+from numpy.typing import NDArray
 
 from .kkt import kkt_problem
 from .quiet import Quiet
@@ -29,23 +30,45 @@ __all__ = ["PLUGINS", "Plugin", "installed_plugins", "merge_options", "sparse_dm
 
 @dataclass(frozen=True)
 class Plugin:
-    """How to talk to one conic plugin: option names and status strings."""
+    """How to talk to one conic plugin: option names and status strings.
 
-    #: Options that silence the plugin (``print=False``) or make it talk.
+    Plugin options are CasADi's: a dict of option name to a value of the type
+    the plugin wants (numbers, strings, nested dicts), hence ``dict[str, Any]``.
+
+    Parameters
+    ----------
+    quiet : dict
+        Options that silence the plugin (``print=False``).
+    loud : dict
+        Options that make it talk.
+    defaults : dict
+        Our defaults: tight enough that the first control of the MPC matches
+        an exact solution to ~1e-6 relative, as for OSQP.
+    tol : callable
+        ``tol(t)``: the options that set the plugin's tolerance to ``t``.
+    max_iter : callable
+        ``max_iter(k)``: the options that cap its iterations at ``k``.
+    statuses : dict
+        Raw ``return_status`` (a string or number) -> :class:`Status`;
+        anything else is ``NUMERICAL_ERROR``.
+    time_limit : callable, optional
+        ``time_limit(s)``: the options that cap its run time at ``s`` seconds;
+        ``None`` if it has none.
+    iter_key : str, optional
+        Stats key holding the iteration count when ``iter_count`` is -1.
+    chatty_fds : tuple of int, default ()
+        File descriptors the C library writes to on every solve, verbosity
+        off notwithstanding; silenced at the descriptor level when quiet.
+    """
+
     quiet: dict[str, Any]
     loud: dict[str, Any]
-    #: Our defaults: tight enough that the first control of the MPC matches
-    #: an exact solution to ~1e-6 relative, as for OSQP.
     defaults: dict[str, Any]
     tol: Callable[[float], dict[str, Any]]
     max_iter: Callable[[int], dict[str, Any]]
-    #: Raw ``return_status`` -> Status; anything else is NUMERICAL_ERROR.
     statuses: dict[Any, Status]
     time_limit: Callable[[float], dict[str, Any]] | None = None
-    #: Stats key holding the iteration count when ``iter_count`` is -1.
     iter_key: str | None = None
-    #: File descriptors the C library writes to on every solve, verbosity
-    #: off notwithstanding; silenced at the descriptor level when quiet.
     chatty_fds: tuple[int, ...] = ()
 
 
@@ -213,7 +236,9 @@ _PROBE_Z = np.array([-0.2, 0.7])
 
 def _stress_probe(
     equality: bool,
-) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray], np.ndarray]:
+) -> tuple[
+    NDArray[np.float64], NDArray[np.float64], dict[str, NDArray[np.float64]], NDArray[np.float64]
+]:
     """A 10-variable QP built from its KKT conditions, so its solution is known.
 
     :func:`solvers.kkt.kkt_problem` with seed 0: three rows and two bounds
@@ -230,7 +255,24 @@ def _stress_probe(
 
 
 def merge_options(*dicts: dict[str, Any]) -> dict[str, Any]:
-    """Merge option dicts left to right, merging nested plugin dicts too."""
+    """Merge option dicts left to right, merging nested plugin dicts too.
+
+    Parameters
+    ----------
+    *dicts : dict
+        CasADi option dicts; a later one wins, and a nested dict (a plugin's
+        own options, ``{"osqp": {...}}``) is merged key by key.
+
+    Returns
+    -------
+    dict
+        A new dict.
+
+    Examples
+    --------
+    >>> merge_options({"osqp": {"eps_abs": 1e-9}, "a": 1}, {"osqp": {"verbose": False}})
+    {'osqp': {'eps_abs': 1e-09, 'verbose': False}, 'a': 1}
+    """
     out: dict[str, Any] = {}
     for d in dicts:
         for key, value in d.items():
@@ -241,8 +283,19 @@ def merge_options(*dicts: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-def sparse_dm(M: np.ndarray) -> ca.DM:
-    """A DM with the structural zeros of ``M`` dropped (smaller solver patterns)."""
+def sparse_dm(M: NDArray[np.float64]) -> ca.DM:
+    """A CasADi matrix with the structural zeros of ``M`` dropped (smaller solver patterns).
+
+    Parameters
+    ----------
+    M : numpy.ndarray, shape (p, q)
+        A dense matrix.
+
+    Returns
+    -------
+    casadi.DM
+        The sparse DM of ``M``'s nonzeros (an empty ``p x q`` one when ``p = 0``).
+    """
     if M.shape[0] == 0:
         return ca.DM(M.shape[0], M.shape[1])
     return ca.DM(sp.csc_matrix(M))

@@ -26,6 +26,7 @@ from typing import Any
 
 import daqp
 import numpy as np
+from numpy.typing import NDArray
 
 from .backend import Backend, Outcome
 from .exceptions import DefinitenessError, SolverError
@@ -86,6 +87,16 @@ _DEFAULTS: dict[str, Any] = {
 def status_from_daqp(exitflag: int) -> Status:
     """Map a DAQP exit flag to :class:`Status` (unknown flags: ``NUMERICAL_ERROR``).
 
+    Parameters
+    ----------
+    exitflag : int
+        DAQP's exit flag (:data:`EXIT_FLAGS`).
+
+    Returns
+    -------
+    Status
+        The common status.
+
     Examples
     --------
     >>> status_from_daqp(1), status_from_daqp(-1), status_from_daqp(-4)
@@ -107,27 +118,34 @@ def _meaning(exitflag: int) -> str:
 class DaqpBackend(Backend):
     """DAQP on ``blower <= [I; A] z <= bupper``, hot started from the last working set.
 
-    Settings
-    --------
-    primal_tol, dual_tol, zero_tol, pivot_tol, progress_tol, cycle_tol, iter_limit,
-    fval_bound, eps_prox, eta_prox, rel_subopt, abs_subopt, sing_tol, refactor_tol,
-    time_limit, eq_reduction
-        DAQP's own settings with DAQP's defaults (see
-        https://darnstrom.github.io/daqp/parameters; ``time_limit`` in s,
-        0 = none).  ``primal_tol`` bounds the constraint violation of the
-        answer; ``eps_prox < 0`` lets DAQP regularise a semidefinite ``H``.
-    primal_warm_start : bool, default False
-        Off: a ``warm_start`` passed to :meth:`solve` is ignored and DAQP
-        starts from the working set of its previous solve (the hot start).
-        On: the working set is rebuilt from the constraints active at
-        ``warm_start`` (e.g. the previous solution shifted one step).
-    verify_infeasibility : bool, default True
-        DAQP's own ``infeasible`` flag is a certificate and is reported as
-        ``PRIMAL_INFEASIBLE``.  Its other failures (cycling, inconsistent
-        equality rows, ...) say nothing about feasibility; for those a phase-1
-        LP (:func:`solvers.feasibility.check_feasibility`) decides:
-        ``PRIMAL_INFEASIBLE`` if it proves the constraints infeasible,
-        ``NUMERICAL_ERROR`` otherwise.  Costs nothing on successful solves.
+    Parameters
+    ----------
+    problem : QP
+        Structure (``H``, ``A``) and initial data.
+    **settings
+        The backend's settings, each with its default:
+
+        DAQP's own settings
+            ``primal_tol``, ``dual_tol``, ``zero_tol``, ``pivot_tol``,
+            ``progress_tol``, ``cycle_tol``, ``iter_limit``, ``fval_bound``,
+            ``eps_prox``, ``eta_prox``, ``rel_subopt``, ``abs_subopt``,
+            ``sing_tol``, ``refactor_tol``, ``time_limit``, ``eq_reduction``,
+            with DAQP's defaults (see
+            https://darnstrom.github.io/daqp/parameters; ``time_limit`` in s,
+            0 = none).  ``primal_tol`` bounds the constraint violation of the
+            answer; ``eps_prox < 0`` lets DAQP regularise a semidefinite ``H``.
+        primal_warm_start : bool, default False
+            Off: a ``warm_start`` passed to :meth:`solve` is ignored and DAQP
+            starts from the working set of its previous solve (the hot start).
+            On: the working set is rebuilt from the constraints active at
+            ``warm_start`` (e.g. the previous solution shifted one step).
+        verify_infeasibility : bool, default True
+            DAQP's own ``infeasible`` flag is a certificate and is reported as
+            ``PRIMAL_INFEASIBLE``.  Its other failures (cycling, inconsistent
+            equality rows, ...) say nothing about feasibility; for those a phase-1
+            LP (:func:`solvers.feasibility.check_feasibility`) decides:
+            ``PRIMAL_INFEASIBLE`` if it proves the constraints infeasible,
+            ``NUMERICAL_ERROR`` otherwise.  Costs nothing on successful solves.
 
     Raises
     ------
@@ -200,7 +218,7 @@ class DaqpBackend(Backend):
         self._cold = True
         self._bounds_changed(True, True)
 
-    def _sense(self, active: np.ndarray | None = None) -> np.ndarray:
+    def _sense(self, active: NDArray[np.int8] | None = None) -> NDArray[np.intc]:
         sense = np.zeros(self._bu.size, dtype=np.intc)
         if active is not None:
             sense[active > 0] = _ACTIVE_UPPER
@@ -208,7 +226,7 @@ class DaqpBackend(Backend):
         sense[self._eq] = _EQUALITY
         return sense
 
-    def _active_at(self, w: np.ndarray) -> np.ndarray:
+    def _active_at(self, w: NDArray[np.float64]) -> NDArray[np.int8]:
         """+1 / -1 where ``w`` lies on an upper / lower bound (within primal_tol), else 0."""
         v = np.concatenate([w, self._A @ w])
         tol = self.settings["primal_tol"]
@@ -229,7 +247,7 @@ class DaqpBackend(Backend):
             self._cold = True
         self._no_eq = not self._eq.any()
 
-    def _solve(self, warm_start: np.ndarray | None) -> Outcome:
+    def _solve(self, warm_start: NDArray[np.float64] | None) -> Outcome:
         n, bu, bl = self._n, self._bu, self._bl
         sense = None
         if self._cold:

@@ -22,6 +22,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from .problem import QP
 from .validation import as_array, as_positive_scalar
@@ -35,9 +36,9 @@ class KKTResiduals:
 
     With ``s = ||H||_2 ||z||_2 + ||q||_2 + 1`` (the size of the terms of the
     gradient) and ``b = 1 + max |[z; A z]|`` (the size of the constrained
-    values):
+    values), as :func:`kkt_residuals` computes them:
 
-    Attributes
+    Parameters
     ----------
     stationarity : float
         ``||H z + q + A^T y + y_box||_inf / s``.
@@ -66,7 +67,11 @@ class KKTResiduals:
 
 
 def _complementarity(
-    v: np.ndarray, lo: np.ndarray, hi: np.ndarray, mult: np.ndarray, cap: float
+    v: NDArray[np.float64],
+    lo: NDArray[np.float64],
+    hi: NDArray[np.float64],
+    mult: NDArray[np.float64],
+    cap: float,
 ) -> float:
     """Largest ``|multiplier| x gap`` to the bound the multiplier pushes on, gap capped.
 
@@ -81,15 +86,15 @@ def _complementarity(
 
 def kkt_residuals(
     qp: QP,
-    z: np.ndarray,
-    y: np.ndarray,
-    y_box: np.ndarray,
+    z: ArrayLike,
+    y: ArrayLike,
+    y_box: ArrayLike,
     *,
-    q: np.ndarray | None = None,
-    l: np.ndarray | None = None,
-    u: np.ndarray | None = None,
-    lb: np.ndarray | None = None,
-    ub: np.ndarray | None = None,
+    q: ArrayLike | None = None,
+    l: ArrayLike | None = None,
+    u: ArrayLike | None = None,
+    lb: ArrayLike | None = None,
+    ub: ArrayLike | None = None,
 ) -> KKTResiduals:
     """KKT residuals of ``(z, y, y_box)`` for ``qp`` (see :class:`KKTResiduals`).
 
@@ -110,6 +115,7 @@ def kkt_residuals(
     Returns
     -------
     KKTResiduals
+        The three relative residuals.
 
     Raises
     ------
@@ -157,13 +163,25 @@ class KnownQP:
 
     Multipliers in the convention of this module (that of
     :class:`solvers.QPSolution`): ``H z + q + A^T y + y_box = 0``, positive
-    at an active upper bound, negative at an active lower one.
+    at an active upper bound, negative at an active lower one.  Built by
+    :func:`kkt_problem`.
+
+    Parameters
+    ----------
+    qp : QP
+        The problem.
+    z : numpy.ndarray, shape (n,)
+        Its unique minimiser.
+    y : numpy.ndarray, shape (m,)
+        The row multipliers at ``z``.
+    y_box : numpy.ndarray, shape (n,)
+        The bound multipliers at ``z``.
     """
 
     qp: QP
-    z: np.ndarray
-    y: np.ndarray
-    y_box: np.ndarray
+    z: NDArray[np.float64]
+    y: NDArray[np.float64]
+    y_box: NDArray[np.float64]
 
 
 def kkt_problem(
@@ -202,6 +220,7 @@ def kkt_problem(
     Returns
     -------
     KnownQP
+        The problem with its solution and multipliers.
 
     Raises
     ------

@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 import osqp
 import scipy.sparse as sp
+from numpy.typing import NDArray
 
 from .backend import Backend, Outcome
 from .quiet import Quiet
@@ -63,6 +64,16 @@ def _status_table() -> dict[int, Status]:
 
 def status_from_osqp(status_val: int) -> Status:
     """Map an OSQP ``info.status_val`` to :class:`Status` (unknown: ``NUMERICAL_ERROR``).
+
+    Parameters
+    ----------
+    status_val : int
+        OSQP's ``info.status_val`` (an ``osqp.SolverStatus``).
+
+    Returns
+    -------
+    Status
+        The common status.
 
     Examples
     --------
@@ -143,6 +154,13 @@ class OSQPBackend(Backend):
     sparse follower problem.  The settings are still validated at
     construction.
 
+    Parameters
+    ----------
+    problem : QP
+        Structure (``H``, ``A``) and initial data.
+    **settings
+        OSQP's own settings, by OSQP's names.
+
     Raises
     ------
     ValueError
@@ -169,7 +187,7 @@ class OSQPBackend(Backend):
         self._has_rows = rows > 0
         self._solver: osqp.OSQP | None = None
         self._bounds_dirty = False
-        self._y: np.ndarray | None = None
+        self._y: NDArray[np.float64] | None = None
         self._ext: Any = None
         self._quiet = Quiet()  # one instance for every per-step solve
 
@@ -219,7 +237,7 @@ class OSQPBackend(Backend):
         np.maximum(self._l_osqp, -self._infty, out=self._l_clip)
         np.minimum(self._u_osqp, self._infty, out=self._u_clip)
 
-    def _solve(self, warm_start: np.ndarray | None) -> Outcome:
+    def _solve(self, warm_start: NDArray[np.float64] | None) -> Outcome:
         solver = self._solver
         if solver is None:
             solver, extras = self._start()
@@ -242,7 +260,7 @@ class OSQPBackend(Backend):
             res = solver.solve(raise_error=False)
         return self._outcome(res.info, res.x, res.y)
 
-    def _solve_ext(self, warm_start: np.ndarray | None) -> Outcome:
+    def _solve_ext(self, warm_start: NDArray[np.float64] | None) -> Outcome:
         """The same calls as :meth:`_solve`, on OSQP's compiled solver object."""
         ext = self._ext
         # Positional arguments: pybind11 parses keywords at ~0.3 us a call.
@@ -258,7 +276,7 @@ class OSQPBackend(Backend):
         solution = ext.solution  # x and y are new arrays on every access
         return self._outcome(ext.info, solution.x, solution.y)
 
-    def _outcome(self, info: Any, x: np.ndarray, y: np.ndarray) -> Outcome:
+    def _outcome(self, info: Any, x: NDArray[np.float64], y: NDArray[np.float64]) -> Outcome:
         status = _status_table().get(info.status_val, Status.NUMERICAL_ERROR)
         extras = {
             "raw_status": info.status,

@@ -19,7 +19,7 @@ from functools import cached_property
 from typing import TYPE_CHECKING
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 from .exceptions import DimensionError
 from .validation import as_array, as_matrix, as_psd
@@ -40,11 +40,19 @@ _SPARSE_MIN_ENTRIES = 4096
 _SPARSE_MAX_DENSITY = 0.2
 
 
-def product_operator(M: np.ndarray) -> np.ndarray | sp.csr_matrix:
+def product_operator(M: NDArray[np.float64]) -> NDArray[np.float64] | sp.csr_matrix:
     """``M`` in the form with the faster product ``M.dot(v)``.
 
-    A CSR matrix when ``M`` has at least 4096 entries of which at most 20 %
-    are nonzero, else ``M`` itself.
+    Parameters
+    ----------
+    M : numpy.ndarray, shape (p, q)
+        A dense matrix.
+
+    Returns
+    -------
+    numpy.ndarray or scipy.sparse.csr_matrix
+        A CSR matrix when ``M`` has at least 4096 entries of which at most
+        20 % are nonzero, else ``M`` itself.
 
     Examples
     --------
@@ -60,8 +68,28 @@ def product_operator(M: np.ndarray) -> np.ndarray | sp.csr_matrix:
     return M
 
 
-def check_bounds(name_lo: str, lo: np.ndarray, name_hi: str, hi: np.ndarray) -> None:
-    """Raise ``ValueError`` unless ``lo <= hi`` elementwise and neither is NaN."""
+def check_bounds(
+    name_lo: str, lo: NDArray[np.float64], name_hi: str, hi: NDArray[np.float64]
+) -> None:
+    """Raise ``ValueError`` unless ``lo <= hi`` elementwise and neither is NaN.
+
+    Parameters
+    ----------
+    name_lo : str
+        Name of the lower bound in the message.
+    lo : numpy.ndarray
+        Lower bounds.
+    name_hi : str
+        Name of the upper bound in the message.
+    hi : numpy.ndarray
+        Upper bounds, of the shape of ``lo``.
+
+    Raises
+    ------
+    ValueError
+        If a bound is NaN, or ``lo > hi`` somewhere; the message gives the
+        first such index.
+    """
     if np.isnan(lo).any() or np.isnan(hi).any():
         raise ValueError(f"{name_lo} and {name_hi} must not contain NaN")
     bad = np.flatnonzero(lo > hi)
@@ -73,7 +101,7 @@ def check_bounds(name_lo: str, lo: np.ndarray, name_hi: str, hi: np.ndarray) -> 
         )
 
 
-def _bounds(name: str, value: ArrayLike | None, n: int, fill: float) -> np.ndarray:
+def _bounds(name: str, value: ArrayLike | None, n: int, fill: float) -> NDArray[np.float64]:
     if value is None:
         return np.full(n, fill)
     return as_array(name, value, shape=(n,), finite=False)
@@ -81,7 +109,10 @@ def _bounds(name: str, value: ArrayLike | None, n: int, fill: float) -> np.ndarr
 
 @dataclass(frozen=True, eq=False, init=False)
 class QP:
-    """A convex QP ``min 1/2 z'Hz + q'z  s.t.  l <= Az <= u,  lb <= z <= ub``.
+    """A convex QP: minimise ``1/2 z'Hz + q'z`` over ``l <= Az <= u``, ``lb <= z <= ub``.
+
+    Every attribute is a float array after construction (an omitted one
+    filled as below), so ``dataclasses.replace`` works as for any dataclass.
 
     Parameters
     ----------
@@ -95,9 +126,6 @@ class QP:
         Constraint bounds; ``-inf`` / ``inf`` where omitted.
     lb, ub : array_like, shape (n,), optional
         Variable bounds; ``-inf`` / ``inf`` where omitted.
-
-    Every attribute is a float array after construction (an omitted one
-    filled as above), so ``dataclasses.replace`` works as for any dataclass.
 
     Raises
     ------
@@ -119,13 +147,13 @@ class QP:
 
     # The constructor takes array_like or None; the attributes are validated
     # arrays.  A generated __init__ would type them as the arguments.
-    H: np.ndarray
-    q: np.ndarray
-    A: np.ndarray
-    l: np.ndarray
-    u: np.ndarray
-    lb: np.ndarray
-    ub: np.ndarray
+    H: NDArray[np.float64]
+    q: NDArray[np.float64]
+    A: NDArray[np.float64]
+    l: NDArray[np.float64]
+    u: NDArray[np.float64]
+    lb: NDArray[np.float64]
+    ub: NDArray[np.float64]
 
     def __init__(
         self,
@@ -167,12 +195,12 @@ class QP:
             object.__setattr__(self, name, value)
 
     @cached_property
-    def H_operator(self) -> np.ndarray | sp.csr_matrix:
+    def H_operator(self) -> NDArray[np.float64] | sp.csr_matrix:
         """``H`` for fast products (:func:`product_operator`), built once."""
         return product_operator(self.H)
 
     @cached_property
-    def A_operator(self) -> np.ndarray | sp.csr_matrix:
+    def A_operator(self) -> NDArray[np.float64] | sp.csr_matrix:
         """``A`` for fast products (:func:`product_operator`), built once."""
         return product_operator(self.A)
 
@@ -202,18 +230,31 @@ class QP:
         rows = np.isfinite(self.l).any() or np.isfinite(self.u).any()
         return bool(rows or self.has_box)
 
-    def objective(self, z: np.ndarray, q: np.ndarray | None = None) -> float:
-        """``1/2 z'Hz + q'z`` at ``z`` (with this problem's ``q`` unless given)."""
+    def objective(self, z: NDArray[np.float64], q: NDArray[np.float64] | None = None) -> float:
+        """The objective ``1/2 z'Hz + q'z`` at a point.
+
+        Parameters
+        ----------
+        z : numpy.ndarray, shape (n,)
+            A point.
+        q : numpy.ndarray, shape (n,), optional
+            Linear term; this problem's by default.
+
+        Returns
+        -------
+        float
+            The objective value.
+        """
         q = self.q if q is None else q
         return float(0.5 * z @ self.H @ z + q @ z)
 
     def _data(
         self,
-        l: np.ndarray | None,
-        u: np.ndarray | None,
-        lb: np.ndarray | None,
-        ub: np.ndarray | None,
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        l: NDArray[np.float64] | None,
+        u: NDArray[np.float64] | None,
+        lb: NDArray[np.float64] | None,
+        ub: NDArray[np.float64] | None,
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
         """The given bounds, or this problem's where ``None``."""
         return (
             self.l if l is None else l,
@@ -224,13 +265,28 @@ class QP:
 
     def primal_residual(
         self,
-        z: np.ndarray,
-        l: np.ndarray | None = None,
-        u: np.ndarray | None = None,
-        lb: np.ndarray | None = None,
-        ub: np.ndarray | None = None,
+        z: NDArray[np.float64],
+        l: NDArray[np.float64] | None = None,
+        u: NDArray[np.float64] | None = None,
+        lb: NDArray[np.float64] | None = None,
+        ub: NDArray[np.float64] | None = None,
     ) -> float:
-        """Largest constraint violation (inf-norm) of ``z``; 0 when feasible."""
+        """Largest constraint violation (inf-norm) of a point.
+
+        Parameters
+        ----------
+        z : numpy.ndarray, shape (n,)
+            A point.
+        l, u : numpy.ndarray, shape (m,), optional
+            Row bounds; this problem's where omitted.
+        lb, ub : numpy.ndarray, shape (n,), optional
+            Variable bounds; this problem's where omitted.
+
+        Returns
+        -------
+        float
+            The largest violation of a row or bound; 0 when ``z`` is feasible.
+        """
         l, u, lb, ub = self._data(l, u, lb, ub)
         viol = 0.0
         if self.m:
@@ -243,16 +299,32 @@ class QP:
 
     def active_count(
         self,
-        z: np.ndarray,
-        l: np.ndarray | None = None,
-        u: np.ndarray | None = None,
-        lb: np.ndarray | None = None,
-        ub: np.ndarray | None = None,
+        z: NDArray[np.float64],
+        l: NDArray[np.float64] | None = None,
+        u: NDArray[np.float64] | None = None,
+        lb: NDArray[np.float64] | None = None,
+        ub: NDArray[np.float64] | None = None,
         tol: float = ACTIVE_TOL,
     ) -> int:
         """Rows and bounds active at ``z``: within ``tol * (1 + |value|)`` of a finite bound.
 
         The same rule as the backends' own count (:meth:`solvers.Backend.solve`).
+
+        Parameters
+        ----------
+        z : numpy.ndarray, shape (n,)
+            A point.
+        l, u : numpy.ndarray, shape (m,), optional
+            Row bounds; this problem's where omitted.
+        lb, ub : numpy.ndarray, shape (n,), optional
+            Variable bounds; this problem's where omitted.
+        tol : float, default :data:`ACTIVE_TOL`
+            Relative tolerance.
+
+        Returns
+        -------
+        int
+            Number of active rows and bounds.
         """
         l, u, lb, ub = self._data(l, u, lb, ub)
         count = 0
@@ -263,7 +335,9 @@ class QP:
         return count
 
 
-def _active(v: np.ndarray, lo: np.ndarray, hi: np.ndarray, tol: float) -> int:
+def _active(
+    v: NDArray[np.float64], lo: NDArray[np.float64], hi: NDArray[np.float64], tol: float
+) -> int:
     scale = tol * (1.0 + np.abs(v))
     at_lo = np.isfinite(lo) & (v - lo <= scale)
     at_hi = np.isfinite(hi) & (hi - v <= scale)

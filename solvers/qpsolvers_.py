@@ -39,6 +39,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import scipy.sparse as sp
+from numpy.typing import NDArray
 
 from .backend import Backend, Outcome
 from .exceptions import DefinitenessError
@@ -128,6 +129,11 @@ def installed_solvers() -> list[str]:
 
     Every qpsolvers solver accepts the form above, so none is excluded.
 
+    Returns
+    -------
+    list of str
+        The names, as :class:`QpsolversBackend` takes them for ``variant``.
+
     Examples
     --------
     >>> names = installed_solvers()
@@ -157,26 +163,24 @@ class QpsolversBackend(Backend):
         ``eps_rel``, ``eps_prim_inf``, ``eps_dual_inf``, ``max_iter``,
         ``polishing``, ``time_limit`` [s, None = none]; quadprog: none).  Unknown
         names raise ``TypeError``; anything else goes through
-        ``solver_kwargs``.
+        ``solver_kwargs``.  The common settings, with their defaults:
 
-    Settings
-    --------
-    residual_tol : float, default 1e-5
-        A solution the solver calls found is reported ``OPTIMAL`` only if its
-        largest constraint violation is at most this (absolute, in the units of
-        the constraints); otherwise ``NUMERICAL_ERROR``.
-    verify_infeasibility : bool, default True
-        When the solver fails without a status that says why (daqp and
-        quadprog through qpsolvers never give one; clarabel's
-        ``NumericalError``, ``InsufficientProgress``, ... say nothing about
-        feasibility), run the phase-1 LP of
-        :func:`solvers.feasibility.check_feasibility`:
-        ``PRIMAL_INFEASIBLE`` if the constraints are proved infeasible,
-        ``NUMERICAL_ERROR`` otherwise.  Off: ``NUMERICAL_ERROR``.  Costs
-        nothing on successful solves.
-    solver_kwargs : dict, default {}
-        Free-form keyword arguments forwarded to the solver unchecked, for
-        settings not listed above (a key may not repeat a listed setting).
+        residual_tol : float, default 1e-5
+            A solution the solver calls found is reported ``OPTIMAL`` only if its
+            largest constraint violation is at most this (absolute, in the units of
+            the constraints); otherwise ``NUMERICAL_ERROR``.
+        verify_infeasibility : bool, default True
+            When the solver fails without a status that says why (daqp and
+            quadprog through qpsolvers never give one; clarabel's
+            ``NumericalError``, ``InsufficientProgress``, ... say nothing about
+            feasibility), run the phase-1 LP of
+            :func:`solvers.feasibility.check_feasibility`:
+            ``PRIMAL_INFEASIBLE`` if the constraints are proved infeasible,
+            ``NUMERICAL_ERROR`` otherwise.  Off: ``NUMERICAL_ERROR``.  Costs
+            nothing on successful solves.
+        solver_kwargs : dict, default {}
+            Free-form keyword arguments forwarded to the solver unchecked, for
+            settings not listed above (a key may not repeat a listed setting).
 
     Raises
     ------
@@ -274,7 +278,9 @@ class QpsolversBackend(Backend):
         self._ibu = self._ibl = np.zeros(0, dtype=int)
         self._qp: qpsolvers.Problem | None = None
 
-    def _matrix(self, rows: list[np.ndarray]) -> np.ndarray | sp.csc_matrix | None:
+    def _matrix(
+        self, rows: list[NDArray[np.float64]]
+    ) -> NDArray[np.float64] | sp.csc_matrix | None:
         M = np.vstack(rows) if rows else np.zeros((0, self.problem.n))
         if M.shape[0] == 0:
             return None
@@ -334,7 +340,7 @@ class QpsolversBackend(Backend):
         )
         return self._qp
 
-    def _solve(self, warm_start: np.ndarray | None) -> Outcome:
+    def _solve(self, warm_start: NDArray[np.float64] | None) -> Outcome:
         qp = self._refresh_structure()
         qp.q = self.q
         if self.variant not in _BOX_AS_ROWS:
@@ -376,7 +382,7 @@ class QpsolversBackend(Backend):
         return Outcome(x, status, _iterations(sol), extras)
 
     def _call(
-        self, qp: qpsolvers.Problem, warm_start: np.ndarray | None, extras: dict[str, Any]
+        self, qp: qpsolvers.Problem, warm_start: NDArray[np.float64] | None, extras: dict[str, Any]
     ) -> qpsolvers.Solution | None:
         """The solver's qpsolvers function; ``None`` (and ``extras["error"]``) if it raises.
 
@@ -424,8 +430,8 @@ class QpsolversBackend(Backend):
         return Status.NUMERICAL_ERROR
 
     def _duals(
-        self, sol: qpsolvers.Solution, index: tuple[np.ndarray, ...]
-    ) -> tuple[np.ndarray, np.ndarray] | tuple[None, None]:
+        self, sol: qpsolvers.Solution, index: tuple[NDArray[np.intp], ...]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]] | tuple[None, None]:
         """Row and bound multipliers in our convention; ``(None, None)`` if there are none.
 
         ``index``: the rows of ``sol``'s problem that are upper, lower and

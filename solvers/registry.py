@@ -26,7 +26,14 @@ from .backend import Backend
 from .exceptions import BackendNotAvailableError
 from .problem import QP
 
-__all__ = ["BackendNotAvailableError", "available", "check_settings", "make", "register"]
+__all__ = [
+    "BackendNotAvailableError",
+    "available",
+    "check_settings",
+    "is_available",
+    "make",
+    "register",
+]
 
 #: Family -> (module, class name, pip requirement for the error message).
 _FAMILIES: dict[str, tuple[str, str, str]] = {
@@ -40,7 +47,21 @@ _EXTRA: dict[str, Callable[..., Backend]] = {}
 
 
 def register(name: str, factory: Callable[..., Backend]) -> None:
-    """Register a user backend under ``name`` (``factory(problem, **settings)``)."""
+    """Register a user backend under ``name``.
+
+    Parameters
+    ----------
+    name : str
+        Registry name, non-empty; it shadows a built-in name.
+    factory : callable
+        ``factory(problem, **settings)`` returning a :class:`Backend`, usually
+        the backend class itself.
+
+    Raises
+    ------
+    TypeError
+        If ``name`` is not a non-empty string.
+    """
     if not isinstance(name, str) or not name:
         raise TypeError("name must be a non-empty string")
     _EXTRA[name] = factory
@@ -51,7 +72,14 @@ def _module_present(module: str) -> bool:
 
 
 def available() -> list[str]:
-    """Registry names of every backend usable on this machine, sorted."""
+    """Registry names of every backend usable on this machine.
+
+    Returns
+    -------
+    list of str
+        ``"analytic"``, the registered user backends, then the installed
+        OSQP, DAQP, qpsolvers and CasADi backends, each family sorted.
+    """
     names = ["analytic", *sorted(_EXTRA)]
     for family in ("osqp", "daqp", "qpsolvers", "casadi"):
         names += _family_names(family)
@@ -61,6 +89,16 @@ def available() -> list[str]:
 def is_available(name: str) -> bool:
     """Whether backend ``name`` is usable here: ``name in available()``, probing only
     its own family (the closed form, OSQP and DAQP import nothing to answer).
+
+    Parameters
+    ----------
+    name : str
+        A registry name; anything else is not available.
+
+    Returns
+    -------
+    bool
+        True if :func:`make` can build it here.
 
     Examples
     --------
@@ -95,11 +133,31 @@ def _variants(module: str, lister: str) -> list[str]:
         return []
 
 
-def make(name: str, problem: QP, **settings: Any) -> Backend:
+def make(
+    name: str,
+    problem: QP,
+    **settings: Any,  # Any: each backend's settings have their own types
+) -> Backend:
     """Build backend ``name`` for ``problem``.
+
+    Parameters
+    ----------
+    name : str
+        A registry name (module docstring, :func:`available`).
+    problem : QP
+        The problem whose structure ``(H, A)`` the backend is built for.
+    **settings
+        The backend's settings (its ``default_settings`` lists them).
+
+    Returns
+    -------
+    Backend
+        The backend, set up; call :meth:`Backend.solve` on it.
 
     Raises
     ------
+    TypeError
+        If ``name`` is not a string, or a setting is unknown or of the wrong type.
     BackendNotAvailableError
         If ``name`` is unknown or its package is missing; the message lists
         the installed backends and the pip requirement to get the missing one.
@@ -133,6 +191,14 @@ def check_settings(name: str, settings: dict[str, Any] | None = None) -> None:
     the values), at a cost of milliseconds.  Scenario loaders and
     :class:`formctl.MPCSettings` call it so that a bad setting is reported
     when it is written, not when the first step is solved.
+
+    Parameters
+    ----------
+    name : str
+        A registry name.
+    settings : dict, optional
+        The settings, of the types the backend's defaults have (values of
+        any type, hence ``dict[str, Any]``).
 
     Raises
     ------

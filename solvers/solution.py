@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from .kkt import KKTResiduals, kkt_residuals
 from .problem import QP
@@ -40,38 +41,42 @@ class Status(enum.Enum):
 class QPSolution:
     """Result of :meth:`solvers.Backend.solve`.
 
-    Attributes
+    Built by the backends; the fields are stored as given and are the
+    attributes of the same names.
+
+    Parameters
     ----------
-    z : numpy.ndarray
-        Primal solution, shape (n,).  Filled with NaN when nothing was found,
+    z : numpy.ndarray, shape (n,)
+        Primal solution.  Filled with NaN when nothing was found,
         so an unchecked use can never pass for a real input.
     status : Status
         Outcome, in the common vocabulary.
     backend : str
         Registry name of the backend that produced it.
-    iterations : int
+    iterations : int, default 0
         Iterations reported by the backend (0 for the analytic solution).
-    solve_time : float
+    solve_time : float, default nan
         Wall time of the whole ``solve`` call [s], measured by the wrapper.
-    native_time : float
+    native_time : float, default nan
         Wall time of the backend's own part of it [s]: the call into the
         native solver and the conversion of its answer (:attr:`solve_time`
         minus the wrapper's validation and residual checks).
-    objective : float
+    objective : float, default nan
         ``1/2 z'Hz + q'z`` at ``z`` (NaN when nothing was found).
-    primal_residual : float
+    primal_residual : float, default nan
         Largest constraint violation of ``z`` (inf-norm, 0 when feasible).
-    active_constraints : int
+    active_constraints : int, default 0
         Rows and bounds active at ``z``.
-    constraints_ignored : bool
+    constraints_ignored : bool, default False
         True when the backend solved the problem *without* its constraints
         (analytic backend with ``on_constraints="ignore"`` or ``"clip"``).
-    extras : dict
-        Backend-specific information (raw status, solver timings, ...).
-    y : numpy.ndarray or None
-        Multipliers of the rows ``l <= A z <= u``, shape (m,).
-    y_box : numpy.ndarray or None
-        Multipliers of the bounds ``lb <= z <= ub``, shape (n,).
+    extras : dict, optional
+        Backend-specific information (raw status, solver timings, ...),
+        values of any type.
+    y : numpy.ndarray, shape (m,), optional
+        Multipliers of the rows ``l <= A z <= u``.
+    y_box : numpy.ndarray, shape (n,), optional
+        Multipliers of the bounds ``lb <= z <= ub``.
 
     Notes
     -----
@@ -117,7 +122,7 @@ class QPSolution:
     0.0
     """
 
-    z: np.ndarray
+    z: NDArray[np.float64]
     status: Status
     backend: str
     iterations: int = 0
@@ -128,8 +133,8 @@ class QPSolution:
     active_constraints: int = 0
     constraints_ignored: bool = False
     extras: dict[str, Any] = field(default_factory=dict)
-    y: np.ndarray | None = None
-    y_box: np.ndarray | None = None
+    y: NDArray[np.float64] | None = None
+    y_box: NDArray[np.float64] | None = None
 
     @classmethod
     def _fast(
@@ -189,11 +194,11 @@ class QPSolution:
         self,
         qp: QP,
         *,
-        q: np.ndarray | None = None,
-        l: np.ndarray | None = None,
-        u: np.ndarray | None = None,
-        lb: np.ndarray | None = None,
-        ub: np.ndarray | None = None,
+        q: ArrayLike | None = None,
+        l: ArrayLike | None = None,
+        u: ArrayLike | None = None,
+        lb: ArrayLike | None = None,
+        ub: ArrayLike | None = None,
     ) -> KKTResiduals:
         """KKT residuals of ``(z, y, y_box)`` for ``qp``, by :func:`solvers.kkt.kkt_residuals`.
 
@@ -207,6 +212,11 @@ class QPSolution:
         q, l, u, lb, ub : array_like, optional
             The data of the solve where they differ from ``qp``'s (the
             backend was re-solved with new data).
+
+        Returns
+        -------
+        KKTResiduals
+            The three relative residuals.
 
         Raises
         ------

@@ -14,6 +14,7 @@ import numbers
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from .exceptions import DefinitenessError, DimensionError, NonFiniteError
 
@@ -44,7 +45,12 @@ def _shape_text(shape: tuple[int | None, ...]) -> str:
     )
 
 
-def _convert(name: str, value: Any) -> np.ndarray:
+# The validators take ``value: Any`` on purpose: they are where anything a user passes in
+# (a list, a string, None, an array of the wrong kind) is turned into a checked array or
+# refused with a message that names it.  Their results are typed.
+
+
+def _convert(name: str, value: Any) -> NDArray[np.float64]:
     if isinstance(value, (str, bytes)):
         raise TypeError(f"{name} must be a real numeric array, got {type(value).__name__}")
     if np.iscomplexobj(value):
@@ -64,7 +70,7 @@ def as_array(
     ndim: int | None = None,
     shape: tuple[int | None, ...] | None = None,
     finite: bool = True,
-) -> np.ndarray:
+) -> NDArray[np.float64]:
     """Convert ``value`` to a float array and check its shape and finiteness.
 
     Parameters
@@ -79,6 +85,12 @@ def as_array(
         Required shape; ``None`` entries match any length.
     finite : bool, default True
         Reject NaN and infinite entries.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``value`` as a float64 array; a float64 ndarray is returned as it is
+        (no copy).
 
     Raises
     ------
@@ -109,13 +121,55 @@ def as_array(
 
 def as_matrix(
     name: str, value: Any, shape: tuple[int | None, int | None] | None = None
-) -> np.ndarray:
-    """A finite 2-D float array, optionally of a given shape."""
+) -> NDArray[np.float64]:
+    """A finite 2-D float array, optionally of a given shape.
+
+    Parameters
+    ----------
+    name : str
+        Argument name used in error messages.
+    value : array_like
+        Real numbers.
+    shape : (int or None, int or None), optional
+        Required shape; ``None`` entries match any length.
+
+    Returns
+    -------
+    numpy.ndarray, shape (p, q)
+        ``value`` as a float64 array.
+
+    Raises
+    ------
+    TypeError, DimensionError, NonFiniteError
+        As :func:`as_array`.
+    """
     return as_array(name, value, ndim=2, shape=shape)
 
 
-def as_square(name: str, value: Any, n: int | None = None) -> np.ndarray:
-    """A finite square matrix of order ``n``; a scalar is promoted to 1x1."""
+def as_square(name: str, value: Any, n: int | None = None) -> NDArray[np.float64]:
+    """A finite square matrix of order ``n``; a scalar is promoted to 1x1.
+
+    Parameters
+    ----------
+    name : str
+        Argument name used in error messages.
+    value : array_like
+        Real numbers, 2-D square or a scalar.
+    n : int, optional
+        Required order.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n, n)
+        ``value`` as a float64 array.
+
+    Raises
+    ------
+    TypeError, NonFiniteError
+        As :func:`as_array`.
+    DimensionError
+        If ``value`` is not square, or not of order ``n``.
+    """
     arr = as_array(name, value)
     if arr.ndim == 0:
         arr = arr.reshape(1, 1)
@@ -126,8 +180,30 @@ def as_square(name: str, value: Any, n: int | None = None) -> np.ndarray:
     return arr
 
 
-def check_symmetric(name: str, M: np.ndarray, rtol: float = SYM_RTOL) -> np.ndarray:
-    """Check symmetry relative to the norm and return the symmetrised matrix."""
+def check_symmetric(
+    name: str, M: NDArray[np.float64], rtol: float = SYM_RTOL
+) -> NDArray[np.float64]:
+    """Check symmetry relative to the norm and return the symmetrised matrix.
+
+    Parameters
+    ----------
+    name : str
+        Argument name used in error messages.
+    M : numpy.ndarray, shape (n, n)
+        A square float matrix.
+    rtol : float, default :data:`SYM_RTOL`
+        Largest ``||M - M^T||_1 / ||M||_1`` accepted.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n, n)
+        ``(M + M^T) / 2``, a new array.
+
+    Raises
+    ------
+    DefinitenessError
+        If ``M`` is not symmetric to ``rtol``.
+    """
     scale = np.linalg.norm(M, 1)
     asym = np.linalg.norm(M - M.T, 1)
     if asym > rtol * max(scale, np.finfo(float).tiny):
@@ -137,12 +213,35 @@ def check_symmetric(name: str, M: np.ndarray, rtol: float = SYM_RTOL) -> np.ndar
     return 0.5 * (M + M.T)
 
 
-def _min_eig(M: np.ndarray) -> float:
+def _min_eig(M: NDArray[np.float64]) -> float:
     return float(np.linalg.eigvalsh(M)[0]) if M.size else 0.0
 
 
-def as_psd(name: str, value: Any, n: int | None = None) -> np.ndarray:
-    """A symmetric positive semidefinite matrix (symmetrised copy)."""
+def as_psd(name: str, value: Any, n: int | None = None) -> NDArray[np.float64]:
+    """A symmetric positive semidefinite matrix (symmetrised copy).
+
+    Parameters
+    ----------
+    name : str
+        Argument name used in error messages.
+    value : array_like
+        A square matrix, or a scalar for order 1.
+    n : int, optional
+        Required order.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n, n)
+        The symmetrised matrix.
+
+    Raises
+    ------
+    TypeError, DimensionError, NonFiniteError
+        As :func:`as_square`.
+    DefinitenessError
+        If the matrix is not symmetric, or has an eigenvalue below
+        ``-DEF_RTOL * max(||M||_2, 1)``.
+    """
     M = check_symmetric(name, as_square(name, value, n))
     lam = _min_eig(M)
     if lam < -DEF_RTOL * max(float(np.linalg.norm(M, 2)), 1.0):
@@ -152,8 +251,39 @@ def as_psd(name: str, value: Any, n: int | None = None) -> np.ndarray:
     return M
 
 
-def as_positive_definite(name: str, value: Any, n: int | None = None) -> np.ndarray:
-    """A symmetric positive definite matrix (symmetrised copy)."""
+def as_positive_definite(name: str, value: Any, n: int | None = None) -> NDArray[np.float64]:
+    """A symmetric positive definite matrix (symmetrised copy).
+
+    Parameters
+    ----------
+    name : str
+        Argument name used in error messages.
+    value : array_like
+        A square matrix, or a scalar for order 1.
+    n : int, optional
+        Required order.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n, n)
+        The symmetrised matrix.
+
+    Raises
+    ------
+    TypeError, DimensionError, NonFiniteError
+        As :func:`as_square`.
+    DefinitenessError
+        If the matrix is not symmetric, or its smallest eigenvalue is not
+        above ``DEF_RTOL * ||M||_2``.
+
+    Examples
+    --------
+    >>> try:
+    ...     as_positive_definite("R", [[1.0, 0.0], [0.0, -0.2]])
+    ... except ValueError as exc:  # a DefinitenessError
+    ...     print(exc)
+    R must be symmetric positive definite (smallest eigenvalue -0.2)
+    """
     M = check_symmetric(name, as_square(name, value, n))
     lam = _min_eig(M)
     if lam <= DEF_RTOL * np.linalg.norm(M, 2):
@@ -164,7 +294,31 @@ def as_positive_definite(name: str, value: Any, n: int | None = None) -> np.ndar
 
 
 def as_positive_scalar(name: str, value: Any, *, allow_zero: bool = False) -> float:
-    """A finite real number > 0 (or >= 0 with ``allow_zero``)."""
+    """A finite real number > 0 (or >= 0 with ``allow_zero``).
+
+    Parameters
+    ----------
+    name : str
+        Argument name used in error messages.
+    value : numbers.Real
+        The number (booleans are refused).
+    allow_zero : bool, default False
+        Accept 0.
+
+    Returns
+    -------
+    float
+        ``value`` as a float.
+
+    Raises
+    ------
+    TypeError
+        If ``value`` is not a real number.
+    NonFiniteError
+        If it is NaN or infinite.
+    ValueError
+        If it is negative, or zero without ``allow_zero``.
+    """
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise TypeError(f"{name} must be a real number, got {type(value).__name__}")
     x = float(value)
@@ -177,7 +331,29 @@ def as_positive_scalar(name: str, value: Any, *, allow_zero: bool = False) -> fl
 
 
 def as_positive_int(name: str, value: Any, minimum: int = 1) -> int:
-    """An integer >= ``minimum`` (booleans are refused)."""
+    """An integer >= ``minimum`` (booleans are refused).
+
+    Parameters
+    ----------
+    name : str
+        Argument name used in error messages.
+    value : numbers.Integral
+        The integer.
+    minimum : int, default 1
+        Smallest value accepted.
+
+    Returns
+    -------
+    int
+        ``value`` as an int.
+
+    Raises
+    ------
+    TypeError
+        If ``value`` is not an integer.
+    ValueError
+        If it is below ``minimum``.
+    """
     if isinstance(value, bool) or not isinstance(value, numbers.Integral):
         raise TypeError(f"{name} must be an integer, got {type(value).__name__}")
     if value < minimum:
