@@ -1,0 +1,129 @@
+"""Sphinx configuration: the API reference (autodoc + numpydoc) and the markdown pages (MyST).
+
+Build, warnings as errors::
+
+    sphinx-build -W --keep-going -b html docs docs/_build/html
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).parent / "_ext"))
+# Importing sims runs numpy/scipy; one BLAS thread is enough to import (shared 2-core machines).
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import formctl
+
+project = "formctl"
+author = "formctl developers"
+release = formctl.__version__
+version = release
+
+extensions = [
+    "sphinx.ext.autodoc",
+    "sphinx.ext.autosummary",
+    "sphinx.ext.mathjax",
+    "numpydoc",
+    "myst_parser",
+    "apipages",
+]
+apipages_packages = ["formctl", "solvers", "sims"]
+
+source_suffix = {".rst": "restructuredtext", ".md": "markdown"}
+exclude_patterns = ["_build"]
+templates_path: list[str] = []
+html_theme = "alabaster"
+html_static_path: list[str] = []
+
+# --- autodoc / autosummary ---------------------------------------------------------------
+autodoc_typehints = "none"  # numpydoc's Parameters sections carry the types, in words
+autodoc_member_order = "bysource"
+autodoc_preserve_defaults = True  # `dt=paper.SAMPLE_TIME`, not its value
+autosummary_generate = False  # the pages are written by _ext/apipages.py
+# The markdown pages quote the sources' paths (`sims/runner.py`); they are text, not links.
+myst_heading_anchors = 3
+
+# --- numpydoc ----------------------------------------------------------------------------
+numpydoc_show_class_members = False  # autodoc's :members: lists them, once
+numpydoc_class_members_toctree = False
+numpydoc_xref_param_type = False
+
+# The checks that matter to a reader of the reference: every exported object has a
+# docstring (GL08), every parameter is documented (PR01) and nothing else is (PR02), a
+# function that returns something says what (RT01), and each parameter has a type (PR04).
+# A missing Parameters section therefore fails the build (-W).
+numpydoc_validation_checks = {"GL08", "PR01", "PR02", "PR04", "RT01"}
+numpydoc_validation_exclude = {
+    # Dunder members that autodoc may show (e.g. `__call__` without doc).
+    r"\.__\w+__$",
+    # An Enum's signature is Enum's own functional API (value, names, module, ...),
+    # not parameters of ours; its members are documented in its docstring.
+    r"^solvers\.solution\.Status$",
+    # TODO(issue 22): remove once formctl.follower is rewritten
+    r"^formctl\.follower\.",
+    # TODO(issue 22): remove once formctl.fleet is rewritten
+    r"^formctl\.fleet\.",
+    # TODO(issue 22): remove once formctl.strategy is rewritten
+    r"^formctl\.strategy\.",
+    # TODO(issue 22): remove once formctl.plan is rewritten
+    r"^formctl\.plan\.",
+    # TODO(issue 22): remove once formctl.yaw is rewritten
+    r"^formctl\.yaw\.",
+    # TODO(issue 22): remove once formctl.offset_free is rewritten
+    r"^formctl\.offset_free\.",
+    # TODO(issue 22): remove once formctl.stale is rewritten
+    r"^formctl\.stale\.",
+    # TODO(issue 22): remove once formctl.measurement is rewritten
+    r"^formctl\.measurement\.",
+    # TODO(issue 22): remove once formctl.yawframe is rewritten
+    r"^formctl\.yawframe\.",
+    # TODO(issue 22): remove once formctl.leader is rewritten
+    r"^formctl\.leader\.",
+    # TODO(issue 22): remove once formctl.mpc is rewritten
+    r"^formctl\.mpc\.",
+    # TODO(issue 22): remove once formctl.consensus is rewritten
+    r"^formctl\.consensus\.",
+    # TODO(issue 22): remove once formctl.dynamics is rewritten
+    r"^formctl\.dynamics\.",
+    # TODO(issue 22): remove once sims is rewritten (its docstrings are outside this change)
+    r"^sims\.",
+}
+
+# --- docstrings of modules outside this change ---------------------------------------------
+# Three docstrings in sims/ are not valid reStructuredText; sims/ is being reworked by others,
+# so they are mended here, at render time, instead of in the sources.  A mend whose text is no
+# longer there does nothing.
+# TODO(issue 22): remove each entry once its module in sims/ is rewritten with the fix.
+
+
+def _usage_as_literal_block(text: str) -> str:
+    """``sims.cli``: the usage lines after the title, unindented, read as a definition list."""
+    title, sep, rest = text.partition("\n\n")
+    usage, sep2, tail = rest.partition("\n\n")
+    if not usage.startswith("formctl "):
+        return text
+    block = "\n".join("    " + line for line in usage.splitlines())
+    return f"{title}{sep}Usage::\n\n{block}{sep2}{tail}"
+
+
+_MENDS = {
+    "sims.cli": _usage_as_literal_block,
+    # `|climb rate|` reads as a substitution reference.
+    "sims.metrics.ClimbRule": lambda text: text.replace("|climb rate|", r"\|climb rate\|"),
+    # Its references are cited as "[1]", not "[1]_": docutils finds the citations unreferenced,
+    # so they are shown as a numbered list instead.
+    "sims.wind": lambda text: text.replace("\n.. [", "\n#. ["),
+}
+
+
+def _mend(app, what, name, obj, options, lines):
+    if name in _MENDS:
+        lines[:] = _MENDS[name]("\n".join(lines)).split("\n")
+
+
+def setup(app):
+    # Before numpydoc's own handler (priority 500) reads the sections.
+    app.connect("autodoc-process-docstring", _mend, priority=100)
