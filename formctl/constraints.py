@@ -280,7 +280,8 @@ def tilt_limit(
     Returns
     -------
     StateConstraint
-        Two rows, on ``th~`` and ``ph~`` (states 4 and 5 of eq. 43), named ``"tilt"``.
+        Two rows, on ``th~`` and ``ph~`` (entries 4 and 5 of the state of eq. 43), named
+        ``"tilt"``.
 
     Raises
     ------
@@ -336,7 +337,8 @@ def speed_limit(
     Returns
     -------
     StateConstraint
-        ``sides`` rows on ``(u, v)`` (states 2 and 3 of eq. 43), named ``"speed"``.
+        ``sides`` rows on ``(u, v)`` (entries 2 and 3 of the state of eq. 43), named
+        ``"speed"``.
 
     Raises
     ------

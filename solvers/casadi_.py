@@ -36,7 +36,7 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from .backend import Backend, Outcome
 from .casadi_plugins import PLUGINS, installed_plugins, merge_options, sparse_dm
@@ -589,6 +589,6 @@ class CasadiOptiBackend(CasadiBackend):
         return y, y_box
 
 
-def _vector(value: Any) -> NDArray[np.float64]:
+def _vector(value: float | ca.DM | ArrayLike) -> NDArray[np.float64]:
     """A CasADi value (float, DM or array) as a 1-D float array."""
     return np.atleast_1d(np.asarray(value, dtype=float)).ravel()

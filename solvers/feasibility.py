@@ -9,14 +9,15 @@ same way.
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
+from numpy.typing import ArrayLike
 
 __all__ = ["check_feasibility"]
 
 
-def check_feasibility(A: Any, l: Any, u: Any, lb: Any, ub: Any) -> bool | None:
+def check_feasibility(
+    A: ArrayLike, l: ArrayLike, u: ArrayLike, lb: ArrayLike, ub: ArrayLike
+) -> bool | None:
     """Whether ``{z : l <= A z <= u, lb <= z <= ub}`` is non-empty.
 
     Solves the LP ``min 0`` over the constraints with HiGHS
