@@ -43,7 +43,7 @@ autodoc_typehints = "none"  # numpydoc's Parameters sections carry the types, in
 autodoc_member_order = "bysource"
 autodoc_preserve_defaults = True  # `dt=paper.SAMPLE_TIME`, not its value
 autosummary_generate = False  # the pages are written by _ext/apipages.py
-# The markdown pages quote the sources' paths (`sims/runner.py`); they are text, not links.
+# Anchors for the markdown pages' headings, so that `page.md#section` links resolve.
 myst_heading_anchors = 3
 
 # --- numpydoc ----------------------------------------------------------------------------
@@ -57,8 +57,6 @@ numpydoc_xref_param_type = False
 # A missing Parameters section therefore fails the build (-W).
 numpydoc_validation_checks = {"GL08", "PR01", "PR02", "PR04", "RT01"}
 numpydoc_validation_exclude = {
-    # Dunder members that autodoc may show (e.g. `__call__` without doc).
-    r"\.__\w+__$",
     # An Enum's signature is Enum's own functional API (value, names, module, ...),
     # not parameters of ours; its members are documented in its docstring.
     r"^solvers\.solution\.Status$",
