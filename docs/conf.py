@@ -89,39 +89,3 @@ numpydoc_validation_exclude = {
     # TODO(issue 22): remove once sims is rewritten (its docstrings are outside this change)
     r"^sims\.",
 }
-
-# --- docstrings of modules outside this change ---------------------------------------------
-# Three docstrings in sims/ are not valid reStructuredText; sims/ is being reworked by others,
-# so they are mended here, at render time, instead of in the sources.  A mend whose text is no
-# longer there does nothing.
-# TODO(issue 22): remove each entry once its module in sims/ is rewritten with the fix.
-
-
-def _usage_as_literal_block(text: str) -> str:
-    """``sims.cli``: the usage lines after the title, unindented, read as a definition list."""
-    title, sep, rest = text.partition("\n\n")
-    usage, sep2, tail = rest.partition("\n\n")
-    if not usage.startswith("formctl "):
-        return text
-    block = "\n".join("    " + line for line in usage.splitlines())
-    return f"{title}{sep}Usage::\n\n{block}{sep2}{tail}"
-
-
-_MENDS = {
-    "sims.cli": _usage_as_literal_block,
-    # `|climb rate|` reads as a substitution reference.
-    "sims.metrics.ClimbRule": lambda text: text.replace("|climb rate|", r"\|climb rate\|"),
-    # Its references are cited as "[1]", not "[1]_": docutils finds the citations unreferenced,
-    # so they are shown as a numbered list instead.
-    "sims.wind": lambda text: text.replace("\n.. [", "\n#. ["),
-}
-
-
-def _mend(app, what, name, obj, options, lines):
-    if name in _MENDS:
-        lines[:] = _MENDS[name]("\n".join(lines)).split("\n")
-
-
-def setup(app):
-    # Before numpydoc's own handler (priority 500) reads the sections.
-    app.connect("autodoc-process-docstring", _mend, priority=100)

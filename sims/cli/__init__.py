@@ -1,14 +1,16 @@
 """The ``formctl`` command line.
 
-formctl simulate [--scenario NAME|FILE] [--solver NAME] [--horizon N]
-                 [--formation-mode paper|improved] [--out DIR] [--overwrite]
-                 [--no-figures] [--force] [-v|--quiet] [--debug]
-formctl compare [--scenario NAME|FILE] [--solvers a,b,c] [--out DIR] [--overwrite]
-                [--margin DEG] [--soft] [-v|--quiet] [--debug]
-formctl campaign FILE --out DIR [--workers N | --scheduler ADDRESS] [--quiet]
-formctl scenarios          # list the shipped scenarios
-formctl solvers            # list the installed QP backends
-formctl check              # recompute the paper's reproducible numbers
+Usage::
+
+    formctl simulate [--scenario NAME|FILE] [--solver NAME] [--horizon N]
+                     [--formation-mode paper|improved] [--out DIR] [--overwrite]
+                     [--no-figures] [--force] [-v|--quiet] [--debug]
+    formctl compare [--scenario NAME|FILE] [--solvers a,b,c] [--out DIR] [--overwrite]
+                    [--margin DEG] [--soft] [-v|--quiet] [--debug]
+    formctl campaign FILE --out DIR [--workers N | --scheduler ADDRESS] [--quiet]
+    formctl scenarios          # list the shipped scenarios
+    formctl solvers            # list the installed QP backends
+    formctl check              # recompute the paper's reproducible numbers
 
 Every command follows one exit-code contract (:data:`EXIT_CODES`, README):
 ``0`` mission completed with no violation, ``1`` the run ended early, ``2``

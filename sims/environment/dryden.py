@@ -1,8 +1,8 @@
 """Dryden turbulence, low-altitude form (MIL-F-8785C 3.7.2): parameters and shaping filters.
 
 The continuous random turbulence of the Dryden model (MIL-F-8785C section
-3.7.2, the same model in MIL-HDBK-1797): its intensities and scale lengths
-from the severity and the altitude (:func:`dryden_parameters`), the
+3.7.2 [1]_, the same model in MIL-HDBK-1797 [2]_): its intensities and scale
+lengths from the severity and the altitude (:func:`dryden_parameters`), the
 continuous shaping filter of each axis (:func:`dryden_filter`) and its exact
 discretisation at a sample period (:func:`shaping_filter`, a
 :class:`ShapingFilter`).  :class:`sims.environment.wind.WindSettings` draws
@@ -10,8 +10,8 @@ a run's turbulence through them.
 
 Each Dryden component is white noise through its shaping filter, discretised
 exactly (state transition :math:`e^{A\\,dt}`, process noise covariance by Van
-Loan's method), started in its stationary distribution so that the series has
-no spin-up transient: every sample has exactly the handbook's variance.
+Loan's method [3]_), started in its stationary distribution so that the series
+has no spin-up transient: every sample has exactly the handbook's variance.
 
 References
 ----------

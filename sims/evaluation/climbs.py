@@ -33,7 +33,7 @@ class ClimbRule:
     Attributes
     ----------
     rate_threshold : float, default 0.2
-        Smoothed |climb rate| [m/s] that makes a segment, > 0.  Below the
+        Smoothed absolute climb rate [m/s] that makes a segment, > 0.  Below the
         slowest commanded rate of Section 7.2 (0.45 m/s).
     min_duration_s : float, default 2.0
         Shortest segment [s], > 0.
