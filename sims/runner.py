@@ -28,7 +28,8 @@ import numpy as np
 
 import solvers
 from formctl.exceptions import SolverError
-from formctl.follower import FollowerDesign, FollowerFleet
+from formctl.follower import FollowerFleet
+from formctl.follower_design import FollowerDesign
 from formctl.leader import LeaderStrategy
 from formctl.params import QuadrotorParams
 from formctl.references import WaypointReference

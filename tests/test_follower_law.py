@@ -19,7 +19,8 @@ import pytest
 from conftest import TOL
 from follower_oracle import OracleFollower
 
-from formctl.follower import NO_MESSAGE, FollowerFleet, Received
+from formctl.follower import FollowerFleet
+from formctl.messages import NO_MESSAGE, Received
 from sims.runner import build, run
 from sims.scenario import available_scenarios, load_scenario
 

@@ -36,7 +36,7 @@ import numpy as np
 
 from formctl.consensus import Topology
 from formctl.exceptions import DimensionError, TopologyError
-from formctl.follower import NO_MESSAGE, Received
+from formctl.messages import NO_MESSAGE, Received
 from solvers.validation import as_array, as_positive_int
 
 from .channels import Channel, DelayChannel, FaultChannel, IdealChannel, LossyChannel
