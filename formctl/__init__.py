@@ -1,19 +1,31 @@
 """formctl: quadrotor formation control by distributed consensus and MPC.
 
-The public API gathers the building blocks of the paper (see
-``docs/paper-notes.md`` for the equation-to-function map):
+The public API gathers the building blocks of the paper (``docs/paper-notes.md``
+maps every equation to its function, ``docs/architecture.md`` the layers and
+the closed loop):
 
-- :class:`QuadrotorParams`, :mod:`formctl.paper` (Table 4, eqs. 45-49)
-- :mod:`formctl.models` (eqs. 3-14, 38, 43-44), :func:`discretize`
-- :func:`terminal_weight` (DARE, Ref. [18]), :class:`LQT` (eq. 19),
-  :class:`CondensedMPC` (eqs. 21-29) and how its QP is solved,
-  :class:`MPCSettings`
-- the settings a vehicle's controllers are built from: :class:`ControllerSettings`,
-  :class:`Weights`, :class:`HorizontalLimits`
-- :mod:`formctl.fdm` (eq. 40), :mod:`formctl.consensus` (eqs. 15, 41-42)
-- :mod:`formctl.formation` (eqs. 30-36) and :mod:`formctl.heading` (the
-  formation's bounded-rate heading, eqs. 33-34), :mod:`formctl.references`
-  (Table 3, eq. 39, waypoints), :class:`YawPI` and :class:`YawReference`,
+- the vehicle: :class:`QuadrotorParams`, :mod:`formctl.paper` (Table 4,
+  eqs. 45-49), :mod:`formctl.models` and :mod:`formctl.dynamics` (eqs. 3-14,
+  38, 43-44), :func:`discretize`
+- the optimal controls: :func:`terminal_weight` (DARE, Ref. [18]),
+  :class:`LQT` (eq. 19), :class:`CondensedMPC` (eqs. 21-29) solved as
+  :class:`MPCSettings` say, :class:`Plan`; constraints (:func:`tilt_limit`,
+  :func:`speed_limit`, :class:`InputBox`, :class:`InputRateBox`,
+  :class:`StateConstraint`, :class:`HorizontalLimits`); any linear MPC
+  problem (:class:`LinearMPCProblem`)
+- the formation: :class:`Topology`, :class:`ConsensusGains`,
+  :class:`ConsensusRollout` (eq. 15), :mod:`formctl.fdm` (eq. 40),
+  :class:`FormationPattern` (eqs. 30-36), :class:`FormationHeading`,
+  references (:class:`WaypointReference`, :class:`VerticalReference`,
+  :class:`AltitudeCommand`: Table 3, eq. 39)
+- the strategies of Figs. 3 and 5: :class:`LeaderStrategy`; every follower of
+  one design stepped together, :class:`FollowerFleet` of a
+  :class:`FollowerDesign` (one follower: :class:`FollowerStrategy`), fed what
+  the network delivered (:class:`Received`); the settings a vehicle's
+  controllers are built from (:class:`ControllerSettings`, :class:`Weights`,
+  :class:`YawPISettings`, :class:`ObserverSettings`, :class:`StaleMessages`)
+- the blocks inside them: :class:`YawPI` and :class:`YawReference`, the
+  offset-free observers (:class:`OffsetFree`, :class:`DisturbanceObserver`),
   :mod:`formctl.yawframe` (where the linear models hold)
 
 ``import formctl`` stays light: CasADi is imported only when a CasADi
@@ -22,9 +34,16 @@ function or backend is asked for.
 
 import logging
 
-from . import consensus, fdm, formation, heading, models, paper, references, yawframe
+from . import consensus, dynamics, fdm, formation, heading, models, paper, references, yawframe
 from .consensus import ConsensusGains, Topology
-from .constraints import HorizontalLimits
+from .constraints import (
+    HorizontalLimits,
+    InputBox,
+    InputRateBox,
+    StateConstraint,
+    speed_limit,
+    tilt_limit,
+)
 from .discretization import discretize
 from .exceptions import (
     DefinitenessError,
@@ -34,14 +53,21 @@ from .exceptions import (
     SolverError,
     TopologyError,
 )
+from .follower import FleetOutput, FollowerFleet, FollowerOutput, FollowerStrategy
+from .follower_design import FollowerDesign
 from .formation import FormationPattern
 from .heading import FormationHeading, HeadingTracker
+from .leader import LeaderOutput, LeaderStrategy
+from .linear_problem import LinearMPCProblem
 from .lqt import LQT
+from .messages import Received
 from .mpc import CondensedMPC, MPCSettings
+from .offset_free import DisturbanceObserver, ObserverSettings, OffsetFree
 from .params import QuadrotorParams
 from .plan import Plan
 from .references import AltitudeCommand, VerticalReference, WaypointReference
 from .rollout import ConsensusRollout
+from .stale import StaleMessages
 from .strategy import ControllerSettings, Weights
 from .terminal import terminal_weight
 from .yaw import YawPI, YawPISettings, YawReference
@@ -55,16 +81,32 @@ __all__ = [
     "ControllerSettings",
     "DefinitenessError",
     "DimensionError",
+    "DisturbanceObserver",
+    "FleetOutput",
+    "FollowerDesign",
+    "FollowerFleet",
+    "FollowerOutput",
+    "FollowerStrategy",
     "FormationHeading",
     "FormationPattern",
     "FormctlError",
     "HeadingTracker",
     "HorizontalLimits",
+    "InputBox",
+    "InputRateBox",
+    "LeaderOutput",
+    "LeaderStrategy",
+    "LinearMPCProblem",
     "MPCSettings",
     "NonFiniteError",
+    "ObserverSettings",
+    "OffsetFree",
     "Plan",
     "QuadrotorParams",
+    "Received",
     "SolverError",
+    "StaleMessages",
+    "StateConstraint",
     "Topology",
     "TopologyError",
     "VerticalReference",
@@ -75,13 +117,16 @@ __all__ = [
     "YawReference",
     "consensus",
     "discretize",
+    "dynamics",
     "fdm",
     "formation",
     "heading",
     "models",
     "paper",
     "references",
+    "speed_limit",
     "terminal_weight",
+    "tilt_limit",
     "yawframe",
 ]
 # The library logs under "formctl" and never configures logging: without a
