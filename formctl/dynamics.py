@@ -34,10 +34,10 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
-from solvers.validation import as_array, as_positive_scalar
+from solvers.validation import as_batch, as_positive_scalar, read_only
 
 from .exceptions import DimensionError
-from .params import QuadrotorParams
+from .params import QuadrotorParams, as_params
 
 if TYPE_CHECKING:
     import casadi
@@ -45,6 +45,7 @@ if TYPE_CHECKING:
 __all__ = [
     "CONTROLS",
     "STATES",
+    "body_to_inertial",
     "casadi_dynamics",
     "controls_from_thrusts",
     "derivatives",
@@ -87,11 +88,6 @@ class _Plant(NamedTuple):
     mixer_inv: np.ndarray
 
 
-def _readonly(a: np.ndarray) -> np.ndarray:
-    a.flags.writeable = False
-    return a
-
-
 @functools.lru_cache(maxsize=64)
 def _plant(p: QuadrotorParams) -> _Plant:
     # QuadrotorParams is a frozen dataclass, hence hashable: every constant
@@ -116,32 +112,13 @@ def _plant(p: QuadrotorParams) -> _Plant:
             [-k, k, -k, k],
         ]
     )
-    return _Plant(eom=eom, mixer=_readonly(mix), mixer_inv=_readonly(np.linalg.inv(mix)))
-
-
-_DEFAULT_PARAMS = QuadrotorParams()
-
-
-def _params(params: Any) -> QuadrotorParams:
-    if params is None:
-        return _DEFAULT_PARAMS
-    if not isinstance(params, QuadrotorParams):
-        raise TypeError(f"params must be a QuadrotorParams or None, got {type(params).__name__}")
-    return params
+    return _Plant(eom=eom, mixer=read_only(mix), mixer_inv=read_only(np.linalg.inv(mix)))
 
 
 # --------------------------------------------------------------------------- validation
-def _as_batch(name: str, value: Any, n: int) -> np.ndarray:
-    """A finite float array of shape ``(..., n)``."""
-    arr = as_array(name, value)
-    if arr.ndim < 1 or arr.shape[-1] != n:
-        raise DimensionError(f"{name} must have shape ({n},) or (k, {n}), got shape {arr.shape}")
-    return arr
-
-
 def _state_and_controls(state: Any, controls: Any) -> tuple[np.ndarray, np.ndarray]:
-    x = _as_batch("state", state, _N_STATES)
-    u = _as_batch("controls", controls, _N_CONTROLS)
+    x = as_batch("state", state, _N_STATES)
+    u = as_batch("controls", controls, _N_CONTROLS)
     if x.shape[:-1] != u.shape[:-1]:
         raise DimensionError(
             "state and controls must have the same leading shape, got state shape "
@@ -151,7 +128,7 @@ def _state_and_controls(state: Any, controls: Any) -> tuple[np.ndarray, np.ndarr
 
 
 # --------------------------------------------------------------------------- the EOM
-def _body_to_inertial(
+def body_to_inertial(
     u: Any, v: Any, w: Any, s_phi: Any, c_phi: Any, s_th: Any, c_th: Any, s_psi: Any, c_psi: Any
 ) -> tuple[Any, Any, Any]:
     """Eqs. (6)-(8), ``V_I = R_B2I V_B``: the one place the rotation is written.
@@ -159,6 +136,25 @@ def _body_to_inertial(
     ``R_B2I = Rz(psi) Ry(theta) Rx(phi)`` applied one factor at a time (18
     flops instead of the 33 of the expanded matrix of eq. (5)), on anything
     that multiplies: floats, NumPy arrays, CasADi expressions.
+
+    Parameters
+    ----------
+    u, v, w : float, numpy.ndarray or CasADi expression
+        Body components of the vector (e.g. the velocity [m/s]).
+    s_phi, c_phi, s_th, c_th, s_psi, c_psi : float, numpy.ndarray or CasADi expression
+        Sines and cosines of roll, pitch and yaw.
+
+    Returns
+    -------
+    tuple
+        Its inertial components ``(north, east, down)``, of the arguments' kind.
+
+    Examples
+    --------
+    >>> import math
+    >>> n, e, d = body_to_inertial(1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 1.0, 1.0, 0.0)
+    >>> round(n, 12), round(e, 12), round(d, 12)  # ahead, facing east: east
+    (0.0, 1.0, 0.0)
     """
     v1 = c_phi * v - s_phi * w
     w1 = s_phi * v + c_phi * w
@@ -216,7 +212,7 @@ def _eom(xs: Any, us: Any, k: _EomConstants, ns: ModuleType) -> list[Any]:
     s_th, c_th = ns.sin(theta), ns.cos(theta)
     s_psi, c_psi = ns.sin(psi), ns.cos(psi)
 
-    x_dot, y_dot, z_dot = _body_to_inertial(u, v, w, s_phi, c_phi, s_th, c_th, s_psi, c_psi)
+    x_dot, y_dot, z_dot = body_to_inertial(u, v, w, s_phi, c_phi, s_th, c_th, s_psi, c_psi)
 
     # Eqs. (10)-(11): -omega x V plus gravity g R_I2B k_hat; the thrust acts along -b3 (eq. 1).
     g_c_th = k.g * c_th
@@ -372,7 +368,7 @@ def derivatives(state: Any, controls: Any, params: QuadrotorParams | None = None
     >>> bool(np.all(derivatives(x0, u0) == 0.0))
     True
     """
-    p = _params(params)
+    p = as_params(params)
     x, u = _state_and_controls(state, controls)
     return derivatives_unchecked(x, u, p)
 
@@ -402,14 +398,14 @@ def rotation_i2b(angles: Any) -> np.ndarray:
     >>> bool(np.allclose(R @ R.T, np.eye(3)))  # eq. (6)
     True
     """
-    a = _as_batch("angles", angles, 3)
+    a = as_batch("angles", angles, 3)
     s, c = np.sin(a), np.cos(a)
     trig = (s[..., 0], c[..., 0], s[..., 1], c[..., 1], s[..., 2], c[..., 2])
     one, zero = np.ones(a.shape[:-1]), np.zeros(a.shape[:-1])
     # Column j of R_B2I is the image of the body axis j; R_I2B is its transpose,
     # so those images are the rows.
     rows = [
-        np.stack(_body_to_inertial(*axis, *trig), axis=-1)
+        np.stack(body_to_inertial(*axis, *trig), axis=-1)
         for axis in ((one, zero, zero), (zero, one, zero), (zero, zero, one))
     ]
     return np.stack(rows, axis=-2)
@@ -441,7 +437,7 @@ def casadi_dynamics(params: QuadrotorParams | None = None) -> casadi.Function:
     >>> f.name(), f.size1_in(0), f.size1_in(1), f.size1_out(0)
     ('f', 12, 4, 12)
     """
-    return _casadi_dynamics(_params(params))
+    return _casadi_dynamics(as_params(params))
 
 
 @functools.lru_cache(maxsize=16)
@@ -488,7 +484,7 @@ def mixer(params: QuadrotorParams | None = None) -> np.ndarray:
     >>> mixer()[0].tolist()
     [1.0, 1.0, 1.0, 1.0]
     """
-    return _plant(_params(params)).mixer.copy()
+    return _plant(as_params(params)).mixer.copy()
 
 
 def controls_from_thrusts(thrusts: Any, params: QuadrotorParams | None = None) -> np.ndarray:
@@ -506,8 +502,8 @@ def controls_from_thrusts(thrusts: Any, params: QuadrotorParams | None = None) -
     >>> controls_from_thrusts([1.0, 1.0, 1.0, 1.0]).tolist()
     [4.0, 0.0, 0.0, 0.0]
     """
-    d = _plant(_params(params))
-    return _as_batch("thrusts", thrusts, 4) @ d.mixer.T
+    d = _plant(as_params(params))
+    return as_batch("thrusts", thrusts, 4) @ d.mixer.T
 
 
 def thrusts_from_controls(controls: Any, params: QuadrotorParams | None = None) -> np.ndarray:
@@ -527,8 +523,8 @@ def thrusts_from_controls(controls: Any, params: QuadrotorParams | None = None) 
     >>> thrusts_from_controls([4.0, 0.0, 0.0, 0.0]).round(12).tolist()
     [1.0, 1.0, 1.0, 1.0]
     """
-    d = _plant(_params(params))
-    return _as_batch("controls", controls, 4) @ d.mixer_inv.T
+    d = _plant(as_params(params))
+    return as_batch("controls", controls, 4) @ d.mixer_inv.T
 
 
 def saturate_controls(
@@ -574,12 +570,12 @@ def saturate_controls(
     >>> saturate_controls([40.0, 0.0, 0.0, 0.0], t_max=5.0).round(12).tolist()
     [20.0, 0.0, 0.0, 0.0]
     """
-    d = _plant(_params(params))
+    d = _plant(as_params(params))
     t_min = as_positive_scalar("t_min", t_min, allow_zero=True)
     t_max = as_positive_scalar("t_max", t_max)
     if t_max <= t_min:
         raise ValueError(f"t_max must be > t_min = {t_min}, got {t_max}")
-    thrusts = _as_batch("controls", controls, 4) @ d.mixer_inv.T
+    thrusts = as_batch("controls", controls, 4) @ d.mixer_inv.T
     return np.clip(thrusts, t_min, t_max) @ d.mixer.T
 
 
@@ -601,8 +597,8 @@ def equilibrium(params: QuadrotorParams | None = None) -> tuple[np.ndarray, np.n
     >>> u0.tolist()
     [14.7105, 0.0, 0.0, 0.0]
     """
-    p = _params(params)
-    return np.zeros(_N_STATES), np.array([p.m * p.g, 0.0, 0.0, 0.0])
+    p = as_params(params)
+    return np.zeros(_N_STATES), np.array([p.hover_thrust, 0.0, 0.0, 0.0])
 
 
 def _inertial_velocity_one(x: np.ndarray) -> np.ndarray:
@@ -615,7 +611,7 @@ def _inertial_velocity_one(x: np.ndarray) -> np.ndarray:
         math.sin(psi),
         math.cos(psi),
     )
-    return np.array(_body_to_inertial(u, v, w, *trig))
+    return np.array(body_to_inertial(u, v, w, *trig))
 
 
 def inertial_velocity(state12: Any) -> np.ndarray:
@@ -637,10 +633,10 @@ def inertial_velocity(state12: Any) -> np.ndarray:
     >>> np.round(inertial_velocity(s), 12).tolist()  # body-forward 2 m/s, facing east
     [0.0, 2.0, 0.0]
     """
-    x = _as_batch("state12", state12, _N_STATES)
+    x = as_batch("state12", state12, _N_STATES)
     if x.ndim == 1:  # one vehicle, every control step: scalar math is ~10x faster
         return _inertial_velocity_one(x)
     # Eq. (8): one sin/cos per angle, no 3x3 matrices.
     s, c = np.sin(x[..., 6:9]), np.cos(x[..., 6:9])
     trig = (s[..., 0], c[..., 0], s[..., 1], c[..., 1], s[..., 2], c[..., 2])
-    return np.stack(_body_to_inertial(x[..., 3], x[..., 4], x[..., 5], *trig), axis=-1)
+    return np.stack(body_to_inertial(x[..., 3], x[..., 4], x[..., 5], *trig), axis=-1)

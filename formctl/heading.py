@@ -40,6 +40,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from solvers.validation import as_array, as_positive_scalar
 
+from .angles import wrap_angle
 from .exceptions import DimensionError
 
 __all__ = [
@@ -48,7 +49,6 @@ __all__ = [
     "HeadingTracker",
     "heading",
     "headings",
-    "wrap",
 ]
 
 #: Acceleration [m/s^2] the formation's rotation may ask of its farthest slot
@@ -71,31 +71,6 @@ CATCH_UP_TIME = 1.0
 #: their slots (eq. 40); a step in angular acceleration would be an impulse in
 #: the slots' jerk, which the consensus and the MPC would chase.
 SPIN_UP_TIME = 1.0
-
-
-def wrap(angle: float) -> float:
-    """Wrap an angle to ``(-pi, pi]``.
-
-    Parameters
-    ----------
-    angle : float
-        Angle [rad], any real number.
-
-    Returns
-    -------
-    float
-        The same direction [rad] in ``(-pi, pi]``.
-
-    Examples
-    --------
-    >>> round(wrap(3 * math.pi / 2), 6)
-    -1.570796
-    """
-    return _wrap(float(angle))
-
-
-def _wrap(angle: float) -> float:
-    return math.pi - (math.pi - angle) % (2.0 * math.pi)
 
 
 def heading(vx: float, vy: float) -> float:
@@ -341,7 +316,7 @@ class FormationHeading:
     Notes
     -----
     One step from ``(psi, omega, alpha)`` toward a target ``theta`` whose own
-    rate is ``omega_t``, with ``e = wrap(theta - psi)``:
+    rate is ``omega_t``, with ``e = wrap_angle(theta - psi)``:
 
     .. math::
 
@@ -412,7 +387,7 @@ class FormationHeading:
     @property
     def heading(self) -> float:
         """The current heading ``psi_F`` [rad], wrapped to ``(-pi, pi]``."""
-        return wrap(self._psi)
+        return wrap_angle(self._psi)
 
     @property
     def rate(self) -> float:
@@ -484,8 +459,8 @@ class FormationHeading:
         w_n = 4.0 / SPIN_UP_TIME
         psi, rate, accel = self._psi, self._rate, self._accel
         out = [0.0] * n
-        # The loop runs every control step over the horizon: wrap (see _wrap) is
-        # written out and the names it uses are locals; the arithmetic is the same.
+        # The loop runs every control step over the horizon: the wrap of
+        # formctl.angles.wrap_angle is written out, its names locals; the same arithmetic.
         pi, tau, sqrt, copysign = math.pi, 2.0 * math.pi, math.sqrt, math.copysign
         w_dt, lead2, w_n2, w_n_2 = w_max * dt, lead * lead, w_n * w_n, 2.0 * w_n
         catch_up = CATCH_UP_TIME

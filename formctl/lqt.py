@@ -11,8 +11,10 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike
 
+from solvers.validation import read_only
+
 from .exceptions import SolverError
-from .plan import LinearPlanner, Plan, _read_only
+from .plan import LinearPlanner, Plan
 
 if TYPE_CHECKING:
     import control as ct
@@ -128,7 +130,7 @@ class LQT(LinearPlanner):
             Sk = A.T @ S[k + 1] @ (A - B @ K[k]) + CQC
             # Exactly symmetric in exact arithmetic; keep it so in floating point.
             S[k] = 0.5 * (Sk + Sk.T)
-        self.S, self.K, self.Kv = _read_only(S), _read_only(K), _read_only(Kv)
+        self.S, self.K, self.Kv = read_only(S), read_only(K), read_only(Kv)
 
     def _linear_map(self) -> None:
         """Run Eq. (19) on matrices: ``u_k = Ux_k x0 + Ur_k [r_0; ...; r_N]``."""

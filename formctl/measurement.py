@@ -15,6 +15,7 @@ error from 2.3 m to 0.8 m.
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Any
 
@@ -22,9 +23,9 @@ import numpy as np
 
 from solvers.validation import as_array
 
-from .dynamics import _body_to_inertial, _inertial_velocity_one
+from .dynamics import body_to_inertial, inertial_velocity
 from .exceptions import DimensionError
-from .models import _HORIZONTAL_IDX, _derived, _horizontal_unchecked
+from .models import HORIZONTAL_INDEX, horizontal_scale
 from .params import QuadrotorParams
 from .yawframe import to_inertial
 
@@ -80,12 +81,12 @@ def controller_states(
         raise DimensionError(f"state12 must have shape (12,) or (n, 12), got shape {x.shape}")
     if velocity == "inertial" and x.ndim == 2:
         return _inertial_many(x, p)
-    xh = _horizontal_unchecked(x, p)  # T_s^-1 of eq. (43)
+    xh = x[..., HORIZONTAL_INDEX] * horizontal_scale(p)  # T_s^-1 of eq. (43)
     xv = np.empty((*x.shape[:-1], 2))
     xv[..., 0] = -x[..., 2]
     psi = x[..., 8]
     if velocity == "inertial":
-        v = _inertial_velocity_one(x)
+        v = inertial_velocity(x)
         xh[..., 2:4] = v[..., :2]
         xv[..., 1] = v[..., 2]
         xh[..., 4:8] = to_inertial(xh[..., 4:8], psi)
@@ -105,6 +106,12 @@ _ROW_BY_ROW = 8
 # the control loop (a few dozen small NumPy calls cost more than their
 # arithmetic): eq. (43)'s scaling, eqs. (7)-(8) and the yaw-frame turn of
 # :mod:`formctl.yawframe`, the same operations in the same order.
+@functools.lru_cache(maxsize=64)
+def _scale_floats(p: QuadrotorParams) -> tuple[float, ...]:
+    """:func:`formctl.models.horizontal_scale` as Python floats (the one-vehicle kernel's)."""
+    return tuple(horizontal_scale(p).tolist())
+
+
 def _inertial_one(x: np.ndarray, p: QuadrotorParams) -> tuple[np.ndarray, np.ndarray]:
     """One 12-state (12,) in Python floats."""
     xh, xv = _inertial_floats(x.tolist(), p)
@@ -116,9 +123,9 @@ def _inertial_floats(values: list, p: QuadrotorParams) -> tuple[list, list]:
     if not math.isfinite(sum(values)):  # NaN or inf, or a sum that overflowed
         as_array("state12", values)  # raises NonFiniteError on the former
     n, e, d, u, v, w, phi, theta, psi, p_rate, q_rate, _ = values
-    k0, k1, _, _, k4, k5, k6, k7 = _derived(p).horizontal_floats
+    k0, k1, _, _, k4, k5, k6, k7 = _scale_floats(p)
     c_psi, s_psi = math.cos(psi), math.sin(psi)
-    vn, ve, vd = _body_to_inertial(
+    vn, ve, vd = body_to_inertial(
         u, v, w, math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta), s_psi, c_psi
     )
     th, ph, q, pr = theta * k4, phi * k5, q_rate * k6, p_rate * k7
@@ -141,10 +148,10 @@ def _inertial_many(x: np.ndarray, p: QuadrotorParams) -> tuple[np.ndarray, np.nd
     if k <= _ROW_BY_ROW:
         rows = [_inertial_floats(row, p) for row in x.tolist()]
         return np.array([xh for xh, _ in rows]), np.array([xv for _, xv in rows])
-    xh = x[:, _HORIZONTAL_IDX] * _derived(p).horizontal_scale
+    xh = x[:, HORIZONTAL_INDEX] * horizontal_scale(p)
     s, c = np.sin(x[:, 6:9]), np.cos(x[:, 6:9])
     s_psi, c_psi = s[:, 2:3], c[:, 2:3]
-    vn, ve, vd = _body_to_inertial(
+    vn, ve, vd = body_to_inertial(
         x[:, 3], x[:, 4], x[:, 5], s[:, 0], c[:, 0], s[:, 1], c[:, 1], s_psi[:, 0], c_psi[:, 0]
     )
     xh[:, 2] = vn

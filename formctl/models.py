@@ -21,15 +21,11 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from solvers.validation import as_batch, read_only
+
 from .dynamics import (
-    _N_CONTROLS,
-    _N_STATES,
     CONTROLS,
     STATES,
-    _as_batch,
-    _casadi_dynamics,
-    _params,
-    _readonly,
     casadi_dynamics,
     controls_from_thrusts,
     derivatives,
@@ -40,13 +36,14 @@ from .dynamics import (
     saturate_controls,
     thrusts_from_controls,
 )
-from .params import QuadrotorParams
+from .params import QuadrotorParams, as_params
 
 if TYPE_CHECKING:
     import control as ct
 
 __all__ = [
     "CONTROLS",
+    "HORIZONTAL_INDEX",
     "HORIZONTAL_STATES",
     "STATES",
     "VERTICAL_STATES",
@@ -56,6 +53,7 @@ __all__ = [
     "derivatives",
     "equilibrium",
     "horizontal",
+    "horizontal_scale",
     "horizontal_state",
     "inertial_velocity",
     "linearized",
@@ -75,7 +73,8 @@ HORIZONTAL_STATES = ("x", "y", "u", "v", "theta~", "phi~", "q~", "p~")
 VERTICAL_STATES = ("h", "w")
 
 #: Indices into the 12-state of ``[x, y, u, v, theta, phi, q, p]`` (eq. 43 order).
-_HORIZONTAL_IDX = (0, 1, 3, 4, 7, 6, 10, 9)
+HORIZONTAL_INDEX = (0, 1, 3, 4, 7, 6, 10, 9)
+_N_STATES, _N_CONTROLS = len(STATES), len(CONTROLS)
 #: Indices into the controls of ``[M_theta, M_phi]`` (eq. 43 order).
 _HORIZONTAL_INPUT_IDX = (2, 1)
 
@@ -86,17 +85,16 @@ class _Derived(NamedTuple):
 
     horizontal_scale: np.ndarray  # x~_h = horizontal_scale * x_h, i.e. diag(T_s^-1)
     tu_diag: np.ndarray  # diag(T_u)
-    # The same as Python floats, for the one-vehicle kernels of the control loop.
-    horizontal_floats: tuple[float, ...]
+    # The same as Python floats, for the one-vehicle path of physical_moments.
     tu_floats: tuple[float, float]
 
 
 @functools.lru_cache(maxsize=64)
 def _derived(p: QuadrotorParams) -> _Derived:
-    scale = _readonly(1.0 / np.diag(state_transform(p)))
-    tu = _readonly(np.diag(control_transform(p)).copy())
+    scale = read_only(1.0 / np.diag(state_transform(p)))
+    tu = read_only(np.diag(control_transform(p)).copy())
     t_theta, t_phi = tu.tolist()
-    return _Derived(scale, tu, tuple(scale.tolist()), (t_theta, t_phi))
+    return _Derived(scale, tu, (t_theta, t_phi))
 
 
 # --------------------------------------------------------------------------- linearisation
@@ -104,14 +102,14 @@ def _derived(p: QuadrotorParams) -> _Derived:
 def _hover_jacobians(p: QuadrotorParams) -> tuple[np.ndarray, np.ndarray]:
     import casadi as ca  # lazy, see _casadi_dynamics
 
-    f = _casadi_dynamics(p)
+    f = casadi_dynamics(p)
     x = ca.SX.sym("x", _N_STATES)
     u = ca.SX.sym("u", _N_CONTROLS)
     xdot = f(x, u)
     jac = ca.Function("hover_jacobians", [x, u], [ca.jacobian(xdot, x), ca.jacobian(xdot, u)])
     A, B = jac(*equilibrium(p))
     # "+ 0.0" turns the -0.0 entries CasADi produces into +0.0 (cleaner printouts).
-    return _readonly(np.array(A, dtype=float) + 0.0), _readonly(np.array(B, dtype=float) + 0.0)
+    return read_only(np.array(A, dtype=float) + 0.0), read_only(np.array(B, dtype=float) + 0.0)
 
 
 def linearized(params: QuadrotorParams | None = None) -> ct.StateSpace:
@@ -147,7 +145,7 @@ def linearized(params: QuadrotorParams | None = None) -> ct.StateSpace:
     """
     import control as ct  # lazy: `import formctl` stays free of python-control (~1.4 s)
 
-    A, B = _hover_jacobians(_params(params))
+    A, B = _hover_jacobians(as_params(params))
     return ct.ss(
         A.copy(),
         B.copy(),
@@ -182,7 +180,7 @@ def state_transform(params: QuadrotorParams | None = None) -> NDArray[np.float64
     TypeError
         If ``params`` is not a :class:`QuadrotorParams`.
     """
-    p = _params(params)
+    p = as_params(params)
     return np.diag([1.0, 1.0, 1.0, 1.0, -1.0 / p.g, 1.0 / p.g, -1.0 / p.g, 1.0 / p.g])
 
 
@@ -204,7 +202,7 @@ def control_transform(params: QuadrotorParams | None = None) -> NDArray[np.float
     TypeError
         If ``params`` is not a :class:`QuadrotorParams`.
     """
-    p = _params(params)
+    p = as_params(params)
     return np.diag([-p.Iyy / p.g, p.Ixx / p.g])
 
 
@@ -241,10 +239,10 @@ def horizontal(params: QuadrotorParams | None = None) -> ct.StateSpace:
     """
     import control as ct  # lazy: `import formctl` stays free of python-control (~1.4 s)
 
-    p = _params(params)
+    p = as_params(params)
     A12, B12 = _hover_jacobians(p)
-    A = A12[np.ix_(_HORIZONTAL_IDX, _HORIZONTAL_IDX)]
-    B = B12[np.ix_(_HORIZONTAL_IDX, _HORIZONTAL_INPUT_IDX)]
+    A = A12[np.ix_(HORIZONTAL_INDEX, HORIZONTAL_INDEX)]
+    B = B12[np.ix_(HORIZONTAL_INDEX, _HORIZONTAL_INPUT_IDX)]
     Ts, Tu = state_transform(p), control_transform(p)
     Ts_inv = np.diag(1.0 / np.diag(Ts))
     return ct.ss(
@@ -281,7 +279,7 @@ def vertical(params: QuadrotorParams | None = None) -> ct.StateSpace:
     """
     import control as ct  # lazy: `import formctl` stays free of python-control (~1.4 s)
 
-    p = _params(params)
+    p = as_params(params)
     A = np.array([[0.0, -1.0], [0.0, 0.0]])
     B = np.array([[0.0], [-1.0 / p.m]])
     return ct.ss(
@@ -325,13 +323,30 @@ def horizontal_state(
     >>> float(horizontal_state(s)[4])  # theta~ = -g theta
     -4.9035
     """
-    x = _as_batch("state12", state12, _N_STATES)
-    return _horizontal_unchecked(x, _params(params))
+    x = as_batch("state12", state12, _N_STATES)
+    return x[..., HORIZONTAL_INDEX] * horizontal_scale(params)
 
 
-def _horizontal_unchecked(x: NDArray[np.float64], p: QuadrotorParams) -> NDArray[np.float64]:
-    """Eq. (43)'s ``T_s^-1`` on validated 12-states (the one place it is written)."""
-    return x[..., _HORIZONTAL_IDX] * _derived(p).horizontal_scale
+def horizontal_scale(params: QuadrotorParams | None = None) -> NDArray[np.float64]:
+    """``diag(T_s^-1)`` of eq. (43): ``x~_h = horizontal_scale * x_h`` (read-only, cached).
+
+    Parameters
+    ----------
+    params : QuadrotorParams, optional
+        Supplies ``g``; defaults to Table 4.
+
+    Returns
+    -------
+    numpy.ndarray, shape (8,)
+        ``[1, 1, 1, 1, -g, g, -g, g]``, applied to the 12-state's entries
+        :data:`HORIZONTAL_INDEX` (eq. 43 is written once: here).
+
+    Examples
+    --------
+    >>> horizontal_scale().tolist()
+    [1.0, 1.0, 1.0, 1.0, -9.807, 9.807, -9.807, 9.807]
+    """
+    return _derived(as_params(params)).horizontal_scale
 
 
 def vertical_state(state12: ArrayLike) -> NDArray[np.float64]:
@@ -357,7 +372,7 @@ def vertical_state(state12: ArrayLike) -> NDArray[np.float64]:
     >>> vertical_state([0, 0, -3.0, 0, 0, 0.5, 0, 0, 0, 0, 0, 0]).tolist()
     [3.0, 0.5]
     """
-    x = _as_batch("state12", state12, _N_STATES)
+    x = as_batch("state12", state12, _N_STATES)
     return np.stack([-x[..., 2], x[..., 5]], axis=-1)
 
 
@@ -390,7 +405,7 @@ def physical_moments(
     >>> round(float(m_theta), 12)  # -Iyy/g * (-g)
     0.022
     """
-    p = _params(params)
+    p = as_params(params)
     d = _derived(p)
     if type(mtilde) is np.ndarray and mtilde.shape == (2,) and mtilde.dtype == np.float64:
         # One vehicle's plan.first, every control step: float products, the same values.
@@ -407,5 +422,5 @@ def physical_moments(
     ):
         m = mtilde * d.tu_diag  # a fleet's first controls, every step: already valid
     else:
-        m = _as_batch("mtilde", mtilde, 2) * d.tu_diag
+        m = as_batch("mtilde", mtilde, 2) * d.tu_diag
     return m[..., 0], m[..., 1]

@@ -22,11 +22,11 @@ import numpy as np
 import solvers
 from solvers import QP, QPSolution, Status
 from solvers.analytic_ import AnalyticBackend
-from solvers.validation import as_array, as_positive_scalar
+from solvers.validation import as_array, as_positive_scalar, read_only
 
 from .constraints import InputBox, validate_constraints
 from .exceptions import DefinitenessError, SolverError
-from .plan import LinearPlanner, Plan, _read_only
+from .plan import LinearPlanner, Plan
 from .terminal import terminal_weight
 from .transcription import CondensedTranscription, SparseTranscription, Transcription
 
@@ -326,7 +326,7 @@ class CondensedMPC(LinearPlanner):
                 f"(condition number {np.linalg.cond(H):.3g})"
             ) from exc
         gain = analytic.gain @ F.T  # -H^-1 F', shape (mN, n + qN)
-        self.H, self.F = _read_only(H), _read_only(F)
+        self.H, self.F = read_only(H), read_only(F)
         q = self.n_outputs
         Gr = np.zeros((gain.shape[0], q * (N + 1)))
         Gr[:, q:] = gain[:, n:]  # r_0 does not enter Eq. (27)

@@ -9,7 +9,7 @@ from solvers.validation import as_positive_scalar
 
 from . import paper
 
-__all__ = ["QuadrotorParams"]
+__all__ = ["QuadrotorParams", "as_params"]
 
 
 @dataclass(frozen=True)
@@ -63,4 +63,31 @@ class QuadrotorParams:
     @cached_property  # every control step, for every vehicle; the fields are frozen
     def hover_thrust(self) -> float:
         """Total thrust at hover, ``T_total,0 = m g`` [N] (Table 2)."""
-        return round(self.m * self.g, 12)
+        return self.m * self.g
+
+
+def as_params(params: QuadrotorParams | None) -> QuadrotorParams:
+    """``params``, or Table 4's vehicle for ``None``.
+
+    Parameters
+    ----------
+    params : QuadrotorParams or None
+        A vehicle's parameters.
+
+    Returns
+    -------
+    QuadrotorParams
+
+    Raises
+    ------
+    TypeError
+        If ``params`` is neither.
+    """
+    if params is None:
+        return _TABLE_4
+    if not isinstance(params, QuadrotorParams):
+        raise TypeError(f"params must be a QuadrotorParams or None, got {type(params).__name__}")
+    return params
+
+
+_TABLE_4 = QuadrotorParams()

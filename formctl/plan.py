@@ -24,6 +24,7 @@ from solvers.validation import (
     as_positive_definite,
     as_positive_int,
     as_psd,
+    read_only,
 )
 
 from .exceptions import DimensionError, NonFiniteError
@@ -130,11 +131,6 @@ def prediction_matrices(
     return A_pred, B_pred
 
 
-def _read_only(arr: np.ndarray) -> np.ndarray:
-    arr.flags.writeable = False
-    return arr
-
-
 def _check_finite(xr: np.ndarray) -> None:
     """Raise NonFiniteError unless the stacked ``[x0; r]`` is finite."""
     # One dot product tells whether xr is finite: a NaN stays NaN and an inf
@@ -188,19 +184,19 @@ class Plan:
     @property
     def controls(self) -> np.ndarray:
         """Controls ``u_0..u_{N-1}``, shape ``(N, m)`` (read-only view)."""
-        return _read_only(self._u.reshape(self._planner.horizon, -1))
+        return read_only(self._u.reshape(self._planner.horizon, -1))
 
     @property
     def first(self) -> np.ndarray:
         """The control applied in a receding-horizon loop, ``u_0``, shape ``(m,)``."""
-        return _read_only(self._u[: self._planner.n_inputs])
+        return read_only(self._u[: self._planner.n_inputs])
 
     @property
     def states(self) -> np.ndarray:
         """Predicted states ``x_0..x_N`` under :attr:`controls`, shape ``(N + 1, n)``."""
         if self._states is None:
             planner = self._planner
-            self._states = _read_only(planner._predict(self._xr[: planner.n_states], self._u))
+            self._states = read_only(planner._predict(self._xr[: planner.n_states], self._u))
         return self._states
 
     def __repr__(self) -> str:
@@ -249,16 +245,16 @@ class LinearPlanner:
         q = C.shape[0]
         if q == 0:
             raise DimensionError(f"C must have at least one row, got shape {C.shape}")
-        self.A = _read_only(A)
-        self.B = _read_only(B)
-        self.C = _read_only(C.copy())
-        self.Q = _read_only(as_psd("Q", Q, q))
-        self.R = _read_only(as_positive_definite("R", R, m))
+        self.A = read_only(A)
+        self.B = read_only(B)
+        self.C = read_only(C.copy())
+        self.Q = read_only(as_psd("Q", Q, q))
+        self.R = read_only(as_positive_definite("R", R, m))
         self.horizon = as_positive_int("horizon", horizon)
         self.n_states, self.n_inputs, self.n_outputs = n, m, q
         A_pred, B_pred = prediction_matrices(A, B, self.horizon)
-        self.A_pred = _read_only(A_pred)
-        self.B_pred = _read_only(B_pred)
+        self.A_pred = read_only(A_pred)
+        self.B_pred = read_only(B_pred)
         self._x0_shape = (n,)
         self._r_shape = (self.horizon + 1, q)
         self._rc_shape = (q,)
@@ -267,7 +263,7 @@ class LinearPlanner:
         self._len_const = n + q
 
     def _check_terminal(self, P: Any) -> np.ndarray:
-        return _read_only(as_psd("P", P, self.n_outputs))
+        return read_only(as_psd("P", P, self.n_outputs))
 
     def _set_gains(self, Gx: np.ndarray, Gr: np.ndarray) -> None:
         """Store ``u~ = Gx x0 + Gr [r_0; ...; r_N]`` as the gains the solve uses."""
@@ -276,11 +272,11 @@ class LinearPlanner:
         # One matrix on [x0; r_0..r_N] (a time-varying reference) and one on
         # [x0; r] (a constant one, the blocks of Gr summed) keep solve at a
         # single product.  r_0's zero block stays in so that a NaN there is seen.
-        self._G = _read_only(np.ascontiguousarray(np.hstack([Gx, Gr])))
+        self._G = read_only(np.ascontiguousarray(np.hstack([Gx, Gr])))
         Gc = Gr.reshape(mN, N + 1, q).sum(axis=1)
-        self._Gc = _read_only(np.ascontiguousarray(np.hstack([Gx, Gc])))
+        self._Gc = read_only(np.ascontiguousarray(np.hstack([Gx, Gc])))
         # The first control's rows, transposed for (k, n + q (N+1)) @ (., m).
-        self._first_t = _read_only(self._G[: self.n_inputs].T.copy())
+        self._first_t = read_only(self._G[: self.n_inputs].T.copy())
 
     def solve(self, x0: Any, reference: Any) -> Plan:
         """Minimise the tracking cost of Eq. (17) from ``x0``.

@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from solvers.validation import as_array, as_positive_int
+from solvers.validation import as_array, as_positive_int, read_only
 
 from .consensus import (
     GAIN_SCALINGS,
@@ -44,11 +44,6 @@ from .exceptions import TopologyError
 from .topology import Topology
 
 __all__ = ["ConsensusRollout", "FleetRollouts", "RolloutPlan"]
-
-
-def _readonly(a: np.ndarray) -> np.ndarray:
-    a.setflags(write=False)
-    return a
 
 
 @dataclass(frozen=True)
@@ -189,7 +184,7 @@ class ConsensusRollout:
         if not isinstance(gains, ConsensusGains):
             raise TypeError(f"gains must be a ConsensusGains, got {type(gains).__name__}")
         self._topology = topology
-        self._A, self._B = (_readonly(m.copy()) for m in model_matrices(sysd))
+        self._A, self._B = (read_only(m.copy()) for m in model_matrices(sysd))
         self._gains = gains
         self._N = as_positive_int("horizon", horizon)
         if on_unstable not in ("raise", "warn"):
@@ -197,7 +192,7 @@ class ConsensusRollout:
         if scaling not in GAIN_SCALINGS:
             raise ValueError(f"scaling must be one of {GAIN_SCALINGS}, got {scaling!r}")
         self._scaling = scaling
-        self._L = _readonly(
+        self._L = read_only(
             coupling_matrix(topology, scaling, sysd=(self._A, self._B), gains=self._gains)
         )
         prepared = topology.followers(followers, "followers")
@@ -281,11 +276,11 @@ class ConsensusRollout:
             gamma[k, :, :, :k] = RB[k - 1 :: -1].transpose(1, 2, 0, 3)
         return RolloutPlan(
             nodes=nodes,
-            L=_readonly(L),
-            M=_readonly(M),
-            G=_readonly(G),
-            Phi=_readonly(R.reshape((N + 1) * ns, n * ns)),
-            Gamma=_readonly(gamma.reshape((N + 1) * ns, n * N * self._B.shape[1])),
+            L=read_only(L),
+            M=read_only(M),
+            G=read_only(G),
+            Phi=read_only(R.reshape((N + 1) * ns, n * ns)),
+            Gamma=read_only(gamma.reshape((N + 1) * ns, n * N * self._B.shape[1])),
         )
 
     @property

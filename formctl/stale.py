@@ -142,13 +142,6 @@ class StaleMessages:
         return math.floor(self.max_trajectory_age / dt + 1e-9)
 
 
-def _check_points(name: str, points: Any) -> np.ndarray:
-    p = as_array(name, points)
-    if p.ndim != 3 or p.shape[2] != 2 or p.shape[1] < 1:
-        raise ValueError(f"{name} must have shape (n, M, 2) with M >= 1, got shape {p.shape}")
-    return p
-
-
 def extend_profile(values: Any, count: int, *, hold_after: int | None = None) -> np.ndarray:
     """A profile (e.g. the desired altitude) continued smoothly past its end.
 

@@ -15,16 +15,11 @@ from typing import Any
 
 import numpy as np
 
-from solvers.validation import as_array, as_positive_int
+from solvers.validation import as_array, as_positive_int, read_only
 
 from .exceptions import TopologyError
 
 __all__ = ["Topology"]
-
-
-def _readonly(a: np.ndarray) -> np.ndarray:
-    a.setflags(write=False)
-    return a
 
 
 class Topology:
@@ -95,10 +90,10 @@ class Topology:
                 f"followers {unreachable} are not reachable from the leader (node {n_f}) "
                 "along directed edges j -> i (adjacency[i, j] = 1)"
             )
-        self._a = _readonly(a)
+        self._a = read_only(a)
         self._n_f = n_f
         self._in = tuple(tuple(np.flatnonzero(row).tolist()) for row in a)
-        self._laplacian = _readonly(np.diag(a[:n_f].sum(axis=1)) - a[:n_f, :n_f])
+        self._laplacian = read_only(np.diag(a[:n_f].sum(axis=1)) - a[:n_f, :n_f])
 
     @classmethod
     def from_edges(cls, n_followers: int, edges: Iterable[tuple[int, int]]) -> Topology:

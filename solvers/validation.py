@@ -20,6 +20,7 @@ from .exceptions import DefinitenessError, DimensionError, NonFiniteError
 
 __all__ = [
     "as_array",
+    "as_batch",
     "as_matrix",
     "as_positive_definite",
     "as_positive_int",
@@ -27,6 +28,7 @@ __all__ = [
     "as_psd",
     "as_square",
     "check_symmetric",
+    "read_only",
 ]
 
 #: Relative tolerance for symmetry, ``||M - M^T|| <= SYM_RTOL * ||M||``.
@@ -359,3 +361,59 @@ def as_positive_int(name: str, value: Any, minimum: int = 1) -> int:
     if value < minimum:
         raise ValueError(f"{name} must be >= {minimum}, got {value}")
     return int(value)
+
+
+def as_batch(name: str, value: Any, n: int) -> NDArray[np.float64]:
+    """A finite float array of vectors of length ``n``: shape ``(n,)``, ``(k, n)`` or ``(..., n)``.
+
+    Parameters
+    ----------
+    name : str
+        The argument's name, for the messages.
+    value : array_like
+        The vectors.
+    n : int
+        The length of each.
+
+    Returns
+    -------
+    numpy.ndarray
+
+    Raises
+    ------
+    DimensionError
+        If the last axis is not of length ``n``.
+    TypeError, NonFiniteError
+        As :func:`as_array`.
+
+    Examples
+    --------
+    >>> as_batch("x", [[1, 2], [3, 4]], 2).shape
+    (2, 2)
+    """
+    arr = as_array(name, value)
+    if arr.ndim < 1 or arr.shape[-1] != n:
+        raise DimensionError(f"{name} must have shape ({n},) or (k, {n}), got shape {arr.shape}")
+    return arr
+
+
+def read_only(arr: NDArray[Any]) -> NDArray[Any]:
+    """``arr`` itself, made read-only (for constant matrices built once and shared).
+
+    Parameters
+    ----------
+    arr : numpy.ndarray
+        An array the caller owns.
+
+    Returns
+    -------
+    numpy.ndarray
+        The same array, no longer writeable.
+
+    Examples
+    --------
+    >>> read_only(np.zeros(2)).flags.writeable
+    False
+    """
+    arr.setflags(write=False)
+    return arr

@@ -12,6 +12,7 @@ topology switch, a QP backend with the tilt box, both stale-message modes.
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 import numpy as np
@@ -19,6 +20,7 @@ import pytest
 from conftest import TOL
 from follower_oracle import OracleFollower
 
+from formctl.exceptions import DimensionError, NonFiniteError
 from formctl.follower import FollowerFleet
 from formctl.messages import NO_MESSAGE, Received
 from sims.runner import build, run
@@ -158,3 +160,69 @@ def test_the_fleet_is_the_oracle_on_every_shipped_scenario(name, variant):
     log, shadow = fly_shadowed(sc)
     assert shadow.steps == len(log.t)
     assert len(log.t) * log.control_period >= min(sc.duration, 10.0)
+
+
+def test_the_rotor_budget_binds_and_is_held_in_flight():
+    """input_limit = "rotor": the MPC's moment bound, the thrust clip and the yaw clip of
+    the rotor budget (formctl.actuators) are all flown; the commands never leave it, and
+    the thrust sits at its bound for part of the climb (the budget is tight)."""
+    sc = load_scenario("comprehensive").with_overrides(
+        duration=60.0,  # the first climb
+        controller={"solver": "daqp", "input_limit": "rotor"},
+        plant={"rotor_limits": [0.0, 3.9]},
+    )
+    vehicles = build(sc)
+    budget = vehicles.followers.settings.rotor_budget(vehicles.followers.params)
+    assert budget is not None
+    log, _ = fly_shadowed(sc)
+    thrust, yaw = log.controls[:, 1:, 0], log.controls[:, 1:, 3]
+    low, high = budget.thrust
+    assert thrust.min() >= low
+    assert thrust.max() <= high
+    assert np.abs(yaw).max() <= budget.yaw_moment
+    assert np.mean(thrust == high) > 0.01  # clipped in the climb, not inside by luck
+
+
+def _fleet_after_one_step(topology_kind: str = "paper"):
+    sc = load_scenario("turn").with_overrides(duration=1.0)
+    fleet = build(sc).followers
+    x = sc.initial_states()[1:]
+    published = fleet.observe(x)
+    M = fleet.settings.horizon + 1
+    formation = np.zeros((fleet.n, M, 2))
+    received = Received.fresh(formation, np.full(M, 10.0), published, fleet.topology)
+    return fleet, x, received
+
+
+def test_a_neighbour_state_that_is_not_finite_is_put_on_its_slot():
+    """A NaN state on a link (a corrupted message) is taken on the neighbour's slot, as
+    one that never arrived is: the same controls as with the slot's state given."""
+    fleet, x, received = _fleet_after_one_step()
+    assert len(received.neighbour_states) > 0
+    bad = dataclasses.replace(received, neighbour_states=received.neighbour_states.copy())
+    bad.neighbour_states[0, 3] = np.nan
+    out_bad = fleet.step(x, bad)
+    again, x2, received2 = _fleet_after_one_step()
+    slot = dataclasses.replace(received2, neighbour_states=received2.neighbour_states.copy())
+    slot.neighbour_states[0] = np.zeros(8)  # the formation above puts every slot at rest at 0
+    slot.neighbour_states[0, :2] = 0.0
+    out_slot = again.step(x2, slot)
+    assert np.isfinite(out_bad.controls).all()
+    np.testing.assert_allclose(out_bad.controls, out_slot.controls, rtol=1e-12, atol=1e-12)
+
+
+def test_a_measured_state_that_is_not_finite_is_refused_by_name():
+    fleet, x, _ = _fleet_after_one_step()
+    x = x.copy()
+    x[1, 4] = np.inf
+    with pytest.raises(NonFiniteError, match="state12 must be finite"):
+        fleet.observe(x)
+
+
+def test_received_that_does_not_match_the_fleet_is_refused():
+    fleet, x, received = _fleet_after_one_step()
+    short = dataclasses.replace(received, neighbour_states=received.neighbour_states[:-1])
+    with pytest.raises(DimensionError, match="neighbour_states must have shape"):
+        fleet.step(x, short)
+    with pytest.raises(RuntimeError, match=r"observe\(\) must be called before the step"):
+        fleet.step(x, received)

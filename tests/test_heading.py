@@ -17,8 +17,9 @@ from conftest import TOL
 from hypothesis import given
 from hypothesis import strategies as st
 
+from formctl.angles import wrap_angle as wrap
 from formctl.exceptions import DimensionError, NonFiniteError
-from formctl.heading import SPIN_UP_TIME, FormationHeading, HeadingTracker, heading, wrap
+from formctl.heading import SPIN_UP_TIME, FormationHeading, HeadingTracker, heading
 
 DT = 0.1
 GEOM = TOL["geometry_abs"]

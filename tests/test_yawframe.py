@@ -93,13 +93,36 @@ def test_a_few_pairs_turned_in_floats_equal_the_broadcast_turn(rng, k, sign):
     np.testing.assert_allclose(to_inertial(x, psi), _rotate_broadcast(x, psi, 1.0), atol=1e-15)
 
 
-def test_batched_measurement_equals_single_vehicle(rng):
-    states = rng.normal(scale=0.3, size=(4, 12))
+@pytest.mark.parametrize("k", [1, 4, 8, 9, 40])
+def test_every_measurement_kernel_is_eq_43_turned_into_the_inertial_frame(rng, k):
+    """A few rows are measured one by one in floats, nine and more by the vectorised
+    kernel (the one every formation of 9+ followers flies); both, and one vehicle's
+    own, are eq. (43) (models.horizontal_state), eqs. (7)-(8) (inertial_velocity) and
+    the yaw-frame turn, composed here from those public pieces."""
+    from formctl.measurement import _ROW_BY_ROW
+    from formctl.models import horizontal_state
+
+    states = rng.normal(scale=0.6, size=(k, 12))
+    states[:, :3] *= 100.0
+    states[:, 8] = rng.uniform(-4.0, 4.0, k)  # any yaw
     xh, xv = controller_states(states)
-    for k in range(4):
-        a, b = controller_states(states[k])
-        np.testing.assert_allclose(xh[k], a, atol=1e-12)
-        np.testing.assert_allclose(xv[k], b, atol=1e-12)
+    assert xh.shape == (k, 8)
+    assert xv.shape == (k, 2)
+    kernel = "floats" if k <= _ROW_BY_ROW else "vectorised"
+    assert kernel == ("vectorised" if k > 8 else "floats")
+    for i, s in enumerate(states):
+        normalised = horizontal_state(s)
+        expected = np.empty(8)
+        expected[:2] = normalised[:2]
+        expected[2:4] = inertial_velocity(s)[:2]
+        expected[4:8] = to_inertial(normalised[4:8], s[8])
+        scale = np.max(np.abs(expected))
+        np.testing.assert_allclose(xh[i], expected, rtol=0, atol=TOL["backend_rel"] * scale)
+        np.testing.assert_allclose(
+            xv[i], [-s[2], inertial_velocity(s)[2]], rtol=0, atol=TOL["backend_rel"] * 100.0
+        )
+        one = controller_states(s)
+        np.testing.assert_allclose(xh[i], one[0], rtol=0, atol=TOL["backend_rel"] * scale)
 
 
 @pytest.mark.parametrize("yaw", list(YAWS))

@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from formctl.heading import wrap
+from formctl.angles import wrap_angle
 from solvers.validation import as_positive_scalar
 
 from ..log import SimulationLog
@@ -118,14 +118,14 @@ def corner_recoveries(
     active = np.asarray(log.active_waypoint)[rows]
     events: list[tuple[int | None, float, float]] = []
     if courses.size:
-        first_turn = abs(wrap(float(courses[0]) - initial_heading))
+        first_turn = abs(wrap_angle(float(courses[0]) - initial_heading))
         events.append((None, math.degrees(first_turn), float(t[0])))
     for leg in range(1, len(courses)):
         i = leg - offset  # the waypoint at the corner between legs leg-1 and leg
         passed = np.flatnonzero(active > i)
         if passed.size == 0:
             break
-        angle = abs(wrap(float(courses[leg] - courses[leg - 1])))
+        angle = abs(wrap_angle(float(courses[leg] - courses[leg - 1])))
         events.append((i, math.degrees(angle), float(t[passed[0]])))
     out = []
     for n, (wp, angle, t0) in enumerate(events):
