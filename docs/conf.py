@@ -60,32 +60,6 @@ numpydoc_validation_exclude = {
     # An Enum's signature is Enum's own functional API (value, names, module, ...),
     # not parameters of ours; its members are documented in its docstring.
     r"^solvers\.solution\.Status$",
-    # TODO(issue 22): remove once formctl.follower is rewritten
-    r"^formctl\.follower\.",
-    # TODO(issue 22): remove once formctl.fleet is rewritten
-    r"^formctl\.fleet\.",
-    # TODO(issue 22): remove once formctl.strategy is rewritten
-    r"^formctl\.strategy\.",
-    # TODO(issue 22): remove once formctl.plan is rewritten
-    r"^formctl\.plan\.",
-    # TODO(issue 22): remove once formctl.yaw is rewritten
-    r"^formctl\.yaw\.",
-    # TODO(issue 22): remove once formctl.offset_free is rewritten
-    r"^formctl\.offset_free\.",
-    # TODO(issue 22): remove once formctl.stale is rewritten
-    r"^formctl\.stale\.",
-    # TODO(issue 22): remove once formctl.measurement is rewritten
-    r"^formctl\.measurement\.",
-    # TODO(issue 22): remove once formctl.yawframe is rewritten
-    r"^formctl\.yawframe\.",
-    # TODO(issue 22): remove once formctl.leader is rewritten
-    r"^formctl\.leader\.",
-    # TODO(issue 22): remove once formctl.mpc is rewritten
-    r"^formctl\.mpc\.",
-    # TODO(issue 22): remove once formctl.consensus is rewritten
-    r"^formctl\.consensus\.",
-    # TODO(issue 22): remove once formctl.dynamics is rewritten
-    r"^formctl\.dynamics\.",
     # TODO(issue 22): remove once sims is rewritten (its docstrings are outside this change)
     r"^sims\.",
 }

@@ -173,9 +173,9 @@ def inertial_to_body(
 
     Parameters
     ----------
-    n, e, d
+    n, e, d : float, numpy.ndarray or CasADi expression
         The vector's NED inertial components (any unit, e.g. a wind [m/s]).
-    s_phi, c_phi, s_th, c_th, s_psi, c_psi
+    s_phi, c_phi, s_th, c_th, s_psi, c_psi : float, numpy.ndarray or CasADi expression
         Sine and cosine of the Euler angles ``phi``, ``theta``, ``psi`` [rad]
         (ZYX), computed once by the caller with its own math backend.
 
@@ -490,7 +490,19 @@ def mixer(params: QuadrotorParams | None = None) -> np.ndarray:
 def controls_from_thrusts(thrusts: Any, params: QuadrotorParams | None = None) -> np.ndarray:
     """Rotor thrusts ``[T1, T2, T3, T4]`` [N] to controls ``[T_total, M_phi, M_theta, M_psi]``.
 
-    Eq. (12); ``thrusts`` has shape ``(4,)`` or ``(n, 4)``, the result the same.
+    Eq. (12).
+
+    Parameters
+    ----------
+    thrusts : array_like, shape (4,) or (n, 4)
+        Rotor thrusts [N].
+    params : QuadrotorParams, optional
+        The vehicle (its mixer); Table 4 by default.
+
+    Returns
+    -------
+    numpy.ndarray, the shape of ``thrusts``
+        ``[T_total, M_phi, M_theta, M_psi]`` [N, N m].
 
     Raises
     ------
@@ -510,8 +522,19 @@ def thrusts_from_controls(controls: Any, params: QuadrotorParams | None = None) 
     """Controls ``[T_total, M_phi, M_theta, M_psi]`` to rotor thrusts ``[T1..T4]`` [N].
 
     The inverse of eq. (12), through the mixer inverse computed once per
-    parameter set.  ``controls`` has shape ``(4,)`` or ``(n, 4)``.  No
-    saturation is applied (see :func:`saturate_controls`).
+    parameter set.  No saturation is applied (see :func:`saturate_controls`).
+
+    Parameters
+    ----------
+    controls : array_like, shape (4,) or (n, 4)
+        ``[T_total, M_phi, M_theta, M_psi]`` [N, N m].
+    params : QuadrotorParams, optional
+        The vehicle (its mixer); Table 4 by default.
+
+    Returns
+    -------
+    numpy.ndarray, the shape of ``controls``
+        Rotor thrusts ``[T1, T2, T3, T4]`` [N].
 
     Raises
     ------
@@ -585,6 +608,19 @@ def equilibrium(params: QuadrotorParams | None = None) -> tuple[np.ndarray, np.n
     Any position is an equilibrium too (``x0 = x_Init`` etc. in the tables);
     the origin is returned because the EOM do not depend on position.
     ``psi0 = 0`` as in Table 2.
+
+    Parameters
+    ----------
+    params : QuadrotorParams, optional
+        The vehicle; Table 4 by default.
+
+    Returns
+    -------
+    x0 : numpy.ndarray, shape (12,)
+        The hover state (zeros).
+    u0 : numpy.ndarray, shape (4,)
+        The hover controls ``[m g, 0, 0, 0]`` [N, N m]
+        (:attr:`QuadrotorParams.hover_thrust`).
 
     Raises
     ------

@@ -67,7 +67,7 @@ Index = NDArray[np.int64]
 class FleetOutput:
     """What one step of the fleet produces, follower row ``f`` in row ``f``.
 
-    Attributes
+    Parameters
     ----------
     controls : numpy.ndarray, shape (F, 4)
         ``[T_total, M_phi, M_theta, M_psi]`` [N, N m].
@@ -425,7 +425,7 @@ class FollowerFleet:
 class FollowerOutput:
     """What one follower's step produces (:meth:`FollowerStrategy.step`).
 
-    Attributes
+    Parameters
     ----------
     controls : numpy.ndarray, shape (4,)
         ``[T_total, M_phi, M_theta, M_psi]`` [N, N m].

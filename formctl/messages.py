@@ -39,7 +39,7 @@ class Received:
     follower's in the order of :meth:`Topology.known_nodes` after itself:
     :func:`links` lists them.
 
-    Attributes
+    Parameters
     ----------
     formation : numpy.ndarray, shape (T, F_all, N+1, 2)
         The ``T`` distinct trajectory messages held: each every follower's

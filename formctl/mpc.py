@@ -92,7 +92,7 @@ def _check_solver_settings(solver: str, settings: Mapping[str, Any]) -> None:
 class MPCSettings:
     """How a :class:`CondensedMPC`'s QP is solved: backend, transcription, failure policy.
 
-    Attributes
+    Parameters
     ----------
     solver : str, default "analytic"
         QP backend name (:func:`solvers.available`); ``"analytic"`` without
@@ -147,7 +147,30 @@ class MPCSettings:
     def build(
         self, sysd: Any, Q: Any, R: Any, horizon: int, *, P: Any = None, constraints: Any = ()
     ) -> CondensedMPC:
-        """A :class:`CondensedMPC` of the problem, solved as these settings say."""
+        """A :class:`CondensedMPC` of the problem, solved as these settings say.
+
+        Parameters
+        ----------
+        sysd : control.StateSpace
+            Discrete-time model of Eq. (16).
+        Q, R : array_like
+            Stage weights on the outputs and the inputs.
+        horizon : int
+            ``N >= 1`` [steps].
+        P : array_like, optional
+            Terminal weight (default: the DARE's).
+        constraints : sequence, optional
+            :mod:`formctl.constraints` objects.
+
+        Returns
+        -------
+        CondensedMPC
+
+        Raises
+        ------
+        solvers.BackendNotAvailableError
+            If :attr:`solver` is not installed (the message lists those that are).
+        """
         if not solvers.is_available(self.solver):
             raise solvers.BackendNotAvailableError(
                 f"solver {self.solver!r} is not installed; installed backends: "
@@ -380,8 +403,10 @@ class CondensedMPC(LinearPlanner):
 
         Parameters
         ----------
-        x0, reference
-            As in :meth:`formctl.plan.LinearPlanner.solve`.
+        x0 : array_like, shape (n,)
+            Initial state, as in :meth:`formctl.plan.LinearPlanner.solve`.
+        reference : array_like, shape (N + 1, q) or (q,)
+            Output references, as there.
         u_prev : array_like, shape (m,), optional
             Input applied at the previous control period, for
             :class:`~formctl.constraints.InputRateBox`; default: the first
@@ -537,7 +562,23 @@ class CondensedMPC(LinearPlanner):
     def gradient(self, x0: Any, reference: Any) -> np.ndarray:
         """Linear term ``F^T x̄`` of the QP ``1/2 u~' H u~ + (F^T x̄)' u~`` (Eq. (27)).
 
-        Same arguments and errors as :meth:`xbar`; returns shape ``(m N,)``.
+        Parameters
+        ----------
+        x0 : array_like, shape (n,)
+            Initial state.
+        reference : array_like, shape (N + 1, q) or (q,)
+            As in :meth:`solve`.
+
+        Returns
+        -------
+        numpy.ndarray, shape (m N,)
+
+        Raises
+        ------
+        DimensionError, NonFiniteError
+            As :meth:`xbar`.
+        SolverError
+            If the condensed form could not be built (a sparse-only MPC).
         """
         if self.F is None:
             raise SolverError(

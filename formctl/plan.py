@@ -154,6 +154,21 @@ class Plan:
     Returned by :meth:`LinearPlanner.solve`; read-only.  The predicted states
     are computed on first access of :attr:`states` (Eq. (23)), so that a
     receding-horizon loop that only applies :attr:`first` pays nothing for them.
+
+    Parameters
+    ----------
+    planner : LinearPlanner
+        The planner that solved it (its model predicts the states).
+    xr : numpy.ndarray
+        The stacked ``[x0; r]`` it was solved for (the planner's own copy).
+    u : numpy.ndarray, shape (m N,)
+        The stacked controls.
+    status : solvers.Status, default OPTIMAL
+        The QP solve's status (``OPTIMAL`` for the closed forms).
+    solution : solvers.QPSolution, optional
+        The backend's solution (``None`` for the closed forms).
+    fallback : str, optional
+        The fallback that produced ``u`` (``"previous"``, ``"analytic"``).
     """
 
     __slots__ = ("_planner", "_states", "_u", "_xr", "fallback", "solution", "status")

@@ -61,7 +61,7 @@ class RolloutPlan:
         s_i = \\Phi\\, S(0) + \\Gamma\\, V, \\qquad
         V = (K_c\\, d_j(t))_{j,\\ t < N} \\ \\text{(node-major)}.
 
-    Attributes
+    Parameters
     ----------
     nodes : tuple of int
         The known nodes, the follower first.

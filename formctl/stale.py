@@ -78,7 +78,7 @@ NEVER = int(np.iinfo(np.int64).min)
 class StaleMessages:
     """How a follower treats messages that are old or missing.
 
-    Attributes
+    Parameters
     ----------
     compensation : {"none", "shift"}, default "shift"
         ``"none"``: what is held is used as if fresh (the paper);
@@ -134,11 +134,31 @@ class StaleMessages:
         return self.compensation == "shift"
 
     def state_steps(self, dt: float) -> int:
-        """``max_state_age`` in whole control steps (rounded down)."""
+        """``max_state_age`` in whole control steps (rounded down).
+
+        Parameters
+        ----------
+        dt : float
+            Control period [s].
+
+        Returns
+        -------
+        int
+        """
         return math.floor(self.max_state_age / dt + 1e-9)
 
     def trajectory_steps(self, dt: float) -> int:
-        """``max_trajectory_age`` in whole control steps (rounded down)."""
+        """``max_trajectory_age`` in whole control steps (rounded down).
+
+        Parameters
+        ----------
+        dt : float
+            Control period [s].
+
+        Returns
+        -------
+        int
+        """
         return math.floor(self.max_trajectory_age / dt + 1e-9)
 
 
@@ -493,6 +513,20 @@ def hold_path(position: Any, n_nodes: int, samples: int) -> np.ndarray:
 
     What a follower flies before its first trajectory message: it holds
     the position it had at its first step.
+
+    Parameters
+    ----------
+    position : array_like, shape (2,)
+        ``[x, y]`` [m].
+    n_nodes : int
+        How many paths (the follower's known nodes).
+    samples : int
+        Samples of each (``N + 1``).
+
+    Returns
+    -------
+    numpy.ndarray, shape (n_nodes, samples, 2)
+        A new array.
 
     Examples
     --------

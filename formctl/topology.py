@@ -101,6 +101,17 @@ class Topology:
 
         The leader is node ``n_followers``.  Duplicated pairs count once.
 
+        Parameters
+        ----------
+        n_followers : int
+            Followers, >= 1.
+        edges : iterable of (int, int)
+            ``(receiver, sender)`` node pairs.
+
+        Returns
+        -------
+        Topology
+
         Raises
         ------
         TypeError
@@ -136,7 +147,17 @@ class Topology:
 
     @classmethod
     def star(cls, n_followers: int) -> Topology:
-        """Every follower hears only the leader."""
+        """Every follower hears only the leader.
+
+        Parameters
+        ----------
+        n_followers : int
+            Followers, >= 1.
+
+        Returns
+        -------
+        Topology
+        """
         n_f = as_positive_int("n_followers", n_followers)
         return cls.from_edges(n_f, [(i, n_f) for i in range(n_f)])
 
@@ -166,11 +187,30 @@ class Topology:
         return self._laplacian
 
     def in_neighbours(self, i: int) -> tuple[int, ...]:
-        """Nodes node ``i`` receives from (``a_ij = 1``), ascending; the leader's is empty."""
+        """Nodes node ``i`` receives from (``a_ij = 1``), ascending; the leader's is empty.
+
+        Parameters
+        ----------
+        i : int
+            A node (a follower, or the leader).
+
+        Returns
+        -------
+        tuple of int
+        """
         return self._in[_node_index("i", i, self._n_f)]
 
     def known_nodes(self, i: int) -> tuple[int, ...]:
         """Follower ``i`` then its follower in-neighbours: the nodes whose states it knows.
+
+        Parameters
+        ----------
+        i : int
+            A follower.
+
+        Returns
+        -------
+        tuple of int
 
         Raises
         ------
