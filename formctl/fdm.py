@@ -27,7 +27,6 @@ from __future__ import annotations
 import functools
 import math
 from collections.abc import Callable
-from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -330,9 +329,7 @@ def differentiation_matrices(
 
 
 def horizontal_desired_states(
-    # Any, not ArrayLike, only because formctl.follower passes an Optional it has narrowed
-    # by a flag mypy cannot follow.  TODO(issue 22): ArrayLike once follower is rewritten.
-    positions: Any,
+    positions: ArrayLike,
     dt: float,
     *,
     boundary: str = DEFAULT_BOUNDARY,
@@ -403,9 +400,7 @@ def horizontal_desired_states(
 
 
 def vertical_desired_states(
-    # Any, not ArrayLike, only because formctl.follower passes an Optional it has narrowed
-    # by a flag mypy cannot follow.  TODO(issue 22): ArrayLike once follower is rewritten.
-    altitudes: Any,
+    altitudes: ArrayLike,
     dt: float,
     *,
     boundary: str = DEFAULT_BOUNDARY,

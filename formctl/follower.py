@@ -35,6 +35,7 @@ and checked, with the design (:meth:`FollowerFleet.switch_topology`).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -176,6 +177,10 @@ class FollowerFleet:
         self._step = 0  # steps taken: the clock of the trajectory messages' ages
         self._estimated: tuple[Array, Array, Array] | None = None
         self._fdm_cache: dict[int, Array] = {}
+        self._nobody = np.zeros(F, dtype=bool)
+        self._zero_age = np.zeros(F, dtype=np.int64)
+        self._nobody.setflags(write=False)
+        self._zero_age.setflags(write=False)
         self.switch_topology(0)
 
     # ------------------------------------------------------------------ topology
@@ -208,6 +213,11 @@ class FollowerFleet:
         self._needed = np.unique(fr.nodes)  # the nodes whose desired states are read
         self._position = np.zeros(self.topology.n_followers, dtype=np.int64)
         self._position[self._needed] = np.arange(len(self._needed))
+        self._gather = self._position[fr.nodes]  # each row's node among the needed
+        F, M = self.n, self.settings.horizon + 1
+        E = len(self._neighbours)
+        # What a Received must hold (_check): trajectories, formation rows, altitude, links.
+        self._shapes = ((F,), (F,), (self.topology.n_followers, M, 2), M, (E, 8), (E,))
         # The nodes each follower's message holds have changed.
         self._ager.reset()
         self._fdm_cache = {}
@@ -285,34 +295,40 @@ class FollowerFleet:
             raise RuntimeError("observe() must be called before the step")
         xh, xv, published = self._estimated
         self._estimated = None
-        x = np.asarray(states, dtype=float)
+        x = states if type(states) is np.ndarray else np.asarray(states, dtype=float)
         s, p, stale = self.settings, self.params, self.design.stale
         F, fr = self.n, self._rollouts
         self._check(received)
         if self._hold is None:
             self._hold = np.column_stack([xh[:, 0], xh[:, 1], xv[:, 0]])
+        # The paper's network (one message, just sent, every state fresh) is the
+        # common case; it takes the same blocks with nothing to age or choose.
+        current = received.current
         held = received.trajectory
-        alone = held == NO_MESSAGE
-        age = np.where(alone, 0, received.trajectory_age) if stale.shifts else np.zeros(F, int)
+        if current:
+            alone, age = self._nobody, self._zero_age
+        else:
+            alone = held == NO_MESSAGE
+            age = np.where(alone, 0, received.trajectory_age) if stale.shifts else self._zero_age
         # Eq. (40) of every message once, then each follower's known nodes gathered.
-        desired = self._desired(received, held, alone)
+        desired = self._desired(received, held, alone, current)
         if stale.shifts:
             sent = np.where(alone, NEVER, self._step - age)
             desired = self._ager.desired(desired, fr.owner, sent, age)
         self._step += 1
         rows = np.empty((len(fr.nodes), 8))
         rows[self._own] = published
-        rows[self._neighbours] = self._neighbour_states(received, desired)
+        rows[self._neighbours] = self._neighbour_states(received, desired, current)
         path = fr.flight_paths(rows, desired)
         own = desired[self._own]
-        if alone.any():  # nothing to agree on yet: the hold itself is the flight path
+        if not current and np.count_nonzero(alone):  # nothing to agree on: the hold
             path[alone] = own[alone]
             path[alone, 0] = xh[alone]
         of = self.offset_free
         psi = x[:, 8]
         target = path if of is None else of.reference(path)
         hs = solve_horizontal(self._mpc, xh, target, psi, analytic=self.record_analytic)
-        vertical = self._vertical(xv, received, held, alone, age)
+        vertical = self._vertical(xv, received, held, alone, age, current)
         dT = self.design.lqt.first_controls(vertical)[:, 0]
         first = hs.first
         m_theta, m_phi = physical_moments(first, p)
@@ -329,44 +345,63 @@ class FollowerFleet:
         return FleetOutput(controls, hs, path, own, vertical)
 
     def _check(self, received: Received) -> None:
-        F, E = self.n, len(self._neighbours)
-        M = self.settings.horizon + 1
         f = received.formation
+        T = len(f)
+        got = (
+            received.trajectory.shape,
+            received.trajectory_age.shape,
+            f.shape[1:],
+            received.altitude.shape,
+            received.sent.shape,
+            received.neighbour_states.shape,
+            received.state_age.shape,
+        )
+        if got == (*self._shapes[:3], (T, self._shapes[3]), (T,), *self._shapes[4:]):
+            return
+        # Not the usual shapes: say which of them is wrong.
+        F, E, M = self.n, len(self._neighbours), self.settings.horizon + 1
         problems = []
-        if received.trajectory.shape != (F,) or received.trajectory_age.shape != (F,):
+        if got[0] != (F,) or got[1] != (F,):
             problems.append(f"trajectory and trajectory_age must have shape ({F},)")
-        if f.ndim != 4 or f.shape[1:] != (self.topology.n_followers, M, 2):
+        if f.ndim != 4 or got[2] != self._shapes[2]:
             problems.append(
                 f"formation must have shape (T, {self.topology.n_followers}, {M}, 2), "
                 f"got {f.shape}"
             )
-        elif received.altitude.shape != (len(f), M) or received.sent.shape != (len(f),):
-            problems.append(f"altitude must have shape ({len(f)}, {M}) and sent ({len(f)},)")
-        if received.neighbour_states.shape != (E, 8) or received.state_age.shape != (E,):
+        elif got[3] != (T, M) or got[4] != (T,):
+            problems.append(f"altitude must have shape ({T}, {M}) and sent ({T},)")
+        if got[5] != (E, 8) or got[6] != (E,):
             problems.append(
                 f"neighbour_states must have shape ({E}, 8) and state_age ({E},) "
                 "(the links of the active topology)"
             )
-        if problems:
-            raise DimensionError("received does not match the fleet: " + "; ".join(problems))
+        raise DimensionError("received does not match the fleet: " + "; ".join(problems))
 
-    def _desired(self, received: Received, held: Index, alone: NDArray[np.bool_]) -> Array:
+    def _desired(
+        self, received: Received, held: Index, alone: NDArray[np.bool_], current: bool
+    ) -> Array:
         """Every follower's known nodes' desired states (R, N+1, 8), as sent (eq. 40)."""
         fr, dt, boundary = self._rollouts, self.settings.dt, self.design.fdm_boundary
+        if current:  # one message for all: eq. (40) once, every row gathered from it
+            formation = received.formation[0][self._needed]
+            d = fdm.horizontal_desired_states(formation, dt, boundary=boundary)
+            self._fdm_cache = {int(received.sent[0]): d}
+            return d[self._gather]
         cache: dict[int, Array] = {}
-        for t in np.unique(held[~alone]):
-            sent = int(received.sent[t])
-            d = self._fdm_cache.get(sent)
-            if d is None:
-                formation = received.formation[t][self._needed]
-                d = fdm.horizontal_desired_states(formation, dt, boundary=boundary)
-            cache[sent] = d
-        self._fdm_cache = cache  # the messages no follower holds any more are let go
         out = np.empty((len(fr.nodes), self.settings.horizon + 1, 8))
-        for t in np.unique(held[~alone]):
+        for t in range(len(received.sent)):
             rows = np.flatnonzero(held[fr.owner] == t)
-            out[rows] = cache[int(received.sent[t])][self._position[fr.nodes[rows]]]
-        if alone.any():  # the hold of the first step, eq. (40) of a constant
+            if not rows.size:
+                continue
+            sent = int(received.sent[t])
+            held_d = self._fdm_cache.get(sent)
+            if held_d is None:
+                formation = received.formation[t][self._needed]
+                held_d = fdm.horizontal_desired_states(formation, dt, boundary=boundary)
+            cache[sent] = d = held_d
+            out[rows] = d[self._position[fr.nodes[rows]]]
+        self._fdm_cache = cache  # the messages no follower holds any more are let go
+        if np.count_nonzero(alone):  # the hold of the first step, eq. (40) of a constant
             assert self._hold is not None  # set at the first step
             rows = np.flatnonzero(alone[fr.owner])
             hold = np.broadcast_to(
@@ -375,14 +410,18 @@ class FollowerFleet:
             out[rows] = fdm.horizontal_desired_states(hold, dt, boundary=boundary)
         return out
 
-    def _neighbour_states(self, received: Received, desired: Array) -> Array:
+    def _neighbour_states(self, received: Received, desired: Array, current: bool) -> Array:
         """The links' states for the consensus: predicted by their age, or on the slot.
 
         A state older than ``max_state_age`` (with ``"shift"``), never
         received or not finite is taken to be on its neighbour's desired
         state now (its error term of eq. 15 vanishes).
         """
-        states = received.neighbour_states.copy()
+        states = received.neighbour_states
+        # All fresh and finite (one sum tells; an overflow to inf takes the full path).
+        if current and math.isfinite(float(states.sum())):
+            return states
+        states = states.copy()
         age = received.state_age
         missing = (age < 0) | ~np.isfinite(states).all(axis=1)
         if self.design.stale.shifts:
@@ -390,7 +429,7 @@ class FollowerFleet:
             aged = np.flatnonzero(~missing & (age > 0))
             if aged.size:
                 states[aged] = np.einsum("eij,ej->ei", self.design.powers[age[aged]], states[aged])
-        if missing.any():
+        if np.count_nonzero(missing):
             states[missing] = desired[self._neighbours[missing], 0]
         return states
 
@@ -401,22 +440,29 @@ class FollowerFleet:
         held: Index,
         alone: NDArray[np.bool_],
         age: Index,
+        current: bool,
     ) -> Array:
         """The LQT's rows ``[xv; h_0, w_0, ..., h_N, w_N]`` (F, 2 + 2 (N+1))."""
         F, M = self.n, self.settings.horizon + 1
+        out = np.empty((F, 2 + 2 * M))
+        out[:, :2] = xv
+        if current:  # one altitude for all: eq. (40) once
+            ref = fdm.vertical_desired_states(
+                received.altitude[0], self.settings.dt, boundary=self.design.fdm_boundary
+            )
+            out[:, 2:] = ref.ravel()
+            return out
         altitude = received.altitude[np.where(alone, 0, held)] if len(received.altitude) else None
         if altitude is None:
             altitude = np.empty((F, M))
-        if alone.any():
+        if np.count_nonzero(alone):
             assert self._hold is not None
             altitude[alone] = self._hold[alone, 2:3]
-        if age.any():
+        if np.count_nonzero(age):
             altitude = shift_profile(altitude, age, hold_after=self._trajectory_steps)
         ref = fdm.vertical_desired_states(
             altitude, self.settings.dt, boundary=self.design.fdm_boundary
         )
-        out = np.empty((F, 2 + 2 * M))
-        out[:, :2] = xv
         out[:, 2:] = ref.reshape(F, -1)
         return out
 

@@ -11,6 +11,7 @@ link's newest state and its age.  :func:`links` gives the links' order.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -68,6 +69,16 @@ class Received:
     trajectory_age: Index
     neighbour_states: Array
     state_age: Index
+
+    @functools.cached_property
+    def current(self) -> bool:
+        """True when every follower holds one message, just sent, and every link's state
+        arrived this step (the paper's network): nothing to age, shift or predict."""
+        return (
+            len(self.sent) == 1
+            and not np.count_nonzero(self.trajectory_age)
+            and not np.count_nonzero(self.state_age)
+        )
 
     @classmethod
     def fresh(

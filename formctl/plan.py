@@ -378,7 +378,14 @@ class LinearPlanner:
         _check_finite(xr)
         return Plan(self, xr, self._G.dot(xr))
 
-    def first_controls(self, xr: np.ndarray) -> np.ndarray:
+    @property
+    def first_gain(self) -> np.ndarray:
+        """The first control's gain ``(m, n + q (N + 1))`` on ``[x0; r_0..r_N]`` (read-only):
+        ``u_0 = first_gain @ [x0; r]``, the first ``m`` rows of eq. (29)'s (or eq. (19)'s)
+        unconstrained optimum."""
+        return self._G[: self.n_inputs]
+
+    def first_controls(self, xr: np.ndarray, *, gain: np.ndarray | None = None) -> np.ndarray:
         """The first controls ``u_0`` of the unconstrained optimum of many problems at once.
 
         One product of the stacked rows with the first ``m`` rows of the gain
@@ -393,10 +400,15 @@ class LinearPlanner:
         xr : numpy.ndarray, shape (k, n + q (N + 1))
             Rows ``[x0; r_0; ...; r_N]``, each a vehicle's initial state and
             reference (``r_0`` does not change the optimum but is checked).
+        gain : numpy.ndarray, shape (n + q (N + 1), p), optional
+            Another linear map of the same rows to apply instead of
+            :attr:`first_gain` transposed (e.g. one composed with a change of
+            frame, :func:`formctl.strategy.solve_horizontal`); the rows are
+            checked alike.
 
         Returns
         -------
-        numpy.ndarray, shape (k, m)
+        numpy.ndarray, shape (k, m) (or (k, p))
             A new array.
 
         Raises
@@ -411,10 +423,12 @@ class LinearPlanner:
                 f"xr must be a float array of shape (k, {self._len_full}) "
                 f"([x0; r_0..r_N] rows), got {type(xr).__name__} of shape {np.shape(xr)}"
             )
-        # One sum tells whether every row is finite (see _check_finite).
-        if not isfinite(float(np.einsum("ij,ij->", xr, xr))):
+        out = xr @ (self._first_t if gain is None else gain)
+        # A NaN or inf entry of a row makes every output of its row NaN or inf (no
+        # gain entry skips it: NaN * 0 is NaN): one sum of the small result tells.
+        if not isfinite(float(out.sum())):
             raise _not_finite()
-        return xr @ self._first_t
+        return out
 
     def _reference_message(self, shape: tuple[int, ...]) -> str:
         N, q = self.horizon, self.n_outputs

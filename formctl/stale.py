@@ -445,16 +445,16 @@ class TrajectoryAger:
         if held is None or previous is None or held.shape != states.shape:
             held, previous = states, np.full(states.shape, np.nan)
             self._before = np.full(self.count, NEVER)
-        elif new.all():
+        elif np.count_nonzero(new) == len(new):
             held, previous = states, held
             self._before = self._sent
-        elif new.any():
+        elif np.count_nonzero(new):
             rows = new[owner][:, None, None]
             held, previous = np.where(rows, states, held), np.where(rows, held, previous)
             self._before = np.where(new, self._sent, self._before)
         self._states, self._previous = held, previous
         self._sent = sent.copy()
-        if not age.any():
+        if not np.count_nonzero(age):
             return states
         row_age = age[owner]
         aged = np.flatnonzero(row_age > 0)

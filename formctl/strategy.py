@@ -459,15 +459,15 @@ def _paper_weights(role: str, kwargs: dict[str, Any], weights: Weights) -> Weigh
 class HorizontalSolve:
     """The horizontal MPC solves of ``k`` vehicles in their yaw frames (:func:`solve_horizontal`).
 
-    Attributes
+    Parameters
     ----------
     first : numpy.ndarray, shape (k, 2)
         Each vehicle's first control ``[M~theta, M~phi]`` of the body axes (the
         MPC's ``u_0`` in its yaw frame, eq. 43 units).
-    xr : numpy.ndarray, shape (k, 8 + 8 (N+1))
-        The stacked ``[x0; r_0..r_N]`` the MPC solved, in each yaw frame.
+    stacked : numpy.ndarray, shape (k, 8 + 8 (N+1))
+        The stacked ``[x0; r_0..r_N]`` of each vehicle, inertial.
     psi : numpy.ndarray, shape (k,)
-        The yaws [rad] of those frames.
+        The yaws [rad] of their frames.
     solve_time : float
         Wall time of the MPC solves [s], all vehicles.
     plans : tuple of Plan or None
@@ -479,11 +479,16 @@ class HorizontalSolve:
     """
 
     first: np.ndarray
-    xr: np.ndarray
+    stacked: np.ndarray
     psi: np.ndarray
     solve_time: float
     plans: tuple[Plan, ...] | None = None
     analytic: np.ndarray | None = None
+
+    @functools.cached_property
+    def xr(self) -> np.ndarray:
+        """The stacked ``[x0; r_0..r_N]`` in each yaw frame, what the MPC solved (k, .)."""
+        return to_yaw_frame(self.stacked, self.psi)
 
     def inertial_states(self, i: int = 0) -> np.ndarray:
         """Vehicle ``i``'s predicted states (N+1, 8) in the inertial frame (needs :attr:`plans`).
@@ -492,10 +497,33 @@ class HorizontalSolve:
         ----------
         i : int, default 0
             The vehicle's row.
+
+        Returns
+        -------
+        numpy.ndarray, shape (N+1, 8)
         """
         if self.plans is None:
             raise ValueError("the predicted states need the plans: solve with plans=True")
         return to_inertial(self.plans[i].states, float(self.psi[i]))
+
+
+@functools.lru_cache(maxsize=32)
+def _turned_gain(mpc: CondensedMPC) -> np.ndarray:
+    """``[W | J W]`` (n + q (N+1), 4): eq. (29)'s first control on inertial rows.
+
+    With ``W`` the first control's gain on the yaw-frame ``[x0; r]``
+    (:attr:`LinearPlanner.first_gain`) and the yaw-frame turn of every pair
+    ``R(psi)^T = cos(psi) I + sin(psi) J`` (``J [a, b] = [b, -a]``),
+    ``u_0 = cos(psi) (x W) + sin(psi) (x J^T W)``: the turn moves past the gain
+    and costs two numbers per vehicle instead of a turn of every row.
+    """
+    W = np.ascontiguousarray(mpc.first_gain.T)
+    turned = np.empty_like(W)
+    turned[0::2] = -W[1::2]
+    turned[1::2] = W[0::2]
+    K = np.hstack([W, turned])
+    K.setflags(write=False)
+    return K
 
 
 def solve_horizontal(
@@ -512,8 +540,8 @@ def solve_horizontal(
     ``xh`` and ``reference`` are in the inertial frame (every planar pair
     ``[north, east]``, :func:`formctl.measurement.controller_states`); the
     models of eqs. (13)/(44) hold in the yaw frame (:mod:`formctl.yawframe`),
-    so state and reference are turned into it, all in one product, and the
-    first controls are body moments.
+    so state and reference are turned into it (for the closed form, the turn is
+    moved past its gain) and the first controls are body moments.
 
     Parameters
     ----------
@@ -546,9 +574,7 @@ def solve_horizontal(
     stacked = np.empty((k, xh.shape[1] + reference[0].size))
     stacked[:, : xh.shape[1]] = xh
     stacked[:, xh.shape[1] :] = reference.reshape(k, -1)
-    xr = to_yaw_frame(stacked, psi)
     one = mpc if isinstance(mpc, CondensedMPC) else mpc[0]
-    n, q = one.n_states, one.n_outputs
     t0 = time.perf_counter()
     if isinstance(mpc, CondensedMPC):
         if mpc.backend is not None:
@@ -556,19 +582,29 @@ def solve_horizontal(
                 "a QP backend's MPC keeps one vehicle's warm start: pass one per vehicle"
             )
         if plans:
-            solved = tuple(mpc.solve_stacked(row) for row in xr)
+            solved = tuple(mpc.solve_stacked(row) for row in to_yaw_frame(stacked, psi))
             first = np.array([p.first for p in solved])
         else:
-            solved, first = None, mpc.first_controls(xr)
+            solved, first = None, _turned_first(mpc, stacked, psi)
         solve_time = time.perf_counter() - t0
         closed = first.copy() if analytic else None
-        return HorizontalSolve(first, xr, psi, solve_time, solved, closed)
+        return HorizontalSolve(first, stacked, psi, solve_time, solved, closed)
     if len(mpc) != k:
         raise ValueError(f"mpc must hold one MPC per vehicle ({k}), got {len(mpc)}")
-    M = one.horizon + 1
+    n, q, M = one.n_states, one.n_outputs, one.horizon + 1
+    xr = to_yaw_frame(stacked, psi)
     solved = tuple(m.solve(row[:n], row[n:].reshape(M, q)) for m, row in zip(mpc, xr, strict=True))
     solve_time = time.perf_counter() - t0
     first = np.array([p.first for p in solved])
     # The same design: every vehicle's MPC has the same closed form.
-    closed = one.first_controls(xr) if analytic else None
-    return HorizontalSolve(first, xr, psi, solve_time, solved, closed)
+    closed = _turned_first(one, stacked, psi) if analytic else None
+    out = HorizontalSolve(first, stacked, psi, solve_time, solved, closed)
+    out.__dict__["xr"] = xr  # turned already
+    return out
+
+
+def _turned_first(mpc: CondensedMPC, stacked: np.ndarray, psi: np.ndarray) -> np.ndarray:
+    """The closed form's first controls (k, 2) of inertial ``stacked`` rows at yaws ``psi``."""
+    Y = mpc.first_controls(stacked, gain=_turned_gain(mpc))  # (k, 4), checked finite
+    c, s = np.cos(psi)[:, None], np.sin(psi)[:, None]
+    return c * Y[:, :2] + s * Y[:, 2:]

@@ -201,7 +201,7 @@ class WaypointReference:
         if mode not in REFERENCE_MODES:
             raise ValueError(f"mode must be 'carrot' or 'setpoint', got {mode!r}")
         self.mode = mode
-        self._t = np.arange(self.horizon + 1) * self.dt
+        self._t: NDArray[np.float64] = np.arange(self.horizon + 1, dtype=float) * self.dt
         self.reset()
 
     @staticmethod

@@ -291,7 +291,7 @@ def _pi(
     if limit is None:
         return z_new, out
     over = np.abs(out) > limit
-    if not over.any():  # the usual step: nothing frozen, nothing to clip
+    if not np.count_nonzero(over):  # the usual step: nothing frozen, nothing to clip
         return z_new, out
     # Saturated and the error pushes further out: do not integrate.
     frozen = over & (error * out > 0.0)
@@ -425,7 +425,7 @@ class YawReference:
             )
         ref = self._ref
         unset = np.isnan(ref)
-        if unset.any():
+        if np.count_nonzero(unset):
             ref = np.where(unset, psi, ref)
         if self.mode == "course":
             moving = np.hypot(velocity[:, 0], velocity[:, 1]) >= self.min_speed

@@ -11,12 +11,15 @@ symmetrised so that round-off never leaks into a factorisation.
 from __future__ import annotations
 
 import numbers
+from math import isfinite
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from .exceptions import DefinitenessError, DimensionError, NonFiniteError
+
+_add = np.add.reduce  # the ufunc's own reduce: no Python wrapper in the per-step path
 
 __all__ = [
     "as_array",
@@ -116,7 +119,10 @@ def as_array(
         s is not None and s != a for s, a in zip(shape, arr.shape, strict=True)
     ):
         raise DimensionError(f"{name} must have shape {_shape_text(shape)}, got shape {arr.shape}")
-    if finite and not np.isfinite(arr).all():
+    # One sum tells for the usual array (a NaN or inf entry makes it NaN or inf); only a
+    # sum that is not finite (such an entry, or finite entries that overflow) is looked
+    # at entry by entry.
+    if finite and not isfinite(_add(arr, axis=None)) and not np.isfinite(arr).all():
         raise NonFiniteError(f"{name} must be finite, got NaN or inf entries")
     return arr
 

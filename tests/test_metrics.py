@@ -286,6 +286,24 @@ def test_min_separation_at_a_known_closest_approach():
     assert m["min_separation_at"]["vehicles"] == ["leader", "follower_1"]
 
 
+def test_min_separation_of_a_held_distance_is_where_it_was_first_reached():
+    # Two vehicles hover 5 m apart; round-off of 1e-12 m makes a later step the argmin of
+    # the distances, but the separation is the same from the first step: reported there.
+    k = 50
+    rng = np.random.default_rng(3)
+    a = vehicle(np.zeros((k, 2)), np.zeros((k, 2)), 10.0)
+    b = vehicle(
+        np.tile([5.0, 0.0], (k, 1)) + 1e-12 * rng.standard_normal((k, 2)), np.zeros((k, 2)), 10.0
+    )
+    b[30, 0] -= 1e-11  # the round-off minimum, far below the 1e-9 relative tie
+    d, step, i, j = min_separation(np.stack([a, b], axis=1))
+    assert d == pytest.approx(5.0, rel=1e-11)
+    assert (step, i, j) == (0, 0, 1)
+    # A real closer approach is not a tie: 1 mm closer at step 40 is reported there.
+    b[40, 0] -= 1e-3
+    assert min_separation(np.stack([a, b], axis=1))[1] == 40
+
+
 def test_min_separation_of_the_triangle_is_the_closest_pair():
     # Triangle with 5 m spacing: leader to follower 1 is 5 m, followers 1-2 are 5 m,
     # leader to follower 2 is 5 sqrt(2).  Followers 2 and 3 are 10 m apart.

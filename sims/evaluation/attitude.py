@@ -42,6 +42,10 @@ def attitude_maxima(s: np.ndarray, t: np.ndarray) -> dict[str, Any]:
     }
 
 
+#: Distances within this relative tolerance of the smallest are ties (round-off).
+_TIE_REL = 1e-9
+
+
 @np.errstate(over="ignore")  # as compute_metrics: far-apart pairs are inf apart
 def min_separation(states: Any) -> tuple[float, int, int, int]:
     """Smallest 3D distance between two vehicles over all steps.
@@ -55,6 +59,10 @@ def min_separation(states: Any) -> tuple[float, int, int, int]:
     -------
     (distance, k, i, j)
         The distance [m], the step and the two vehicle indices (``i < j``).
+        The step is the first at which a pair is within ``1e-9`` (relative)
+        of the smallest distance: a separation held constant (a hover, a rigid
+        formation) is reported where it was first reached, not at the step
+        whose round-off happens to be the smallest.
 
     Raises
     ------
@@ -68,5 +76,6 @@ def min_separation(states: Any) -> tuple[float, int, int, int]:
         )
     i, j = np.triu_indices(s.shape[1], k=1)
     d = np.linalg.norm(s[:, i, :3] - s[:, j, :3], axis=-1)  # (K, pairs)
-    k, p = np.unravel_index(np.argmin(d), d.shape)
-    return float(d[k, p]), int(k), int(i[p]), int(j[p])
+    smallest = float(d.min())
+    k, p = np.unravel_index(np.argmax(d <= smallest * (1.0 + _TIE_REL)), d.shape)
+    return smallest, int(k), int(i[p]), int(j[p])

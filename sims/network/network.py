@@ -37,7 +37,7 @@ import numpy as np
 from formctl.consensus import Topology
 from formctl.exceptions import DimensionError, TopologyError
 from formctl.messages import NO_MESSAGE, Received
-from solvers.validation import as_array, as_positive_int
+from solvers.validation import as_array, as_positive_int, read_only
 
 from .channels import Channel, DelayChannel, FaultChannel, IdealChannel, LossyChannel
 
@@ -216,6 +216,9 @@ class Network:
         self._neighbour_index = tuple(np.array(nodes[1:], dtype=int) for nodes in self._nodes)
         # Every link's sender, receiver by receiver (the order of Received's links).
         self._senders = np.array([j for nodes in self._nodes for j in nodes[1:]], dtype=np.int64)
+        # The ages of a step on which everything is fresh, shared (read-only).
+        self._zeros_f = read_only(np.zeros(n_f, dtype=np.int64))
+        self._zeros_e = read_only(np.zeros(len(self._senders), dtype=np.int64))
         self._no_altitudes = tuple(np.full(len(nodes) - 1, np.nan) for nodes in self._nodes)
         for nan in self._no_altitudes:
             nan.setflags(write=False)
@@ -475,36 +478,46 @@ class Network:
         step, n_f = self._step, self._n_f
         held = self._trajectories
         first = held[0] if held else None
+        states, state_age = self._link_states()
         if first is not None and all(h is first for h in held):
-            # Every follower holds one message (always so on an ideal channel).
-            payloads, index = [first], np.zeros(n_f, dtype=np.int64)
-        else:
-            seen: dict[int, int] = {}
-            payloads, which = [], []
-            for h in held:
-                if h is None:
-                    which.append(NO_MESSAGE)
-                    continue
-                k = seen.setdefault(id(h[1]), len(payloads))
-                if k == len(payloads):
-                    payloads.append(h)
-                which.append(k)
-            index = np.array(which, dtype=np.int64)
+            # Every follower holds one message (always so on an ideal channel): the
+            # payload itself (read-only), no copies.
+            sent, (h_all, vertical) = first
+            return Received(
+                formation=h_all[None],
+                altitude=vertical[None],
+                sent=np.array([sent]),
+                trajectory=self._zeros_f,
+                trajectory_age=self._zeros_f if sent == step else np.full(n_f, step - sent),
+                neighbour_states=states,
+                state_age=state_age,
+            )
+        seen: dict[int, int] = {}
+        payloads: list[Any] = []
+        which: list[int] = []
+        for h in held:
+            if h is None:
+                which.append(NO_MESSAGE)
+                continue
+            k = seen.setdefault(id(h[1]), len(payloads))
+            if k == len(payloads):
+                payloads.append(h)
+            which.append(k)
+        index = np.array(which, dtype=np.int64)
         M = self._samples
         formation = np.empty((len(payloads), n_f, M, 2))
         altitude = np.empty((len(payloads), M))
         for k, (_, (h_all, vertical)) in enumerate(payloads):
             formation[k] = h_all
             altitude[k] = vertical
-        sent = np.array([p[0] for p in payloads], dtype=np.int64)
-        age = np.where(index >= 0, step - sent[np.maximum(index, 0)] if len(sent) else 0, -1)
-        states, state_age = self._link_states()
+        sent_steps = np.array([p[0] for p in payloads], dtype=np.int64)
+        ages = step - sent_steps[np.maximum(index, 0)] if len(sent_steps) else index
         return Received(
             formation=formation,
             altitude=altitude,
-            sent=sent,
+            sent=sent_steps,
             trajectory=index,
-            trajectory_age=age.astype(np.int64),
+            trajectory_age=np.where(index >= 0, ages, -1),
             neighbour_states=states,
             state_age=state_age,
         )
@@ -512,15 +525,15 @@ class Network:
     def _link_states(self) -> tuple[np.ndarray, np.ndarray]:
         """Every link's newest state (E, 8) (NaN: none) and its age (E,) (-1: none)."""
         flat = [link for links in self._links for link in links]
+        first = flat[0] if flat else None
+        if first is not None and all(link is first for link in flat):
+            sent, (s_all, _) = first
+            fresh = sent == self._step
+            age_all = self._zeros_e if fresh else np.full(len(flat), self._step - sent)
+            return s_all[self._senders], age_all
         states = np.full((len(flat), _N_HORIZONTAL), np.nan)
         age = np.full(len(flat), -1, dtype=np.int64)
         if not flat:
-            return states, age
-        first = flat[0]
-        if first is not None and all(link is first for link in flat):
-            sent, (s_all, _) = first
-            states[:] = s_all[self._senders]
-            age[:] = self._step - sent
             return states, age
         groups: dict[int, tuple[int, np.ndarray, list[int]]] = {}
         for e, link in enumerate(flat):
