@@ -62,9 +62,32 @@ def installed_param(*values: Any, backend: str, marks: Any = ()) -> Any:
     return pytest.param(*values, marks=[skip, *marks], id="-".join(map(str, values)))
 
 
-def backends(names: Any) -> pytest.MarkDecorator:
-    """Parametrise the test's ``name`` over ``names``, skipping those not installed."""
-    return pytest.mark.parametrize("name", [installed_param(n, backend=n) for n in names])
+#: The backends whose property tests (hypothesis draws, ``backends(..., quick=...)``)
+#: are in the quick tier: one per family -- the closed form, DAQP, OSQP, a qpsolvers
+#: backend (quadprog) and a CasADi plugin (qpOASES).  Every other backend's
+#: property tests are the slow tier (``-m slow``): each costs 0.2-0.7 s a test
+#: (casadi:opti 2.5 s, an IPOPT problem per draw), 4 of test_solvers.py's 9 s in
+#: all.  Their other tests, on fixed problems, stay quick.
+QUICK_PROPERTY = ("analytic", "daqp", "osqp", "qpsolvers:quadprog", "casadi:qpoases")
+
+
+def backends(names: Any, quick: Any = None) -> pytest.MarkDecorator:
+    """Parametrise the test's ``name`` over ``names``, skipping those not installed.
+
+    With ``quick`` given, the backends not in it are marked ``slow`` (the slow
+    tier, ``-m slow``).
+    """
+    return pytest.mark.parametrize(
+        "name",
+        [
+            installed_param(
+                n,
+                backend=n,
+                marks=[pytest.mark.slow] if quick is not None and n not in quick else [],
+            )
+            for n in names
+        ],
+    )
 
 
 def needs(name: str) -> pytest.MarkDecorator:

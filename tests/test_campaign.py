@@ -34,6 +34,10 @@ from sims.campaign import (
 from sims.campaign.results import is_timing
 from sims.cli import ProgressBar, main
 
+#: Every test here is the campaign tier (-m campaign): the module needs Dask and
+#: pyarrow to be collected at all (below), and its flights are campaigns on Dask.
+pytestmark = pytest.mark.campaign
+
 pytest.importorskip("distributed")
 pq = pytest.importorskip("pyarrow.parquet")
 pacsv = pytest.importorskip("pyarrow.csv")

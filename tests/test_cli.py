@@ -34,6 +34,7 @@ def test_unknown_command_exits_with_usage():
     assert info.value.code == 2
 
 
+@pytest.mark.slow
 def test_python_dash_m_formctl_runs():
     res = subprocess.run(
         [sys.executable, "-m", "formctl", "check"], capture_output=True, text=True, check=False

@@ -342,6 +342,7 @@ def _log(moments, analytic, active, **kwargs) -> SimulationLog:
 
 
 # --------------------------------------------------------------------------- acceptance
+@pytest.mark.slow
 def test_aggressive_analytic_exceeds_the_limit_and_every_constrained_backend_holds_it(
     tmp_path,
 ):
@@ -364,6 +365,7 @@ def test_aggressive_analytic_exceeds_the_limit_and_every_constrained_backend_hol
 
 
 # --------------------------------------------------------------------------- CLI
+@pytest.mark.slow
 def test_compare_command_prints_a_summary_and_writes_the_report(tmp_path, capfd):
     scenario = tmp_path / "short.toml"
     scenario.write_text(load_scenario("aggressive").with_overrides(duration=2.0).to_toml())

@@ -23,6 +23,7 @@ def cache(tmp_path, monkeypatch):
     return tmp_path
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "truth",
     [None, PlantSettings(drag=(0.1, 0.1, 0.2), mass_scale=1.1, motor_time_constant=0.03)],
@@ -70,6 +71,7 @@ def test_without_a_compiler_the_plant_stays_in_the_vm(cache, monkeypatch):
     assert np.all(plant.step(x, u) == 0.0)
 
 
+@pytest.mark.slow
 def test_large_formations_are_compiled_by_default(cache):
     assert COMPILE_FROM > 4  # the paper's four vehicles stay in the VM
     Plant(QuadrotorParams(m=1.3), COMPILE_FROM)

@@ -51,6 +51,12 @@ from solvers.registry import BackendNotAvailableError
 DT = paper.SAMPLE_TIME
 N = 20
 FORMULATIONS = ("condensed", "sparse")
+#: FORMULATIONS for the matrices over every backend: the sparse QP (N (n + m)
+#: variables, N n dynamics rows) costs each backend 3-6x the condensed one (its
+#: half of these matrices took 8 of the module's 14 s), so every backend's sparse
+#: half is the slow tier; the quick tier keeps the sparse QP on the exact backends
+#: (test_sparse_and_condensed_agree), on OSQP's cold start and on the fallbacks.
+FORMULATION_TIERS = ("condensed", pytest.param("sparse", marks=pytest.mark.slow))
 
 #: The exact active-set method whose solutions are certified and used as reference.
 EXACT = "daqp"
@@ -216,7 +222,7 @@ def test_inactive_scenarios_are_strictly_inside():
     assert violation(INACTIVE_V, analytic_vertical()) < -10.0
 
 
-@pytest.mark.parametrize("formulation", FORMULATIONS)
+@pytest.mark.parametrize("formulation", FORMULATION_TIERS)
 @backends(CONSTRAINED)
 def test_inactive_constraints_give_the_analytic_first_control(name, formulation):
     """With constraints inactive every backend's u_0 is Eq. (29)'s to 1e-6."""
@@ -323,7 +329,7 @@ def _active_params():
     for scenario in sorted(ACTIVE):
         for formulation in FORMULATIONS:
             for name in CONSTRAINED:
-                marks = []
+                marks = [pytest.mark.slow] if formulation == "sparse" else []  # FORMULATION_TIERS
                 known = KNOWN_FAILURES.get((name, formulation, scenario))
                 if known:
                     reason, strict = known
@@ -402,7 +408,7 @@ def test_infeasibility_follows_from_the_model():
     assert minimum_tilt_violation()[0] > 5.0
 
 
-@pytest.mark.parametrize("formulation", FORMULATIONS)
+@pytest.mark.parametrize("formulation", FORMULATION_TIERS)
 @backends(CONSTRAINED)
 def test_infeasible_problem_is_never_found(name, formulation):
     mpc = follower(name, (TILT, BOX), formulation, fallback="analytic")
@@ -424,7 +430,7 @@ def test_infeasible_problem_raises_with_its_status(name, formulation):
         mpc.solve(X0_BAD, HOVER)
 
 
-@pytest.mark.parametrize("formulation", FORMULATIONS)
+@pytest.mark.parametrize("formulation", FORMULATION_TIERS)
 @backends(CONSTRAINED)
 def test_soft_tilt_limit_violates_as_little_as_possible(name, formulation):
     mpc = follower(name, (tilt_limit(soft=True), BOX), formulation, solver_settings=tight(name))
@@ -670,7 +676,9 @@ def test_inaccurate_solutions_only_on_request(accept):
 
 
 @pytest.mark.parametrize("scenario", [*sorted(ACTIVE), "soft-infeasible"])
-@backends(EXACT_BACKENDS)
+# casadi:qpoases' half is the slow tier: its sparse QPs take ~0.3 s each (1.7 of
+# the test's 2 s); DAQP and quadprog keep the agreement in the quick tier.
+@backends(EXACT_BACKENDS, quick=("daqp", "qpsolvers:quadprog"))
 def test_sparse_and_condensed_agree(name, scenario):
     if scenario == "soft-infeasible":
         constraints, x0, reference = (tilt_limit(soft=True), BOX), X0_BAD, HOVER

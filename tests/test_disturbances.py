@@ -186,6 +186,7 @@ def _short(name: str, **overrides) -> dict:
     return compute_metrics(result.log, limits=s.verdict_limits()) | {"log": result.log}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scale", [0.8, 1.2])
 def test_offset_free_tracking_holds_the_altitude_of_a_mismatched_vehicle(scale):
     on = _short("straight", plant={"mass_scale": scale})

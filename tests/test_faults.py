@@ -267,6 +267,7 @@ def test_loss_or_delay_from_step_0_never_crashes(network, compensation):
     assert result.metrics["network"]["messages"]["sent"] > 0
 
 
+@pytest.mark.slow
 def test_the_seed_fixes_the_draws():
     def run(seed):
         s = load_scenario("turn").with_overrides(
@@ -289,11 +290,13 @@ def _fly(network, name="turn"):
     return _worst(simulate(load_scenario(name).with_overrides(network=network)).metrics)
 
 
+@pytest.mark.slow
 def test_loss_costs_little_with_the_shift(turn_nominal):
     rms, _ = _fly({"loss": 0.3})
     assert rms <= 1.5 * turn_nominal[0]
 
 
+@pytest.mark.slow
 def test_the_shift_compensates_most_of_a_delay(turn_nominal):
     shifted, _ = _fly({"delay": 0.3, "compensation": "shift"})
     literal, _ = _fly({"delay": 0.3, "compensation": "none"})
@@ -301,6 +304,7 @@ def test_the_shift_compensates_most_of_a_delay(turn_nominal):
     assert shifted < 0.5 * literal
 
 
+@pytest.mark.slow
 def test_a_five_second_outage_on_a_straight_leg_is_flown_through():
     nominal = _fly({}, "straight")
     out = _fly({"outages": [{"sender": "leader", "start": 15.0, "end": 20.0}]}, "straight")
@@ -355,6 +359,7 @@ def test_network_keys_are_validated_where_they_are(network, match):
         load_scenario("hover").with_overrides(network=network)
 
 
+@pytest.mark.slow
 def test_the_command_line_overrides_the_network(tmp_path, capsys):
     out = tmp_path / "run"
     code = main(

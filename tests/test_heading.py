@@ -53,6 +53,7 @@ def test_limits_come_from_the_turn_acceleration_and_the_radius():
     assert h.max_accel * 8.0 == pytest.approx(2.0)
 
 
+@pytest.mark.slow
 @given(
     seed=st.integers(0, 2**32 - 1),
     radius=st.floats(2.0, 40.0),

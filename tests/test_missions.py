@@ -115,6 +115,7 @@ def test_topology_families():
 # --- twenty of them, flown ---------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_every_random_mission_completes(campaign):
     failed = [r for r in campaign if r["exit_status"] != "completed"]
     assert not failed, f"campaign seed {CAMPAIGN_SEED}: " + "; ".join(
@@ -122,6 +123,7 @@ def test_every_random_mission_completes(campaign):
     )
 
 
+@pytest.mark.slow
 def test_the_formation_recovers_after_every_corner(campaign):
     slow = [
         (r["index"], c)
@@ -169,6 +171,7 @@ def rotations() -> dict[str, dict[str, float]]:
     return {k: summary(simulate(rotated_turn(a)).metrics) for k, a in angles.items()}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("yaw", ["+90", "-90", "180"])
 def test_the_turn_mission_flies_the_same_facing_any_way(rotations, yaw):
     ref, got = rotations["0"], rotations[yaw]

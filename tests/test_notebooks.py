@@ -45,6 +45,10 @@ KERNEL_NAME = "formctl-test-python"
 KERNEL_ENV = {"OPENBLAS_NUM_THREADS": "1"}
 
 
+#: Every test here is the notebook tier (-m notebook).
+pytestmark = pytest.mark.notebook
+
+
 def _ids(paths: list[Path]) -> list[str]:
     return [p.stem for p in paths]
 
@@ -111,7 +115,6 @@ def executed(tmp_path_factory: pytest.TempPathFactory) -> dict[Path, BaseExcepti
     return dict(zip(NOTEBOOKS, results, strict=True))
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=_ids(NOTEBOOKS))
 def test_notebook_runs(path: Path, executed: dict[Path, BaseException | None]):
     error = executed[path]

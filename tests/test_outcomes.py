@@ -579,6 +579,7 @@ def test_overwrite_never_replaces_a_folder_that_holds_no_run(tmp_path, capsys):
         OutputFolder(Path.cwd().parent, overwrite=True)
 
 
+@pytest.mark.slow
 def test_ctrl_c_while_writing_leaves_the_previous_run_intact(tmp_path, capsys, monkeypatch):
     out = tmp_path / "run"
     assert main(["simulate", "--scenario", _short(tmp_path), "--out", str(out), "--quiet"]) == 0
@@ -705,6 +706,7 @@ def _mutate(data, doc: dict) -> dict:
     return doc
 
 
+@pytest.mark.slow
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(data=st.data(), name=st.sampled_from(SHIPPED))
 def test_the_loader_accepts_or_names_the_problem(data, name):
@@ -723,6 +725,7 @@ def test_the_loader_accepts_or_names_the_problem(data, name):
         scenario.verdict_limits()
 
 
+@pytest.mark.slow
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(data=st.data(), name=st.sampled_from(("hover", "straight", "turn")))
 def test_the_cli_on_mutated_scenarios_exits_by_the_contract(tmp_path_factory, data, name):

@@ -76,6 +76,7 @@ def read_csv(path):
 
 
 # --------------------------------------------------------------------------- the folder
+@pytest.mark.slow
 def test_write_outputs_writes_every_file(log, tmp_path):
     paths = write_outputs(log, tmp_path / "run")
     assert set(paths) == {"metrics", "timeseries", "summary", *FIGURES}
@@ -212,6 +213,7 @@ def test_top_view_has_one_formation_snapshot_line_per_interval(log):
     assert len(grey[0].get_xdata()) == 5 * 3 * 3
 
 
+@pytest.mark.slow
 def test_make_figures_writes_the_registry(log, tmp_path):
     log.states = log.states[:50]  # 5 s are enough to render everything
     for name in ("t", "active_waypoint"):

@@ -108,6 +108,7 @@ def test_rk4_converges_with_order_four():
         assert lo <= coarse / fine <= hi, errors
 
 
+@pytest.mark.slow
 def test_casadi_and_numpy_backends_agree_over_many_steps(rng):
     fast, reference = Plant(), Plant(backend="numpy")
     assert fast.substeps == reference.substeps == 10

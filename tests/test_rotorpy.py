@@ -228,6 +228,7 @@ def _doublet(p, axis, size):
     return [(hover + s * du)[None] for s in (1, 1, -1, -1, 0, 0, 0, 0, 0, 0)]
 
 
+@pytest.mark.slow
 @needs_rotorpy
 @pytest.mark.parametrize("vehicle", VEHICLES)
 @pytest.mark.parametrize(("axis", "moved"), [(1, [1, 6]), (2, [0, 7]), (3, [8])])
@@ -243,6 +244,7 @@ def test_attitude_doublets_and_yaw_match_our_plant(vehicle, axis, moved):
     assert np.abs(b[:, moved] - x[0, moved]).max() > 100 * TOL["rotorpy_attitude_abs"]
 
 
+@pytest.mark.slow
 @needs_rotorpy
 @pytest.mark.parametrize("vehicle", VEHICLES)
 def test_thrust_doublet_matches_our_plant(vehicle):
@@ -332,6 +334,7 @@ def test_rotorpy_wind_series_is_reproducible_and_leaves_no_trace():
     assert np.array_equal(calm, np.tile([1.0, 2.0, 0.0], (5, 1)))
 
 
+@pytest.mark.slow
 @needs_rotorpy
 def test_short_scenario_flies_on_rotorpy():
     from sims.runner import simulate

@@ -258,6 +258,7 @@ def test_an_uninstalled_solver_is_refused_before_the_run():
 
 
 # --------------------------------------------------------------------------- comprehensive
+@pytest.mark.slow
 def test_comprehensive_completes_at_the_holding_point(comprehensive):
     log, sc = comprehensive.log, comprehensive.scenario
     assert log.exit_status is ExitStatus.COMPLETED
@@ -268,6 +269,7 @@ def test_comprehensive_completes_at_the_holding_point(comprehensive):
     assert np.linalg.norm(log.states[-1, 0, :2] - sc.waypoint_array()[-1]) < 1.0
 
 
+@pytest.mark.slow
 def test_comprehensive_attitude_stays_within_the_papers_limits(comprehensive):
     log, metrics = comprehensive.log, comprehensive.metrics
     roll, pitch = np.degrees(np.abs(log.states[:, :, 6])), np.degrees(np.abs(log.states[:, :, 7]))
@@ -284,6 +286,7 @@ def test_comprehensive_attitude_stays_within_the_papers_limits(comprehensive):
         assert m["within_tilt_limit"] is True
 
 
+@pytest.mark.slow
 def test_comprehensive_formation_on_straight_legs_and_through_turns(comprehensive):
     metrics = comprehensive.metrics
     # Both statistics see real flight: the 133 s circle alone is turn time;
@@ -300,6 +303,7 @@ def test_comprehensive_formation_on_straight_legs_and_through_turns(comprehensiv
         assert f["max"] <= ACCEPTANCE["turn_max_m"], name
 
 
+@pytest.mark.slow
 def test_comprehensive_followers_track_the_leaders_altitude(comprehensive):
     log, metrics = comprehensive.log, comprehensive.metrics
     h = -log.states[:, :, 2]
@@ -333,6 +337,7 @@ def ramp_windows(scenario, log, decel_time: float) -> list[dict]:
     return out
 
 
+@pytest.mark.slow
 def test_comprehensive_leader_climbs_and_descends_at_the_commanded_rates(comprehensive):
     sc, log = comprehensive.scenario, comprehensive.log
     decel = comprehensive.vehicles.leader.vertical_reference.decel_time
@@ -394,6 +399,7 @@ def test_paper_formation_mode_loses_the_formation_in_the_turn(turn_modes):
 
 
 # --------------------------------------------------------------------------- outputs, solver
+@pytest.mark.slow
 def test_write_produces_the_output_folder(comprehensive, tmp_path):
     log, metrics = comprehensive.log, comprehensive.metrics
     result = SimulationResult(log, metrics)
@@ -420,6 +426,7 @@ def test_write_produces_the_output_folder(comprehensive, tmp_path):
     assert all(p.name in summary for p in pngs)
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not HAVE_OSQP, reason="OSQP not installed")
 def test_solver_override_runs_osqp_and_matches_the_analytic_run():
     analytic = simulate("straight")

@@ -640,6 +640,7 @@ def scenario_dicts(draw) -> dict:
     }
 
 
+@pytest.mark.slow
 @given(scenario_dicts())
 def test_any_valid_scenario_round_trips_through_dict_and_toml(data):
     data["controller"] = {k: v for k, v in data["controller"].items() if v is not None}

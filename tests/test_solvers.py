@@ -20,6 +20,7 @@ from qp_helpers import (
     DETECTS_INFEASIBILITY,
     EXPECTED,
     INSTALLED,
+    QUICK_PROPERTY,
     backends,
     random_pd,
     rel_err,
@@ -133,7 +134,7 @@ def infeasible_problems() -> list[QP]:
 # --------------------------------------------------------------------------- accuracy
 
 
-@backends(ALL)
+@backends(ALL, quick=QUICK_PROPERTY)
 @settings(max_examples=30, deadline=None, derandomize=True)
 @given(qp=unconstrained_problems())
 def test_unconstrained_matches_closed_form(name, qp):
@@ -147,7 +148,7 @@ def test_unconstrained_matches_closed_form(name, qp):
     assert res.largest <= TOL["qp_kkt_rel"], res
 
 
-@backends(CONSTRAINED)
+@backends(CONSTRAINED, quick=QUICK_PROPERTY)
 @settings(max_examples=30, deadline=None, derandomize=True)
 @given(qp=constrained_problems())
 def test_constrained_matches_exact_active_set(name, qp):
@@ -183,7 +184,7 @@ def _known_problems():
     return draw_known()
 
 
-@backends(CONSTRAINED)
+@backends(CONSTRAINED, quick=QUICK_PROPERTY)
 @settings(max_examples=15, deadline=None, derandomize=True)
 @given(known=_known_problems())
 def test_multipliers_are_in_the_common_convention(name, known):
@@ -470,7 +471,7 @@ def _sequence(qp: QP, rng: np.random.Generator, steps: int = 6):
         yield qp.q + rng.standard_normal(qp.n) * 0.3, qp.l + shift, qp.u + shift
 
 
-@backends(CONSTRAINED)
+@backends(CONSTRAINED, quick=QUICK_PROPERTY)
 @settings(max_examples=10, deadline=None, derandomize=True)
 @given(qp=constrained_problems(), seed=st.integers(0, 2**32 - 1))
 def test_step_is_solve_without_the_checks(name, qp, seed):
@@ -485,7 +486,7 @@ def test_step_is_solve_without_the_checks(name, qp, seed):
         assert a.objective == b.objective or (np.isnan(a.objective) and np.isnan(b.objective))
 
 
-@backends(CONSTRAINED)
+@backends(CONSTRAINED, quick=QUICK_PROPERTY)
 @settings(max_examples=5, deadline=None, derandomize=True)
 @given(qp=constrained_problems(), seed=st.integers(0, 2**32 - 1))
 def test_deferred_diagnostics_belong_to_their_solve(name, qp, seed):
