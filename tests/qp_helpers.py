@@ -3,7 +3,7 @@
 Which backends exist and are expected, how a test is parametrised over them
 (a missing one is *skipped with the reason*, never silently not tested), the
 settings that tighten each backend to the accuracy the tests ask for (built
-from the solver tolerances of ``TOL`` in ``conftest.py``), and small measures.
+from the solver tolerances of ``TOL`` in ``tolerances.py``), and small measures.
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from conftest import TOL
+from tolerances import TOL
 
 import solvers
 

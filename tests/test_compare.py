@@ -20,10 +20,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import TOL
 from hypothesis import given
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
+from tolerances import TOL
 
 from formctl.follower import FollowerStrategy
 from formctl.paper import TILT_LIMIT_DEG

@@ -20,7 +20,6 @@ import control as ct
 import numpy as np
 import pytest
 import scipy.linalg
-from conftest import TOL
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from qp_helpers import (
@@ -31,6 +30,7 @@ from qp_helpers import (
     needs,
     tight,
 )
+from tolerances import TOL
 
 import solvers
 from formctl import paper

@@ -6,10 +6,10 @@ from fractions import Fraction
 
 import numpy as np
 import pytest
-from conftest import TOL
 from hypothesis import given
 from hypothesis import strategies as st
 from numpy.polynomial import polynomial as P
+from tolerances import TOL
 
 from formctl.discretization import discretize
 from formctl.exceptions import DimensionError, NonFiniteError

@@ -6,9 +6,9 @@ import math
 
 import numpy as np
 import pytest
-from conftest import TOL
 from hypothesis import given
 from hypothesis import strategies as st
+from tolerances import TOL
 
 from formctl.exceptions import DimensionError, NonFiniteError
 from formctl.formation import (

@@ -13,9 +13,9 @@ import math
 
 import numpy as np
 import pytest
-from conftest import TOL
 from hypothesis import given
 from hypothesis import strategies as st
+from tolerances import TOL
 
 from formctl.exceptions import DimensionError, NonFiniteError
 from formctl.heading import SPIN_UP_TIME, FormationHeading, HeadingTracker, heading, wrap

@@ -13,9 +13,9 @@ import statistics
 
 import numpy as np
 import pytest
-from conftest import TOL
 from hypothesis import given
 from hypothesis import strategies as st
+from tolerances import TOL
 
 from formctl.exceptions import DimensionError
 from sims.log import ExitStatus, SimulationLog, SolverStats

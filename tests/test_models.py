@@ -16,9 +16,9 @@ import sys
 import casadi as ca
 import numpy as np
 import pytest
-from conftest import TOL
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from tolerances import TOL
 
 from formctl.dynamics import _derivatives_unchecked
 from formctl.exceptions import DimensionError, NonFiniteError

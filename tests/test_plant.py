@@ -15,7 +15,7 @@ import re
 
 import numpy as np
 import pytest
-from conftest import TOL
+from tolerances import TOL
 
 from formctl.exceptions import DimensionError, NonFiniteError
 from formctl.models import STATES, saturate_controls, thrusts_from_controls

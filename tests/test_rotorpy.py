@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 from hypothesis import example, given
 from hypothesis import strategies as st
+from tolerances import TOL
 
 from formctl.dynamics import inertial_velocity, mixer, rotation_i2b
 from sims.airframe import PlantSettings
@@ -30,7 +31,6 @@ from sims.rotorpy_frames import (
     vector_to_ned,
 )
 from sims.scenario import Scenario, ScenarioError
-from tests.conftest import TOL
 
 needs_rotorpy = pytest.mark.skipif(
     importlib.util.find_spec("rotorpy") is None,

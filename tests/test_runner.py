@@ -19,7 +19,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
-from conftest import TOL
+from tolerances import TOL
 
 import solvers
 from formctl.params import QuadrotorParams

@@ -10,9 +10,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import TOL
 from hypothesis import given
 from hypothesis import strategies as st
+from tolerances import TOL
 
 from formctl import Topology, paper
 from formctl.constraints import InputBox, InputRateBox, StateConstraint

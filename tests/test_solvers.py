@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import TOL
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from qp_helpers import (
@@ -26,6 +25,7 @@ from qp_helpers import (
     rel_err,
     tight,
 )
+from tolerances import TOL
 
 from solvers import Backend, Outcome, is_available, register
 from solvers.exceptions import DefinitenessError, DimensionError, NonFiniteError

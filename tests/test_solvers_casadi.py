@@ -21,8 +21,8 @@ from hypothesis import strategies as st
 
 pytest.importorskip("casadi", reason="the casadi:* backends need the casadi package")
 
-from conftest import TOL
 from qp_helpers import random_pd, rel_err
+from tolerances import TOL
 
 import solvers.casadi_
 from solvers.casadi_ import CasadiBackend, CasadiConicBackend, CasadiOptiBackend

@@ -5,9 +5,9 @@ from __future__ import annotations
 import control as ct
 import numpy as np
 import pytest
-from conftest import TOL
 from hypothesis import given
 from hypothesis import strategies as st
+from tolerances import TOL
 
 from formctl import paper
 from formctl.discretization import discretize

@@ -16,9 +16,9 @@ from dataclasses import dataclass
 import control as ct
 import numpy as np
 import pytest
-from conftest import TOL
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from tolerances import TOL
 
 from formctl.constraints import (
     InputBox,

@@ -22,7 +22,7 @@ from sims.wind import (
     dryden_parameters,
 )
 
-#: Tolerances of this module (candidates for the table in tests/conftest.py).
+#: Tolerances of this module (candidates for the table in tests/tolerances.py).
 TOL = {
     # Closed forms evaluated with a handful of flops: round-off only.
     "closed_form_rel": 1e-12,
