@@ -291,6 +291,8 @@ def test_the_csv_and_the_parquet_hold_the_same_table(serial):
         if name == "run_id":  # hex digits that happen to be all digits read back as numbers
             b = [str(v) for v in b]
         for x, y in zip(a, b, strict=True):
+            # The CSV holds each double as pyarrow prints it: the same number, or
+            # an ulp or so off it (rel 1e-15 is ~4.5 ulp).
             same = x == pytest.approx(y, rel=1e-15) if isinstance(x, float) else x == y
             assert same, (name, x, y)
 

@@ -76,7 +76,9 @@ def _printed_equal(cell: str, value: float | None) -> bool:
     if value is None:
         return cell == "n/a"
     decimals = len(cell.split(".")[1]) if "." in cell else 0
-    return abs(float(cell) - value) <= 0.5 * 10.0**-decimals + 1e-12
+    # A value half-way between two printed ones rounds either way: the round-off
+    # of the value and of float(cell) is allowed on top of the half unit.
+    return abs(float(cell) - value) <= 0.5 * 10.0**-decimals + TOL["roundoff_abs"]
 
 
 def _rows_by_backend(table: list[dict[str, str]]) -> dict[str, dict[str, str]]:
@@ -157,7 +159,9 @@ def test_time_above_limit_is_counted_from_the_timeseries(short):
     for r in short.runs:
         t, tilt = _timeseries_tilt(r.folder / "timeseries.csv")
         above = np.sum(tilt > TILT_LIMIT_DEG) * (t[1] - t[0])
-        assert r.numbers["time_above_limit_s"] == pytest.approx(above, abs=1e-9)
+        # A count of samples times the 0.1 s period, summed two ways: round-off
+        # only (~1e-14 s), where one sample more or fewer is 0.1 s.
+        assert r.numbers["time_above_limit_s"] == pytest.approx(above, abs=TOL["time_grid_abs"])
         assert r.numbers["max_tilt_deg"] == pytest.approx(tilt.max(), rel=TOL["summary_stat_rel"])
 
 
@@ -218,7 +222,8 @@ def test_outcome_sentence_states_the_measured_numbers(short):
     )
     fe_c = max(c["formation_max_m"] for c in cons)
     cost = _number(r"([+-]\d+\.\d+) m of worst formation error", text)
-    assert cost == pytest.approx(fe_c - a["formation_max_m"], abs=0.005 + 1e-12)
+    # The sentence prints 2 decimals: half a unit in the last place, plus round-off.
+    assert cost == pytest.approx(fe_c - a["formation_max_m"], abs=0.005 + TOL["roundoff_abs"])
     assert _number(r"\((\d+\.\d+) m analytic", text) == round(a["formation_max_m"], 2)
     assert _number(r"instead of (\d+\.\d+) us", text) == round(a["median_us"], 1)
     low = min(c["median_us"] for c in cons)

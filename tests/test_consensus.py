@@ -245,6 +245,9 @@ def test_closed_loop_eigenvalues_decouple_over_the_laplacian(sysd):
         # Both axes repeat every eigenvalue: order by rounded parts, not by noise.
         return z[np.lexsort((np.round(z.imag, 8), np.round(z.real, 8)))]
 
+    # Each eigenvalue appears twice (one per axis), where eigenvalues are most
+    # sensitive to round-off: the two spectra agree only to ~cond * eps, and 1e-9
+    # still separates the two closest distinct ones (2.7e-5 apart).
     np.testing.assert_allclose(canonical(got), canonical(want), atol=1e-9)
 
 
@@ -258,6 +261,7 @@ def test_zoh_rollout_is_stable(sysd, name):
 
 def test_documented_spectral_radii(sysd):
     topo, g = Topology.paper(), ConsensusGains()
+    # Documented with 5 decimals: to a unit in the last printed place.
     assert spectral_radius(topo, sysd, g) == pytest.approx(0.97518, abs=1e-5)
     assert spectral_radius(Topology.star(3), sysd, g) == pytest.approx(0.97512, abs=1e-5)
     assert spectral_radius(topo, sysd, g, topo.known_nodes(1)) == pytest.approx(0.97518, abs=1e-5)
@@ -268,6 +272,7 @@ def test_forward_euler_rollout_is_unstable():
     ct_sys = horizontal()
     euler = (np.eye(8) + DT * ct_sys.A, DT * ct_sys.B)
     g = ConsensusGains()
+    # Documented with 4 decimals: to a unit in the last printed place.
     assert spectral_radius(Topology.star(3), euler, g) == pytest.approx(1.0609, abs=1e-4)
     assert spectral_radius(Topology.paper(), euler, g) == pytest.approx(1.1619, abs=1e-4)
     for i in range(3):
@@ -404,6 +409,8 @@ def test_error_from_off_start_follows_closed_loop_matrix_and_decays(sysd, rng):
     paths = roll.flight_paths(0, desired[:, 0] + e0, desired)
     err = (paths - desired).transpose(1, 0, 2).reshape(horizon + 1, 24)
     M = closed_loop_matrix(topo, sysd, g)
+    # One step x+ = M x of the error, against the rollout's, relative to the largest
+    # error: round-off of products with M's entries (up to 18), measured 2e-13.
     np.testing.assert_allclose(err[1:], err[:-1] @ M.T, atol=1e-10 * np.max(np.abs(err)))
     # Slowest mode |z| = 0.97518: 0.97518**300 = 5e-4, times a transient gain < 10.
     rho = spectral_radius(topo, sysd, g)
@@ -528,7 +535,7 @@ def test_two_way_ring_of_five_is_unstable_with_the_papers_weights(sysd):
     radii = rollout_radii(two_way_ring(5), sysd, ConsensusGains())
     # Grounded Laplacian 1 + ring Laplacian: eigenvalues up to 1 + (5 + sqrt 5) / 2 = 4.6,
     # beyond eq. (47)'s stable interval (about 0.27 to 4.1).
-    assert all(r == pytest.approx(1.4325, abs=1e-4) for r in radii.values())
+    assert all(r == pytest.approx(1.4325, abs=1e-4) for r in radii.values())  # 4 decimals
     with pytest.raises(
         TopologyError, match=r"follower 1 \(node 0\) is unstable: spectral radius 1\.4325"
     ):
@@ -557,7 +564,7 @@ def test_coupling_radius_is_the_small_gain_radius(sysd):
     # Every A - lambda B K with |lambda - 1| < r is stable; just outside, some is not.
     g = ConsensusGains()
     r = coupling_radius(sysd, g)
-    assert r == pytest.approx(0.1773, abs=1e-4)
+    assert r == pytest.approx(0.1773, abs=1e-4)  # documented with 4 decimals
     K = g.matrix
     circle = 1.0 + np.exp(1j * np.linspace(0.0, 2.0 * np.pi, 721))
     inside = [
@@ -610,4 +617,7 @@ def test_whole_network_radius_equals_the_eigenvalue_route(sysd, rng):
         topo = graph(kind, 6, rng)
         for scaling in ("paper", "normalised"):
             direct = spectral_radius(topo, sysd, ConsensusGains(), scaling=scaling)
-            assert direct == pytest.approx(_stable_by_eigenvalues(topo, sysd, scaling), rel=1e-9)
+            # Two routes to one largest |eigenvalue| (the whole network's matrix, the
+            # Laplacian's eigenvalues one by one): measured 2e-15 apart.
+            want = _stable_by_eigenvalues(topo, sysd, scaling)
+            assert direct == pytest.approx(want, rel=1e-9)

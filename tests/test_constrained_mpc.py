@@ -403,8 +403,8 @@ def minimum_tilt_violation() -> np.ndarray:
 
 def test_infeasibility_follows_from_the_model():
     # The closed form above is the model's: one step of full braking.
-    assert math.isclose(SYSD_H.B[4, 0], DT**2 / 2, rel_tol=1e-12)
-    assert SYSD_H.A[4, 6] == pytest.approx(DT, rel=1e-12)
+    assert math.isclose(SYSD_H.B[4, 0], DT**2 / 2, rel_tol=TOL["roundoff_rel"])
+    assert SYSD_H.A[4, 6] == pytest.approx(DT, rel=TOL["roundoff_rel"])
     assert minimum_tilt_violation()[0] > 5.0
 
 
@@ -472,7 +472,7 @@ def test_fallback_previous_shifts_the_last_plan(formulation):
     # a few ulp outside).
     expected = np.clip(shifted(first.controls), LO, HI)
     assert np.array_equal(second.controls, expected)
-    assert np.max(np.abs(expected - shifted(first.controls))) <= 1e-12 * 30
+    assert np.max(np.abs(expected - shifted(first.controls))) <= TOL["roundoff_rel"] * 30
     x2 = SYSD_H.A @ x1 + SYSD_H.B @ second.first
     third = mpc.solve(x2, GOAL)
     assert third.fallback == "previous"
@@ -554,7 +554,7 @@ def test_unverified_solution_is_not_applied():
     bad = 1.01 * ref.solution.z  # the active tilt rows are now violated by ~1 %
     mpc.backend = Scripted(mpc.qp, bad, Status.OPTIMAL)
     plan = mpc.solve(X0, GOAL)
-    assert plan.solution.primal_residual > 1e-3
+    assert plan.solution.primal_residual > 1e-3  # ~1 % of the 4.3 bound: no near miss
     assert plan.fallback == "analytic"
     assert np.array_equal(plan.controls, analytic_plan(tuple(X0), 50.0).controls)
 

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from tolerances import TOL
 
 from formctl import QuadrotorParams
 from formctl.actuators import rotor_budget
@@ -22,11 +23,6 @@ from sims.sensors import Sensors, SensorSettings
 
 P = QuadrotorParams()
 DT = 0.1
-#: RK4 at h = 0.01 s: a smooth closed form over one period is met to ~1e-12
-#: (exponentials with time constants >= 0.1 s); the motor lag (tau = 0.03 s,
-#: h / tau = 1/3) has a local error of (h/tau)^5 / 120 ~ 3e-5 per step.
-RK4 = 1e-10
-RK4_LAG = 2e-4
 
 
 def hover(n: int = 1) -> tuple[np.ndarray, np.ndarray]:
@@ -44,8 +40,9 @@ def test_hover_thrust_on_a_mismatched_vehicle_accelerates_as_newton_says(backend
     out = plant.step(x, u)
     # w' = g - k T / m_true, constant: z = a t^2 / 2, w = a t (body z = down).
     a = P.g * (1 - 1 / scale) if field == "mass_scale" else P.g * (1 - scale)
-    assert out[0, 2] == pytest.approx(0.5 * a * DT**2, rel=RK4)
-    assert out[0, 5] == pytest.approx(a * DT, rel=RK4)
+    assert out[0, 2] == pytest.approx(0.5 * a * DT**2, rel=TOL["rk4_smooth_rel"])
+    assert out[0, 5] == pytest.approx(a * DT, rel=TOL["rk4_smooth_rel"])
+    # The other states stay at rest: exactly 0, or an ulp of the moving ones.
     assert np.abs(out[0, [0, 1, 3, 4, 6, 7, 8, 9, 10, 11]]).max() < 1e-14
 
 
@@ -59,8 +56,10 @@ def test_a_level_vehicle_in_wind_is_dragged_toward_the_wind_speed(backend):
     for k in range(1, 21):
         x = plant.step(x, u, wind=[0.0, wind, 0.0])
         t = k * DT
-        assert x[0, 4] == pytest.approx(wind * (1 - math.exp(-D * t / P.m)), rel=RK4)
-    assert np.abs(x[0, 6:]).max() < 1e-14
+        assert x[0, 4] == pytest.approx(
+            wind * (1 - math.exp(-D * t / P.m)), rel=TOL["rk4_smooth_rel"]
+        )
+    assert np.abs(x[0, 6:]).max() < 1e-14  # no attitude: exactly 0, or an ulp of the rest
 
 
 def test_motor_lag_is_first_order_and_the_backends_agree():
@@ -73,11 +72,13 @@ def test_motor_lag_is_first_order_and_the_backends_agree():
     step = u.copy()
     step[:, 0] += 2.0
     outs = [plant.step(x, step, wind=[1.0, -2.0, 0.5]) for plant in plants]
-    np.testing.assert_allclose(outs[0], outs[1], rtol=0, atol=1e-12)
-    np.testing.assert_allclose(plants[0].rotor_thrusts, plants[1].rotor_thrusts, atol=1e-12)
+    np.testing.assert_allclose(outs[0], outs[1], rtol=0, atol=TOL["roundoff_abs"])
+    np.testing.assert_allclose(
+        plants[0].rotor_thrusts, plants[1].rotor_thrusts, atol=TOL["roundoff_abs"]
+    )
     t0, t1 = P.hover_thrust / 4, (P.hover_thrust + 2.0) / 4
     expected = t1 + (t0 - t1) * math.exp(-DT / tau)
-    np.testing.assert_allclose(plants[0].rotor_thrusts, expected, rtol=RK4_LAG)
+    np.testing.assert_allclose(plants[0].rotor_thrusts, expected, rtol=TOL["rk4_motor_lag_rel"])
 
 
 def test_rotor_limits_clip_each_rotor_of_the_true_vehicle():
@@ -124,8 +125,8 @@ def test_every_command_inside_the_budget_keeps_every_rotor_inside_its_limits(t_m
     m_theta = corner[2] * b.moment * P.Iyy / P.g
     m_psi = corner[3] * b.yaw_moment
     rotors = thrusts_from_controls([thrust, m_phi, m_theta, m_psi], P)
-    assert rotors.min() >= t_min - 1e-9
-    assert rotors.max() <= t_max + 1e-9
+    assert rotors.min() >= t_min - TOL["limit_slack"]
+    assert rotors.max() <= t_max + TOL["limit_slack"]
 
 
 def test_a_budget_needs_headroom_about_hover():
@@ -140,6 +141,7 @@ def test_the_filter_gain_is_dlqe_s_predictor_gain_in_current_form():
     of = OffsetFree(P, DT, 20)
     for obs in (of.horizontal, of.vertical):
         # python-control's L is for x^-_{k+1} = A x^-_k + ... + L (y - C x^-_k): L = A M.
+        # Two products of the same small matrices: measured 1.3e-15 apart.
         np.testing.assert_allclose(obs.A @ obs.gain, obs.predictor_gain, atol=1e-10)
         assert np.abs(obs.poles).max() < 1.0
 
@@ -152,7 +154,7 @@ def test_the_reference_shift_is_the_compensated_state_s_prediction():
     S[4, 0] = S[5, 1] = 1.0
     Ak = np.eye(8)
     for k in range(21):
-        np.testing.assert_allclose(of._G[k], Ak @ S - S, atol=1e-12)
+        np.testing.assert_allclose(of._G[k], Ak @ S - S, atol=TOL["roundoff_abs"])
         Ak = A @ Ak
 
 
@@ -169,6 +171,10 @@ def test_a_constant_disturbance_is_estimated_exactly(d, f):
         of.applied(np.zeros(2), 0.3, 0.0)
         x = hz.A[:8, :8] @ x + hz.A[:8, 8:] @ np.asarray(d)
         xv = v.A[:2, :2] @ xv + v.A[:2, 2:] @ [f]
+    # The observer's poles are <= 0.61 in modulus: after 150 steps the initial
+    # error has decayed by 0.61**150 ~ 1e-32, so what is left is round-off on
+    # states that grow to thousands (measured 6e-14); a wrong disturbance model
+    # leaves an offset of the size of d.
     np.testing.assert_allclose(of.horizontal_disturbance, d, atol=1e-6)
     assert of.vertical_disturbance == pytest.approx(f, abs=1e-6)
 
@@ -241,8 +247,9 @@ def test_sensor_noise_has_the_stated_sigma_and_holds_between_samples():
     seen = np.array([sensors.measure(k, x) for k in range(4000)])
     # 5 Hz against 10 Hz control: every sample is read twice.
     assert np.array_equal(seen[0::2], seen[1::2])
-    np.testing.assert_allclose(seen[0::2, :, :3].std(), 0.02, rtol=0.03)  # 24000 draws
-    np.testing.assert_allclose(seen[0::2, :, 6:9].std(), math.radians(0.5), rtol=0.03)
+    std = TOL["noise_std_rel"]  # 24000 draws each
+    np.testing.assert_allclose(seen[0::2, :, :3].std(), 0.02, rtol=std)
+    np.testing.assert_allclose(seen[0::2, :, 6:9].std(), math.radians(0.5), rtol=std)
     assert np.all(seen[:, :, 3:6] == 0.0)
 
 
@@ -285,7 +292,8 @@ def test_wind_without_drag_is_refused_and_the_cli_gives_it_drag():
         wind=5.0, wind_direction=90.0, turbulence=None, wind_source=None, mass_scale=1.1
     )
     s = _environment(load_scenario("hover"), args)
-    np.testing.assert_allclose(s.wind.mean, [0.0, 5.0, 0.0], atol=1e-12)  # toward the east
+    east = [0.0, 5.0, 0.0]
+    np.testing.assert_allclose(s.wind.mean, east, atol=TOL["roundoff_abs"])  # toward the east
     assert s.plant.drag == QUICK_DRAG
     assert s.plant.mass_scale == 1.1
 

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
+from tolerances import TOL
 
 from formctl import Topology, TopologyError
 from formctl.discretization import discretize
@@ -83,6 +84,7 @@ def test_jitter_spreads_arrivals_over_its_window():
     assert set(np.unique(steps)) == {3, 4, 5} | ({2} & set(np.unique(steps)))
     # Uniform latency in [0.2, 0.5] s, rounded up: about a third in each of 3, 4, 5.
     counts = np.bincount(steps)[3:6] / len(steps)
+    # 5000 draws: each share's standard error is sqrt(2/9 / 5000) = 0.67 %; 3 % is 4.5 sigma.
     assert np.all(np.abs(counts - 1 / 3) < 0.03)
 
 
@@ -159,7 +161,9 @@ def test_a_shifted_straight_line_is_the_line_sent_later(v, age):
     vel = np.array(v)
     old = _line_states(vel, 21)
     fresh = _line_states(vel, 21, start=0.1 * age)
-    assert np.allclose(shift_states(old, age, A, 0.1), fresh, atol=1e-9, rtol=1e-12)
+    # Up to 40 steps of the model's continuation on lines up to 10 m/s x 6 s: round-off
+    # of positions up to ~1e2 m (measured 5e-14); a wrong continuation is off by metres.
+    assert np.allclose(shift_states(old, age, A, 0.1), fresh, atol=1e-9, rtol=TOL["roundoff_rel"])
 
 
 def test_a_long_shift_stays_bounded_and_braking_stops():
@@ -167,7 +171,7 @@ def test_a_long_shift_stays_bounded_and_braking_stops():
     accel[0, :, 4] = 1.0  # an acceleration state that never ends
     far = shift_states(accel, 200, A, 0.1)
     assert np.all(np.isfinite(far))
-    assert np.abs(far[0, -1, 4]) < 1e-6  # it faded
+    assert np.abs(far[0, -1, 4]) < 1e-6  # it faded: from 1 to below a millionth
     moving = _line_states(np.array([[4.0, 0.0]]), 21)
     stopped = shift_states(moving, 100, A, 0.1, brake_after=30, brake_accel=1.0)
     assert np.allclose(stopped[0, -1, 2:4], 0.0)
@@ -195,7 +199,7 @@ def test_the_innovation_of_a_linear_drift_is_carried_forward():
         view = ager.desired(message, sent, 0)
     now = ager.desired(message, 4, 3)
     expected = shift_states(base, 7, A, 0.1) + 7 * drift
-    assert np.allclose(now, expected, atol=1e-9)
+    assert np.allclose(now, expected, atol=1e-9)  # round-off of a few shifts (measured 9e-16)
     assert view is message
     none = TrajectoryAger(A, 0.1, StaleMessages(compensation="none"))
     assert none.desired(message, 4, 3) is message

@@ -122,7 +122,8 @@ def sine_errors(h: float, boundary: str) -> tuple[np.ndarray, np.ndarray]:
     t = h * np.arange(round(2.0 / h) + 1)
     got = derivatives(np.sin(t), h, boundary=boundary)
     exact = (np.cos(t), -np.sin(t), -np.cos(t))
-    inner = (t > 0.5 - 1e-9) & (t < 1.5 + 1e-9)
+    slack = TOL["time_grid_abs"]
+    inner = (t > 0.5 - slack) & (t < 1.5 + slack)
     interior = np.array([np.max(np.abs(g - e)[inner]) for g, e in zip(got, exact, strict=True)])
     end = np.array([abs(g[-1] - e[-1]) for g, e in zip(got, exact, strict=True)])
     return interior, end
@@ -141,10 +142,11 @@ def test_end_point_orders():
     # O(h, 1, 1/h), i.e. the end-point jerk gets worse as h shrinks.
     _, cubic_coarse = sine_errors(0.1, "cubic")
     _, cubic_fine = sine_errors(0.05, "cubic")
-    np.testing.assert_allclose(cubic_coarse / cubic_fine, [8.0, 4.0, 2.0], rtol=0.1)
+    ratio = TOL["fdm_boundary_ratio_rel"]
+    np.testing.assert_allclose(cubic_coarse / cubic_fine, [8.0, 4.0, 2.0], rtol=ratio)
     _, lin_coarse = sine_errors(0.1, "linear")
     _, lin_fine = sine_errors(0.05, "linear")
-    np.testing.assert_allclose(lin_coarse / lin_fine, [2.0, 1.0, 0.5], rtol=0.1)
+    np.testing.assert_allclose(lin_coarse / lin_fine, [2.0, 1.0, 0.5], rtol=ratio)
 
 
 @given(
@@ -179,7 +181,7 @@ def test_minimum_sample_counts_work(boundary):
     n = MIN_SAMPLES[boundary]
     t = 0.1 * np.arange(n)
     d1, _, _ = derivatives(3.0 * t + 1.0, 0.1, boundary=boundary)
-    np.testing.assert_allclose(d1, 3.0, rtol=1e-12)
+    np.testing.assert_allclose(d1, 3.0, rtol=TOL["roundoff_rel"])
 
 
 def test_horizontal_desired_states_of_a_cubic(rng):
@@ -213,11 +215,14 @@ def test_vertical_desired_states(boundary):
     assert hw.shape == (12, 2)
     np.testing.assert_array_equal(hw[:, 0], alt)
     # eq. (38): h' = -w; exact in the interior for every boundary treatment.
-    np.testing.assert_allclose(hw[3:-3, 1], -(4.0 - 0.6 * t[3:-3]), rtol=1e-12)
+    np.testing.assert_allclose(hw[3:-3, 1], -(4.0 - 0.6 * t[3:-3]), rtol=TOL["roundoff_rel"])
     # The cached operator of differentiation_matrices sums in another order:
     # equal to derivatives() up to round-off only.
     np.testing.assert_allclose(
-        hw[:, 1], -derivatives(alt, h, boundary=boundary)[0], rtol=1e-12, atol=1e-12
+        hw[:, 1],
+        -derivatives(alt, h, boundary=boundary)[0],
+        rtol=TOL["roundoff_rel"],
+        atol=TOL["roundoff_abs"],
     )
 
 
@@ -288,6 +293,9 @@ def test_differentiation_matrices_equal_derivatives(boundary, rng):
     f = rng.standard_normal((15, 3))
     D1, D2, D3 = differentiation_matrices(15, 0.1, boundary=boundary)
     for D, d in zip((D1, D2, D3), derivatives(f, 0.1, boundary=boundary), strict=True):
+        # The same stencils, summed in another order; D3 carries 1/h^3 = 1e3, so the
+        # round-off is ~1e3 eps |f| ~ 1e-13 where d is O(1), and more where the
+        # stencil cancels (measured 1.5e-11 absolute, 1.5e-14 relative).
         np.testing.assert_allclose(D @ f, d, rtol=1e-10, atol=1e-9)
     with pytest.raises(ValueError, match="boundary must be one of"):
         differentiation_matrices(15, 0.1, boundary="quadratic")
@@ -300,5 +308,8 @@ def test_batched_desired_states_equal_one_by_one(rng):
     together = horizontal_desired_states(batch, 0.1)
     for i in range(3):
         np.testing.assert_allclose(
-            together[i], horizontal_desired_states(batch[i], 0.1), rtol=1e-12, atol=1e-12
+            together[i],
+            horizontal_desired_states(batch[i], 0.1),
+            rtol=TOL["roundoff_rel"],
+            atol=TOL["roundoff_abs"],
         )

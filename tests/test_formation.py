@@ -278,7 +278,7 @@ def test_desired_positions_of_the_loop_are_eq_36_and_refuse_nan(bad):
     r, th = 100.0 * rng.normal(size=(21, 2)), rng.uniform(-4.0, 4.0, 21)
     out = desired_positions(r[:, :2], th, p)
     expected = r[None] + formation_offsets(p, th)
-    np.testing.assert_allclose(out, expected, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(out, expected, rtol=0, atol=TOL["roundoff_abs"])
     if bad == "positions":
         r[3, 1] = np.nan
     else:

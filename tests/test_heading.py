@@ -22,6 +22,8 @@ from formctl.heading import SPIN_UP_TIME, FormationHeading, HeadingTracker, head
 
 DT = 0.1
 GEOM = TOL["geometry_abs"]
+ROUNDOFF = TOL["roundoff_rel"]
+SLACK = TOL["limit_slack"]
 
 
 def velocities(angles: np.ndarray, speed: float = 4.0) -> np.ndarray:
@@ -70,25 +72,25 @@ def test_property_rate_and_acceleration_bounds_hold_on_any_target(seed, radius, 
         step = np.unwrap(h.step(v))
         np.testing.assert_allclose(step, pred, atol=GEOM)  # predict == step, no side effects
         r = rates(pred)
-        assert np.all(np.abs(r) <= h.max_rate * (1 + 1e-12) + 1e-12)
-        assert np.all(np.abs(np.diff(r)) / DT <= h.max_accel * (1 + 1e-9) + 1e-9)
+        assert np.all(np.abs(r) <= h.max_rate * (1 + ROUNDOFF) + ROUNDOFF)
+        assert np.all(np.abs(np.diff(r)) / DT <= h.max_accel * (1 + SLACK) + SLACK)
         psi.append(h.heading)
     realised = rates(np.unwrap(psi))
-    assert np.all(np.abs(realised) <= h.max_rate * (1 + 1e-12) + 1e-12)
+    assert np.all(np.abs(realised) <= h.max_rate * (1 + ROUNDOFF) + ROUNDOFF)
     accel = np.diff(realised) / DT
-    assert np.all(np.abs(accel) <= h.max_accel * (1 + 1e-9) + 1e-9)
+    assert np.all(np.abs(accel) <= h.max_accel * (1 + SLACK) + SLACK)
     # Jerk: bounded too, except where the rate limit itself cuts the acceleration.
     jerk = np.abs(np.diff(accel)) / DT
-    at_cap = np.abs(realised) >= h.max_rate * (1 - 1e-9)
+    at_cap = np.abs(realised) >= h.max_rate * (1 - SLACK)
     capped = at_cap[:-2] | at_cap[1:-1] | at_cap[2:]
-    assert np.all(jerk[~capped] <= h.max_jerk * (1 + 1e-9) + 1e-9)
+    assert np.all(jerk[~capped] <= h.max_jerk * (1 + SLACK) + SLACK)
 
 
 def test_a_jump_is_reached_by_a_smooth_turn_without_overshoot():
     # A start facing north with a first leg to the west: a 90 deg jump of the target.
     h = FormationHeading(radius=7.0, dt=DT, turn_accel=2.0)
     psi = fly(h, lambda t: np.full_like(t, -math.pi / 2), 150)
-    assert psi[-1] == pytest.approx(-math.pi / 2, abs=1e-3)
+    assert psi[-1] == pytest.approx(-math.pi / 2, abs=1e-3)  # on it after 15 s, to 0.06 deg
     assert psi.min() >= -math.pi / 2 - math.radians(1.0)  # no overshoot beyond 1 deg
     # The fastest such turn with no jerk limit: accelerate, cruise at the rate
     # limit, brake; the spin-up time of the acceleration adds to it.
@@ -100,8 +102,8 @@ def test_a_jump_is_reached_by_a_smooth_turn_without_overshoot():
 def test_a_reversal_turns_the_formation_round_at_the_limits():
     h = FormationHeading(radius=5.0, dt=DT, turn_accel=2.0)
     psi = fly(h, lambda t: np.full_like(t, math.pi - 1e-9), 200)
-    assert abs(wrap(psi[-1] - math.pi)) < 1e-3
-    assert np.max(np.abs(rates(psi))) == pytest.approx(h.max_rate, rel=1e-9)
+    assert abs(wrap(psi[-1] - math.pi)) < 1e-3  # round after 20 s, to 0.06 deg
+    assert np.max(np.abs(rates(psi))) == pytest.approx(h.max_rate, rel=TOL["limit_slack"])
 
 
 def test_a_turn_within_the_limits_is_followed_without_lag():
@@ -118,6 +120,8 @@ def test_a_turn_within_the_limits_is_followed_without_lag():
     spin_up = rate**2 / (2.0 * h.max_accel) + rate * SPIN_UP_TIME
     assert np.max(np.abs(psi - target(t))) <= spin_up
     late = t > 10.0
+    # Without lag: a hundredth of a degree (measured 0.002 deg), where a lag of one
+    # step at this rate would be 1.5 deg.
     np.testing.assert_allclose(psi[late], target(t[late]), atol=math.radians(0.01))
 
 

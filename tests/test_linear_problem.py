@@ -9,6 +9,7 @@ import control as ct
 import numpy as np
 import pytest
 import scipy.linalg
+from tolerances import TOL
 
 import solvers
 from formctl.exceptions import SolverError
@@ -25,9 +26,11 @@ def test_every_shipped_problem_loads_and_its_terminal_weight_is_the_dare(path):
     p = load_problem(path)
     # Independent of python-control's dare (which terminal_weight calls): SciPy's solver.
     P = scipy.linalg.solve_discrete_are(p.A, p.B, p.Q, p.R)
+    # Two backward-stable DARE solvers agree to about cond * eps: 1e-8 leaves room
+    # for the worst-conditioned shipped problem (measured identical here).
     np.testing.assert_allclose(p.P, P, rtol=1e-8, atol=1e-10 * np.abs(P).max())
     sysd = ct.c2d(ct.ss(*_continuous(path), np.eye(p.n_states), 0), p.dt)
-    np.testing.assert_allclose(p.A, sysd.A, atol=1e-14)
+    np.testing.assert_allclose(p.A, sysd.A, atol=TOL["repeat_abs"])
 
 
 def _continuous(path: Path):
@@ -107,7 +110,8 @@ def test_benchmark_rows_one_per_solve():
     assert all(tuple(row) == COLUMNS for row in r.rows)
     daqp = [row for row in r.rows if row["backend"] == "daqp"]
     assert all(row["status"] == "optimal" for row in daqp)
-    assert max(row["first_control_error"] for row in daqp) < 1e-9  # the reference is daqp too
+    # The reference is daqp too: the same solves, so round-off at most.
+    assert max(row["first_control_error"] for row in daqp) < 1e-9
     analytic = [row for row in r.rows if row["backend"] == "analytic"]
     assert {row["status"] for row in analytic} == {"unconstrained"}  # never read as optimal
 
@@ -143,7 +147,8 @@ def test_the_report_s_aggregates_are_those_of_solves_csv(tmp_path):
     ]
     ok = [r["total_time_s"] for r in mine if r["status"] == "optimal"]
     assert agg["success_rate"] == len(ok) / len(mine)
-    assert agg["median_total_us"] == pytest.approx(1e6 * np.median(ok), rel=1e-12)
+    stat = TOL["summary_stat_rel"]
+    assert agg["median_total_us"] == pytest.approx(1e6 * np.median(ok), rel=stat)
     report = files["report_md"].read_text()
     assert (
         f"| daqp | 8 | warm | {100 * agg['success_rate']:.0f} % | {agg['median_total_us']:.1f} |"
@@ -151,9 +156,9 @@ def test_the_report_s_aggregates_are_those_of_solves_csv(tmp_path):
     )
     # The shifted geometric mean: (prod (t + sh))^(1/n) - sh.
     t = np.array([1e-6, 4e-6, 16e-6])
-    assert shifted_geometric_mean(t, shift=0.0) == pytest.approx(4e-6, rel=1e-12)
+    assert shifted_geometric_mean(t, shift=0.0) == pytest.approx(4e-6, rel=stat)
     sh = 10e-6
-    assert shifted_geometric_mean(t) == pytest.approx(np.prod(t + sh) ** (1 / 3) - sh, rel=1e-12)
+    assert shifted_geometric_mean(t) == pytest.approx(np.prod(t + sh) ** (1 / 3) - sh, rel=stat)
 
 
 def test_every_backend_has_its_own_look_in_the_figures():
@@ -240,6 +245,9 @@ def test_default_soft_penalty_is_exact_where_the_hard_bound_is_feasible():
     for _ in range(hard.steps):
         ph, ps = mh.solve(x, ref), ms.solve(x, ref)
         assert ph.status.value == ps.status.value == "optimal"
+        # Two QPs with one minimiser, each solved by an exact active-set method:
+        # round-off (measured 1e-15), and the slacks on their bound 0; a penalty
+        # below a bound's multiplier moves the minimiser instead.
         np.testing.assert_allclose(ps.first, ph.first, atol=1e-7)
         slacks = ps.solution.z[mh.transcription.n_controls :]
         assert np.max(slacks, initial=0.0) <= 1e-9

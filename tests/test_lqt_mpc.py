@@ -279,15 +279,19 @@ def test_condensed_matrices_follow_eqs_23_and_27(rng) -> None:
     assert mpc.F.shape == (n + n * N, m * N)
     for i in range(N):
         np.testing.assert_allclose(
-            mpc.A_pred[i * n : (i + 1) * n], np.linalg.matrix_power(A, i + 1), rtol=1e-14
+            mpc.A_pred[i * n : (i + 1) * n],
+            np.linalg.matrix_power(A, i + 1),
+            rtol=TOL["repeat_rel"],
         )
         for j in range(N):
             block = mpc.B_pred[i * n : (i + 1) * n, j * m : (j + 1) * m]
             expected = np.linalg.matrix_power(A, i - j) @ B if j <= i else np.zeros((n, m))
-            np.testing.assert_allclose(block, expected, rtol=1e-14, atol=0)
+            np.testing.assert_allclose(block, expected, rtol=TOL["repeat_rel"], atol=0)
     xbar = mpc.xbar(pb.x0, pb.reference)
     np.testing.assert_array_equal(xbar, np.concatenate([pb.x0, pb.reference[1:].ravel()]))
-    np.testing.assert_allclose(mpc.gradient(pb.x0, pb.reference), mpc.F.T @ xbar, rtol=1e-14)
+    np.testing.assert_allclose(
+        mpc.gradient(pb.x0, pb.reference), mpc.F.T @ xbar, rtol=TOL["repeat_rel"]
+    )
 
 
 def test_plan_is_read_only(rng) -> None:

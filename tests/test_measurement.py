@@ -7,6 +7,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
+from tolerances import TOL
 
 from formctl.measurement import controller_states
 from formctl.models import horizontal_state, inertial_velocity, rotation_i2b, vertical_state
@@ -18,13 +19,16 @@ states = arrays(float, 12, elements=st.floats(-3.0, 3.0))
 def test_inertial_velocity_is_the_transposed_rotation_of_eq_5(x):
     # Source: eqs. (6)-(7), V_I = R_I2B^T V_B with R_I2B as printed in eq. (5).
     expected = rotation_i2b(x[6:9]).T @ x[3:6]
-    np.testing.assert_allclose(inertial_velocity(x), expected, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(
+        inertial_velocity(x), expected, rtol=TOL["roundoff_rel"], atol=TOL["roundoff_abs"]
+    )
 
 
 def test_inertial_velocity_batches_like_single_calls(rng):
     X = rng.normal(size=(6, 12))
     batch = inertial_velocity(X)
     for i in range(6):
+        # The same products, batched: measured identical; 1e-13 is a few hundred ulp.
         np.testing.assert_allclose(batch[i], inertial_velocity(X[i]), rtol=1e-13, atol=1e-13)
 
 
@@ -36,8 +40,8 @@ def test_level_flight_pitched_has_no_vertical_speed():
     s[7] = theta
     s[3:6] = rotation_i2b(s[6:9]) @ np.array([5.0, 0.0, 0.0])  # body velocity of V_I
     xh, xv = controller_states(s)
-    np.testing.assert_allclose(xh[2:4], [5.0, 0.0], atol=1e-12)
-    assert xv[1] == pytest.approx(0.0, abs=1e-12)
+    np.testing.assert_allclose(xh[2:4], [5.0, 0.0], atol=TOL["roundoff_abs"])
+    assert xv[1] == pytest.approx(0.0, abs=TOL["roundoff_abs"])
     _, xv_body = controller_states(s, velocity="body")
     assert xv_body[1] == pytest.approx(5.0 * np.sin(theta))
 
@@ -53,7 +57,7 @@ def test_body_frame_is_the_papers_literal_reading(rng):
     xh, _ = controller_states(X, velocity="body")
     c, s = np.cos(0.7), np.sin(0.7)
     raw = horizontal_state(X)
-    np.testing.assert_allclose(xh[:, 2], c * raw[:, 2] - s * raw[:, 3], atol=1e-12)
-    np.testing.assert_allclose(xh[:, 5], s * raw[:, 4] + c * raw[:, 5], atol=1e-12)
+    np.testing.assert_allclose(xh[:, 2], c * raw[:, 2] - s * raw[:, 3], atol=TOL["roundoff_abs"])
+    np.testing.assert_allclose(xh[:, 5], s * raw[:, 4] + c * raw[:, 5], atol=TOL["roundoff_abs"])
     with pytest.raises(ValueError, match="velocity must be one of"):
         controller_states(X, velocity="wind")

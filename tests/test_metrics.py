@@ -35,6 +35,7 @@ from sims.metrics import (
 )
 
 DT = 0.1
+T_SLACK = TOL["time_grid_abs"]
 OFFSETS = np.array([[-5.0, 0.0], [-5.0, -5.0], [-5.0, 5.0]])  # the triangle
 
 
@@ -106,7 +107,7 @@ def north_flight(k: int = 300, speed: float = 2.0, **kw) -> np.ndarray:
 def turn_flight(k: int = 500, turn_s: float = 20.0, speed: float = 2.0, **kw) -> np.ndarray:
     """North until ``turn_s``, then east (a 90 deg turn at the sample t = turn_s)."""
     t = np.arange(k) * DT
-    east = t >= turn_s - 1e-9
+    east = t >= turn_s - T_SLACK
     xy = np.column_stack([speed * np.minimum(t, turn_s), speed * np.maximum(t - turn_s, 0.0)])
     vel = np.where(east[:, None], [0.0, speed], [speed, 0.0])
     return formation_flight(xy, vel, np.where(east, math.pi / 2, 0.0), **kw)
@@ -167,13 +168,13 @@ def test_heading_is_held_below_the_hold_speed():
     # East at 2 m/s, then 0.3 m/s north (< 0.5 m/s): the slots stay laid out east.
     k = 300
     t = np.arange(k) * DT
-    slow = t >= 15.0 - 1e-9
+    slow = t >= 15.0 - T_SLACK
     vel = np.where(slow[:, None], [0.3, 0.0], [0.0, 2.0])
     xy = np.cumsum(np.vstack([[0.0, 0.0], vel[:-1] * DT]), axis=0)
     states = formation_flight(xy, vel, np.full(k, math.pi / 2))
     err = formation_errors(states, OFFSETS)
     np.testing.assert_allclose(err, 0.0, atol=TOL["geometry_abs"])
-    np.testing.assert_allclose(leader_headings(states[:, 0]), math.pi / 2, atol=1e-15)
+    np.testing.assert_allclose(leader_headings(states[:, 0]), math.pi / 2, atol=TOL["ulp_abs"])
     # A hold speed below 0.3 m/s turns the slots north and shows the error.
     assert formation_errors(states, OFFSETS, min_speed=0.2).max() > 1.0
 
@@ -219,7 +220,7 @@ def test_eq8_velocity_heading_from_body_velocities(heading, speed, attitude, cli
     states[:, :, 3:6] = v_body
     states[:, :, 6:9] = attitude
     np.testing.assert_allclose(
-        inertial_velocities(states[:, 0]), np.tile(v_ned, (k, 1)), atol=1e-12
+        inertial_velocities(states[:, 0]), np.tile(v_ned, (k, 1)), atol=TOL["roundoff_abs"]
     )
     np.testing.assert_allclose(formation_errors(states, OFFSETS), 0.0, atol=TOL["geometry_abs"])
 
@@ -227,12 +228,12 @@ def test_eq8_velocity_heading_from_body_velocities(heading, speed, attitude, cli
 # --------------------------------------------------------------------------- straight / turn
 def test_step_turn_is_turn_from_before_s_before_to_after_s_after():
     t = np.arange(500) * DT
-    heading = np.where(t >= 20.0 - 1e-9, math.pi / 2, 0.0)
+    heading = np.where(t >= 20.0 - T_SLACK, math.pi / 2, 0.0)
     labels = phases(t, heading, SegmentRule(before_s=3.0, after_s=8.0, transient_s=10.0))
-    turn = (t >= 17.0 - 1e-9) & (t < 28.0 - 1e-9)
+    turn = (t >= 17.0 - T_SLACK) & (t < 28.0 - T_SLACK)
     np.testing.assert_array_equal(labels == Phase.TURN, turn)
-    np.testing.assert_array_equal(labels == Phase.TRANSIENT, t < 10.0 - 1e-9)
-    np.testing.assert_array_equal(labels == Phase.STRAIGHT, ~turn & (t >= 10.0 - 1e-9))
+    np.testing.assert_array_equal(labels == Phase.TRANSIENT, t < 10.0 - T_SLACK)
+    np.testing.assert_array_equal(labels == Phase.STRAIGHT, ~turn & (t >= 10.0 - T_SLACK))
 
 
 def test_ramp_turn_is_turn_where_the_window_holds_more_than_the_threshold():
@@ -244,7 +245,7 @@ def test_ramp_turn_is_turn_where_the_window_holds_more_than_the_threshold():
     turn_t = t[labels == Phase.TURN]
     assert turn_t.min() == pytest.approx(18.7)
     assert turn_t.max() == pytest.approx(36.3)
-    assert np.all(np.diff(turn_t) < DT + 1e-9)  # one interval
+    assert np.all(np.diff(turn_t) < DT + T_SLACK)  # one interval
 
 
 def test_heading_wrap_is_not_a_turn():
@@ -322,8 +323,8 @@ def test_climb_and_descent_segments():
     # 4 m/s from 10 s to 15 s (0 -> 20 m), hold, -4 m/s from 25 s to 30 s.
     k = 400
     t = np.arange(k) * DT
-    rate = np.where((t >= 10 - 1e-9) & (t < 15 - 1e-9), 4.0, 0.0)
-    rate -= np.where((t >= 25 - 1e-9) & (t < 30 - 1e-9), 4.0, 0.0)
+    rate = np.where((t >= 10 - T_SLACK) & (t < 15 - T_SLACK), 4.0, 0.0)
+    rate -= np.where((t >= 25 - T_SLACK) & (t < 30 - T_SLACK), 4.0, 0.0)
     h = np.concatenate([[0.0], np.cumsum(rate[:-1] * DT)])  # exact Euler integral
     s = vehicle(np.zeros((k, 2)), np.zeros((k, 2)), h)
     s[:, 5] = -rate  # w down positive
@@ -348,8 +349,8 @@ def test_a_dip_in_a_slow_climb_does_not_split_it():
     # 0.45 m/s from 10 s to 40 s (Section 7.2's circle climb) with a 1 s dip to 0.
     k = 500
     t = np.arange(k) * DT
-    rate = np.where((t >= 10 - 1e-9) & (t < 40 - 1e-9), 0.45, 0.0)
-    rate[(t >= 20 - 1e-9) & (t < 21 - 1e-9)] = 0.0
+    rate = np.where((t >= 10 - T_SLACK) & (t < 40 - T_SLACK), 0.45, 0.0)
+    rate[(t >= 20 - T_SLACK) & (t < 21 - T_SLACK)] = 0.0
     h = np.concatenate([[0.0], np.cumsum(rate[:-1] * DT)])
     s = vehicle(np.zeros((k, 2)), np.zeros((k, 2)), h)
     s[:, 5] = -rate

@@ -21,6 +21,7 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 import pytest
+from tolerances import TOL
 
 from formctl.heading import FormationHeading
 from sims.missions import MISSION_PATTERNS, random_mission, topology_adjacency
@@ -68,13 +69,16 @@ def test_random_missions_are_reproducible_and_in_range():
         wp = s.waypoint_array()
         assert 3 <= len(wp) <= 8
         legs = np.linalg.norm(np.diff(np.vstack([[0.0, 0.0], wp]), axis=0), axis=1)
+        # The waypoints are rounded to 1 mm, which moves a leg's length by <= 1.5 mm.
         assert np.all((legs >= 40.0 - 1e-2) & (legs <= 150.0 + 1e-2))
         courses = np.arctan2(*np.diff(np.vstack([[0.0, 0.0], wp]), axis=0).T[::-1])
         turns = np.degrees(np.abs(np.angle(np.exp(1j * np.diff(courses)))))
+        # Slack for recomputing the angles; rounding the waypoints moves a turn by up
+        # to ~3e-3 deg, so a turn drawn that close to 150 deg would fail this.
         assert np.all(turns <= 150.0 + 1e-6)
         assert np.all((s.leg_speeds() >= 2.0) & (s.leg_speeds() <= 6.0))
         assert 1 <= s.n_followers <= 8
-        assert s.formation_pattern().min_separation >= 4.0 - 1e-9
+        assert s.formation_pattern().min_separation >= 4.0 - TOL["limit_slack"]
         kinds.add(s.followers.pattern)
     assert kinds >= {"line", "v", "custom"}
     # Three followers: every pattern, the fixed-size ones too.
@@ -195,9 +199,9 @@ def test_a_start_facing_away_from_the_first_leg_is_flown_as_a_turn():
     # The formation heading turned from north to west, then south, within its limits.
     psi = np.unwrap(result.log.formation_heading)
     assert psi[0] == 0.0
-    assert psi[-1] == pytest.approx(-math.pi, abs=0.02)
+    assert psi[-1] == pytest.approx(-math.pi, abs=0.02)  # settled by the end: 1 deg
     limit = FormationHeading(s.formation_pattern().radius, 0.1).max_rate
-    assert np.max(np.abs(np.diff(psi))) <= limit * 0.1 * (1 + 1e-9)
+    assert np.max(np.abs(np.diff(psi))) <= limit * 0.1 * (1 + TOL["limit_slack"])
     worst = max(
         v["formation_error_m"]["max"] for v in m["vehicles"].values() if v["role"] == "follower"
     )

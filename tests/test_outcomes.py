@@ -106,7 +106,7 @@ def test_followers_one_centimetre_apart_break_the_separation_limit(tmp_path, cap
     found = json.loads((tmp_path / "out" / "metrics.json").read_text())["violations"]
     sep = [v for v in found if v["kind"] == "separation"]
     assert sep
-    assert sep[0]["value"] < 0.02
+    assert sep[0]["value"] < 0.02  # the 1 cm spacing, give or take the start-up motion
     assert sep[0]["limit"] == 1.0
     assert "came within" in out
 

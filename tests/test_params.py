@@ -8,6 +8,7 @@ import control as ct
 import numpy as np
 import pytest
 import scipy.linalg
+from tolerances import TOL
 
 from formctl import paper
 from formctl.discretization import discretize
@@ -57,8 +58,8 @@ def test_discretize_matches_the_matrix_exponential():
     blk = np.zeros((n + m, n + m))
     blk[:n, :n], blk[:n, n:] = sysc.A, sysc.B
     E = scipy.linalg.expm(0.1 * blk)
-    np.testing.assert_allclose(sysd.A, E[:n, :n], atol=1e-14)
-    np.testing.assert_allclose(sysd.B, E[:n, n:], atol=1e-14)
+    np.testing.assert_allclose(sysd.A, E[:n, :n], atol=TOL["repeat_abs"])
+    np.testing.assert_allclose(sysd.B, E[:n, n:], atol=TOL["repeat_abs"])
     assert sysd.dt == 0.1
 
 

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
+from tolerances import TOL
 
 from formctl.path import Route
 from formctl.references import WaypointReference
@@ -30,12 +31,13 @@ def test_fillet_is_the_tangent_circle(sign):
     centre = np.array([10.0 - R, sign * R])
     s = np.linspace(10.0 - R, 10.0 - R + R * np.pi / 2, 25)
     pos, tan = r.evaluate(s)
-    np.testing.assert_allclose(np.linalg.norm(pos - centre, axis=1), R, rtol=1e-12)
+    np.testing.assert_allclose(np.linalg.norm(pos - centre, axis=1), R, rtol=TOL["roundoff_rel"])
     # Tangent perpendicular to the radius, unit length, continuous at the joints.
-    np.testing.assert_allclose(np.einsum("ij,ij->i", pos - centre, tan), 0.0, atol=1e-12)
-    np.testing.assert_allclose(np.linalg.norm(tan, axis=1), 1.0, rtol=1e-12)
-    np.testing.assert_allclose(tan[0], [1.0, 0.0], atol=1e-12)
-    np.testing.assert_allclose(tan[-1], [0.0, sign], atol=1e-12)
+    roundoff = TOL["roundoff_abs"]
+    np.testing.assert_allclose(np.einsum("ij,ij->i", pos - centre, tan), 0.0, atol=roundoff)
+    np.testing.assert_allclose(np.linalg.norm(tan, axis=1), 1.0, rtol=TOL["roundoff_rel"])
+    np.testing.assert_allclose(tan[0], [1.0, 0.0], atol=roundoff)
+    np.testing.assert_allclose(tan[-1], [0.0, sign], atol=roundoff)
     # The waypoint is reached at the arc midpoint, the route's closest point to it.
     mid, _ = r.evaluate(np.array([r.vertex_s[1]]))
     assert np.linalg.norm(mid[0] - [10.0, 0.0]) == pytest.approx(R * (np.sqrt(2) - 1))
@@ -54,10 +56,15 @@ def test_route_is_continuous_with_unit_tangents(points, radius):
     r = Route(pts, turn_radius=radius)
     s = np.linspace(0.0, r.length, 2001)
     pos, tan = r.evaluate(s)
+    # Any route of up to 6 points 100 m across, fillets of any radius: round-off
+    # of positions up to ~1e2 m along legs and arcs (measured 1.4e-14 at the end
+    # points, 3e-16 on the tangents); 1e-9 for every draw hypothesis may find, and
+    # a wrong fillet or leg is off by millimetres at least.
     np.testing.assert_allclose(np.linalg.norm(tan, axis=1), 1.0, rtol=1e-9)
     step = np.linalg.norm(np.diff(pos, axis=0), axis=1)
     # Arc-length parameterisation: consecutive samples are ds apart (chords <= arcs).
-    assert np.all(step <= np.diff(s) * (1 + 1e-9) + 1e-9)
+    slack = TOL["limit_slack"]
+    assert np.all(step <= np.diff(s) * (1 + slack) + slack)
     np.testing.assert_allclose(pos[0], pts[0], atol=1e-9)
     np.testing.assert_allclose(pos[-1], pts[-1], atol=1e-9)
 
@@ -91,6 +98,8 @@ def test_carrot_on_a_filleted_route_turns_at_v_over_r():
         headings.append(np.arctan2(ref[0, 3], ref[0, 2]))
         ref = wp.step(wp.carrot)
     rate = np.abs(np.diff(np.unwrap(headings))) / 0.1
+    # Turning at v / R on the arcs: measured 2e-15 off, where a wrong radius or
+    # speed is off by percent.
     assert rate.max() == pytest.approx(5.0 / 10.0, rel=1e-6)
     speeds = np.hypot(*ref[:-1, 2:4].T)
     np.testing.assert_allclose(speeds[speeds > 0], 5.0)
@@ -105,8 +114,8 @@ def test_at_is_evaluate_in_floats(radius):
     s = np.concatenate([s, np.random.default_rng(0).uniform(0.0, r.length, 200)])
     pos, tangent = r.evaluate(s)
     got = np.array([r.at(float(v)) for v in s])
-    np.testing.assert_allclose(got[:, :2], pos, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(got[:, 2:], tangent, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(got[:, :2], pos, rtol=0, atol=TOL["roundoff_abs"])
+    np.testing.assert_allclose(got[:, 2:], tangent, rtol=0, atol=TOL["repeat_abs"])
 
 
 @pytest.mark.parametrize("acceleration", [None, 1.0])
@@ -130,6 +139,9 @@ def test_the_carrot_horizon_rolled_on_is_the_path_at_its_times(acceleration, rad
         ref = wp.step(p)
         rolled += before is not None and wp._tau == before[0] + wp.dt
         pos, vel = wp._path(wp._tau + wp._t)
+        # "To round-off": positions on a route 20 m across, at times tau + k dt
+        # accumulated over 400 steps (measured 8.5e-14); a reuse shifted by one
+        # step is off by v dt = 0.3 m.
         np.testing.assert_allclose(ref[:, :2], pos, rtol=0, atol=1e-11)
         np.testing.assert_allclose(ref[:, 2:4], vel, rtol=0, atol=1e-11)
         p = p + 0.1 * ref[0, 2:4] * (0.5 if k < 50 else 1.0)  # falls behind, then keeps up

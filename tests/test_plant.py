@@ -177,8 +177,8 @@ def test_saturation_matches_the_mixer_and_is_what_gets_integrated(rng, backend):
     want = saturate_controls(u, t_min=limits[0], t_max=limits[1])
     np.testing.assert_allclose(applied, want, rtol=0, atol=TOL["closed_form_rel"] * 30.0)
     thrusts = thrusts_from_controls(applied)
-    assert thrusts.min() >= limits[0] - 1e-12
-    assert thrusts.max() <= limits[1] + 1e-12
+    assert thrusts.min() >= limits[0] - TOL["roundoff_abs"]
+    assert thrusts.max() <= limits[1] + TOL["roundoff_abs"]
     np.testing.assert_array_equal(applied[0], u[0])
     # The integrated controls are the applied ones.
     np.testing.assert_array_equal(x_sat, free.step(x0, applied))
@@ -315,7 +315,7 @@ def test_properties_and_repr():
     plant = Plant(n_vehicles=3, integration_step=0.005, rotor_limits=(0.0, 6))
     assert plant.n_vehicles == 3
     assert plant.substeps == 20
-    assert plant.integration_step == pytest.approx(0.005, rel=1e-15)
+    assert plant.integration_step == pytest.approx(0.005, rel=1e-15)  # 0.1 / 20, to an ulp
     assert plant.control_period == 0.1
     assert plant.backend == "casadi"
     assert plant.rotor_limits == (0.0, 6.0)

@@ -171,6 +171,8 @@ def test_latched_ramp_reaches_the_target_and_stays(h, target, rate, steps):
     lo, hi = min(h, target), max(h, target)
     assert np.all((r[:, 0] >= lo - GEOM) & (r[:, 0] <= hi + GEOM))
     expected = h + math.copysign(min(speed * steps * DT, abs(target - h)), target - h)
+    # Up to 400 latched steps of rate * dt summed: round-off scaled by the altitudes
+    # (measured 9e-16); one step too many or too few is rate * dt >= 0.01 m.
     assert r[0, 0] == pytest.approx(expected, abs=1e-9 * (1 + abs(h) + abs(target)))
     if abs(target - h) <= speed * steps * DT:
         np.testing.assert_array_equal(r[:, 0], target)  # arrived: the target, w = 0
@@ -523,15 +525,19 @@ def test_carrot_starts_from_rest_and_stops_at_the_last_waypoint_at_its_accelerat
     speed = np.hypot(*vel.T)
     # Accelerating: v = a t, s = a t^2 / 2 (exact: constant acceleration on the grid).
     ramp = t <= v / a - DT
+    # Exact up to round-off (measured 5e-15 m/s, 2e-14 m); a ramp one step late is
+    # off by a dt = 0.1 m/s and a t dt, up to 0.4 m.
     np.testing.assert_allclose(speed[ramp], a * t[ramp], atol=1e-6)
     np.testing.assert_allclose(pos[ramp, 0], 0.5 * a * t[ramp] ** 2, atol=1e-3)
     assert speed.max() == pytest.approx(v)
     # Stopping: at rest exactly on the waypoint, never past it.
-    assert pos[:, 0].max() <= 100.0 + 1e-9
+    assert pos[:, 0].max() <= 100.0 + TOL["limit_slack"]
     stop = np.argmax(speed[50:] == 0.0) + 50
-    assert pos[stop, 0] == pytest.approx(100.0, abs=1e-9)
-    # 100 m: 4 s up (8 m), 4 s down (8 m), 84 m at 4 m/s in 21 s: 29 s.
-    assert t[stop] == pytest.approx(29.0, abs=DT + 1e-9)
+    assert pos[stop, 0] == pytest.approx(100.0, abs=TOL["limit_slack"])
+    # 100 m: 4 s up (8 m), 4 s down (8 m), 84 m at 4 m/s in 21 s: 29 s, to a sample.
+    assert t[stop] == pytest.approx(29.0, abs=DT + TOL["time_grid_abs"])
+    # The acceleration limit, as a difference quotient of speeds: round-off / dt,
+    # ~1e-14 m/s^2, far inside 1e-6.
     assert np.max(np.abs(np.diff(speed))) / DT <= a + 1e-6
 
 
@@ -543,6 +549,9 @@ def test_carrot_velocity_is_the_rate_of_its_position():
     for _ in range(60):
         ref = wp.step(wp.carrot)
     mid = 0.5 * (ref[1:, 2:4] + ref[:-1, 2:4])
+    # The trapezoidal rate of the positions is the mean velocity over each step:
+    # round-off on legs and arcs at constant speed (measured 3e-14 m/s); a velocity
+    # a step ahead or behind a 2 -> 5 m/s ramp would be off by 0.1 m/s.
     np.testing.assert_allclose(np.diff(ref[:, :2], axis=0) / DT, mid, atol=0.02)
 
 
@@ -553,10 +562,10 @@ def test_carrot_ramps_between_leg_speeds_and_stops_at_a_reversal():
     )
     pos, vel = carrot_run(wp, 600)
     speed = np.hypot(*vel.T)
-    assert np.max(np.abs(np.diff(speed))) / DT <= 1.0 + 1e-6
+    assert np.max(np.abs(np.diff(speed))) / DT <= 1.0 + 1e-6  # the 1 m/s^2 limit, as above
     turn = np.argmax(pos[:, 0])
     assert pos[turn, 0] == pytest.approx(50.0, abs=1e-6)  # it went to the waypoint
-    assert speed[turn] == pytest.approx(0.0, abs=0.11)  # and stopped there
+    assert speed[turn] == pytest.approx(0.0, abs=0.11)  # and stopped there, to a 0.1 m/s step
     back = speed[turn + 30 : turn + 100]
     assert back.max() == pytest.approx(2.0)  # then the second leg's speed
     assert np.all(vel[turn + 5 : turn + 100, 0] < 0.0)  # heading south
@@ -574,4 +583,5 @@ def test_a_cruise_speed_the_route_is_too_short_for_keeps_the_profile_small():
     wp.step([0.0, 0.0])  # the route starts at the vehicle: the profile is built here
     s, v, _ = wp._profile
     assert s.size < 20_000
-    assert v.max() <= math.sqrt(2 * 1.0 * 50.0) + 1e-9  # it never gets past half-way speed
+    # It never gets past half-way speed.
+    assert v.max() <= math.sqrt(2 * 1.0 * 50.0) + TOL["limit_slack"]

@@ -49,7 +49,9 @@ def test_quaternion_round_trip_keeps_the_wound_up_heading(phi, theta, psi):
     q = quaternion_from_euler([phi, theta, psi])
     assert np.linalg.norm(q) == pytest.approx(1.0, abs=TOL["frames_roundtrip_abs"])
     back = euler_from_quaternion(q, psi_near=psi)
-    assert np.allclose(rotation_i2b(back), rotation_i2b([phi, theta, psi]), atol=1e-9)
+    assert np.allclose(
+        rotation_i2b(back), rotation_i2b([phi, theta, psi]), atol=TOL["frames_roundtrip_abs"]
+    )
     assert back[2] == pytest.approx(psi, abs=TOL["frames_roundtrip_abs"])
 
 
@@ -76,11 +78,15 @@ def test_state_round_trip(pos, vel, phi, theta, psi, rates):
     back = state_from_rotorpy(s, psi_near=psi)
     # Roll is an angle: pi and -pi are one attitude (hypothesis drew phi = pi,
     # decoded as -pi), so it is compared on the circle; the rest as numbers.
+    # Angles back from a quaternion at tilts up to 80 deg: round-off times
+    # 1 / cos(theta) <= 6, on positions to 1e3 m (measured 2.6e-14).
     assert abs(np.angle(np.exp(1j * (back[6] - phi)))) <= 1e-8
     rest = [i for i in range(12) if i != 6]
     assert np.allclose(back[rest], x[rest], atol=1e-8)
     # RotorPy's v is the world velocity: ours rotated by R_B2I (eq. 7), then to ENU.
-    assert np.allclose(s["v"], vector_to_enu(inertial_velocity(x)), atol=1e-9)
+    assert np.allclose(
+        s["v"], vector_to_enu(inertial_velocity(x)), atol=TOL["frames_roundtrip_abs"]
+    )
     assert s["wind"].tolist() == [2.0, 1.0, -3.0]
 
 
@@ -164,8 +170,9 @@ def test_params_from_the_parameter_file(vehicle):
         quad["Izz"],
         9.81,
     )
-    assert pytest.approx(np.linalg.norm(quad["rotor_pos"]["r1"]), rel=1e-12) == p.L
-    assert p.k_tau == pytest.approx(quad["k_m"] / quad["k_eta"], rel=1e-12)
+    roundoff = TOL["roundoff_rel"]
+    assert pytest.approx(np.linalg.norm(quad["rotor_pos"]["r1"]), rel=roundoff) == p.L
+    assert p.k_tau == pytest.approx(quad["k_m"] / quad["k_eta"], rel=roundoff)
     t_min, t_max = rotor_thrust_limits(quad)
     assert t_min == 0.0
     assert 4 * t_max > p.hover_thrust  # it can hover
@@ -185,7 +192,9 @@ def test_rotorpy_allocation_is_our_mixer(vehicle):
     # Ours: 1 front-left, 2 rear-left, 3 rear-right, 4 front-right; RotorPy r1..r4 =
     # front-left, front-right, rear-right, rear-left.
     order = [0, 3, 2, 1]
-    assert np.allclose(theirs[:, order], ours, rtol=1e-9, atol=1e-15)
+    # Built from the same parameter file values by RotorPy and by us: equal to an ulp
+    # (measured 1e-16 relative); a swapped rotor or sign is off by O(1).
+    assert np.allclose(theirs[:, order], ours, rtol=1e-9, atol=TOL["ulp_abs"])
 
 
 def _pair(vehicle, *, aero=False, lag=True, n=1):
@@ -217,7 +226,8 @@ def test_hover_stays_put(aero):
     path = _fly(theirs, x, [np.array([[p.hover_thrust, 0.0, 0.0, 0.0]])] * 20)
     assert np.abs(path - x[0]).max() < TOL["rotorpy_hover_abs"]
     assert theirs.check(path[-1:], theirs.applied_controls) == (None, "")
-    assert np.allclose(theirs.applied_controls, [[p.hover_thrust, 0, 0, 0]], atol=1e-12)
+    hover = [[p.hover_thrust, 0, 0, 0]]
+    assert np.allclose(theirs.applied_controls, hover, atol=TOL["roundoff_abs"])
 
 
 def _doublet(p, axis, size):
@@ -279,7 +289,7 @@ def test_wind_pushes_downwind_through_rotorpy_aero():
         x = theirs.step(x, hover, wind=[0.0, 3.0, 0.0])  # blowing to the east
     v = inertial_velocity(x[0])
     assert v[1] > 0.1
-    assert abs(v[0]) < 1e-3 * v[1]
+    assert abs(v[0]) < 1e-3 * v[1]  # no drift across the wind: a thousandth of the speed
 
 
 @needs_rotorpy
@@ -328,6 +338,8 @@ def test_rotorpy_wind_series_is_reproducible_and_leaves_no_trace():
     assert not np.array_equal(a, wind.series(600, 0.1, np.random.default_rng(4)))
     assert np.array_equal(np.random.get_state()[1], before)  # noqa: NPY002
     assert a[20, 2] > 3.5  # our 1-cosine gust peaks at t = 2 s, 4 m/s down
+    # The mean of 50 s of moderate turbulence, correlated over seconds, is within a
+    # few tenths of the mean wind (measured 0.06 m/s); a mean left out is 1-2 m/s off.
     assert np.allclose(a[100:].mean(axis=0)[:2], [1.0, 2.0], atol=0.3)
     steady = WindSettings(mean=(1.0, 2.0, 0.0), source="rotorpy")
     calm = steady.series(5, 0.1, np.random.default_rng(0))

@@ -86,12 +86,12 @@ def test_hover_stays_put_for_10_s():
     result = simulate("hover")
     log = result.log
     assert log.exit_status is ExitStatus.COMPLETED
-    assert log.t[-1] >= 10.0 - log.control_period - 1e-9
+    assert log.t[-1] >= 10.0 - log.control_period - TOL["time_grid_abs"]
     drift = np.linalg.norm(log.states[:, :, :3] - log.states[:1, :, :3], axis=-1)
     assert drift.max() < ACCEPTANCE["hover_drift_m"]
     # Standing still takes exactly the weight (Section 6.2: T = m g + dT, dT = 0).
     thrust = log.controls[:, :, 0]
-    np.testing.assert_allclose(thrust, QuadrotorParams().hover_thrust, rtol=1e-12)
+    np.testing.assert_allclose(thrust, QuadrotorParams().hover_thrust, rtol=TOL["roundoff_rel"])
 
 
 def test_straight_formation_converges_from_off_slot_starts():
@@ -210,6 +210,7 @@ def test_runaway_limits_end_the_run_and_keep_the_log(limits, pattern):
     assert_clean_log(log, rows)
     # The message's time is that of the state that broke the limit: one period after the last row.
     t_msg = float(log.exit_message.split(" ")[2])
+    # The message prints t with 1 decimal: half a unit in that place (half a period).
     assert math.isclose(t_msg, rows * log.control_period, abs_tol=0.05)
 
 
@@ -282,6 +283,8 @@ def test_comprehensive_attitude_stays_within_the_papers_limits(comprehensive):
         rel = TOL["summary_stat_rel"]
         assert math.isclose(m["max_abs_roll_deg"], roll[:, v].max(), rel_tol=rel)
         assert math.isclose(m["max_abs_pitch_deg"], pitch[:, v].max(), rel_tol=rel)
+        # Yaw wrapped to [-180, 180) two ways (here with %, the metrics' own way):
+        # round-off of angles wound up by whole turns (measured 6e-14 relative).
         assert math.isclose(m["max_abs_yaw_deg"], yaw[:, v].max(), rel_tol=1e-9)
         assert m["within_tilt_limit"] is True
 
@@ -311,6 +314,7 @@ def test_comprehensive_followers_track_the_leaders_altitude(comprehensive):
     rms = np.sqrt(np.mean(err**2, axis=0))
     assert np.all(rms <= ACCEPTANCE["altitude_rms_m"])
     for i, (name, m) in enumerate(followers(metrics).items()):
+        # The same statistic of the logged samples (measured 1.2e-15 apart).
         assert math.isclose(m["altitude_error_m"]["rms"], rms[i], rel_tol=1e-9), name
 
 
@@ -376,6 +380,8 @@ def test_comprehensive_leader_climbs_and_descends_at_the_commanded_rates(compreh
     # segment also holds the slow exponential approach to the target, which
     # pulls its median far below the ramp rate: not a climb-rate measure.)
     for s, median in zip(segs[2:], measured[2:], strict=True):
+        # Two medians of nearly the same ramp samples: 0.05 m/s, a ninth of the
+        # slowest ramp.
         assert abs(s["cruise_rate"] - median) <= 0.05
 
 

@@ -732,13 +732,16 @@ def test_daqp_inconsistent_equalities_are_infeasible(name):
     # ... and the workspace recovers once the data are consistent again.
     sol = backend.solve(l=[1.0, 1.0], u=[1.0, 1.0])
     assert sol.status is Status.OPTIMAL
-    np.testing.assert_allclose(sol.z, [0.5, 0.5], atol=1e-12)
+    np.testing.assert_allclose(sol.z, [0.5, 0.5], atol=TOL["roundoff_abs"])
 
 
 @backends(["daqp"])
 def test_daqp_semidefinite_hessian(name):
     qp = QP(np.diag([1.0, 0.0]), [1.0, 1.0], lb=[-1.0, -1.0], ub=[1.0, 1.0])
     sol = make(name, qp).solve()  # DAQP regularises (eps_prox < 0 by default)
+    # DAQP regularises the singular Hessian (proximal-point iterations), so z is
+    # off the exact vertex by its iterations' tolerance (measured 1e-11); a wrong
+    # vertex is 2 away.
     np.testing.assert_allclose(sol.z, [-1.0, -1.0], atol=1e-6)
     with pytest.raises(DefinitenessError, match="positive definite for DAQP"):
         make(name, qp, eps_prox=0.0)
@@ -972,10 +975,10 @@ def test_analytic_with_constraints():
     with pytest.raises(ValueError, match="on_constraints must be one of raise, ignore, clip"):
         make("analytic", qp, on_constraints="maybe")
     ignored = make("analytic", qp, on_constraints="ignore").solve()
-    np.testing.assert_allclose(ignored.z, [2.0, -0.5], atol=1e-14)
+    np.testing.assert_allclose(ignored.z, [2.0, -0.5], atol=TOL["repeat_abs"])
     assert ignored.constraints_ignored
     clipped = make("analytic", qp, on_constraints="clip").solve()
-    np.testing.assert_allclose(clipped.z, [1.0, -0.5], atol=1e-14)
+    np.testing.assert_allclose(clipped.z, [1.0, -0.5], atol=TOL["repeat_abs"])
     assert clipped.constraints_ignored
     assert np.all(clipped.z >= qp.lb)
     assert np.all(clipped.z <= qp.ub)

@@ -50,7 +50,7 @@ def test_reproduces_eq48(follower_P: np.ndarray) -> None:
     Ps = Pp.copy()
     for i, j in TYPO:
         Ps[i, j] = Pp[j, i]
-    np.testing.assert_allclose(follower_P, Ps, rtol=0, atol=1e-3)
+    np.testing.assert_allclose(follower_P, Ps, rtol=0, atol=1e-3)  # the 1e-3 asked for
     np.testing.assert_allclose(follower_P, Ps, rtol=0, atol=TOL["eq48_abs"])
     # The ten distinct printed values, one by one.
     distinct = sorted({v for v in Ps.ravel() if v != 0})
@@ -59,7 +59,8 @@ def test_reproduces_eq48(follower_P: np.ndarray) -> None:
         assert np.min(np.abs(follower_P - v)) <= TOL["eq48_abs"]
     for i, j in TYPO:
         assert abs(follower_P[i, j] - 57.3341) <= TOL["eq48_abs"]
-        assert abs(follower_P[i, j] - Pp[i, j]) > 1e-3  # the printed 57.3114 is wrong
+        # The printed 57.3114 is wrong: off by more than the 1e-3 asked for.
+        assert abs(follower_P[i, j] - Pp[i, j]) > 1e-3
     np.testing.assert_array_equal(follower_P, follower_P.T)
 
 

@@ -12,6 +12,7 @@ import scipy.linalg
 from hypothesis import given
 from hypothesis import strategies as st
 from scipy import signal
+from tolerances import TOL
 
 from sims.wind import (
     TURBULENCE_LEVELS,
@@ -21,23 +22,6 @@ from sims.wind import (
     _shaping_filter,
     dryden_parameters,
 )
-
-#: Tolerances of this module (candidates for the table in tests/tolerances.py).
-TOL = {
-    # Closed forms evaluated with a handful of flops: round-off only.
-    "closed_form_rel": 1e-12,
-    # Stationary variance of the exactly discretised filter vs sigma^2: Van
-    # Loan's expm and the Lyapunov solve each cost a few ulp times the
-    # condition number (dt/tau down to ~1e-4 here), far below 1e-9.
-    "stationary_rel": 1e-9,
-    # Sample standard deviation over 200k steps = 12 500 correlation times of
-    # u: its relative standard error is ~sqrt(tau / (2 T)) = 0.6 %, so 3 %
-    # is a 5-sigma bound that still catches a factor sqrt(2) or sqrt(pi) slip.
-    "sample_std_rel": 0.03,
-    # Sample autocorrelation at one correlation time: standard error ~0.01;
-    # the first- and second-order forms differ there by 0.18.
-    "autocorr_abs": 0.05,
-}
 
 KT_FPS = 6076.115485564304 / 3600.0  # ft/s per knot (1 nmi = 1852 m = 6076.115... ft)
 FT = 0.3048
@@ -96,7 +80,7 @@ def test_gust_closed_form() -> None:
     assert v.shape == (8, 3)
     expected = np.array([0.0, 0.0, 0.0, 0.5, 1.0, 0.0, 0.0, 0.0])[:, None] * a
     # t = 3: a/2 (1 - cos(pi/2)) = a/2.
-    np.testing.assert_allclose(v, expected, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(v, expected, rtol=0, atol=TOL["ulp_abs"])
     np.testing.assert_array_equal(g.velocity(np.array([4.0])), [a])  # mid-gust: the peak
 
 
@@ -107,7 +91,7 @@ def test_series_adds_gusts_to_mean() -> None:
     t = 0.1 * np.arange(30)
     w = wind.series(30, 0.1, np.random.default_rng(0))
     np.testing.assert_allclose(
-        w, np.array([1.0, 0.0, 0.0]) + g1.velocity(t) + g2.velocity(t), rtol=0, atol=1e-15
+        w, np.array([1.0, 0.0, 0.0]) + g1.velocity(t) + g2.velocity(t), rtol=0, atol=TOL["ulp_abs"]
     )
 
 
@@ -123,10 +107,14 @@ def test_gust_symmetric_and_bounded(
     g = Gust(start, duration, amp)
     a = np.abs(amp)
     v = g.velocity(np.array([start + frac * duration]))[0]
-    assert np.all(np.abs(v) <= a * (1 + 1e-15))
+    assert np.all(np.abs(v) <= a * (1 + 1e-15))  # |a| (1 - cos) / 2 <= |a|, to an ulp of |a|
     np.testing.assert_array_equal(np.sign(v) * np.sign(amp) >= 0, True)
     # Symmetric about mid-gust (1 - cos is even about pi).
     w = g.velocity(np.array([start + (1.0 - frac) * duration]))[0]
+    # 1 - cos at t and at the mirrored time: cos is evaluated at two arguments
+    # whose round-off (start + frac * duration, up to 200 s) is ~3e-14 s, which
+    # 1 - cos near its minimum turns into a relative error up to ~1e-9 (measured
+    # 2.4e-9 relative where v ~ 0, so the bound is the absolute 1e-9 |a|).
     np.testing.assert_allclose(v, w, rtol=1e-9, atol=1e-9 * max(a.max(), 1.0))
 
 
@@ -147,14 +135,16 @@ def test_dryden_parameters_moderate_100ft() -> None:
     sigma_w = 0.1 * 30.0 * KT_FPS  # ft/s
     sigma_u = sigma_w / (0.177 + 0.000823 * h) ** 0.4
     L_u = h / (0.177 + 0.000823 * h) ** 1.2  # ft
-    # Hand values: 0.2593**0.4 = 0.58282, 0.2593**1.2 = 0.19795.
+    # Hand values: 0.2593**0.4 = 0.58282, 0.2593**1.2 = 0.19795.  Each within a unit
+    # (sigma_w) or a few units (sigma_u, L_u: the 5-digit powers alone move them by
+    # 3e-4 and 8e-3) of its last printed place.
     assert sigma_w == pytest.approx(5.0634, abs=1e-4)
     assert sigma_u == pytest.approx(8.6881, abs=1e-3)
     assert L_u == pytest.approx(505.17, abs=1e-2)
     got = dryden_parameters("moderate", h * FT)
     expected = (sigma_u, sigma_u, sigma_w, L_u, L_u, h)
     np.testing.assert_allclose(
-        np.array(got) / FT, expected, rtol=TOL["closed_form_rel"]
+        np.array(got) / FT, expected, rtol=TOL["dryden_closed_form_rel"]
     )  # every value is a speed in ft/s or a length in ft times 0.3048
 
 
@@ -189,8 +179,10 @@ def test_filter_is_the_handbook_transfer_function(second_order: bool) -> None:
     num, den = signal.ss2tf(ss.A, ss.B, ss.C, ss.D)
     ref_num, ref_den = _tf(second_order, sigma, L, V)
     # ss2tf normalises the denominator to a leading 1.
-    np.testing.assert_allclose(num[0] * ref_den[0], ref_num, rtol=1e-12, atol=1e-15)
-    np.testing.assert_allclose(den * ref_den[0], ref_den, rtol=1e-12)
+    np.testing.assert_allclose(
+        num[0] * ref_den[0], ref_num, rtol=TOL["roundoff_rel"], atol=TOL["ulp_abs"]
+    )
+    np.testing.assert_allclose(den * ref_den[0], ref_den, rtol=TOL["roundoff_rel"])
 
 
 @pytest.mark.parametrize("second_order", [False, True])
@@ -209,8 +201,10 @@ def test_filter_spectrum_is_the_handbook_spectrum(second_order: bool) -> None:
     w = np.logspace(-4, 3, 200) / T
     n = ss.A.shape[0]
     h = np.array([(ss.C @ np.linalg.solve(1j * x * np.eye(n) - ss.A, ss.B))[0, 0] for x in w])
-    np.testing.assert_allclose(np.abs(h) ** 2, phi(w), rtol=1e-12)
+    np.testing.assert_allclose(np.abs(h) ** 2, phi(w), rtol=TOL["roundoff_rel"])
     total, _ = scipy.integrate.quad(lambda x: float(phi(np.array(x))), 0.0, np.inf)
+    # quad aims at its default epsrel, 1.49e-8, and does far better here (measured
+    # 1.3e-16); a spectrum off by a factor misses by that factor.
     assert total == pytest.approx(sigma**2, rel=1e-8)
 
 
@@ -221,11 +215,15 @@ def test_discrete_stationary_variance_is_sigma_squared(second_order: bool, dt: f
     f = _shaping_filter(sigma, L, V, dt, second_order)
     P = scipy.linalg.solve_discrete_lyapunov(f.A, f.Q)
     variance = f.C @ P @ f.C
-    assert variance == pytest.approx(sigma**2, rel=TOL["stationary_rel"])
+    assert variance == pytest.approx(sigma**2, rel=TOL["dryden_stationary_rel"])
     # The first state is drawn from the stationary covariance of the chain.
-    np.testing.assert_allclose(f.P, P, rtol=TOL["stationary_rel"], atol=1e-12 * np.abs(P).max())
-    np.testing.assert_allclose(f.Q_factor @ f.Q_factor.T, f.Q, atol=1e-14 * np.abs(f.Q).max())
-    np.testing.assert_allclose(f.P_factor @ f.P_factor.T, f.P, rtol=1e-12)
+    np.testing.assert_allclose(
+        f.P, P, rtol=TOL["dryden_stationary_rel"], atol=TOL["roundoff_rel"] * np.abs(P).max()
+    )
+    np.testing.assert_allclose(
+        f.Q_factor @ f.Q_factor.T, f.Q, atol=TOL["repeat_rel"] * np.abs(f.Q).max()
+    )
+    np.testing.assert_allclose(f.P_factor @ f.P_factor.T, f.P, rtol=TOL["roundoff_rel"])
 
 
 @pytest.mark.parametrize("second_order", [False, True])
@@ -237,7 +235,9 @@ def test_simulate_is_the_state_recursion(second_order: bool) -> None:
     for k in range(1, 500):
         x = f.A @ x + f.Q_factor @ z[k]
         expected.append(f.C @ x)
-    np.testing.assert_allclose(f.simulate(z), expected, rtol=1e-10, atol=1e-12)
+    # The same recursion, vectorised: 500 steps of x+ = A x + G z whose round-off
+    # accumulates, at most ~500 ulp (measured 3e-13 relative, 1.2e-15 absolute).
+    np.testing.assert_allclose(f.simulate(z), expected, rtol=1e-10, atol=TOL["roundoff_abs"])
 
 
 # --- statistics of the series ----------------------------------------------------------
@@ -256,8 +256,10 @@ def test_long_sample_standard_deviation(
 ) -> None:
     w, _, params = long_sample
     # Calm mean: u on north, v on east, w down.
-    np.testing.assert_allclose(w.std(axis=0), params[:3], rtol=TOL["sample_std_rel"])
-    np.testing.assert_allclose(w.mean(axis=0), 0.0, atol=0.05 * params[0])
+    np.testing.assert_allclose(w.std(axis=0), params[:3], rtol=TOL["dryden_sample_std_rel"])
+    np.testing.assert_allclose(
+        w.mean(axis=0), 0.0, atol=TOL["dryden_sample_mean_sigma"] * params[0]
+    )
 
 
 def test_long_sample_autocorrelation(
@@ -267,11 +269,13 @@ def test_long_sample_autocorrelation(
     # R_v = (1 - V tau / (2 L_v)) exp(-V tau / L_v), R_w likewise.
     w, dt, (*_, L_w) = long_sample
     V = 10.0
-    assert _acf(w[:, 0], 16) == pytest.approx(math.exp(-1.0), abs=TOL["autocorr_abs"])
-    assert _acf(w[:, 1], 16) == pytest.approx(0.5 * math.exp(-1.0), abs=TOL["autocorr_abs"])
+    assert _acf(w[:, 0], 16) == pytest.approx(math.exp(-1.0), abs=TOL["dryden_autocorr_abs"])
+    assert _acf(w[:, 1], 16) == pytest.approx(0.5 * math.exp(-1.0), abs=TOL["dryden_autocorr_abs"])
     k = round(L_w / V / dt)
     r = V * k * dt / L_w
-    assert _acf(w[:, 2], k) == pytest.approx((1 - r / 2) * math.exp(-r), abs=TOL["autocorr_abs"])
+    assert _acf(w[:, 2], k) == pytest.approx(
+        (1 - r / 2) * math.exp(-r), abs=TOL["dryden_autocorr_abs"]
+    )
 
 
 def test_reproducible_from_seed() -> None:
@@ -292,9 +296,10 @@ def test_turbulence_axes_follow_the_mean_wind() -> None:
     te = east.series(400, 0.05, np.random.default_rng(5)) - east.mean
     # Same draws, turbulence axes turned by 90 degrees: u (along the wind) on y,
     # v (to its right) on -x (south), w down.
-    np.testing.assert_allclose(te[:, 1], tn[:, 0], rtol=1e-12, atol=1e-14)
-    np.testing.assert_allclose(te[:, 0], -tn[:, 1], rtol=1e-12, atol=1e-14)
-    np.testing.assert_allclose(te[:, 2], tn[:, 2], rtol=1e-12, atol=1e-14)
+    same = {"rtol": TOL["roundoff_rel"], "atol": TOL["repeat_abs"]}
+    np.testing.assert_allclose(te[:, 1], tn[:, 0], **same)
+    np.testing.assert_allclose(te[:, 0], -tn[:, 1], **same)
+    np.testing.assert_allclose(te[:, 2], tn[:, 2], **same)
 
 
 def test_u_axis_statistics_on_east_for_an_east_wind() -> None:
@@ -305,8 +310,8 @@ def test_u_axis_statistics_on_east_for_an_east_wind() -> None:
     L_u = dryden_parameters("light", 30.0)[3]
     dt = L_u / V / 16
     w = wind.series(100_000, dt, np.random.default_rng(99))
-    assert _acf(w[:, 1], 16) == pytest.approx(math.exp(-1.0), abs=TOL["autocorr_abs"])
-    assert _acf(w[:, 0], 16) == pytest.approx(0.5 * math.exp(-1.0), abs=TOL["autocorr_abs"])
+    assert _acf(w[:, 1], 16) == pytest.approx(math.exp(-1.0), abs=TOL["dryden_autocorr_abs"])
+    assert _acf(w[:, 0], 16) == pytest.approx(0.5 * math.exp(-1.0), abs=TOL["dryden_autocorr_abs"])
 
 
 def test_default_airspeed() -> None:

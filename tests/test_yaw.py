@@ -155,7 +155,7 @@ def test_output_limits_and_clamping_anti_windup():
     s = YawPISettings(rate_limit=0.5, moment_limit=0.002)
     pi = YawPI(s)
     out = simulate(pi, 300, psi_ref=math.radians(90.0))
-    assert np.max(np.abs(out[:, 2])) <= 0.002
+    assert np.max(np.abs(out[:, 2])) <= 0.002  # the moment_limit: clipped to it exactly
     assert abs(out[-1, 0] - math.radians(90.0)) < SETTLED
     # A saturated loop whose error pushes further out does not integrate.
     pi = YawPI(s)
@@ -252,14 +252,15 @@ def test_course_turns_toward_the_course_at_the_rate_limit_and_holds_when_slow():
     ref = YawReference("course", initial=0.0, dt=0.1, max_rate=math.radians(30.0))
     out = [ref.step(0.0, [0.0, -3.0]) for _ in range(40)]  # flying west
     steps = np.diff([0.0, *out])
-    np.testing.assert_allclose(steps[:29], -math.radians(3.0), atol=1e-12)  # 30 deg/s
+    # 30 deg/s: 3 deg a step.
+    np.testing.assert_allclose(steps[:29], -math.radians(3.0), atol=TOL["roundoff_abs"])
     assert out[-1] == pytest.approx(-math.pi / 2)
     assert ref.step(0.0, [0.5, 0.0]) == pytest.approx(-math.pi / 2)  # 0.5 m/s: held
     # Through +-180 deg the short way round.
     ref = YawReference("course", initial=math.radians(170.0), dt=0.1, max_rate=1.0)
     assert math.degrees(ref.step(0.0, [-3.0, -0.5])) == pytest.approx(
-        170.0 + math.degrees(0.1), abs=1e-9
-    )
+        170.0 + math.degrees(0.1), abs=TOL["limit_slack"]
+    )  # a step of max_rate dt = 0.1 rad: the rate limit, through the wrap
 
 
 def test_yaw_reference_validation():

@@ -68,9 +68,11 @@ def test_property_rotation_is_orthogonal_per_pair(psi, seed):
     x = rng.normal(size=(5, 8))
     y = to_yaw_frame(x, psi)
     np.testing.assert_allclose(
-        np.hypot(y[:, 0::2], y[:, 1::2]), np.hypot(x[:, 0::2], x[:, 1::2]), atol=1e-12
+        np.hypot(y[:, 0::2], y[:, 1::2]),
+        np.hypot(x[:, 0::2], x[:, 1::2]),
+        atol=TOL["roundoff_abs"],
     )
-    np.testing.assert_allclose(to_inertial(y, psi), x, atol=1e-12)
+    np.testing.assert_allclose(to_inertial(y, psi), x, atol=TOL["roundoff_abs"])
 
 
 def test_per_vehicle_yaws_broadcast():
@@ -88,9 +90,14 @@ def test_a_few_pairs_turned_in_floats_equal_the_broadcast_turn(rng, k, sign):
     x = rng.normal(size=(k, 2))
     psi = rng.uniform(-4.0, 4.0, size=k)
     np.testing.assert_allclose(
-        _rotate_one_by_one(x, psi, sign), _rotate_broadcast(x, psi, sign), rtol=0, atol=1e-15
+        _rotate_one_by_one(x, psi, sign),
+        _rotate_broadcast(x, psi, sign),
+        rtol=0,
+        atol=TOL["ulp_abs"],
     )
-    np.testing.assert_allclose(to_inertial(x, psi), _rotate_broadcast(x, psi, 1.0), atol=1e-15)
+    np.testing.assert_allclose(
+        to_inertial(x, psi), _rotate_broadcast(x, psi, 1.0), atol=TOL["ulp_abs"]
+    )
 
 
 def test_batched_measurement_equals_single_vehicle(rng):
@@ -98,8 +105,8 @@ def test_batched_measurement_equals_single_vehicle(rng):
     xh, xv = controller_states(states)
     for k in range(4):
         a, b = controller_states(states[k])
-        np.testing.assert_allclose(xh[k], a, atol=1e-12)
-        np.testing.assert_allclose(xv[k], b, atol=1e-12)
+        np.testing.assert_allclose(xh[k], a, atol=TOL["roundoff_abs"])
+        np.testing.assert_allclose(xv[k], b, atol=TOL["roundoff_abs"])
 
 
 @pytest.mark.parametrize("yaw", list(YAWS))
@@ -122,8 +129,12 @@ def test_the_closed_form_turns_state_and_reference_in_one_product(yaw):
     xh, ref = rng.normal(size=8), 10.0 * rng.normal(size=(mpc.horizon + 1, 8))
     hs = solve_horizontal(mpc, xh, ref, yaw, analytic=True)
     plan = mpc.solve(to_yaw_frame(xh, yaw), to_yaw_frame(ref, yaw))
-    np.testing.assert_allclose(hs.plan.controls, plan.controls, rtol=1e-12, atol=1e-12)
-    np.testing.assert_allclose(hs.inertial_states(), to_inertial(plan.states, yaw), atol=1e-12)
+    np.testing.assert_allclose(
+        hs.plan.controls, plan.controls, rtol=TOL["roundoff_rel"], atol=TOL["roundoff_abs"]
+    )
+    np.testing.assert_allclose(
+        hs.inertial_states(), to_inertial(plan.states, yaw), atol=TOL["roundoff_abs"]
+    )
     np.testing.assert_array_equal(hs.analytic, hs.plan.first)
     with pytest.raises(NonFiniteError, match="x0 and reference must be finite"):
         solve_horizontal(mpc, np.full(8, np.nan), ref, yaw, analytic=False)

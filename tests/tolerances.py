@@ -224,4 +224,83 @@ TOL = {
     # The comparison's requirement: a constrained backend holds the 25 deg limit on the
     # nonlinear plant within 0.5 deg (the linearisation of the tilt bound).
     "tilt_linearisation_deg": 0.5,
+    # --- round-off: one quantity two ways (any module) -----------------------------
+    # Two computations of an O(1)-O(1e2) quantity by a handful of flops (a
+    # rotation and its inverse, a unit vector, a sum of closed forms, a product of
+    # a few small matrices, a batch against single calls, one engine against
+    # another): they differ by a few ulp of the largest, measured <= 2e-13 at every
+    # use; 1e-12 leaves room for other draws, and a wrong sign, axis, factor or
+    # term shows at >= 1e-3.
+    "roundoff_abs": 1e-12,
+    # ... the same, relative to the values compared (measured <= 5e-14).
+    "roundoff_rel": 1e-12,
+    # One computation done twice, or the same operations rearranged: a matrix
+    # exponential of the same block by two callers of one algorithm, prediction
+    # matrices against matrix powers, a Cholesky factor multiplied back, a
+    # closed-form solution that is exact (an unconstrained or clipped box QP), a
+    # lookup against its vectorised form.  Measured <= 4e-16 at every use: 1e-14
+    # is ~50 ulp of O(1) numbers.
+    "repeat_abs": 1e-14,
+    # ... the same, relative to the values compared (or to the largest of them).
+    "repeat_rel": 1e-14,
+    # The same arithmetic element by element or broadcast, a closed form that
+    # floating point meets exactly (atan2 on an axis, 1 - cos at the ends and the
+    # middle of a gust), or the absolute floor under a relative check where the
+    # value expected is 0 (a zero coefficient, a zero matrix entry): an ulp or
+    # two of numbers below 4 (ulp(4) = 8.9e-16), measured <= 1.1e-16 wherever
+    # this is the bound that applies.
+    "ulp_abs": 1e-15,
+    # --- limits, sample times ---------------------------------------------------------
+    # A quantity the code limits (a turn rate or acceleration, a speed, a
+    # rotor thrust, a formation spacing, an arc-length step), recomputed by the
+    # test and compared with its limit: at the limit it equals it up to the
+    # round-off of the recomputation (a difference quotient, a norm, a sum of a
+    # few terms), a few ulp; 1e-9, relative and absolute, admits that and
+    # nothing that a wrong limit would give (>= 1e-3 relative).
+    "limit_slack": 1e-9,
+    # Sample times k dt (dt = 0.1 s, k <= 1e4) are off the decimal grid by
+    # round-off, up to ~1e-12 s: a time compared with a multiple of the period
+    # gets 1e-9 s of slack, a ten-millionth of a step, so that the sample meant
+    # falls on the side meant.
+    "time_grid_abs": 1e-9,
+    # --- statistics of random draws ---------------------------------------------------
+    # Sample standard deviation of 24 000 independent normal sensor-noise draws
+    # against the sigma asked for: its relative standard error is 1 / sqrt(2 N) =
+    # 0.46 %, so 3 % is a 6.5-sigma bound (measured 0.7 % and 1.0 %) that still
+    # catches a unit slip (deg for rad) or a variance given as a sigma.
+    "noise_std_rel": 0.03,
+    # --- finite differences (tests/test_fdm.py) ------------------------------------
+    # Error ratio of the boundary stencils when h halves (0.1 -> 0.05 s, sin on
+    # [0, 2]): 2**p for a stencil of order p, so 8, 4, 2 for (d1, d2, d3) of the
+    # cubic boundary and 2, 1, 0.5 of the linear one; measured within 2.1 %.
+    # 10 % admits the next Taylor term and excludes the neighbouring orders (a
+    # factor of 2).
+    "fdm_boundary_ratio_rel": 0.1,
+    # --- plant with a mismatched vehicle (tests/test_disturbances.py) -----------------
+    # RK4 at h = 0.01 s: a smooth closed form (constant acceleration, an
+    # exponential approach with a time constant >= 0.1 s) over one control period
+    # is met to round-off (measured 1.4e-13 relative).
+    "rk4_smooth_rel": 1e-10,
+    # ... the first-order motor lag (tau = 0.03 s, h / tau = 1/3) has a local RK4
+    # error of (h / tau)^5 / 120 ~ 3e-5 per step (measured 1.9e-6 relative).
+    "rk4_motor_lag_rel": 2e-4,
+    # --- wind and Dryden turbulence (tests/test_wind.py) ------------------------------
+    # Dryden parameters (MIL-F-8785C) in SI against the same formulas in feet:
+    # a handful of flops and the 0.3048 conversion, round-off only.
+    "dryden_closed_form_rel": 1e-12,
+    # Stationary variance of the exactly discretised filter vs sigma^2: Van
+    # Loan's expm and the Lyapunov solve each cost a few ulp times the
+    # condition number (dt/tau down to ~1e-4 here), far below 1e-9.
+    "dryden_stationary_rel": 1e-9,
+    # Sample standard deviation over 200k steps = 12 500 correlation times of
+    # u: its relative standard error is ~sqrt(tau / (2 T)) = 0.6 %, so 3 %
+    # is a 5-sigma bound that still catches a factor sqrt(2) or sqrt(pi) slip.
+    "dryden_sample_std_rel": 0.03,
+    # Sample mean of the same series, in sigmas: its standard error is
+    # sqrt(2 tau / T) = 1.3 % of sigma, so 5 % is a 4-sigma bound (measured
+    # 1.2 %); a mean wind leaking into the turbulence shows at its own size.
+    "dryden_sample_mean_sigma": 0.05,
+    # Sample autocorrelation at one correlation time: standard error ~0.01;
+    # the first- and second-order forms differ there by 0.18.
+    "dryden_autocorr_abs": 0.05,
 }
