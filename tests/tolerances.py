@@ -7,7 +7,8 @@ the check, is a literal with a comment beside it instead).  Tests import it as
 ``tests/`` on ``sys.path`` for the test modules (rootdir-relative, no
 ``__init__.py``), so this is a plain module, imported once.  Not from
 ``conftest``: pytest imports that itself, and a test that imports it again
-(``tests.conftest``) runs it twice.
+(``tests.conftest``) runs it twice.  ``tests/test_tolerances.py`` checks that
+the table is well-formed and that no test module keeps a table of its own.
 """
 
 from __future__ import annotations
