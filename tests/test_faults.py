@@ -320,6 +320,7 @@ def test_a_five_second_outage_on_a_straight_leg_is_flown_through():
     assert literal[1] > 5.0  # the paper's follower waits for the leader that flew on
 
 
+@pytest.mark.slow
 def test_switching_to_star_and_back_completes_without_a_transient(turn_nominal):
     scenario = load_scenario("turn").with_overrides(
         network={"switches": [{"at": 8.0, "kind": "star"}, {"at": 16.0, "kind": "paper"}]}

@@ -386,6 +386,7 @@ def test_comprehensive_leader_climbs_and_descends_at_the_commanded_rates(compreh
 
 
 # --------------------------------------------------------------------------- formation modes
+@pytest.mark.slow
 def test_paper_formation_mode_loses_the_formation_in_the_turn(turn_modes):
     paper, improved = turn_modes["paper"], turn_modes["improved"]
     for result in (paper, improved):
