@@ -17,7 +17,7 @@ Section 7.2, ~337 s simulated, 4 vehicles, 3370 control steps):
 Each is timed in four phases: ``build`` (:func:`sims.runner.build`: the MPCs'
 condensed matrices, DARE terminal weights, the plant's CasADi function),
 ``loop`` (:func:`sims.runner.run`), ``metrics``
-(:func:`sims.metrics.compute_metrics`) and ``outputs``
+(:func:`sims.evaluation.metrics.compute_metrics`) and ``outputs``
 (:meth:`sims.runner.SimulationResult.write`: JSON, CSV, 11 PNGs, summary).
 The real-time factor is simulated time over loop wall time.  The target:
 the analytic run within 3 s of wall time on the project's 2-core machine.
@@ -37,7 +37,7 @@ from __future__ import annotations
 
 import os
 
-# As the CLI does (sims/cli.py): the matrices are small, so BLAS threads only
+# As the CLI does (sims.cli.main): the matrices are small, so BLAS threads only
 # contend for the 2 cores (the analytic loop takes ~40 % longer threaded).  Set
 # before numpy is imported; an explicit setting by the caller wins.
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
@@ -56,7 +56,7 @@ from pathlib import Path
 from typing import Any
 
 import solvers
-from sims.metrics import compute_metrics
+from sims.evaluation.metrics import compute_metrics
 from sims.runner import SimulationResult, build, run
 from sims.scenario import Scenario, load_scenario
 
@@ -199,9 +199,9 @@ _STRATEGY_BLOCKS: dict[str, tuple[Key, ...]] = {
 #: Blocks called by the runner's loop, other than the strategies.
 _LOOP_BLOCKS: dict[str, tuple[Key, ...]] = {
     "network": (
-        ("sims/network.py", "publish_states"),
-        ("sims/network.py", "send_trajectories"),
-        ("sims/network.py", "inbox"),
+        ("sims/network/network.py", "publish_states"),
+        ("sims/network/network.py", "send_trajectories"),
+        ("sims/network/network.py", "inbox"),
     ),
     "measure, estimate, publish (followers)": (
         ("formctl/strategy.py", "measure"),
@@ -209,8 +209,8 @@ _LOOP_BLOCKS: dict[str, tuple[Key, ...]] = {
         ("formctl/fleet.py", "estimate"),
         ("formctl/fleet.py", "published_states"),
     ),
-    "sensors": (("sims/sensors.py", "measure"),),
-    "plant (RK4, checks)": (("sims/plant.py", "step"), ("sims/plant.py", "check")),
+    "sensors": (("sims/environment/sensors.py", "measure"),),
+    "plant (RK4, checks)": (("sims/plants/plant.py", "step"), ("sims/plants/plant.py", "check")),
     "logging (solver stats)": (("sims/runner.py", "_record"), ("sims/runner.py", "_record_fleet")),
 }
 

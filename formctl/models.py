@@ -16,19 +16,16 @@ from __future__ import annotations
 
 import functools
 import math
-from typing import TYPE_CHECKING, Any, NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from solvers.validation import as_batch, read_only
 
 from .dynamics import (
-    _N_CONTROLS,
-    _N_STATES,
     CONTROLS,
     STATES,
-    _as_batch,
-    _casadi_dynamics,
-    _params,
-    _readonly,
     casadi_dynamics,
     controls_from_thrusts,
     derivatives,
@@ -39,13 +36,14 @@ from .dynamics import (
     saturate_controls,
     thrusts_from_controls,
 )
-from .params import QuadrotorParams
+from .params import QuadrotorParams, as_params
 
 if TYPE_CHECKING:
     import control as ct
 
 __all__ = [
     "CONTROLS",
+    "HORIZONTAL_INDEX",
     "HORIZONTAL_STATES",
     "STATES",
     "VERTICAL_STATES",
@@ -55,6 +53,7 @@ __all__ = [
     "derivatives",
     "equilibrium",
     "horizontal",
+    "horizontal_scale",
     "horizontal_state",
     "inertial_velocity",
     "linearized",
@@ -74,7 +73,8 @@ HORIZONTAL_STATES = ("x", "y", "u", "v", "theta~", "phi~", "q~", "p~")
 VERTICAL_STATES = ("h", "w")
 
 #: Indices into the 12-state of ``[x, y, u, v, theta, phi, q, p]`` (eq. 43 order).
-_HORIZONTAL_IDX = (0, 1, 3, 4, 7, 6, 10, 9)
+HORIZONTAL_INDEX = (0, 1, 3, 4, 7, 6, 10, 9)
+_N_STATES, _N_CONTROLS = len(STATES), len(CONTROLS)
 #: Indices into the controls of ``[M_theta, M_phi]`` (eq. 43 order).
 _HORIZONTAL_INPUT_IDX = (2, 1)
 
@@ -85,17 +85,16 @@ class _Derived(NamedTuple):
 
     horizontal_scale: np.ndarray  # x~_h = horizontal_scale * x_h, i.e. diag(T_s^-1)
     tu_diag: np.ndarray  # diag(T_u)
-    # The same as Python floats, for the one-vehicle kernels of the control loop.
-    horizontal_floats: tuple[float, ...]
+    # The same as Python floats, for the one-vehicle path of physical_moments.
     tu_floats: tuple[float, float]
 
 
 @functools.lru_cache(maxsize=64)
 def _derived(p: QuadrotorParams) -> _Derived:
-    scale = _readonly(1.0 / np.diag(state_transform(p)))
-    tu = _readonly(np.diag(control_transform(p)).copy())
+    scale = read_only(1.0 / np.diag(state_transform(p)))
+    tu = read_only(np.diag(control_transform(p)).copy())
     t_theta, t_phi = tu.tolist()
-    return _Derived(scale, tu, tuple(scale.tolist()), (t_theta, t_phi))
+    return _Derived(scale, tu, (t_theta, t_phi))
 
 
 # --------------------------------------------------------------------------- linearisation
@@ -103,14 +102,14 @@ def _derived(p: QuadrotorParams) -> _Derived:
 def _hover_jacobians(p: QuadrotorParams) -> tuple[np.ndarray, np.ndarray]:
     import casadi as ca  # lazy, see _casadi_dynamics
 
-    f = _casadi_dynamics(p)
+    f = casadi_dynamics(p)
     x = ca.SX.sym("x", _N_STATES)
     u = ca.SX.sym("u", _N_CONTROLS)
     xdot = f(x, u)
     jac = ca.Function("hover_jacobians", [x, u], [ca.jacobian(xdot, x), ca.jacobian(xdot, u)])
     A, B = jac(*equilibrium(p))
     # "+ 0.0" turns the -0.0 entries CasADi produces into +0.0 (cleaner printouts).
-    return _readonly(np.array(A, dtype=float) + 0.0), _readonly(np.array(B, dtype=float) + 0.0)
+    return read_only(np.array(A, dtype=float) + 0.0), read_only(np.array(B, dtype=float) + 0.0)
 
 
 def linearized(params: QuadrotorParams | None = None) -> ct.StateSpace:
@@ -121,6 +120,11 @@ def linearized(params: QuadrotorParams | None = None) -> ct.StateSpace:
     ``u = [m g, 0, 0, 0]``).  State and input are the small disturbances
     ``Delta x`` and ``Delta u`` of Tables 1-2, in the orders of
     :data:`STATES` and :data:`CONTROLS`.
+
+    Parameters
+    ----------
+    params : QuadrotorParams, optional
+        The vehicle; Table 4 by default.
 
     Returns
     -------
@@ -141,7 +145,7 @@ def linearized(params: QuadrotorParams | None = None) -> ct.StateSpace:
     """
     import control as ct  # lazy: `import formctl` stays free of python-control (~1.4 s)
 
-    A, B = _hover_jacobians(_params(params))
+    A, B = _hover_jacobians(as_params(params))
     return ct.ss(
         A.copy(),
         B.copy(),
@@ -155,30 +159,50 @@ def linearized(params: QuadrotorParams | None = None) -> ct.StateSpace:
 
 
 # --------------------------------------------------------------------------- eq. (43)-(44)
-def state_transform(params: QuadrotorParams | None = None) -> np.ndarray:
+def state_transform(params: QuadrotorParams | None = None) -> NDArray[np.float64]:
     """``T_s`` of eq. (43): physical ``x_h = T_s @ x~_h``.
 
     ``x_h = [x, y, u, v, theta, phi, q, p]`` and
     ``x~_h = [x, y, u, v, -g theta, g phi, -g q, g p]``.
 
+    Parameters
+    ----------
+    params : QuadrotorParams, optional
+        Supplies ``g``; Table 4 by default.
+
+    Returns
+    -------
+    numpy.ndarray, shape (8, 8)
+        ``diag(1, 1, 1, 1, -1/g, 1/g, -1/g, 1/g)``.
+
     Raises
     ------
     TypeError
         If ``params`` is not a :class:`QuadrotorParams`.
     """
-    p = _params(params)
+    p = as_params(params)
     return np.diag([1.0, 1.0, 1.0, 1.0, -1.0 / p.g, 1.0 / p.g, -1.0 / p.g, 1.0 / p.g])
 
 
-def control_transform(params: QuadrotorParams | None = None) -> np.ndarray:
+def control_transform(params: QuadrotorParams | None = None) -> NDArray[np.float64]:
     """``T_u`` of eq. (43): physical ``[M_theta, M_phi] = T_u @ [M~_theta, M~_phi]``.
+
+    Parameters
+    ----------
+    params : QuadrotorParams, optional
+        Supplies ``g``, ``Ixx``, ``Iyy``; Table 4 by default.
+
+    Returns
+    -------
+    numpy.ndarray, shape (2, 2)
+        ``diag(-Iyy/g, Ixx/g)`` [kg m^2 / (m/s^2)].
 
     Raises
     ------
     TypeError
         If ``params`` is not a :class:`QuadrotorParams`.
     """
-    p = _params(params)
+    p = as_params(params)
     return np.diag([-p.Iyy / p.g, p.Ixx / p.g])
 
 
@@ -191,6 +215,11 @@ def horizontal(params: QuadrotorParams | None = None) -> ct.StateSpace:
     ``A~ = T_s^-1 A T_s``, ``B~ = T_s^-1 B T_u``, which gives the pure chain of
     integrators of eq. (44), independent of the parameters (up to round-off
     in the products ``g * (1/g)``).
+
+    Parameters
+    ----------
+    params : QuadrotorParams, optional
+        The vehicle; Table 4 by default.
 
     Returns
     -------
@@ -210,10 +239,10 @@ def horizontal(params: QuadrotorParams | None = None) -> ct.StateSpace:
     """
     import control as ct  # lazy: `import formctl` stays free of python-control (~1.4 s)
 
-    p = _params(params)
+    p = as_params(params)
     A12, B12 = _hover_jacobians(p)
-    A = A12[np.ix_(_HORIZONTAL_IDX, _HORIZONTAL_IDX)]
-    B = B12[np.ix_(_HORIZONTAL_IDX, _HORIZONTAL_INPUT_IDX)]
+    A = A12[np.ix_(HORIZONTAL_INDEX, HORIZONTAL_INDEX)]
+    B = B12[np.ix_(HORIZONTAL_INDEX, _HORIZONTAL_INPUT_IDX)]
     Ts, Tu = state_transform(p), control_transform(p)
     Ts_inv = np.diag(1.0 / np.diag(Ts))
     return ct.ss(
@@ -233,6 +262,16 @@ def vertical(params: QuadrotorParams | None = None) -> ct.StateSpace:
     ``h = -z`` is the altitude [m] (up positive) and ``w`` the body z-velocity
     [m/s] (down positive), so ``h' = -w`` and ``w' = -dT / m`` (eq. 14).
 
+    Parameters
+    ----------
+    params : QuadrotorParams, optional
+        Supplies ``m``; Table 4 by default.
+
+    Returns
+    -------
+    control.StateSpace
+        Continuous-time, state ``[h, w]``, input ``dT`` [N], output ``C = I_2``.
+
     Raises
     ------
     TypeError
@@ -240,7 +279,7 @@ def vertical(params: QuadrotorParams | None = None) -> ct.StateSpace:
     """
     import control as ct  # lazy: `import formctl` stays free of python-control (~1.4 s)
 
-    p = _params(params)
+    p = as_params(params)
     A = np.array([[0.0, -1.0], [0.0, 0.0]])
     B = np.array([[0.0], [-1.0 / p.m]])
     return ct.ss(
@@ -254,7 +293,9 @@ def vertical(params: QuadrotorParams | None = None) -> ct.StateSpace:
     )
 
 
-def horizontal_state(state12: Any, params: QuadrotorParams | None = None) -> np.ndarray:
+def horizontal_state(
+    state12: ArrayLike, params: QuadrotorParams | None = None
+) -> NDArray[np.float64]:
     """Normalised horizontal state ``x~_h`` of eq. (43) from full 12-states.
 
     ``x~_h = T_s^-1 x_h = [x, y, u, v, -g theta, g phi, -g q, g p]``.
@@ -282,16 +323,33 @@ def horizontal_state(state12: Any, params: QuadrotorParams | None = None) -> np.
     >>> float(horizontal_state(s)[4])  # theta~ = -g theta
     -4.9035
     """
-    x = _as_batch("state12", state12, _N_STATES)
-    return _horizontal_unchecked(x, _params(params))
+    x = as_batch("state12", state12, _N_STATES)
+    return x[..., HORIZONTAL_INDEX] * horizontal_scale(params)
 
 
-def _horizontal_unchecked(x: np.ndarray, p: QuadrotorParams) -> np.ndarray:
-    """Eq. (43)'s ``T_s^-1`` on validated 12-states (the one place it is written)."""
-    return x[..., _HORIZONTAL_IDX] * _derived(p).horizontal_scale
+def horizontal_scale(params: QuadrotorParams | None = None) -> NDArray[np.float64]:
+    """``diag(T_s^-1)`` of eq. (43): ``x~_h = horizontal_scale * x_h`` (read-only, cached).
+
+    Parameters
+    ----------
+    params : QuadrotorParams, optional
+        Supplies ``g``; defaults to Table 4.
+
+    Returns
+    -------
+    numpy.ndarray, shape (8,)
+        ``[1, 1, 1, 1, -g, g, -g, g]``, applied to the 12-state's entries
+        :data:`HORIZONTAL_INDEX` (eq. 43 is written once: here).
+
+    Examples
+    --------
+    >>> horizontal_scale().tolist()
+    [1.0, 1.0, 1.0, 1.0, -9.807, 9.807, -9.807, 9.807]
+    """
+    return _derived(as_params(params)).horizontal_scale
 
 
-def vertical_state(state12: Any) -> np.ndarray:
+def vertical_state(state12: ArrayLike) -> NDArray[np.float64]:
     """Vertical state ``[h, w]`` of eq. (38) from full 12-states, ``h = -z`` [m].
 
     Parameters
@@ -302,6 +360,7 @@ def vertical_state(state12: Any) -> np.ndarray:
     Returns
     -------
     numpy.ndarray, shape (2,) or (n, 2)
+        ``[h, w]`` [m, m/s] in the order of :data:`VERTICAL_STATES`.
 
     Raises
     ------
@@ -313,13 +372,13 @@ def vertical_state(state12: Any) -> np.ndarray:
     >>> vertical_state([0, 0, -3.0, 0, 0, 0.5, 0, 0, 0, 0, 0, 0]).tolist()
     [3.0, 0.5]
     """
-    x = _as_batch("state12", state12, _N_STATES)
+    x = as_batch("state12", state12, _N_STATES)
     return np.stack([-x[..., 2], x[..., 5]], axis=-1)
 
 
 def physical_moments(
-    mtilde: Any, params: QuadrotorParams | None = None
-) -> tuple[np.ndarray, np.ndarray]:
+    mtilde: ArrayLike, params: QuadrotorParams | None = None
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Physical moments from the normalised controls: ``U_h = T_u u~_h`` (eq. 43).
 
     Parameters
@@ -346,7 +405,7 @@ def physical_moments(
     >>> round(float(m_theta), 12)  # -Iyy/g * (-g)
     0.022
     """
-    p = _params(params)
+    p = as_params(params)
     d = _derived(p)
     if type(mtilde) is np.ndarray and mtilde.shape == (2,) and mtilde.dtype == np.float64:
         # One vehicle's plan.first, every control step: float products, the same values.
@@ -363,5 +422,5 @@ def physical_moments(
     ):
         m = mtilde * d.tu_diag  # a fleet's first controls, every step: already valid
     else:
-        m = _as_batch("mtilde", mtilde, 2) * d.tu_diag
+        m = as_batch("mtilde", mtilde, 2) * d.tu_diag
     return m[..., 0], m[..., 1]

@@ -32,7 +32,8 @@ from sims.campaign import (
     run_id,
 )
 from sims.campaign.results import is_timing
-from sims.cli import ProgressBar, main
+from sims.cli import main
+from sims.cli.common import ProgressBar
 
 #: Every test here is the campaign tier (-m campaign): the module needs Dask and
 #: pyarrow to be collected at all (below), and its flights are campaigns on Dask.

@@ -44,7 +44,7 @@ from formctl.constraints import (
 from formctl.discretization import discretize
 from formctl.exceptions import DimensionError, SolverError
 from formctl.models import horizontal, vertical
-from formctl.mpc import CondensedMPC
+from formctl.mpc import CondensedMPC, MPCSettings
 from solvers import Backend, Status
 from solvers.registry import BackendNotAvailableError
 
@@ -104,10 +104,8 @@ def follower(solver: str, constraints, formulation: str = "condensed", **kw) -> 
         Q_H,
         R_H,
         N,
-        solver=solver,
         constraints=constraints,
-        formulation=formulation,
-        **kw,
+        settings=MPCSettings(solver=solver, formulation=formulation, **kw),
     )
 
 
@@ -239,10 +237,8 @@ def test_inactive_constraints_give_the_analytic_first_control(name, formulation)
         R_V,
         N,
         P=P_V,
-        solver=name,
         constraints=INACTIVE_V,
-        formulation=formulation,
-        solver_settings=tight(name),
+        settings=MPCSettings(solver=name, formulation=formulation, solver_settings=tight(name)),
     )
     plan_v = mpc_v.solve(X0_V, GOAL_V)
     assert plan_v.status is Status.OPTIMAL
@@ -287,10 +283,8 @@ def test_inactive_constraints_random(name, formulation, case):
         R,
         horizon,
         P=P,
-        solver=name,
         constraints=constraints,
-        formulation=formulation,
-        solver_settings=tight(name),
+        settings=MPCSettings(solver=name, formulation=formulation, solver_settings=tight(name)),
     )
     plan = mpc.solve(x0, ref)
     assert plan.status is Status.OPTIMAL
@@ -573,10 +567,9 @@ def _two_rows_mpc(fallback: str = "analytic") -> CondensedMPC:
         np.eye(2),
         1,
         P=np.eye(2),
-        solver="osqp",
         constraints=[rows],
-        fallback=fallback,
-        verify_tol=1e-6,  # explicit: the cases below are written for it
+        # verify_tol explicit: the cases below are written for it.
+        settings=MPCSettings(solver="osqp", fallback=fallback, verify_tol=1e-6),
     )
 
 
@@ -647,10 +640,9 @@ def test_verification_checks_the_input_box_per_bound():
         np.eye(2),
         1,
         P=np.eye(2),
-        solver="osqp",
         constraints=[box],
-        fallback="analytic",
-        verify_tol=1e-6,
+        # verify_tol explicit: the two cases below are written for it.
+        settings=MPCSettings(solver="osqp", fallback="analytic", verify_tol=1e-6),
     )
     for z, fallback in (([0.01 + 1e-5, 0.0], "analytic"), ([0.0, 1e6 + 0.5], None)):
         mpc.backend = Scripted(mpc.qp, np.array(z), Status.OPTIMAL)
@@ -739,9 +731,8 @@ def test_random_constrained_problems(case):
             R,
             horizon,
             P=P,
-            solver=EXACT,
             constraints=constraints,
-            formulation=formulation,
+            settings=MPCSettings(solver=EXACT, formulation=formulation),
         )
         plans.append(mpc.solve(x0, reference, u_prev=u_prev))
         mpcs.append(mpc)
@@ -761,8 +752,10 @@ def test_random_constrained_problems(case):
 # --------------------------------------------------------------------------- validation
 
 
-def vertical_mpc(**kw) -> CondensedMPC:
-    return CondensedMPC(SYSD_V, Q_V, R_V, 5, P=P_V, **kw)
+def vertical_mpc(constraints=(), **kw) -> CondensedMPC:
+    return CondensedMPC(
+        SYSD_V, Q_V, R_V, 5, P=P_V, constraints=constraints, settings=MPCSettings(**kw)
+    )
 
 
 @pytest.mark.parametrize(

@@ -14,12 +14,12 @@ from formctl import QuadrotorParams
 from formctl.actuators import rotor_budget
 from formctl.dynamics import thrusts_from_controls
 from formctl.offset_free import DisturbanceObserver, ObserverSettings, OffsetFree
-from sims.airframe import PlantSettings
-from sims.metrics import compute_metrics
-from sims.plant import Plant
+from sims.environment.sensors import Sensors, SensorSettings
+from sims.evaluation.metrics import compute_metrics
+from sims.plants.airframe import PlantSettings
+from sims.plants.plant import Plant
 from sims.runner import simulate
 from sims.scenario import ScenarioError, load_scenario
-from sims.sensors import Sensors, SensorSettings
 
 P = QuadrotorParams()
 DT = 0.1
@@ -286,12 +286,12 @@ def test_wind_without_drag_is_refused_and_the_cli_gives_it_drag():
         load_scenario("hover").with_overrides(wind={"mean": [1.0, 0.0, 0.0]})
     import argparse
 
-    from sims.cli import QUICK_DRAG, _environment
+    from sims.cli.simulate import QUICK_DRAG, apply_environment_options
 
     args = argparse.Namespace(
         wind=5.0, wind_direction=90.0, turbulence=None, wind_source=None, mass_scale=1.1
     )
-    s = _environment(load_scenario("hover"), args)
+    s = apply_environment_options(load_scenario("hover"), args)
     east = [0.0, 5.0, 0.0]
     np.testing.assert_allclose(s.wind.mean, east, atol=TOL["roundoff_abs"])  # toward the east
     assert s.plant.drag == QUICK_DRAG
@@ -303,7 +303,7 @@ def test_both_disturbance_estimates_in_one_array(k):
     """OffsetFree.disturbances is [horizontal_disturbance, vertical_disturbance], before the
     first update and after some, for one vehicle and for k stacked."""
     rng = np.random.default_rng(4)
-    of = OffsetFree(QuadrotorParams(), 0.1, 20)
+    of = OffsetFree(QuadrotorParams(), 0.1, 20, count=1 if k is None else k)
     lead = () if k is None else (k,)
 
     def expected() -> np.ndarray:
@@ -311,7 +311,7 @@ def test_both_disturbance_estimates_in_one_array(k):
         h = of.horizontal_disturbance
         return np.concatenate([h, np.broadcast_to(v, h.shape[:-1])[..., None]], axis=-1)
 
-    np.testing.assert_array_equal(of.disturbances, np.zeros(3))
+    np.testing.assert_array_equal(of.disturbances, np.zeros((*lead, 3)))
     for _ in range(5):
         of.estimate(rng.normal(size=(*lead, 8)), rng.normal(size=(*lead, 2)))
         of.applied(rng.normal(size=(*lead, 2)), rng.normal(size=lead), rng.normal(size=lead))

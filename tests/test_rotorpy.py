@@ -18,9 +18,9 @@ from hypothesis import strategies as st
 from tolerances import TOL
 
 from formctl.dynamics import inertial_velocity, mixer, rotation_i2b
-from sims.airframe import PlantSettings
-from sims.plant import Plant
-from sims.rotorpy_frames import (
+from sims.plants.airframe import PlantSettings
+from sims.plants.plant import Plant
+from sims.plants.rotorpy.frames import (
     controls_from_ctbm,
     ctbm_from_controls,
     euler_from_quaternion,
@@ -159,7 +159,7 @@ def test_plant_rotorpy_without_rotorpy_exits_2_with_the_install_hint(
 @needs_rotorpy
 @pytest.mark.parametrize("vehicle", VEHICLES)
 def test_params_from_the_parameter_file(vehicle):
-    from sims.rotorpy_vehicles import quadrotor_params, rotor_thrust_limits, vehicle_params
+    from sims.plants.rotorpy.vehicles import quadrotor_params, rotor_thrust_limits, vehicle_params
 
     quad = vehicle_params(vehicle)
     p = quadrotor_params(quad)
@@ -184,7 +184,7 @@ def test_rotorpy_allocation_is_our_mixer(vehicle):
     """RotorPy's f_to_TM, in our frames and rotor order, is eq. (12) with k_tau = k_m / k_eta."""
     from rotorpy.vehicles.multirotor import Multirotor
 
-    from sims.rotorpy_vehicles import quadrotor_params, vehicle_params
+    from sims.plants.rotorpy.vehicles import quadrotor_params, vehicle_params
 
     quad = vehicle_params(vehicle)
     ours = mixer(quadrotor_params(quad))
@@ -198,8 +198,8 @@ def test_rotorpy_allocation_is_our_mixer(vehicle):
 
 
 def _pair(vehicle, *, aero=False, lag=True, n=1):
-    from sims.rotorpy_plant import TIGHT_INTEGRATOR, RotorPyPlant
-    from sims.rotorpy_vehicles import quadrotor_params, vehicle_params
+    from sims.plants.rotorpy.plant import TIGHT_INTEGRATOR, RotorPyPlant
+    from sims.plants.rotorpy.vehicles import quadrotor_params, vehicle_params
 
     quad = vehicle_params(vehicle)
     p = quadrotor_params(quad)
@@ -307,8 +307,8 @@ def test_non_finite_state_is_reported_not_raised():
 
 @needs_rotorpy
 def test_make_plant_and_nominal_params_follow_the_model():
-    from sims.plant_interface import PlantInterface, make_plant, nominal_params
-    from sims.rotorpy_plant import RotorPyPlant
+    from sims.plants.interface import PlantInterface, make_plant, nominal_params
+    from sims.plants.rotorpy.plant import RotorPyPlant
 
     settings = PlantSettings(model="rotorpy", vehicle="crazyflie", mass_scale=1.1)
     p = nominal_params(settings)
@@ -322,7 +322,7 @@ def test_make_plant_and_nominal_params_follow_the_model():
 
 @needs_rotorpy
 def test_rotorpy_wind_series_is_reproducible_and_leaves_no_trace():
-    from sims.wind import WindSettings
+    from sims.environment.wind import WindSettings
 
     wind = WindSettings(
         mean=(1.0, 2.0, 0.0),
@@ -380,21 +380,23 @@ def test_short_scenario_flies_on_rotorpy():
     ],
 )
 def test_plant_options_map_to_the_plant_section(argv, model, vehicle):
-    from sims.cli import _plant_model, build_parser
+    from sims.cli import build_parser
+    from sims.cli.simulate import apply_plant_options
     from sims.scenario import load_scenario
 
     args = build_parser().parse_args(["simulate", *argv])
-    plant = _plant_model(load_scenario("hover"), args).plant
+    plant = apply_plant_options(load_scenario("hover"), args).plant
     assert (plant.model, plant.vehicle_name) == (model, vehicle)
 
 
 def test_vehicle_with_our_plant_is_a_usage_error():
-    from sims.cli import _plant_model, build_parser
+    from sims.cli import build_parser
+    from sims.cli.simulate import apply_plant_options
     from sims.scenario import load_scenario
 
     args = build_parser().parse_args(["simulate", "--plant", "formctl", "--vehicle", "crazyflie"])
     with pytest.raises(SystemExit, match="--vehicle needs --plant rotorpy"):
-        _plant_model(load_scenario("hover"), args)
+        apply_plant_options(load_scenario("hover"), args)
 
 
 @needs_rotorpy

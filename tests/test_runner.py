@@ -3,7 +3,7 @@
 The comprehensive maneuver (Section 7.2) is flown once per module and every
 acceptance item is checked on that one run, measured from the log where the
 item is a property of the flight (attitude, climb rates, altitude error) and
-cross-checked against :func:`sims.metrics.compute_metrics`.  Every exit status
+cross-checked against :func:`sims.evaluation.metrics.compute_metrics`.  Every exit status
 of :class:`sims.log.ExitStatus` is produced by a real mechanism on a short
 run: a NaN injected into a step's output, tight runaway limits, an infeasible
 hard constraint, a progress callback that raises ``KeyboardInterrupt``.
@@ -23,10 +23,10 @@ from tolerances import TOL
 
 import solvers
 from formctl.params import QuadrotorParams
+from sims.evaluation.metrics import compute_metrics, formation_errors, inertial_velocities
 from sims.log import ExitStatus
-from sims.metrics import compute_metrics, formation_errors, inertial_velocities
-from sims.outputs import CSV_COLUMNS
-from sims.plant import Plant, RunawayLimits
+from sims.output.outputs import CSV_COLUMNS
+from sims.plants.plant import Plant, RunawayLimits
 from sims.runner import SimulationResult, build, run, simulate
 from sims.scenario import load_scenario
 
@@ -126,12 +126,10 @@ def assert_clean_log(log, rows: int) -> None:
     np.testing.assert_allclose(log.t, np.arange(rows) * log.control_period)
 
 
-@pytest.mark.parametrize("batch", [False, True], ids=["one by one", "fleet"])
-def test_nan_controls_end_the_run_as_non_finite_before_the_plant_sees_them(batch):
-    vehicles = build(short("straight", 10.0), batch=batch)
+def test_nan_controls_end_the_run_as_non_finite_before_the_plant_sees_them():
+    vehicles = build(short("straight", 10.0))
     # follower2's controls turn NaN from the 21st step on.
-    block = vehicles.fleet if batch else vehicles.followers[1]
-    assert block is not None
+    block = vehicles.followers
     step, calls = block.step, []
 
     def poisoned(*args, **kwargs):
@@ -139,8 +137,6 @@ def test_nan_controls_end_the_run_as_non_finite_before_the_plant_sees_them(batch
         calls.append(None)
         if len(calls) <= 20:
             return out
-        if not batch:
-            return dataclasses.replace(out, controls=np.full(4, np.nan))
         controls = out.controls.copy()
         controls[1] = np.nan
         return dataclasses.replace(out, controls=controls)

@@ -24,9 +24,6 @@ TABLE = TESTS / "tolerances.py"
 
 #: Modules the scan leaves out, each with the reason.
 EXEMPT = {
-    # Being rewritten with the follower controllers (its own TOL = 1e-9 goes
-    # then); whoever finishes that rewrite removes this exemption.
-    "test_fleet.py",
     # This module: the thresholds below are the scan's own, not tolerances.
     Path(__file__).name,
 }

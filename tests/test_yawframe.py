@@ -100,13 +100,37 @@ def test_a_few_pairs_turned_in_floats_equal_the_broadcast_turn(rng, k, sign):
     )
 
 
-def test_batched_measurement_equals_single_vehicle(rng):
-    states = rng.normal(scale=0.3, size=(4, 12))
+@pytest.mark.parametrize("k", [1, 4, 8, 9, 40])
+def test_every_measurement_kernel_is_eq_43_turned_into_the_inertial_frame(rng, k):
+    """A few rows are measured one by one in floats, nine and more by the vectorised
+    kernel (the one every formation of 9+ followers flies); both, and one vehicle's
+    own, are eq. (43) (models.horizontal_state), eqs. (7)-(8) (inertial_velocity) and
+    the yaw-frame turn, composed here from those public pieces."""
+    from formctl.measurement import _ROW_BY_ROW
+    from formctl.models import horizontal_state
+
+    states = rng.normal(scale=0.6, size=(k, 12))
+    states[:, :3] *= 100.0
+    states[:, 8] = rng.uniform(-4.0, 4.0, k)  # any yaw
     xh, xv = controller_states(states)
-    for k in range(4):
-        a, b = controller_states(states[k])
-        np.testing.assert_allclose(xh[k], a, atol=TOL["roundoff_abs"])
-        np.testing.assert_allclose(xv[k], b, atol=TOL["roundoff_abs"])
+    assert xh.shape == (k, 8)
+    assert xv.shape == (k, 2)
+    kernel = "floats" if k <= _ROW_BY_ROW else "vectorised"
+    assert kernel == ("vectorised" if k > 8 else "floats")
+    for i, s in enumerate(states):
+        normalised = horizontal_state(s)
+        expected = np.empty(8)
+        expected[:2] = normalised[:2]
+        expected[2:4] = inertial_velocity(s)[:2]
+        expected[4:8] = to_inertial(normalised[4:8], s[8])
+        scale = np.max(np.abs(expected))
+        np.testing.assert_allclose(xh[i], expected, rtol=0, atol=TOL["backend_rel"] * scale)
+        # Relative to the altitudes' scale (positions were drawn at 100 times 0.6 m).
+        np.testing.assert_allclose(
+            xv[i], [-s[2], inertial_velocity(s)[2]], rtol=0, atol=TOL["backend_rel"] * 100.0
+        )
+        one = controller_states(s)
+        np.testing.assert_allclose(xh[i], one[0], rtol=0, atol=TOL["backend_rel"] * scale)
 
 
 @pytest.mark.parametrize("yaw", list(YAWS))
@@ -121,22 +145,36 @@ def test_body_velocity_reading_is_turned_too(yaw):
 
 
 @pytest.mark.parametrize("yaw", [0.0, 0.7, -2.9])
-def test_the_closed_form_turns_state_and_reference_in_one_product(yaw):
-    """solve_horizontal's closed form (one turn of the stacked [x0; r], LinearPlanner.
-    solve_stacked) plans what the MPC plans from the state and reference turned apart."""
+def test_the_horizontal_solve_turns_state_and_reference_in_one_product(yaw):
+    """solve_horizontal (one turn of the stacked [x0; r] of every vehicle) plans what the
+    MPC plans from each vehicle's state and reference turned apart, one vehicle or many."""
     mpc = ControllerSettings.leader().build_mpc(QuadrotorParams())
     rng = np.random.default_rng(5)
-    xh, ref = rng.normal(size=8), 10.0 * rng.normal(size=(mpc.horizon + 1, 8))
-    hs = solve_horizontal(mpc, xh, ref, yaw, analytic=True)
-    plan = mpc.solve(to_yaw_frame(xh, yaw), to_yaw_frame(ref, yaw))
+    k = 5
+    xh, ref = rng.normal(size=(k, 8)), 10.0 * rng.normal(size=(k, mpc.horizon + 1, 8))
+    psi = yaw + rng.uniform(-1.0, 1.0, k)
+    psi[0] = yaw
+    many = solve_horizontal(mpc, xh, ref, psi, analytic=True, plans=True)
+    one = solve_horizontal(mpc, xh[:1], ref[:1], psi[:1], plans=True)
+    for i in range(k):
+        plan = mpc.solve(to_yaw_frame(xh[i], psi[i]), to_yaw_frame(ref[i], psi[i]))
+        scale = np.max(np.abs(plan.controls))
+        np.testing.assert_allclose(
+            many.plans[i].controls, plan.controls, rtol=0, atol=TOL["roundoff_rel"] * scale
+        )
+        np.testing.assert_allclose(
+            many.inertial_states(i), to_inertial(plan.states, psi[i]), atol=TOL["roundoff_abs"]
+        )
+    np.testing.assert_array_equal(many.analytic, many.first)
+    np.testing.assert_allclose(one.first[0], many.first[0], rtol=0, atol=TOL["roundoff_abs"])
+    fast = solve_horizontal(mpc, xh, ref, psi)  # first controls only, one product
+    assert fast.plans is None
     np.testing.assert_allclose(
-        hs.plan.controls, plan.controls, rtol=TOL["roundoff_rel"], atol=TOL["roundoff_abs"]
+        fast.first, many.first, rtol=0, atol=TOL["roundoff_rel"] * np.max(np.abs(many.first))
     )
-    np.testing.assert_allclose(
-        hs.inertial_states(), to_inertial(plan.states, yaw), atol=TOL["roundoff_abs"]
-    )
-    np.testing.assert_array_equal(hs.analytic, hs.plan.first)
     with pytest.raises(NonFiniteError, match="x0 and reference must be finite"):
-        solve_horizontal(mpc, np.full(8, np.nan), ref, yaw, analytic=False)
+        solve_horizontal(mpc, np.full((1, 8), np.nan), ref[:1], psi[:1])
     with pytest.raises(DimensionError, match="xr must have shape"):
         mpc.solve_stacked(np.zeros(8))
+    with pytest.raises(DimensionError, match=r"xr must be a float array of shape \(k, 176\)"):
+        mpc.first_controls(np.zeros((2, 8)))

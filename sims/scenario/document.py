@@ -2,10 +2,11 @@
 
 :class:`Scenario` is the top level of a scenario file (``name``,
 ``description``, ``seed``, ``duration``, ``hold_time``) holding one section
-of :mod:`sims.scenario.sections` per table and the ``[[waypoints]]``.  It
-builds what a run needs (the controllers' settings, the pattern, the graph,
-the initial states) when it is constructed, so an invalid scenario never
-reaches the runner.
+of :mod:`sims.scenario.sections` (and :mod:`~sims.scenario.vehicles`,
+:mod:`~sims.scenario.faults`) per table and the ``[[waypoints]]``
+(:mod:`~sims.scenario.route`).  It builds what a run needs (the
+controllers' settings, the pattern, the graph, the initial states) when it
+is constructed, so an invalid scenario never reaches the runner.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+import tomli_w
 
 from formctl.consensus import ConsensusGains, Topology
 from formctl.formation import COINCIDENCE_TOL, FormationPattern, formation_offsets
@@ -23,34 +25,28 @@ from formctl.references import AltitudeCommand
 from formctl.stale import StaleMessages
 from formctl.strategy import ControllerSettings
 
-from ..airframe import PlantSettings
-from ..channels import Channel
-from ..sensors import SensorSettings
-from ..verdict import Limits
-from ..wind import WindSettings
+from ..environment.sensors import SensorSettings
+from ..environment.wind import WindSettings
+from ..evaluation.verdict import Limits
+from ..network.channels import Channel
+from ..plants.airframe import PlantSettings
 from .faults import NetworkSection
+from .route import Waypoint
 from .schema import (
     ScenarioError,
-    _at,
-    _build,
-    _describe,
-    _fields,
-    _integer,
-    _plain,
-    _positive,
-    _schema,
-    _set,
-    _string,
+    build_from_table,
+    check_integer,
+    check_positive,
+    check_string,
+    describe_value,
+    located,
+    located_at_keys,
+    schema_of,
+    set_frozen,
+    to_plain,
 )
-from .sections import (
-    ControllerSection,
-    FollowersSection,
-    LeaderSection,
-    LimitsSection,
-    Timing,
-    TopologySection,
-    Waypoint,
-)
+from .sections import ControllerSection, LimitsSection, Timing, TopologySection
+from .vehicles import FollowersSection, LeaderSection
 
 __all__ = ["DEFAULT_HOLD_TIME", "Scenario"]
 
@@ -75,11 +71,11 @@ _SECTIONS: dict[str, type] = {
 def _section(key: str, cls: type, table: Any) -> Any:
     """``table`` built as section ``cls``; a library class's ``"<key>.x ..."`` errors lose the key.
 
-    (:mod:`sims.wind` names its fields ``wind.mean`` etc.; :func:`_fields` then
+    (:mod:`sims.environment.wind` names its fields ``wind.mean`` etc.; :func:`located_at_keys` then
     locates the error at the field.)
     """
     try:
-        return _build(cls, table)
+        return build_from_table(cls, table)
     except ScenarioError:
         raise
     except (TypeError, ValueError) as exc:
@@ -109,9 +105,9 @@ class Scenario:
     timing, controller, leader, followers, topology, limits, network
         The sections, each defaulting to its defaults.
     plant, wind, sensors
-        The flown vehicle (:class:`sims.airframe.PlantSettings`), the wind
-        (:class:`sims.wind.WindSettings`) and what the controllers see
-        (:class:`sims.sensors.SensorSettings`); defaults: the design model,
+        The flown vehicle (:class:`sims.plants.airframe.PlantSettings`), the wind
+        (:class:`sims.environment.wind.WindSettings`) and what the controllers see
+        (:class:`sims.environment.sensors.SensorSettings`); defaults: the design model,
         calm air, exact states.
     source : str
         Where the scenario came from (for messages); not part of the schema.
@@ -146,30 +142,30 @@ class Scenario:
     _follower_settings: ControllerSettings = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        _set(
+        set_frozen(
             self,
-            name=_string("name", self.name, nonempty=True),
-            description=_string("description", self.description),
-            seed=_integer("seed", self.seed, 0),
-            duration=_positive("duration", self.duration),
-            hold_time=_positive("hold_time", self.hold_time, allow_zero=True),
+            name=check_string("name", self.name, nonempty=True),
+            description=check_string("description", self.description),
+            seed=check_integer("seed", self.seed, 0),
+            duration=check_positive("duration", self.duration),
+            hold_time=check_positive("hold_time", self.hold_time, allow_zero=True),
         )
         for key, cls in _SECTIONS.items():
-            with _at(key), _fields(_schema(cls)):
-                _set(self, **{key: _section(key, cls, getattr(self, key))})
+            with located(key), located_at_keys(schema_of(cls)):
+                set_frozen(self, **{key: _section(key, cls, getattr(self, key))})
         if self.duration < self.timing.control_period:
             raise ScenarioError(
                 f"must be >= timing.control_period ({self.timing.control_period:g} s), "
                 f"got {self.duration:g}",
                 "duration",
             )
-        _set(self, waypoints=self._route())
-        with _at("topology"):
+        set_frozen(self, waypoints=self._route())
+        with located("topology"):
             graph = self.topology.build(self.followers.n_followers)
         dt = self.timing.control_period
-        with _at("network"):
+        with located("network"):
             self.network.check(self.followers.n_followers, dt)
-        _set(
+        set_frozen(
             self,
             _graph=graph,
             _initial=self._start(),
@@ -187,23 +183,24 @@ class Scenario:
                 "wind",
             )
         rotor = self.plant.rotor_limits
-        with _at("controller"):
+        with located("controller"):
             lead = self.controller.settings(self.leader.weights, dt, rotor)
             follow = self.controller.settings(self.followers.weights, dt, rotor)
-        _set(self, _leader_settings=lead, _follower_settings=follow)
+        set_frozen(self, _leader_settings=lead, _follower_settings=follow)
 
     def _route(self) -> tuple[Waypoint, ...]:
         if not isinstance(self.waypoints, (list, tuple)):
             raise ScenarioError(
-                f"must be an array of tables ([[waypoints]]), got {_describe(self.waypoints)}",
+                "must be an array of tables ([[waypoints]]), got "
+                f"{describe_value(self.waypoints)}",
                 "waypoints",
             )
         if not self.waypoints:
             raise ScenarioError("must hold at least one waypoint, got none", "waypoints")
         route = []
         for i, wp in enumerate(self.waypoints):
-            with _at(f"waypoints[{i}]"):
-                route.append(_build(Waypoint, wp))
+            with located(f"waypoints[{i}]"):
+                route.append(build_from_table(Waypoint, wp))
         for i in range(1, len(route)):
             gap = math.hypot(route[i].x - route[i - 1].x, route[i].y - route[i - 1].y)
             if gap < COINCIDENCE_TOL:
@@ -262,7 +259,7 @@ class Scenario:
             On an unknown key or a bad value.
         """
         try:
-            return _build(cls, data, source=source)
+            return build_from_table(cls, data, source=source)
         except ScenarioError as exc:
             raise exc.from_source(source) from None
 
@@ -271,13 +268,14 @@ class Scenario:
 
         Unset optional keys are left out (TOML has no null).
         """
-        return _plain(self)
+        return to_plain(self)
 
     def to_toml(self) -> str:
-        """The scenario as a TOML document that :func:`load_scenario` reads back equal."""
-        from .files import dumps
+        """The scenario as a TOML document that :func:`load_scenario` reads back equal.
 
-        return dumps(self.to_dict())
+        Written by ``tomli-w``, as :func:`sims.scenario.dumps` does.
+        """
+        return tomli_w.dumps(self.to_dict())
 
     def with_overrides(self, **overrides: Any) -> Scenario:
         """A copy with top-level keys or section keys replaced, re-validated.
@@ -360,7 +358,7 @@ class Scenario:
         return (self._graph, *(s.build(self.n_followers) for s in self.network.switches))
 
     def channel(self, rng: np.random.Generator) -> Channel:
-        """The run's :class:`sims.channels.Channel` (``[network]``), drawing from ``rng``."""
+        """The run's :class:`~sims.network.channels.Channel` (``[network]``), drawn on ``rng``."""
         return self.network.channel(self.timing.control_period, self.n_followers, rng)
 
     def stale_messages(self) -> StaleMessages:
