@@ -35,6 +35,10 @@ from sims.campaign.results import is_timing
 from sims.cli import main
 from sims.cli.common import ProgressBar
 
+#: Every test here is the campaign tier (-m campaign): the module needs Dask and
+#: pyarrow to be collected at all (below), and its flights are campaigns on Dask.
+pytestmark = pytest.mark.campaign
+
 pytest.importorskip("distributed")
 pq = pytest.importorskip("pyarrow.parquet")
 pacsv = pytest.importorskip("pyarrow.csv")
@@ -288,6 +292,8 @@ def test_the_csv_and_the_parquet_hold_the_same_table(serial):
         if name == "run_id":  # hex digits that happen to be all digits read back as numbers
             b = [str(v) for v in b]
         for x, y in zip(a, b, strict=True):
+            # The CSV holds each double as pyarrow prints it: the same number, or
+            # an ulp or so off it (rel 1e-15 is ~4.5 ulp).
             same = x == pytest.approx(y, rel=1e-15) if isinstance(x, float) else x == y
             assert same, (name, x, y)
 

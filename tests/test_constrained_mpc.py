@@ -20,7 +20,6 @@ import control as ct
 import numpy as np
 import pytest
 import scipy.linalg
-from conftest import TOL
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from qp_helpers import (
@@ -31,6 +30,7 @@ from qp_helpers import (
     needs,
     tight,
 )
+from tolerances import TOL
 
 import solvers
 from formctl import paper
@@ -51,6 +51,12 @@ from solvers.registry import BackendNotAvailableError
 DT = paper.SAMPLE_TIME
 N = 20
 FORMULATIONS = ("condensed", "sparse")
+#: FORMULATIONS for the matrices over every backend: the sparse QP (N (n + m)
+#: variables, N n dynamics rows) costs each backend 3-6x the condensed one (its
+#: half of these matrices took 8 of the module's 14 s), so every backend's sparse
+#: half is the slow tier; the quick tier keeps the sparse QP on the exact backends
+#: (test_sparse_and_condensed_agree), on OSQP's cold start and on the fallbacks.
+FORMULATION_TIERS = ("condensed", pytest.param("sparse", marks=pytest.mark.slow))
 
 #: The exact active-set method whose solutions are certified and used as reference.
 EXACT = "daqp"
@@ -214,7 +220,7 @@ def test_inactive_scenarios_are_strictly_inside():
     assert violation(INACTIVE_V, analytic_vertical()) < -10.0
 
 
-@pytest.mark.parametrize("formulation", FORMULATIONS)
+@pytest.mark.parametrize("formulation", FORMULATION_TIERS)
 @backends(CONSTRAINED)
 def test_inactive_constraints_give_the_analytic_first_control(name, formulation):
     """With constraints inactive every backend's u_0 is Eq. (29)'s to 1e-6."""
@@ -317,7 +323,7 @@ def _active_params():
     for scenario in sorted(ACTIVE):
         for formulation in FORMULATIONS:
             for name in CONSTRAINED:
-                marks = []
+                marks = [pytest.mark.slow] if formulation == "sparse" else []  # FORMULATION_TIERS
                 known = KNOWN_FAILURES.get((name, formulation, scenario))
                 if known:
                     reason, strict = known
@@ -391,12 +397,12 @@ def minimum_tilt_violation() -> np.ndarray:
 
 def test_infeasibility_follows_from_the_model():
     # The closed form above is the model's: one step of full braking.
-    assert math.isclose(SYSD_H.B[4, 0], DT**2 / 2, rel_tol=1e-12)
-    assert SYSD_H.A[4, 6] == pytest.approx(DT, rel=1e-12)
+    assert math.isclose(SYSD_H.B[4, 0], DT**2 / 2, rel_tol=TOL["roundoff_rel"])
+    assert SYSD_H.A[4, 6] == pytest.approx(DT, rel=TOL["roundoff_rel"])
     assert minimum_tilt_violation()[0] > 5.0
 
 
-@pytest.mark.parametrize("formulation", FORMULATIONS)
+@pytest.mark.parametrize("formulation", FORMULATION_TIERS)
 @backends(CONSTRAINED)
 def test_infeasible_problem_is_never_found(name, formulation):
     mpc = follower(name, (TILT, BOX), formulation, fallback="analytic")
@@ -418,7 +424,7 @@ def test_infeasible_problem_raises_with_its_status(name, formulation):
         mpc.solve(X0_BAD, HOVER)
 
 
-@pytest.mark.parametrize("formulation", FORMULATIONS)
+@pytest.mark.parametrize("formulation", FORMULATION_TIERS)
 @backends(CONSTRAINED)
 def test_soft_tilt_limit_violates_as_little_as_possible(name, formulation):
     mpc = follower(name, (tilt_limit(soft=True), BOX), formulation, solver_settings=tight(name))
@@ -460,7 +466,7 @@ def test_fallback_previous_shifts_the_last_plan(formulation):
     # a few ulp outside).
     expected = np.clip(shifted(first.controls), LO, HI)
     assert np.array_equal(second.controls, expected)
-    assert np.max(np.abs(expected - shifted(first.controls))) <= 1e-12 * 30
+    assert np.max(np.abs(expected - shifted(first.controls))) <= TOL["roundoff_rel"] * 30
     x2 = SYSD_H.A @ x1 + SYSD_H.B @ second.first
     third = mpc.solve(x2, GOAL)
     assert third.fallback == "previous"
@@ -542,7 +548,7 @@ def test_unverified_solution_is_not_applied():
     bad = 1.01 * ref.solution.z  # the active tilt rows are now violated by ~1 %
     mpc.backend = Scripted(mpc.qp, bad, Status.OPTIMAL)
     plan = mpc.solve(X0, GOAL)
-    assert plan.solution.primal_residual > 1e-3
+    assert plan.solution.primal_residual > 1e-3  # ~1 % of the 4.3 bound: no near miss
     assert plan.fallback == "analytic"
     assert np.array_equal(plan.controls, analytic_plan(tuple(X0), 50.0).controls)
 
@@ -562,6 +568,7 @@ def _two_rows_mpc(fallback: str = "analytic") -> CondensedMPC:
         1,
         P=np.eye(2),
         constraints=[rows],
+        # verify_tol explicit: the cases below are written for it.
         settings=MPCSettings(solver="osqp", fallback=fallback, verify_tol=1e-6),
     )
 
@@ -634,6 +641,7 @@ def test_verification_checks_the_input_box_per_bound():
         1,
         P=np.eye(2),
         constraints=[box],
+        # verify_tol explicit: the two cases below are written for it.
         settings=MPCSettings(solver="osqp", fallback="analytic", verify_tol=1e-6),
     )
     for z, fallback in (([0.01 + 1e-5, 0.0], "analytic"), ([0.0, 1e6 + 0.5], None)):
@@ -660,7 +668,9 @@ def test_inaccurate_solutions_only_on_request(accept):
 
 
 @pytest.mark.parametrize("scenario", [*sorted(ACTIVE), "soft-infeasible"])
-@backends(EXACT_BACKENDS)
+# casadi:qpoases' half is the slow tier: its sparse QPs take ~0.3 s each (1.7 of
+# the test's 2 s); DAQP and quadprog keep the agreement in the quick tier.
+@backends(EXACT_BACKENDS, quick=("daqp", "qpsolvers:quadprog"))
 def test_sparse_and_condensed_agree(name, scenario):
     if scenario == "soft-infeasible":
         constraints, x0, reference = (tilt_limit(soft=True), BOX), X0_BAD, HOVER

@@ -12,9 +12,9 @@ import math
 
 import numpy as np
 import pytest
-from conftest import TOL
 from hypothesis import given
 from hypothesis import strategies as st
+from tolerances import TOL
 
 from formctl import Topology, TopologyError
 from formctl.discretization import discretize
@@ -84,6 +84,7 @@ def test_jitter_spreads_arrivals_over_its_window():
     assert set(np.unique(steps)) == {3, 4, 5} | ({2} & set(np.unique(steps)))
     # Uniform latency in [0.2, 0.5] s, rounded up: about a third in each of 3, 4, 5.
     counts = np.bincount(steps)[3:6] / len(steps)
+    # 5000 draws: each share's standard error is sqrt(2/9 / 5000) = 0.67 %; 3 % is 4.5 sigma.
     assert np.all(np.abs(counts - 1 / 3) < 0.03)
 
 
@@ -160,7 +161,9 @@ def test_a_shifted_straight_line_is_the_line_sent_later(v, age):
     vel = np.array(v)
     old = _line_states(vel, 21)
     fresh = _line_states(vel, 21, start=0.1 * age)
-    assert np.allclose(shift_states(old, age, A, 0.1), fresh, atol=1e-9, rtol=1e-12)
+    # Up to 40 steps of the model's continuation on lines up to 10 m/s x 6 s: round-off
+    # of positions up to ~1e2 m (measured 5e-14); a wrong continuation is off by metres.
+    assert np.allclose(shift_states(old, age, A, 0.1), fresh, atol=1e-9, rtol=TOL["roundoff_rel"])
 
 
 def test_a_long_shift_stays_bounded_and_braking_stops():
@@ -168,7 +171,7 @@ def test_a_long_shift_stays_bounded_and_braking_stops():
     accel[0, :, 4] = 1.0  # an acceleration state that never ends
     far = shift_states(accel, 200, A, 0.1)
     assert np.all(np.isfinite(far))
-    assert np.abs(far[0, -1, 4]) < 1e-6  # it faded
+    assert np.abs(far[0, -1, 4]) < 1e-6  # it faded: from 1 to below a millionth
     moving = _line_states(np.array([[4.0, 0.0]]), 21)
     stopped = shift_states(moving, 100, A, 0.1, brake_after=30, brake_accel=1.0)
     assert np.allclose(stopped[0, -1, 2:4], 0.0)
@@ -197,7 +200,7 @@ def test_the_innovation_of_a_linear_drift_is_carried_forward():
         view = ager.desired(message, owner, np.array([sent]), zero)
     now = ager.desired(message, owner, np.array([4]), np.array([3]))
     expected = shift_states(base, 7, A, 0.1) + 7 * drift
-    assert np.allclose(now, expected, atol=1e-9)
+    assert np.allclose(now, expected, atol=1e-9)  # round-off of a few shifts (measured 9e-16)
     assert view is message
     none = TrajectoryAger(A, 0.1, StaleMessages(compensation="none"))
     assert none.desired(message, owner, np.array([4]), np.array([3])) is message
@@ -295,6 +298,7 @@ def test_loss_or_delay_from_step_0_never_crashes(network, compensation):
     assert result.metrics["network"]["messages"]["sent"] > 0
 
 
+@pytest.mark.slow
 def test_the_seed_fixes_the_draws():
     def run(seed):
         s = load_scenario("turn").with_overrides(
@@ -317,11 +321,13 @@ def _fly(network, name="turn"):
     return _worst(simulate(load_scenario(name).with_overrides(network=network)).metrics)
 
 
+@pytest.mark.slow
 def test_loss_costs_little_with_the_shift(turn_nominal):
     rms, _ = _fly({"loss": 0.3})
     assert rms <= 1.5 * turn_nominal[0]
 
 
+@pytest.mark.slow
 def test_the_shift_compensates_most_of_a_delay(turn_nominal):
     shifted, _ = _fly({"delay": 0.3, "compensation": "shift"})
     literal, _ = _fly({"delay": 0.3, "compensation": "none"})
@@ -329,6 +335,7 @@ def test_the_shift_compensates_most_of_a_delay(turn_nominal):
     assert shifted < 0.5 * literal
 
 
+@pytest.mark.slow
 def test_a_five_second_outage_on_a_straight_leg_is_flown_through():
     nominal = _fly({}, "straight")
     out = _fly({"outages": [{"sender": "leader", "start": 15.0, "end": 20.0}]}, "straight")
@@ -340,6 +347,7 @@ def test_a_five_second_outage_on_a_straight_leg_is_flown_through():
     assert literal[1] > 5.0  # the paper's follower waits for the leader that flew on
 
 
+@pytest.mark.slow
 def test_switching_to_star_and_back_completes_without_a_transient(turn_nominal):
     scenario = load_scenario("turn").with_overrides(
         network={"switches": [{"at": 8.0, "kind": "star"}, {"at": 16.0, "kind": "paper"}]}
@@ -383,6 +391,7 @@ def test_network_keys_are_validated_where_they_are(network, match):
         load_scenario("hover").with_overrides(network=network)
 
 
+@pytest.mark.slow
 def test_the_command_line_overrides_the_network(tmp_path, capsys):
     out = tmp_path / "run"
     code = main(

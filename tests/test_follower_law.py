@@ -17,8 +17,8 @@ from typing import Any
 
 import numpy as np
 import pytest
-from conftest import TOL
 from follower_oracle import OracleFollower
+from tolerances import TOL
 
 from formctl.exceptions import DimensionError, NonFiniteError
 from formctl.follower import FollowerFleet
@@ -208,7 +208,9 @@ def test_a_neighbour_state_that_is_not_finite_is_put_on_its_slot():
     slot.neighbour_states[0, :2] = 0.0
     out_slot = again.step(x2, slot)
     assert np.isfinite(out_bad.controls).all()
-    np.testing.assert_allclose(out_bad.controls, out_slot.controls, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(
+        out_bad.controls, out_slot.controls, rtol=TOL["roundoff_rel"], atol=TOL["roundoff_abs"]
+    )
 
 
 def test_a_measured_state_that_is_not_finite_is_refused_by_name():

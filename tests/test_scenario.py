@@ -10,9 +10,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import TOL
 from hypothesis import given
 from hypothesis import strategies as st
+from tolerances import TOL
 
 from formctl import Topology, paper
 from formctl.constraints import InputBox, InputRateBox, StateConstraint
@@ -640,6 +640,7 @@ def scenario_dicts(draw) -> dict:
     }
 
 
+@pytest.mark.slow
 @given(scenario_dicts())
 def test_any_valid_scenario_round_trips_through_dict_and_toml(data):
     data["controller"] = {k: v for k, v in data["controller"].items() if v is not None}

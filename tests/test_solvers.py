@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import TOL
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from qp_helpers import (
@@ -20,11 +19,13 @@ from qp_helpers import (
     DETECTS_INFEASIBILITY,
     EXPECTED,
     INSTALLED,
+    QUICK_PROPERTY,
     backends,
     random_pd,
     rel_err,
     tight,
 )
+from tolerances import TOL
 
 from solvers import Backend, Outcome, is_available, register
 from solvers.exceptions import DefinitenessError, DimensionError, NonFiniteError
@@ -133,7 +134,7 @@ def infeasible_problems() -> list[QP]:
 # --------------------------------------------------------------------------- accuracy
 
 
-@backends(ALL)
+@backends(ALL, quick=QUICK_PROPERTY)
 @settings(max_examples=30, deadline=None, derandomize=True)
 @given(qp=unconstrained_problems())
 def test_unconstrained_matches_closed_form(name, qp):
@@ -147,7 +148,7 @@ def test_unconstrained_matches_closed_form(name, qp):
     assert res.largest <= TOL["qp_kkt_rel"], res
 
 
-@backends(CONSTRAINED)
+@backends(CONSTRAINED, quick=QUICK_PROPERTY)
 @settings(max_examples=30, deadline=None, derandomize=True)
 @given(qp=constrained_problems())
 def test_constrained_matches_exact_active_set(name, qp):
@@ -183,7 +184,7 @@ def _known_problems():
     return draw_known()
 
 
-@backends(CONSTRAINED)
+@backends(CONSTRAINED, quick=QUICK_PROPERTY)
 @settings(max_examples=15, deadline=None, derandomize=True)
 @given(known=_known_problems())
 def test_multipliers_are_in_the_common_convention(name, known):
@@ -470,7 +471,7 @@ def _sequence(qp: QP, rng: np.random.Generator, steps: int = 6):
         yield qp.q + rng.standard_normal(qp.n) * 0.3, qp.l + shift, qp.u + shift
 
 
-@backends(CONSTRAINED)
+@backends(CONSTRAINED, quick=QUICK_PROPERTY)
 @settings(max_examples=10, deadline=None, derandomize=True)
 @given(qp=constrained_problems(), seed=st.integers(0, 2**32 - 1))
 def test_step_is_solve_without_the_checks(name, qp, seed):
@@ -485,7 +486,7 @@ def test_step_is_solve_without_the_checks(name, qp, seed):
         assert a.objective == b.objective or (np.isnan(a.objective) and np.isnan(b.objective))
 
 
-@backends(CONSTRAINED)
+@backends(CONSTRAINED, quick=QUICK_PROPERTY)
 @settings(max_examples=5, deadline=None, derandomize=True)
 @given(qp=constrained_problems(), seed=st.integers(0, 2**32 - 1))
 def test_deferred_diagnostics_belong_to_their_solve(name, qp, seed):
@@ -731,13 +732,16 @@ def test_daqp_inconsistent_equalities_are_infeasible(name):
     # ... and the workspace recovers once the data are consistent again.
     sol = backend.solve(l=[1.0, 1.0], u=[1.0, 1.0])
     assert sol.status is Status.OPTIMAL
-    np.testing.assert_allclose(sol.z, [0.5, 0.5], atol=1e-12)
+    np.testing.assert_allclose(sol.z, [0.5, 0.5], atol=TOL["roundoff_abs"])
 
 
 @backends(["daqp"])
 def test_daqp_semidefinite_hessian(name):
     qp = QP(np.diag([1.0, 0.0]), [1.0, 1.0], lb=[-1.0, -1.0], ub=[1.0, 1.0])
     sol = make(name, qp).solve()  # DAQP regularises (eps_prox < 0 by default)
+    # DAQP regularises the singular Hessian (proximal-point iterations), so z is
+    # off the exact vertex by its iterations' tolerance (measured 1e-11); a wrong
+    # vertex is 2 away.
     np.testing.assert_allclose(sol.z, [-1.0, -1.0], atol=1e-6)
     with pytest.raises(DefinitenessError, match="positive definite for DAQP"):
         make(name, qp, eps_prox=0.0)
@@ -971,10 +975,10 @@ def test_analytic_with_constraints():
     with pytest.raises(ValueError, match="on_constraints must be one of raise, ignore, clip"):
         make("analytic", qp, on_constraints="maybe")
     ignored = make("analytic", qp, on_constraints="ignore").solve()
-    np.testing.assert_allclose(ignored.z, [2.0, -0.5], atol=1e-14)
+    np.testing.assert_allclose(ignored.z, [2.0, -0.5], atol=TOL["repeat_abs"])
     assert ignored.constraints_ignored
     clipped = make("analytic", qp, on_constraints="clip").solve()
-    np.testing.assert_allclose(clipped.z, [1.0, -0.5], atol=1e-14)
+    np.testing.assert_allclose(clipped.z, [1.0, -0.5], atol=TOL["repeat_abs"])
     assert clipped.constraints_ignored
     assert np.all(clipped.z >= qp.lb)
     assert np.all(clipped.z <= qp.ub)

@@ -13,9 +13,9 @@ import math
 
 import numpy as np
 import pytest
-from conftest import TOL
 from hypothesis import given
 from hypothesis import strategies as st
+from tolerances import TOL
 
 from formctl.exceptions import DimensionError, NonFiniteError
 from formctl.measurement import controller_states
@@ -68,9 +68,11 @@ def test_property_rotation_is_orthogonal_per_pair(psi, seed):
     x = rng.normal(size=(5, 8))
     y = to_yaw_frame(x, psi)
     np.testing.assert_allclose(
-        np.hypot(y[:, 0::2], y[:, 1::2]), np.hypot(x[:, 0::2], x[:, 1::2]), atol=1e-12
+        np.hypot(y[:, 0::2], y[:, 1::2]),
+        np.hypot(x[:, 0::2], x[:, 1::2]),
+        atol=TOL["roundoff_abs"],
     )
-    np.testing.assert_allclose(to_inertial(y, psi), x, atol=1e-12)
+    np.testing.assert_allclose(to_inertial(y, psi), x, atol=TOL["roundoff_abs"])
 
 
 def test_per_vehicle_yaws_broadcast():
@@ -88,9 +90,14 @@ def test_a_few_pairs_turned_in_floats_equal_the_broadcast_turn(rng, k, sign):
     x = rng.normal(size=(k, 2))
     psi = rng.uniform(-4.0, 4.0, size=k)
     np.testing.assert_allclose(
-        _rotate_one_by_one(x, psi, sign), _rotate_broadcast(x, psi, sign), rtol=0, atol=1e-15
+        _rotate_one_by_one(x, psi, sign),
+        _rotate_broadcast(x, psi, sign),
+        rtol=0,
+        atol=TOL["ulp_abs"],
     )
-    np.testing.assert_allclose(to_inertial(x, psi), _rotate_broadcast(x, psi, 1.0), atol=1e-15)
+    np.testing.assert_allclose(
+        to_inertial(x, psi), _rotate_broadcast(x, psi, 1.0), atol=TOL["ulp_abs"]
+    )
 
 
 @pytest.mark.parametrize("k", [1, 4, 8, 9, 40])
@@ -118,6 +125,7 @@ def test_every_measurement_kernel_is_eq_43_turned_into_the_inertial_frame(rng, k
         expected[4:8] = to_inertial(normalised[4:8], s[8])
         scale = np.max(np.abs(expected))
         np.testing.assert_allclose(xh[i], expected, rtol=0, atol=TOL["backend_rel"] * scale)
+        # Relative to the altitudes' scale (positions were drawn at 100 times 0.6 m).
         np.testing.assert_allclose(
             xv[i], [-s[2], inertial_velocity(s)[2]], rtol=0, atol=TOL["backend_rel"] * 100.0
         )
@@ -152,17 +160,17 @@ def test_the_horizontal_solve_turns_state_and_reference_in_one_product(yaw):
         plan = mpc.solve(to_yaw_frame(xh[i], psi[i]), to_yaw_frame(ref[i], psi[i]))
         scale = np.max(np.abs(plan.controls))
         np.testing.assert_allclose(
-            many.plans[i].controls, plan.controls, rtol=0, atol=1e-12 * scale
+            many.plans[i].controls, plan.controls, rtol=0, atol=TOL["roundoff_rel"] * scale
         )
         np.testing.assert_allclose(
-            many.inertial_states(i), to_inertial(plan.states, psi[i]), atol=1e-12
+            many.inertial_states(i), to_inertial(plan.states, psi[i]), atol=TOL["roundoff_abs"]
         )
     np.testing.assert_array_equal(many.analytic, many.first)
-    np.testing.assert_allclose(one.first[0], many.first[0], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(one.first[0], many.first[0], rtol=0, atol=TOL["roundoff_abs"])
     fast = solve_horizontal(mpc, xh, ref, psi)  # first controls only, one product
     assert fast.plans is None
     np.testing.assert_allclose(
-        fast.first, many.first, rtol=0, atol=1e-12 * np.max(np.abs(many.first))
+        fast.first, many.first, rtol=0, atol=TOL["roundoff_rel"] * np.max(np.abs(many.first))
     )
     with pytest.raises(NonFiniteError, match="x0 and reference must be finite"):
         solve_horizontal(mpc, np.full((1, 8), np.nan), ref[:1], psi[:1])
