@@ -17,6 +17,7 @@ from hypothesis import strategies as st
 from formctl import Topology, paper
 from formctl.constraints import InputBox, InputRateBox, StateConstraint
 from formctl.formation import FormationPattern
+from formctl.strategy import ControllerSettings
 from sims.environment.sensors import SensorSettings
 from sims.environment.wind import Gust, WindSettings
 from sims.plants.airframe import PlantSettings
@@ -333,6 +334,41 @@ def test_dataclasses_replace_revalidates():
     assert dataclasses.replace(c, horizon=5).horizon == 5
     with pytest.raises(ScenarioError, match=r"^horizon must be >= 1, got 0$"):
         dataclasses.replace(c, horizon=0)
+
+
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        {},
+        {
+            "controller": {"input_limit": "rotor", "solver": "osqp"},
+            "plant": {"rotor_limits": [0.0, 8.0]},
+        },
+    ],
+    ids=["defaults", "rotor_limits"],
+)
+def test_each_vehicles_settings_are_built_once_with_its_own_weights(monkeypatch, overrides):
+    # ControllerSettings validates everything it holds at construction; a scenario
+    # builds the leader's and the followers' settings once each, never a placeholder
+    # that is then copied with other weights.
+    built = []
+    check = ControllerSettings.__post_init__
+
+    def counted(self):
+        built.append(self.weights)
+        check(self)
+
+    data = load_scenario("turn").to_dict()
+    for key, table in overrides.items():
+        data[key] = {**data.get(key, {}), **table}
+    monkeypatch.setattr(ControllerSettings, "__post_init__", counted)
+    s = Scenario.from_dict(data)
+    leader, followers = s.leader_settings(), s.follower_settings()
+    assert built == [s.leader.weights, s.followers.weights]
+    assert (leader.weights, followers.weights) == (s.leader.weights, s.followers.weights)
+    rotor = s.plant.rotor_limits if s.controller.input_limit == "rotor" else None
+    assert leader.rotor_limits == followers.rotor_limits == rotor
+    assert leader.dt == followers.dt == s.timing.control_period
 
 
 def test_unknown_solver_names_are_left_to_the_runner():

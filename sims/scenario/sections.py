@@ -3,9 +3,10 @@
 Each section's fields are the keys of its table (``docs/scenarios.md``).
 Where a section's keys are the settings of a library object, the section
 *builds* that object and the object's own validation is the check:
-``[controller]`` builds :class:`formctl.MPCSettings`,
-:class:`formctl.constraints.HorizontalLimits` and a
-:class:`formctl.strategy.ControllerSettings`; ``[topology]`` the
+``[controller]`` builds :class:`formctl.MPCSettings` and
+:class:`formctl.constraints.HorizontalLimits` (and checks the keys of
+:class:`formctl.strategy.ControllerSettings`, which is built once per
+vehicle with its weights, :meth:`ControllerSection.settings`); ``[topology]`` the
 :class:`formctl.Topology`; ``[limits]`` the
 :class:`sims.evaluation.verdict.Limits`; ``[timing]`` checks with the
 plant's own :func:`sims.plants.integrator.substeps`.  Their errors are
@@ -35,16 +36,19 @@ from formctl.consensus import Topology
 from formctl.constraints import Constraint, HorizontalLimits
 from formctl.fdm import BOUNDARIES, DEFAULT_BOUNDARY, MIN_SAMPLES
 from formctl.leader import DEFAULT_FORMATION_MODE, FORMATION_MODES
+from formctl.measurement import VELOCITY_FRAMES
 from formctl.mpc import MPCSettings
 from formctl.params import QuadrotorParams
 from formctl.strategy import DEFAULT_HORIZON, ControllerSettings, Weights
-from formctl.yaw import DEFAULT_YAW_RATE
+from formctl.yaw import DEFAULT_YAW_RATE, YAW_MODES
 
 from ..evaluation.verdict import Limits
 from ..plants.integrator import DEFAULT_INTEGRATION_STEP, substeps
 from .schema import (
     ScenarioError,
     check_choice,
+    check_flag,
+    check_integer,
     check_optional_positive,
     check_rows,
     check_unused,
@@ -78,10 +82,6 @@ def _default(cls: type, name: str) -> Any:
     """The library's default of field ``name`` of dataclass ``cls`` (one place)."""
     f: Any = {f.name: f for f in dataclasses.fields(cls)}[name]
     return f.default if f.default is not dataclasses.MISSING else f.default_factory()
-
-
-#: The weights ``[controller]`` builds its settings with; every vehicle's replace them.
-_PLACEHOLDER_WEIGHTS = Weights.follower()
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -148,7 +148,9 @@ class ControllerSection:
     velocity: str = _default(ControllerSettings, "velocity")
     yaw_mode: str = _default(ControllerSettings, "yaw_mode")
     yaw_rate_limit_deg: float | None = None
-    _settings: ControllerSettings = field(init=False, repr=False, compare=False)
+    _mpc: MPCSettings = field(init=False, repr=False, compare=False)
+    _limits: HorizontalLimits = field(init=False, repr=False, compare=False)
+    _yaw_rate_limit: float = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if not isinstance(self.solver_settings, Mapping):
@@ -182,24 +184,22 @@ class ControllerSection:
             check_unused(
                 "yaw_rate_limit_deg", self.yaw_rate_limit_deg, "without yaw_mode 'course'"
             )
-        with located_at_keys(_CONTROLLER_KEYS):
-            settings = ControllerSettings(
-                _PLACEHOLDER_WEIGHTS,
-                horizon=self.horizon,
-                mpc=mpc,
-                limits=limits,
-                tilt_compensation=self.tilt_compensation,
-                velocity=self.velocity,
-                yaw_mode=self.yaw_mode,
-                yaw_rate_limit=rate,
-                offset_free=self.offset_free,
-            )
+        # The keys ControllerSettings checks, in its order, so that the vehicles' settings
+        # (:meth:`settings`, built once per vehicle) cannot fail on a key of this table.
+        set_frozen(
+            self,
+            horizon=check_integer("horizon", self.horizon, 1),
+            tilt_compensation=check_flag("tilt_compensation", self.tilt_compensation),
+            velocity=check_choice("velocity", self.velocity, VELOCITY_FRAMES),
+            yaw_mode=check_choice("yaw_mode", self.yaw_mode, YAW_MODES),
+            offset_free=check_flag("offset_free", self.offset_free),
+        )
         boundary = check_choice("fdm_boundary", self.fdm_boundary, BOUNDARIES)
         need = MIN_SAMPLES[boundary] - 1
-        if settings.horizon < need:
+        if self.horizon < need:
             raise ScenarioError(
                 f"must be >= {need} with fdm_boundary {boundary!r} (eq. (40) needs "
-                f"{need + 1} points of the desired trajectory), got {settings.horizon}",
+                f"{need + 1} points of the desired trajectory), got {self.horizon}",
                 "horizon",
             )
         set_frozen(
@@ -210,18 +210,20 @@ class ControllerSection:
             max_speed=limits.max_speed,
             input_limit=ROTOR_INPUT_LIMIT if rotor else limits.input_limit,
             input_rate_limit=limits.input_rate_limit,
-            _settings=settings,
+            _mpc=mpc,
+            _limits=limits,
+            _yaw_rate_limit=rate,
         )
 
     @property
     def mpc(self) -> MPCSettings:
         """The horizontal MPCs' solver settings."""
-        return self._settings.mpc
+        return self._mpc
 
     @property
     def limits(self) -> HorizontalLimits:
         """The horizontal MPCs' limits."""
-        return self._settings.limits
+        return self._limits
 
     @property
     def has_constraints(self) -> bool:
@@ -231,7 +233,7 @@ class ControllerSection:
     @property
     def yaw_rate_limit(self) -> float:
         """The course reference's largest rate [rad/s] (default 30 deg/s)."""
-        return self._settings.yaw_rate_limit
+        return self._yaw_rate_limit
 
     def constraints(self, params: QuadrotorParams | None = None) -> tuple[Constraint, ...]:
         """The constraints of the horizontal MPCs (:meth:`HorizontalLimits.constraints`)."""
@@ -245,16 +247,26 @@ class ControllerSection:
         ``rotor_limits`` (``[plant]``) bound the commands when ``input_limit``
         is ``"rotor"``; a missing pair is an error located at ``input_limit``.
         """
-        if self.input_limit != ROTOR_INPUT_LIMIT:
-            return dataclasses.replace(self._settings, weights=weights, dt=dt)
-        if rotor_limits is None:
+        rotor = self.input_limit == ROTOR_INPUT_LIMIT
+        if rotor and rotor_limits is None:
             raise ScenarioError(
                 f'is "{ROTOR_INPUT_LIMIT}" but [plant] sets no rotor_limits to derive it from',
                 "input_limit",
             )
-        return dataclasses.replace(
-            self._settings, weights=weights, dt=dt, rotor_limits=rotor_limits
-        )
+        with located_at_keys(_CONTROLLER_KEYS):
+            return ControllerSettings(
+                weights,
+                horizon=self.horizon,
+                dt=dt,
+                mpc=self._mpc,
+                limits=self._limits,
+                tilt_compensation=self.tilt_compensation,
+                velocity=self.velocity,
+                yaw_mode=self.yaw_mode,
+                yaw_rate_limit=self._yaw_rate_limit,
+                offset_free=self.offset_free,
+                rotor_limits=rotor_limits if rotor else None,
+            )
 
 
 @dataclass(frozen=True, kw_only=True)
