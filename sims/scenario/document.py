@@ -89,27 +89,45 @@ def _section(key: str, cls: type, table: Any) -> Any:
 class Scenario:
     """A mission and every setting of a closed-loop run (schema: ``docs/scenarios.md``).
 
-    Attributes
+    Every section may be given as its dataclass or as a table (a mapping of
+    its keys), and defaults to its defaults.
+
+    Parameters
     ----------
     name : str
         Scenario name (a file's stem if the file has none).
-    duration : float
-        Largest simulated time [s], > 0 and >= one control period.
-    waypoints : tuple of Waypoint
-        The leader's route, >= 1 waypoint; consecutive waypoints differ.
     description : str, default ""
+        One line for humans.
     seed : int, default 0
         Seed of every random draw of the run, >= 0.
+    duration : float
+        Largest simulated time [s], > 0 and >= one control period.
     hold_time : float, default :data:`DEFAULT_HOLD_TIME`
         Time [s] simulated after the leader reaches the last waypoint, >= 0.
-    timing, controller, leader, followers, topology, limits, network
-        The sections, each defaulting to its defaults.
-    plant, wind, sensors
-        The flown vehicle (:class:`sims.plants.airframe.PlantSettings`), the wind
-        (:class:`sims.environment.wind.WindSettings`) and what the controllers see
-        (:class:`sims.environment.sensors.SensorSettings`); defaults: the design model,
-        calm air, exact states.
-    source : str
+    timing : Timing or mapping, optional
+        ``[timing]``: control period and integration step.
+    controller : ControllerSection or mapping, optional
+        ``[controller]``: how every vehicle's controllers are built.
+    leader : LeaderSection or mapping, optional
+        ``[leader]``: route following, initial state, weights.
+    followers : FollowersSection or mapping, optional
+        ``[followers]``: pattern, initial positions, consensus gains, weights.
+    topology : TopologySection or mapping, optional
+        ``[topology]``: the communication graph at the start.
+    limits : LimitsSection or mapping, optional
+        ``[limits]``: what a run must hold to be a good run.
+    network : NetworkSection or mapping, optional
+        ``[network]``: faults of the network and stale-message handling.
+    plant : sims.plants.airframe.PlantSettings or mapping, optional
+        ``[plant]``: the flown vehicle; default the design model.
+    wind : sims.environment.wind.WindSettings or mapping, optional
+        ``[wind]``; default calm air.
+    sensors : sims.environment.sensors.SensorSettings or mapping, optional
+        ``[sensors]``: what the controllers see; default exact states.
+    waypoints : sequence of Waypoint or of mappings
+        ``[[waypoints]]``: the leader's route, >= 1 waypoint; consecutive
+        waypoints differ.
+    source : str, default ""
         Where the scenario came from (for messages); not part of the schema.
 
     Raises
@@ -253,6 +271,10 @@ class Scenario:
         source : str, default ""
             Where it came from, prefixed to error messages.
 
+        Returns
+        -------
+        Scenario
+
         Raises
         ------
         ScenarioError
@@ -266,14 +288,21 @@ class Scenario:
     def to_dict(self) -> dict[str, Any]:
         """The scenario as plain TOML-ready data; ``from_dict`` of it equals ``self``.
 
-        Unset optional keys are left out (TOML has no null).
+        Returns
+        -------
+        dict
+            Tables as dicts, arrays as lists; unset optional keys are left
+            out (TOML has no null).
         """
         return to_plain(self)
 
     def to_toml(self) -> str:
         """The scenario as a TOML document that :func:`load_scenario` reads back equal.
 
-        Written by ``tomli-w``, as :func:`sims.scenario.dumps` does.
+        Returns
+        -------
+        str
+            Written by ``tomli-w``, as :func:`sims.scenario.dumps` does.
         """
         return tomli_w.dumps(self.to_dict())
 
@@ -284,6 +313,22 @@ class Scenario:
         value such as ``solver_settings`` replaces the old one); a ``None``
         value removes the key (back to its default).  Anything else replaces
         the top-level key.
+
+        Parameters
+        ----------
+        **overrides : object
+            Top-level key (``seed``) or section name (``controller``) to its
+            new value or to a mapping of the section's keys.
+
+        Returns
+        -------
+        Scenario
+            A new scenario; its ``source`` ends in ``" (overrides)"``.
+
+        Raises
+        ------
+        ScenarioError
+            If the result is invalid, located as in a file.
 
         Examples
         --------
@@ -319,15 +364,25 @@ class Scenario:
         return ("leader", *(f"follower{i}" for i in range(1, self.n_followers + 1)))
 
     def waypoint_array(self) -> np.ndarray:
-        """The route ``[x, y]`` [m], shape (W, 2), a new array."""
+        """The route, north and east of every waypoint.
+
+        Returns
+        -------
+        numpy.ndarray, shape (W, 2)
+            ``[x, y]`` [m] of the ``W`` waypoints, a new array.
+        """
         return np.array([[wp.x, wp.y] for wp in self.waypoints])
 
     def leg_speeds(self) -> np.ndarray:
         """Cruise speed [m/s] of each leg, shape (W,); leg ``i`` *ends* at waypoint ``i``.
 
         Leg 0 starts at the leader's initial position at ``leader.cruise_speed``;
-        a waypoint's ``speed`` applies from the leg that starts there on.  This is
-        the ``cruise_speed`` of :class:`formctl.WaypointReference`.
+        a waypoint's ``speed`` applies from the leg that starts there on.
+
+        Returns
+        -------
+        numpy.ndarray, shape (W,)
+            The ``cruise_speed`` of :class:`formctl.WaypointReference` [m/s].
         """
         speeds = np.empty(len(self.waypoints))
         current = self.leader.cruise_speed
@@ -338,7 +393,14 @@ class Scenario:
         return speeds
 
     def altitude_events(self) -> dict[int, AltitudeCommand]:
-        """``{waypoint index: command}`` for the waypoints that carry an altitude event."""
+        """The altitude commands of the route (Table 3).
+
+        Returns
+        -------
+        dict of int to formctl.AltitudeCommand
+            Waypoint index (0-based) to its command, for the waypoints that
+            carry an altitude event.
+        """
         return {
             i: wp.altitude_event.command
             for i, wp in enumerate(self.waypoints)
@@ -346,42 +408,99 @@ class Scenario:
         }
 
     def formation_pattern(self) -> FormationPattern:
-        """The followers' slots, eq. (31)."""
+        """The followers' slots, eq. (31).
+
+        Returns
+        -------
+        formctl.FormationPattern
+        """
         return self.followers.formation_pattern
 
     def graph(self) -> Topology:
-        """The communication graph of eq. (15) at the start, validated against the formation."""
+        """The communication graph of eq. (15) at the start.
+
+        Returns
+        -------
+        formctl.Topology
+            Validated against the formation.
+        """
         return self._graph
 
     def graphs(self) -> tuple[Topology, ...]:
-        """The start graph, then the graph of each ``[[network.switches]]`` entry, in order."""
+        """Every graph of the run.
+
+        Returns
+        -------
+        tuple of formctl.Topology
+            The start graph, then the graph of each ``[[network.switches]]``
+            entry, in order.
+        """
         return (self._graph, *(s.build(self.n_followers) for s in self.network.switches))
 
     def channel(self, rng: np.random.Generator) -> Channel:
-        """The run's :class:`~sims.network.channels.Channel` (``[network]``), drawn on ``rng``."""
+        """The run's network (``[network]``).
+
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+            Source of the channel's loss and latency draws.
+
+        Returns
+        -------
+        sims.network.channels.Channel
+        """
         return self.network.channel(self.timing.control_period, self.n_followers, rng)
 
     def stale_messages(self) -> StaleMessages:
-        """How the followers treat aged and missing messages (``[network]``)."""
+        """How the followers treat aged and missing messages (``[network]``).
+
+        Returns
+        -------
+        formctl.stale.StaleMessages
+        """
         return self.network.stale
 
     def consensus_gains(self) -> ConsensusGains:
-        """The followers' consensus gains, eq. (47) by default."""
+        """The followers' consensus gains, eq. (47) by default.
+
+        Returns
+        -------
+        formctl.ConsensusGains
+        """
         return self.followers.consensus_gains()
 
     def leader_settings(self) -> ControllerSettings:
-        """The leader's :class:`formctl.strategy.ControllerSettings`, from two sections.
+        """The leader's controller settings.
 
-        ``[controller]`` and the weights of ``[leader]``.
+        Returns
+        -------
+        formctl.strategy.ControllerSettings
+            From ``[controller]``, the weights of ``[leader]``,
+            ``timing.control_period`` and ``[plant] rotor_limits``; built once,
+            when the scenario is.
         """
         return self._leader_settings
 
     def follower_settings(self) -> ControllerSettings:
-        """The followers' :class:`formctl.strategy.ControllerSettings`."""
+        """The followers' controller settings, shared by every follower.
+
+        Returns
+        -------
+        formctl.strategy.ControllerSettings
+            From ``[controller]``, the weights of ``[followers]``,
+            ``timing.control_period`` and ``[plant] rotor_limits``; built once,
+            when the scenario is.
+        """
         return self._follower_settings
 
     def verdict_limits(self) -> Limits:
-        """What a run of this scenario must hold (``[limits]``; tilt from ``[controller]``)."""
+        """What a run of this scenario must hold.
+
+        Returns
+        -------
+        sims.evaluation.verdict.Limits
+            ``[limits]``, the tilt limit defaulting to ``controller.tilt_limit_deg``.
+        """
         return self.limits.limits(self.controller.tilt_limit_deg)
 
     def rng(self, stream: str | None = None) -> np.random.Generator:
@@ -390,19 +509,41 @@ class Scenario:
         ``stream`` names an independent stream of the same seed (``"wind"``,
         ``"sensors"``); ``None`` is the network's, the seed itself.  Separate
         streams keep one source's draws unchanged when another is switched on.
+
+        Parameters
+        ----------
+        stream : str, optional
+            Name of the stream.
+
+        Returns
+        -------
+        numpy.random.Generator
         """
         if stream is None:
             return np.random.default_rng(self.seed)
         return np.random.default_rng([self.seed, *stream.encode()])
 
     def initial_positions(self) -> np.ndarray:
-        """Initial ``[x, y, altitude]`` [m] of every vehicle, leader first, shape (V, 3)."""
+        """Where every vehicle starts.
+
+        Returns
+        -------
+        numpy.ndarray, shape (V, 3)
+            Initial ``[x, y, altitude]`` [m] (NED north, east; altitude up) of
+            the ``V`` vehicles, leader first; a new array.
+        """
         return self._initial.copy()
 
     def initial_states(self) -> np.ndarray:
         """Initial 12-states ``[x, y, z, u, v, w, phi, theta, psi, p, q, r]``, shape (V, 12).
 
         Every vehicle starts at rest, level, at yaw ``leader.psi``, with ``z = -altitude``.
+
+        Returns
+        -------
+        numpy.ndarray, shape (V, 12)
+            Positions [m], velocities [m/s], angles [rad], rates [rad/s] of the
+            ``V`` vehicles, leader first; a new array.
         """
         x = np.zeros((self._initial.shape[0], 12))
         x[:, 0:2] = self._initial[:, 0:2]

@@ -44,8 +44,26 @@ _STALE_KEYS = ("compensation", "max_state_age", "max_trajectory_age")
 def node(name: str, value: Any, n_followers: int) -> int | None:
     """A sender or receiver of the scenario as a node number (``None``: any).
 
-    ``"leader"`` is node ``N_F``, follower ``k`` (1-based, as in the paper)
-    node ``k - 1``, ``"*"`` any node.
+    Parameters
+    ----------
+    name : str
+        The key (``"sender"``, ``"receiver"``), for the message.
+    value : {"leader", "*"} or int
+        ``"leader"``, a follower number ``k`` (1-based, as in the paper) or
+        ``"*"`` (any node).
+    n_followers : int
+        Number of followers ``N_F`` of the formation.
+
+    Returns
+    -------
+    int or None
+        Node ``N_F`` for the leader, ``k - 1`` for follower ``k``, ``None``
+        for any node.
+
+    Raises
+    ------
+    ScenarioError
+        If ``value`` is none of those, located at ``name``.
 
     Examples
     --------
@@ -81,7 +99,24 @@ def _endpoint(name: str, value: Any) -> Any:
 
 @dataclass(frozen=True, kw_only=True)
 class NetworkOutage:
-    """``[[network.outages]]``: the links ``sender -> receiver`` down in ``[start, end)`` [s]."""
+    """``[[network.outages]]``: the links ``sender -> receiver`` down in ``[start, end)``.
+
+    Every message sent on those links in the window is lost.
+
+    Parameters
+    ----------
+    sender, receiver : {"leader", "*"} or int, default "*"
+        The links' ends: the leader, a follower number (1-based) or any node.
+    start : float
+        Start of the window [s], >= 0.
+    end : float
+        End of the window [s], > ``start``.
+
+    Raises
+    ------
+    ScenarioError
+        On a bad value, located at its key.
+    """
 
     sender: Any = "*"
     receiver: Any = "*"
@@ -100,7 +135,22 @@ class NetworkOutage:
             raise ScenarioError(f"must be after start ({self.start:g} s), got {self.end:g}", "end")
 
     def build(self, n_followers: int) -> Outage:
-        """The :class:`sims.network.channels.Outage`, nodes resolved."""
+        """The :class:`sims.network.channels.Outage`, nodes resolved.
+
+        Parameters
+        ----------
+        n_followers : int
+            Number of followers ``N_F`` of the formation.
+
+        Returns
+        -------
+        sims.network.channels.Outage
+
+        Raises
+        ------
+        ScenarioError
+            If a follower number is above ``n_followers``, located at its key.
+        """
         return Outage(
             node("sender", self.sender, n_followers),
             node("receiver", self.receiver, n_followers),
@@ -111,7 +161,26 @@ class NetworkOutage:
 
 @dataclass(frozen=True, kw_only=True)
 class NetworkLink:
-    """``[[network.links]]``: loss, delay, jitter of the links ``sender -> receiver``."""
+    """``[[network.links]]``: loss, delay, jitter of the links ``sender -> receiver``.
+
+    Each value replaces the ``[network]`` one on these links; at least one is set.
+
+    Parameters
+    ----------
+    sender, receiver : {"leader", "*"} or int, default "*"
+        The links' ends: the leader, a follower number (1-based) or any node.
+    loss : float, optional
+        Probability in [0, 1] that a message is lost.
+    delay : float, optional
+        Fixed latency [s], >= 0.
+    jitter : float, optional
+        Extra uniform latency in ``[0, jitter]`` [s], >= 0.
+
+    Raises
+    ------
+    ScenarioError
+        On a bad value, located at its key, or when none of the three is set.
+    """
 
     sender: Any = "*"
     receiver: Any = "*"
@@ -132,7 +201,22 @@ class NetworkLink:
             raise ScenarioError("must set loss, delay or jitter (it changes nothing)")
 
     def build(self, n_followers: int) -> LinkFault:
-        """The :class:`sims.network.channels.LinkFault`, nodes resolved."""
+        """The :class:`sims.network.channels.LinkFault`, nodes resolved.
+
+        Parameters
+        ----------
+        n_followers : int
+            Number of followers ``N_F`` of the formation.
+
+        Returns
+        -------
+        sims.network.channels.LinkFault
+
+        Raises
+        ------
+        ScenarioError
+            If a follower number is above ``n_followers``, located at its key.
+        """
         return LinkFault(
             node("sender", self.sender, n_followers),
             node("receiver", self.receiver, n_followers),
@@ -144,7 +228,24 @@ class NetworkLink:
 
 @dataclass(frozen=True, kw_only=True)
 class TopologySwitch:
-    """``[[network.switches]]``: from ``at`` [s] on, the graph is this one (as ``[topology]``)."""
+    """``[[network.switches]]``: from ``at`` on, the graph is this one.
+
+    Parameters
+    ----------
+    at : float
+        Time [s] of the switch, >= 0; it takes effect at the first control
+        step at or after it.
+    kind : {"paper", "star"}, optional
+        The graph switched to, by name, as in ``[topology]``.
+    adjacency : array of arrays of 0/1, optional
+        The graph switched to, as a matrix, as in ``[topology]``; one of
+        ``kind`` and ``adjacency``.
+
+    Raises
+    ------
+    ScenarioError
+        On a bad value, located at its key, or when neither graph key is set.
+    """
 
     at: float
     kind: str | None = None
@@ -159,7 +260,22 @@ class TopologySwitch:
         set_frozen(self, adjacency=section.adjacency, _topology=section)
 
     def build(self, n_followers: int) -> Topology:
-        """The :class:`formctl.Topology` switched to."""
+        """The :class:`formctl.Topology` switched to.
+
+        Parameters
+        ----------
+        n_followers : int
+            Number of followers ``N_F`` of the formation.
+
+        Returns
+        -------
+        formctl.Topology
+
+        Raises
+        ------
+        ScenarioError
+            If the graph does not fit ``n_followers`` followers.
+        """
         return self._topology.build(n_followers)
 
 
@@ -167,7 +283,7 @@ class TopologySwitch:
 class NetworkSection:
     """``[network]``: loss, latency, jitter, outages, switches; stale-message handling.
 
-    Attributes
+    Parameters
     ----------
     loss : float, default 0.0
         Probability in [0, 1] that a message is lost, every link.
@@ -180,10 +296,23 @@ class NetworkSection:
         (Gilbert-Elliott); unset: independent.
     compensation : {"none", "shift"}, default "shift"
         What followers do with aged messages (:class:`formctl.stale.StaleMessages`).
-    max_state_age, max_trajectory_age : float
-        [s], as :class:`formctl.stale.StaleMessages`.
-    outages, links, switches : arrays of tables
-        :class:`NetworkOutage`, :class:`NetworkLink`, :class:`TopologySwitch`.
+    max_state_age : float, default 1.0
+        A neighbour's state older than this [s] is dropped from the consensus
+        (``"shift"``; :class:`formctl.stale.StaleMessages`).
+    max_trajectory_age : float, default 10.0
+        A trajectory older than this [s] brakes the follower to a hover
+        (``"shift"``; :class:`formctl.stale.StaleMessages`).
+    outages : sequence of NetworkOutage or of tables, default ()
+        ``[[network.outages]]``.
+    links : sequence of NetworkLink or of tables, default ()
+        ``[[network.links]]``; the last entry that matches a link wins.
+    switches : sequence of TopologySwitch or of tables, default ()
+        ``[[network.switches]]``, in increasing ``at``.
+
+    Raises
+    ------
+    ScenarioError
+        On a bad value, located at its key.
     """
 
     loss: float = 0.0
@@ -264,7 +393,20 @@ class NetworkSection:
         return self._stale
 
     def check(self, n_followers: int, dt: float) -> None:
-        """Resolve every node and graph against the formation (errors located here)."""
+        """Resolve every node and graph against the formation.
+
+        Parameters
+        ----------
+        n_followers : int
+            Number of followers ``N_F`` of the formation.
+        dt : float
+            Control period [s].
+
+        Raises
+        ------
+        ScenarioError
+            If a node or graph does not fit the formation, located at its entry.
+        """
         for key in ("outages", "links", "switches"):
             for i, entry in enumerate(getattr(self, key)):
                 with located(f"{key}[{i}]"):
@@ -272,7 +414,29 @@ class NetworkSection:
         self.channel(dt, n_followers, np.random.default_rng(0))
 
     def channel(self, dt: float, n_followers: int, rng: np.random.Generator) -> Channel:
-        """The channel of the run (:class:`~sims.network.channels.IdealChannel` when ideal)."""
+        """The channel of the run.
+
+        Parameters
+        ----------
+        dt : float
+            Control period [s]; latencies are rounded up to whole periods.
+        n_followers : int
+            Number of followers ``N_F`` of the formation.
+        rng : numpy.random.Generator
+            Source of every loss and latency draw.
+
+        Returns
+        -------
+        Channel
+            An :class:`~sims.network.channels.IdealChannel` when the network
+            is :attr:`ideal`, a :class:`~sims.network.channels.FaultChannel`
+            otherwise.
+
+        Raises
+        ------
+        ScenarioError
+            On a setting the channel refuses, located at its key.
+        """
         if self.ideal:
             return IdealChannel()
         with located_at_keys(("loss", "delay", "jitter", "burst_length")):
@@ -289,5 +453,16 @@ class NetworkSection:
             )
 
     def switch_steps(self, dt: float) -> tuple[int, ...]:
-        """The control step of each switch: the first at or after its ``at``."""
+        """The control step of each switch: the first at or after its ``at``.
+
+        Parameters
+        ----------
+        dt : float
+            Control period [s].
+
+        Returns
+        -------
+        tuple of int
+            One step index per entry of :attr:`switches`, in their order.
+        """
         return tuple(max(0, math.ceil(s.at / dt - 1e-9)) for s in self.switches)

@@ -30,6 +30,11 @@ def _packaged() -> Any:
 def available_scenarios() -> list[str]:
     """Names of the scenarios shipped in ``sims/scenarios/``, sorted.
 
+    Returns
+    -------
+    list of str
+        The bare names :func:`load_scenario` accepts (``"hover"``, ...).
+
     Examples
     --------
     >>> {"comprehensive", "hover", "straight", "turn"} <= set(available_scenarios())
@@ -49,6 +54,11 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
         A bare name (no ``/`` and no ``.toml``) is looked up in the shipped
         scenarios (:func:`available_scenarios`); anything else is a path to a
         TOML file.  A file without ``name`` takes its stem.
+
+    Returns
+    -------
+    Scenario
+        The validated scenario, its ``source`` the file's name.
 
     Raises
     ------
@@ -100,5 +110,16 @@ def _is_bare_name(text: str) -> bool:
 
 
 def dumps(data: Mapping[str, Any]) -> str:
-    """A scenario's :meth:`~sims.scenario.Scenario.to_dict` as a TOML document."""
+    """A scenario's :meth:`~sims.scenario.Scenario.to_dict` as a TOML document.
+
+    Parameters
+    ----------
+    data : mapping
+        The scenario as plain data (:meth:`~sims.scenario.Scenario.to_dict`).
+
+    Returns
+    -------
+    str
+        TOML text that :func:`load_scenario` reads back to an equal scenario.
+    """
     return tomli_w.dumps(data)

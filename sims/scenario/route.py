@@ -28,7 +28,10 @@ __all__ = ["AltitudeEvent", "Waypoint"]
 class AltitudeEvent:
     """What the leader does vertically from a waypoint on: Table 3, cases II-IV.
 
-    Attributes
+    At least one of the two must be given (case I, hold, is what the leader
+    does without any event).
+
+    Parameters
     ----------
     altitude : float, optional
         Target altitude [m], up positive.
@@ -36,8 +39,10 @@ class AltitudeEvent:
         Climb rate [m/s], up positive, nonzero.  With ``altitude`` (case IV)
         only its magnitude matters: the leader moves toward the target.
 
-    At least one must be given (case I, hold, is what the leader does
-    without any event).
+    Raises
+    ------
+    ScenarioError
+        If neither is given or a value is bad, located at its key.
     """
 
     altitude: float | None = None
@@ -68,7 +73,7 @@ class AltitudeEvent:
 class Waypoint:
     """``[[waypoints]]``: one waypoint of the leader's route.
 
-    Attributes
+    Parameters
     ----------
     x, y : float
         Position [m], NED north and east.
@@ -80,6 +85,11 @@ class Waypoint:
         Vertical command taking effect when the leader passes this waypoint.
     label : str, default ""
         A name for plots and reports (e.g. ``"WP5"``).
+
+    Raises
+    ------
+    ScenarioError
+        On a bad value, located at its key.
 
     Examples
     --------

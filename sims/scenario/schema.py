@@ -79,15 +79,16 @@ class ScenarioError(FormctlError, ValueError):
 
     ``str(error)`` is ``"<source>: <location> <problem>"``, e.g.
     ``"comprehensive.toml: waypoints[3].speed must be > 0, got -1.0"``;
-    ``source`` is empty for scenarios built in Python.
+    ``source`` is empty for scenarios built in Python.  The three parts are
+    kept as attributes of the same names.
 
-    Attributes
+    Parameters
     ----------
     problem : str
         What is wrong (``"must be > 0, got -1.0"``).
-    location : str
+    location : str, default ""
         Where, as a dotted path with 0-based indices (``"waypoints[3].speed"``).
-    source : str
+    source : str, default ""
         The file (or ``"<name> (overrides)"``) the scenario came from.
     """
 
@@ -99,7 +100,18 @@ class ScenarioError(FormctlError, ValueError):
         super().__init__(f"{source}: {text}" if source else text)
 
     def within(self, prefix: str) -> ScenarioError:
-        """The same error, located inside ``prefix`` (a key or an index ``[i]``)."""
+        """The same error, located inside ``prefix``.
+
+        Parameters
+        ----------
+        prefix : str
+            A key (``"waypoints[3]"``) or an index (``"[3]"``) the location is inside.
+
+        Returns
+        -------
+        ScenarioError
+            A new error; ``"speed"`` within ``"waypoints[3]"`` is ``"waypoints[3].speed"``.
+        """
         if not self.location:
             location = prefix
         elif not prefix or self.location.startswith("["):
@@ -109,7 +121,18 @@ class ScenarioError(FormctlError, ValueError):
         return ScenarioError(self.problem, location, self.source)
 
     def from_source(self, source: str) -> ScenarioError:
-        """The same error, attributed to ``source`` unless it already has one."""
+        """The same error, attributed to ``source`` unless it already has one.
+
+        Parameters
+        ----------
+        source : str
+            The file (or other origin) to name in the message.
+
+        Returns
+        -------
+        ScenarioError
+            A new error with the same problem and location.
+        """
         return ScenarioError(self.problem, self.location, self.source or source)
 
 
@@ -121,6 +144,21 @@ def located(location: str) -> Iterator[None]:
     ``location`` (``"waypoints[3]"`` + ``"speed"``); a :class:`TypeError` or
     :class:`ValueError` (a library's validator) becomes a
     :class:`ScenarioError` at ``location``.
+
+    Parameters
+    ----------
+    location : str
+        A key or an indexed key (``"waypoints[3]"``).
+
+    Yields
+    ------
+    None
+        The block runs inside the context.
+
+    Raises
+    ------
+    ScenarioError
+        For any of those errors raised inside.
     """
     try:
         yield
@@ -140,6 +178,24 @@ def located_at_keys(
     of ..."``, ``"horizontal_r[1] must be > 0"``), and the scenario's keys are
     those arguments' names (or ``rename`` maps them), so the message is the
     problem and its first word the location; no second check is written here.
+
+    Parameters
+    ----------
+    keys : iterable of str
+        The table's keys that are the object's arguments, under the same names.
+    rename : mapping of str to str, optional
+        Argument name to key, for arguments named otherwise than their key.
+
+    Yields
+    ------
+    None
+        The block runs inside the context.
+
+    Raises
+    ------
+    ScenarioError
+        For a :class:`TypeError` or :class:`ValueError` raised inside, located
+        at the key its message starts with (unlocated when it names none).
     """
     try:
         yield
@@ -173,6 +229,17 @@ def _problem(name: str, exc: Exception) -> ScenarioError:
 def describe_value(value: Any) -> str:
     """A bad value in words for a message: its type and (short) text, or an array's length.
 
+    Parameters
+    ----------
+    value : object
+        The value as read from the file.
+
+    Returns
+    -------
+    str
+        ``"str 'fast'"``, ``"an array of 2 items"`` or ``"a table"``; text
+        longer than 40 characters is cut.
+
     Examples
     --------
     >>> describe_value("fast"), describe_value([1, 2]), describe_value({})
@@ -197,7 +264,24 @@ def _leaf(name: str, check: Any, *args: Any, **kwargs: Any) -> Any:
 
 
 def check_number(name: str, value: Any) -> float:
-    """``value`` as a finite float (not a bool)."""
+    """``value`` as a finite float (not a bool).
+
+    Parameters
+    ----------
+    name : str
+        The key, for the message.
+    value : object
+        The value read.
+
+    Returns
+    -------
+    float
+
+    Raises
+    ------
+    ScenarioError
+        If ``value`` is not a real number or not finite, located at ``name``.
+    """
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise ScenarioError(f"must be a real number, got {describe_value(value)}", name)
     x = float(value)
@@ -207,22 +291,96 @@ def check_number(name: str, value: Any) -> float:
 
 
 def check_positive(name: str, value: Any, *, allow_zero: bool = False) -> float:
-    """``value`` as a float > 0 (>= 0 with ``allow_zero``)."""
+    """``value`` as a float > 0 (>= 0 with ``allow_zero``).
+
+    Parameters
+    ----------
+    name : str
+        The key, for the message.
+    value : object
+        The value read.
+    allow_zero : bool, default False
+        Accept 0.
+
+    Returns
+    -------
+    float
+
+    Raises
+    ------
+    ScenarioError
+        If ``value`` is not a finite number in range, located at ``name``.
+    """
     return _leaf(name, as_positive_scalar, value, allow_zero=allow_zero)
 
 
 def check_optional_positive(name: str, value: Any) -> float | None:
-    """``None`` (unset), or :func:`check_positive` of ``value``."""
+    """``None`` (unset), or :func:`check_positive` of ``value``.
+
+    Parameters
+    ----------
+    name : str
+        The key, for the message.
+    value : object or None
+        The value read, ``None`` when the key is not set.
+
+    Returns
+    -------
+    float or None
+
+    Raises
+    ------
+    ScenarioError
+        If a value is given and is not a finite number > 0, located at ``name``.
+    """
     return None if value is None else check_positive(name, value)
 
 
 def check_integer(name: str, value: Any, minimum: int) -> int:
-    """``value`` as an int >= ``minimum``."""
+    """``value`` as an int >= ``minimum``.
+
+    Parameters
+    ----------
+    name : str
+        The key, for the message.
+    value : object
+        The value read; a float (``20.0``) or a bool is refused.
+    minimum : int
+        The smallest value accepted.
+
+    Returns
+    -------
+    int
+
+    Raises
+    ------
+    ScenarioError
+        If ``value`` is not an integer >= ``minimum``, located at ``name``.
+    """
     return _leaf(name, as_positive_int, value, minimum)
 
 
 def check_choice(name: str, value: Any, options: Sequence[str]) -> str:
-    """``value``, a string among ``options``."""
+    """``value``, a string among ``options``.
+
+    Parameters
+    ----------
+    name : str
+        The key, for the message.
+    value : object
+        The value read.
+    options : sequence of str
+        The accepted values, listed in the message.
+
+    Returns
+    -------
+    str
+
+    Raises
+    ------
+    ScenarioError
+        If ``value`` is not one of ``options``, located at ``name``.
+    """
     if not isinstance(value, str) or value not in options:
         listed = ", ".join(repr(o) for o in options)
         raise ScenarioError(f"must be one of {listed}, got {describe_value(value)}", name)
@@ -230,14 +388,50 @@ def check_choice(name: str, value: Any, options: Sequence[str]) -> str:
 
 
 def check_flag(name: str, value: Any) -> bool:
-    """``value``, a bool (TOML's ``true`` or ``false``)."""
+    """``value``, a bool (TOML's ``true`` or ``false``).
+
+    Parameters
+    ----------
+    name : str
+        The key, for the message.
+    value : object
+        The value read.
+
+    Returns
+    -------
+    bool
+
+    Raises
+    ------
+    ScenarioError
+        If ``value`` is not a bool (``1`` is not), located at ``name``.
+    """
     if not isinstance(value, bool):
         raise ScenarioError(f"must be true or false, got {describe_value(value)}", name)
     return value
 
 
 def check_string(name: str, value: Any, *, nonempty: bool = False) -> str:
-    """``value``, a string (not blank with ``nonempty``)."""
+    """``value``, a string (not blank with ``nonempty``).
+
+    Parameters
+    ----------
+    name : str
+        The key, for the message.
+    value : object
+        The value read.
+    nonempty : bool, default False
+        Refuse an empty or all-blank string.
+
+    Returns
+    -------
+    str
+
+    Raises
+    ------
+    ScenarioError
+        If ``value`` is not a string (or is blank with ``nonempty``), located at ``name``.
+    """
     if not isinstance(value, str):
         raise ScenarioError(f"must be a string, got {describe_value(value)}", name)
     if nonempty and not value.strip():
@@ -255,6 +449,25 @@ def _array(name: str, value: Any, length: int | None = None) -> Sequence[Any]:
 
 def check_rows(name: str, value: Any, width: int) -> tuple[tuple[float, ...], ...]:
     """``value``, an array of rows of ``width`` finite numbers, as a tuple of float tuples.
+
+    Parameters
+    ----------
+    name : str
+        The key, for the message.
+    value : object
+        The value read, an array of arrays.
+    width : int
+        The length of every row.
+
+    Returns
+    -------
+    tuple of tuple of float
+
+    Raises
+    ------
+    ScenarioError
+        If ``value`` is not such an array, located at ``name`` or at the bad
+        row or entry (``"offsets[1]"``, ``"offsets[1][0]"``).
 
     Examples
     --------
@@ -274,13 +487,37 @@ def check_rows(name: str, value: Any, width: int) -> tuple[tuple[float, ...], ..
 
 
 def check_unused(name: str, value: Any, reason: str) -> None:
-    """Refuse a key that is set where it has no effect; ``reason`` says why (``"by ..."``)."""
+    """Refuse a key that is set where it has no effect.
+
+    Parameters
+    ----------
+    name : str
+        The key, for the message.
+    value : object or None
+        The value read, ``None`` when the key is not set.
+    reason : str
+        Why the key has no effect, completing ``"is not used ..."``
+        (``"without tilt_limit_deg"``).
+
+    Raises
+    ------
+    ScenarioError
+        If ``value`` is set, located at ``name``.
+    """
     if value is not None:
         raise ScenarioError(f"is not used {reason}; remove it", name)
 
 
 def set_frozen(obj: Any, **values: Any) -> None:
-    """Set fields of a frozen dataclass (its checked values, in ``__post_init__``)."""
+    """Set fields of a frozen dataclass (its checked values, in ``__post_init__``).
+
+    Parameters
+    ----------
+    obj : object
+        The dataclass instance.
+    **values : object
+        Field name to the value it gets.
+    """
     for key, value in values.items():
         object.__setattr__(obj, key, value)
 
@@ -289,7 +526,15 @@ def set_frozen(obj: Any, **values: Any) -> None:
 
 
 def schema_of(cls: type) -> dict[str, dataclasses.Field]:
-    """The keys a table of ``cls`` may hold: its init fields, internal ones excluded."""
+    """The keys a table of ``cls`` (a section's dataclass) may hold.
+
+    Its init fields, internal ones excluded.
+
+    Returns
+    -------
+    dict of str to dataclasses.Field
+        Key to field, in the order of the dataclass.
+    """
     return {
         f.name: f
         for f in dataclasses.fields(cls)
@@ -323,10 +568,26 @@ def _unknown_key(key: str, known: Sequence[str]) -> ScenarioError:
 def build_from_table(cls: type, table: Any, **internal: Any) -> Any:
     """``cls(**table)`` after checking the table's keys against :func:`schema_of`.
 
-    ``table`` may already be a ``cls`` (returned as it is); an unknown key
-    (with the closest known one as a hint) or a missing required one is a
-    :class:`ScenarioError`.  ``internal`` are passed on to ``cls`` besides
-    the table (init fields marked ``metadata={"internal": True}``).
+    ``cls`` is a section's dataclass.
+
+    Parameters
+    ----------
+    table : mapping or cls
+        The parsed TOML table; a ``cls`` is returned as it is.
+    **internal : object
+        Init fields of ``cls`` that are not keys of the table (marked
+        ``metadata={"internal": True}``), passed on besides it.
+
+    Returns
+    -------
+    object
+        The ``cls`` built from the table.
+
+    Raises
+    ------
+    ScenarioError
+        If ``table`` is not a table, has an unknown key (the message names the
+        closest known one) or lacks a required one; and whatever ``cls`` raises.
     """
     if isinstance(table, cls):
         return table
@@ -345,8 +606,18 @@ def build_from_table(cls: type, table: Any, **internal: Any) -> Any:
 def to_plain(value: Any) -> Any:
     """A dataclass tree as TOML-ready builtins; ``None`` (unset) values are left out.
 
-    The inverse of :func:`build_from_table`: tables (dicts) for dataclasses
-    and mappings, arrays (lists) for tuples and lists, leaves as they are.
+    The inverse of :func:`build_from_table`.
+
+    Parameters
+    ----------
+    value : object
+        A section, a mapping, a sequence or a leaf value.
+
+    Returns
+    -------
+    object
+        Tables (dicts) for dataclasses and mappings, arrays (lists) for tuples
+        and lists, leaves as they are.
     """
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
         return {

@@ -88,7 +88,7 @@ def _default(cls: type, name: str) -> Any:
 class Timing:
     """``[timing]``: the controller's and the plant's clocks.
 
-    Attributes
+    Parameters
     ----------
     control_period : float, default 0.1
         Control period and discretisation step of every model [s]
@@ -96,6 +96,12 @@ class Timing:
     integration_step : float, default :data:`sims.plants.integrator.DEFAULT_INTEGRATION_STEP`
         Fixed RK4 step of the 6DOF plant [s]; must divide ``control_period``
         into a whole number of steps.
+
+    Raises
+    ------
+    ScenarioError
+        If a period is not > 0 or the step does not divide the control
+        period, located at its key.
     """
 
     control_period: float = paper.SAMPLE_TIME
@@ -116,18 +122,66 @@ class Timing:
 class ControllerSection:
     """``[controller]``: how every vehicle's controllers are built (shared by all).
 
-    The keys are the settings of :class:`formctl.MPCSettings` (``solver``,
-    ``solver_settings``, ``fallback``, ``formulation``),
-    :class:`formctl.constraints.HorizontalLimits` (``tilt_limit_deg``,
-    ``tilt_margin_deg``, ``tilt_soft``, ``max_speed``, ``input_limit``,
-    ``input_rate_limit``) and :class:`formctl.strategy.ControllerSettings`
-    (``horizon``, ``tilt_compensation``, ``velocity``, ``yaw_mode``,
-    ``offset_free``; ``yaw_rate_limit_deg`` in deg/s; ``input_limit =
-    "rotor"`` derives the input bounds from ``[plant] rotor_limits``), plus
-    the strategies' ``formation_mode``
-    (:class:`formctl.leader.LeaderStrategy`) and ``fdm_boundary``
-    (:class:`formctl.follower.FollowerStrategy`).  The defaults and meanings
-    are theirs; ``docs/scenarios.md`` lists them.
+    The keys are the settings of :class:`formctl.MPCSettings`,
+    :class:`formctl.constraints.HorizontalLimits` and
+    :class:`formctl.strategy.ControllerSettings`, plus the strategies'
+    ``formation_mode`` (:class:`formctl.leader.LeaderStrategy`) and
+    ``fdm_boundary`` (:class:`formctl.follower.FollowerStrategy`).  The
+    defaults and meanings are theirs; ``docs/scenarios.md`` lists them.
+
+    Parameters
+    ----------
+    horizon : int, default 20
+        MPC and LQT horizon ``N`` [steps], >= 1; >= 3 with ``fdm_boundary =
+        "cubic"`` and >= 6 with ``"one_sided"`` (eq. 40).
+    solver : str, default "analytic"
+        QP backend (:func:`solvers.available`); not checked against the
+        installed ones here (the runner does).
+    solver_settings : mapping, default {}
+        Passed to the backend, checked by it when it is installed.
+    fallback : {"raise", "previous", "analytic"}, default "raise"
+        What an MPC does when the backend's answer is not accepted.
+    formulation : {"condensed", "sparse"}, default "condensed"
+        QP transcription (:mod:`formctl.transcription`).
+    formation_mode : {"paper", "improved"}, default "improved"
+        The formation heading of eqs. (30)-(36) (``"paper"``) or the one that
+        keeps the formation tight through turns.
+    fdm_boundary : {"cubic", "linear", "one_sided"}, default "cubic"
+        End treatment of the finite differences of eq. (40).
+    tilt_limit_deg : float, optional
+        ``|roll|, |pitch| <=`` this on the predicted states [deg], in (0, 90).
+    tilt_margin_deg : float, optional
+        Taken off ``tilt_limit_deg`` [deg], >= 0; only with it.
+    tilt_soft : bool, optional
+        Slack-penalised tilt limit instead of a hard one; only with
+        ``tilt_limit_deg``.
+    max_speed : float, optional
+        Horizontal speed limit on the predicted states [m/s], > 0.
+    input_limit : float or "rotor", optional
+        ``|M~theta|, |M~phi| <=`` this [m/s^4] (eq. 43), > 0; ``"rotor"``
+        derives it (and a clip of the thrust and yaw commands) from
+        ``[plant] rotor_limits``.
+    input_rate_limit : float, optional
+        Change of each normalised moment per control period [m/s^4], > 0.
+    tilt_compensation : bool, default True
+        Thrust ``(m g + dT) / (cos phi cos theta)`` instead of the paper's
+        ``m g + dT`` (Section 6.2).
+    offset_free : bool, default True
+        Offset-free tracking (:mod:`formctl.offset_free`); false is the
+        paper's controller.
+    velocity : {"inertial", "body"}, default "inertial"
+        Velocities fed to the linear models
+        (:func:`formctl.measurement.controller_states`).
+    yaw_mode : {"hold", "course"}, default "hold"
+        What every vehicle's yaw PI holds (:class:`formctl.yaw.YawReference`).
+    yaw_rate_limit_deg : float, optional
+        Largest rate of the course-following yaw reference [deg/s], > 0
+        (default 30); only with ``yaw_mode = "course"``.
+
+    Raises
+    ------
+    ScenarioError
+        On a bad value or a key that does not apply, located at its key.
     """
 
     horizon: int = DEFAULT_HORIZON
@@ -236,7 +290,19 @@ class ControllerSection:
         return self._yaw_rate_limit
 
     def constraints(self, params: QuadrotorParams | None = None) -> tuple[Constraint, ...]:
-        """The constraints of the horizontal MPCs (:meth:`HorizontalLimits.constraints`)."""
+        """The constraints of the horizontal MPCs.
+
+        Parameters
+        ----------
+        params : QuadrotorParams, optional
+            The vehicle's parameters, for the limits that depend on them
+            (:meth:`formctl.constraints.HorizontalLimits.constraints`).
+
+        Returns
+        -------
+        tuple of formctl.constraints.Constraint
+            Empty without limits.
+        """
         return self.limits.constraints(params)
 
     def settings(
@@ -244,8 +310,29 @@ class ControllerSection:
     ) -> ControllerSettings:
         """A vehicle's :class:`formctl.strategy.ControllerSettings` with ``weights``.
 
-        ``rotor_limits`` (``[plant]``) bound the commands when ``input_limit``
-        is ``"rotor"``; a missing pair is an error located at ``input_limit``.
+        Built, and so validated, once per call; :class:`~sims.scenario.Scenario`
+        calls it once for the leader and once for the followers.
+
+        Parameters
+        ----------
+        weights : formctl.strategy.Weights
+            The vehicle's weights (``[leader]`` or ``[followers]``).
+        dt : float
+            Control period [s] (``timing.control_period``).
+        rotor_limits : (float, float), optional
+            Per-rotor thrust range ``(t_min, t_max)`` [N] (``[plant]
+            rotor_limits``); used only when ``input_limit`` is ``"rotor"``,
+            and required then.
+
+        Returns
+        -------
+        formctl.strategy.ControllerSettings
+
+        Raises
+        ------
+        ScenarioError
+            If ``input_limit`` is ``"rotor"`` and ``rotor_limits`` is not
+            given (located at ``input_limit``), or the settings refuse a value.
         """
         rotor = self.input_limit == ROTOR_INPUT_LIMIT
         if rotor and rotor_limits is None:
@@ -273,7 +360,7 @@ class ControllerSection:
 class TopologySection:
     """``[topology]``: the directed network of eq. (15), by name or as a matrix.
 
-    Attributes
+    Parameters
     ----------
     kind : {"paper", "star"}, optional
         ``"paper"``: Fig. 1b (three followers; follower 1 hears followers 2
@@ -284,6 +371,11 @@ class TopologySection:
         ``adjacency[i][j] = 1`` when node ``i`` receives from node ``j``;
         nodes ``0 .. N_F-1`` are the followers, node ``N_F`` (last) the
         leader (:class:`formctl.Topology`).
+
+    Raises
+    ------
+    ScenarioError
+        On a bad value, located at its key, or when both keys are set.
     """
 
     kind: str | None = None
@@ -308,6 +400,15 @@ class TopologySection:
 
     def build(self, n_followers: int) -> Topology:
         """The :class:`formctl.Topology` for ``n_followers`` followers.
+
+        Parameters
+        ----------
+        n_followers : int
+            Number of followers ``N_F`` of the formation.
+
+        Returns
+        -------
+        formctl.Topology
 
         Raises
         ------
@@ -338,9 +439,31 @@ class TopologySection:
 class LimitsSection:
     """``[limits]``: what a run must hold to be a good run.
 
-    The keys are :class:`sims.evaluation.verdict.Limits`' fields, with its defaults;
-    ``max_tilt_deg`` unset takes the controller's ``tilt_limit_deg``
-    (:meth:`sims.scenario.Scenario.limits`).
+    The keys are :class:`sims.evaluation.verdict.Limits`' fields, with its
+    defaults and checks.
+
+    Parameters
+    ----------
+    max_tilt_deg : float, optional
+        Largest ``|roll|``, ``|pitch|`` of any vehicle [deg], in (0, 90);
+        unset: the controller's ``tilt_limit_deg``
+        (:meth:`sims.scenario.Scenario.verdict_limits`), no check without one.
+    min_separation_m : float, default 1.0
+        Smallest 3D distance between two vehicles [m], >= 0.
+    max_fallback_share : float, default 0.05
+        Largest share of QP solves whose controls came from a fallback, in [0, 1].
+    max_altitude_rms_m : float, default 1.0
+        Largest RMS of the leader's altitude minus its commanded altitude [m], > 0.
+    max_track_rms_m : float, default 2.0
+        Largest RMS horizontal distance of the leader from its commanded
+        position (the carrot) [m], > 0.
+    altitude_tolerance_m : float, default 1.0
+        The mission is finished only within this of the last altitude target [m], > 0.
+
+    Raises
+    ------
+    ScenarioError
+        On a bad value, located at its key.
     """
 
     max_tilt_deg: float | None = None
@@ -360,8 +483,15 @@ class LimitsSection:
     def limits(self, tilt_limit_deg: float | None) -> Limits:
         """The run's limits, the tilt limit defaulting to ``tilt_limit_deg``.
 
-        A :class:`sims.evaluation.verdict.Limits`; ``tilt_limit_deg`` is the
-        controller's (``None``: none), used where ``max_tilt_deg`` is unset.
+        Parameters
+        ----------
+        tilt_limit_deg : float or None
+            The controller's tilt limit [deg] (``None``: none), used where
+            ``max_tilt_deg`` is unset.
+
+        Returns
+        -------
+        sims.evaluation.verdict.Limits
         """
         if self.max_tilt_deg is not None or tilt_limit_deg is None:
             return self._limits

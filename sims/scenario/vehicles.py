@@ -85,7 +85,7 @@ _FOLLOWER = Weights.follower()
 class LeaderSection:
     """``[leader]``: the leader's route following, initial state and weights.
 
-    Attributes
+    Parameters
     ----------
     cruise_speed : float, default :data:`DEFAULT_CRUISE_SPEED`
         Speed [m/s] of the legs until a waypoint sets another, > 0.
@@ -120,8 +120,22 @@ class LeaderSection:
     formation_turn_accel : float, default :data:`formctl.heading.DEFAULT_TURN_ACCEL`
         Acceleration [m/s^2] the formation's rotation may ask of its farthest
         slot, > 0 (:class:`formctl.heading.FormationHeading`).
-    horizontal_q, horizontal_r, vertical_q, vertical_r, vertical_p
-        :class:`formctl.strategy.Weights`, default eqs. (45)-(46).
+    horizontal_q : array of 8 floats, default eq. (45)
+        Diagonal of Q on the normalised horizontal state (eq. 43), >= 0.
+    horizontal_r : array of 2 floats, default eq. (45)
+        Diagonal of R on ``[M~theta, M~phi]``, > 0.
+    vertical_q : array of 2 floats, default eq. (46)
+        Diagonal of Q on ``[h, w]``, >= 0.
+    vertical_r : float, default eq. (46)
+        R on the thrust deviation ``dT`` [1/N^2], > 0.
+    vertical_p : array of 2 floats, default eq. (46)
+        Diagonal of the terminal weight P on ``[h, w]``, >= 0.
+
+    Raises
+    ------
+    ScenarioError
+        On a bad value, located at its key (the weights' checks are
+        :class:`formctl.strategy.Weights`').
     """
 
     cruise_speed: float = DEFAULT_CRUISE_SPEED
@@ -178,11 +192,29 @@ class LeaderSection:
         return self._weights
 
     def horizontal_weights(self) -> tuple[np.ndarray, np.ndarray]:
-        """``(Q, R)`` of the horizontal QP as new arrays (P comes from the DARE)."""
+        """``(Q, R)`` of the horizontal QP as new arrays (P comes from the DARE).
+
+        Returns
+        -------
+        Q : numpy.ndarray, shape (8, 8)
+            Diagonal weight on the normalised horizontal state (eq. 43).
+        R : numpy.ndarray, shape (2, 2)
+            Diagonal weight on the normalised moments ``[M~theta, M~phi]``.
+        """
         return self._weights.horizontal()
 
     def vertical_weights(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(Q, R, P)`` of the vertical LQT as new arrays, ``R`` of shape (1, 1)."""
+        """``(Q, R, P)`` of the vertical LQT (eq. 19) as new arrays.
+
+        Returns
+        -------
+        Q : numpy.ndarray, shape (2, 2)
+            Diagonal weight on ``[h, w]``.
+        R : numpy.ndarray, shape (1, 1)
+            Weight on the thrust deviation ``dT`` [1/N^2].
+        P : numpy.ndarray, shape (2, 2)
+            Diagonal terminal weight on ``[h, w]``.
+        """
         return self._weights.vertical()
 
 
@@ -190,7 +222,7 @@ class LeaderSection:
 class FollowersSection:
     """``[followers]``: formation pattern, initial positions, consensus gains and weights.
 
-    Attributes
+    Parameters
     ----------
     pattern : {"triangle", "line", "v", "diamond", "custom"}, default "triangle"
         Slots of :class:`formctl.FormationPattern`; ``"line"`` is a trail
@@ -219,8 +251,22 @@ class FollowersSection:
         Link weights of eq. (15) (:func:`formctl.consensus.coupling_matrix`).
         A topology whose rollout is unstable is refused when the controllers
         are built.
-    horizontal_q, horizontal_r, vertical_q, vertical_r, vertical_p
-        :class:`formctl.strategy.Weights`, default eqs. (48)-(49).
+    horizontal_q : array of 8 floats, default eq. (48)
+        Diagonal of Q on the normalised horizontal state (eq. 43), >= 0.
+    horizontal_r : array of 2 floats, default eq. (48)
+        Diagonal of R on ``[M~theta, M~phi]``, > 0.
+    vertical_q : array of 2 floats, default eq. (49)
+        Diagonal of Q on ``[h, w]``, >= 0.
+    vertical_r : float, default eq. (49)
+        R on the thrust deviation ``dT`` [1/N^2], > 0.
+    vertical_p : array of 2 floats, default eq. (49)
+        Diagonal of the terminal weight P on ``[h, w]``, >= 0.
+
+    Raises
+    ------
+    ScenarioError
+        On a bad value or a key that does not apply to the pattern, located
+        at its key.
     """
 
     pattern: str = "triangle"
@@ -319,13 +365,37 @@ class FollowersSection:
         return self._weights
 
     def consensus_gains(self) -> ConsensusGains:
-        """The gains of eq. (15) as a :class:`formctl.ConsensusGains`."""
+        """The gains of eq. (15).
+
+        Returns
+        -------
+        formctl.ConsensusGains
+            ``beta_1 .. beta_4`` (``gains``).
+        """
         return self._gains
 
     def horizontal_weights(self) -> tuple[np.ndarray, np.ndarray]:
-        """``(Q, R)`` of the horizontal QP as new arrays (P comes from the DARE)."""
+        """``(Q, R)`` of the horizontal QP as new arrays (P comes from the DARE).
+
+        Returns
+        -------
+        Q : numpy.ndarray, shape (8, 8)
+            Diagonal weight on the normalised horizontal state (eq. 43).
+        R : numpy.ndarray, shape (2, 2)
+            Diagonal weight on the normalised moments ``[M~theta, M~phi]``.
+        """
         return self._weights.horizontal()
 
     def vertical_weights(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(Q, R, P)`` of the vertical LQT as new arrays, ``R`` of shape (1, 1)."""
+        """``(Q, R, P)`` of the vertical LQT (eq. 19) as new arrays.
+
+        Returns
+        -------
+        Q : numpy.ndarray, shape (2, 2)
+            Diagonal weight on ``[h, w]``.
+        R : numpy.ndarray, shape (1, 1)
+            Weight on the thrust deviation ``dT`` [1/N^2].
+        P : numpy.ndarray, shape (2, 2)
+            Diagonal terminal weight on ``[h, w]``.
+        """
         return self._weights.vertical()
