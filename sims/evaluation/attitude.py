@@ -16,7 +16,14 @@ __all__ = ["attitude_maxima", "min_separation"]
 
 
 def attitude_maxima(s: np.ndarray, t: np.ndarray) -> dict[str, Any]:
-    """Attitude maxima of one vehicle's (K, 12) states ``s`` at times ``t`` [s].
+    """Attitude maxima of one vehicle's states.
+
+    Parameters
+    ----------
+    s : numpy.ndarray, shape (K, 12)
+        The vehicle's 12-states (angles [rad] in columns 6-8).
+    t : numpy.ndarray, shape (K,)
+        Their times [s].
 
     Returns
     -------

@@ -30,7 +30,7 @@ class ClimbRule:
     ``merge_gap_s`` apart are joined, and what lasts at least
     ``min_duration_s`` is a segment.
 
-    Attributes
+    Parameters
     ----------
     rate_threshold : float, default 0.2
         Smoothed absolute climb rate [m/s] that makes a segment, > 0.  Below the

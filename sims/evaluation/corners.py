@@ -34,13 +34,18 @@ class RecoveryRule:
     ``threshold_m`` and stays below it for ``hold_s``, or to the next corner if
     that comes first.
 
-    Attributes
+    Parameters
     ----------
     threshold_m : float, default 1.0
         Formation error [m] below which the formation is back, > 0.
     hold_s : float, default 2.0
         How long [s] it must stay below, >= 0: a brief dip through the
         threshold is not a recovery.
+
+    Raises
+    ------
+    TypeError, ValueError, NonFiniteError
+        If a field is not a finite number in its range.
 
     Examples
     --------

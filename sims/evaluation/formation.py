@@ -203,8 +203,17 @@ def formation_headings(
     log : SimulationLog
     rows : numpy.ndarray of bool, optional
         Which steps (default :func:`valid_rows`).
-    min_speed, initial_heading : float
-        For a log without ``formation_heading`` (:func:`leader_headings`).
+    min_speed : float, default :data:`HEADING_MIN_SPEED`
+        For a log without ``formation_heading``: leader speed [m/s] below
+        which its velocity heading is held (:func:`leader_headings`).
+    initial_heading : float, default 0.0
+        For a log without ``formation_heading``: the heading [rad] before the
+        leader first moves.
+
+    Returns
+    -------
+    numpy.ndarray, shape (R,)
+        The heading [rad] of each selected step.
     """
     ok = valid_rows(log) if rows is None else rows
     if log.formation_heading is not None:
@@ -220,7 +229,26 @@ def log_formation_errors(
     min_speed: float = HEADING_MIN_SPEED,
     initial_heading: float = 0.0,
 ) -> np.ndarray:
-    """:func:`formation_errors` of a run's valid steps against its formation heading, (K, N_F)."""
+    """:func:`formation_errors` of a run's steps against its formation heading.
+
+    Parameters
+    ----------
+    log : SimulationLog
+        The run.
+    rows : numpy.ndarray of bool, shape (K,), optional
+        Which steps (default :func:`~sims.evaluation.samples.valid_rows`).
+    min_speed : float, default :data:`HEADING_MIN_SPEED`
+        For a log without ``formation_heading``: leader speed [m/s] below
+        which its velocity heading is held.
+    initial_heading : float, default 0.0
+        For a log without ``formation_heading``: the heading [rad] before the
+        leader first moves.
+
+    Returns
+    -------
+    numpy.ndarray, shape (R, N_F)
+        Each follower's distance [m] from its slot at each selected step.
+    """
     ok = valid_rows(log) if rows is None else rows
     states = np.asarray(log.states, dtype=float)[ok]
     if not states.shape[0] or states.shape[1] < 2:
@@ -231,6 +259,15 @@ def log_formation_errors(
 
 def tracking_errors(log: SimulationLog, rows: np.ndarray, t: np.ndarray) -> dict[str, Any] | None:
     """The leader's errors against its own commanded reference (``log.leader_reference``).
+
+    Parameters
+    ----------
+    log : SimulationLog
+        The run.
+    rows : numpy.ndarray of bool, shape (K,)
+        Which steps (the valid ones).
+    t : numpy.ndarray, shape (R,)
+        The times [s] of the selected steps.
 
     Returns
     -------

@@ -112,6 +112,13 @@ def _error_stats(err: np.ndarray, t: np.ndarray, labels: np.ndarray) -> dict[str
 def mission_status(log: SimulationLog, rows: np.ndarray) -> dict[str, Any]:
     """Whether the leader finished its route and its last altitude command.
 
+    Parameters
+    ----------
+    log : SimulationLog
+        The run.
+    rows : numpy.ndarray of bool, shape (K,)
+        Which steps (the valid ones).
+
     Returns
     -------
     dict
@@ -168,6 +175,9 @@ def compute_metrics(
         Straight / turn / transient classification (default ``SegmentRule()``).
     climb_rule : ClimbRule, optional
         Detection of the leader's climbs (default ``ClimbRule()``).
+    recovery_rule : RecoveryRule, optional
+        When the formation counts as recovered after a corner (default
+        ``RecoveryRule()``).
     heading_min_speed : float, default :data:`HEADING_MIN_SPEED`
         Leader speed [m/s] below which ``theta_VL`` is held.
     initial_heading : float, default 0.0

@@ -15,6 +15,11 @@ __all__ = ["network_summary"]
 def network_summary(log: SimulationLog) -> dict[str, Any]:
     """What the network did: message counts, trajectory ages, outages, switches.
 
+    Parameters
+    ----------
+    log : SimulationLog
+        The run.
+
     Returns
     -------
     dict

@@ -23,7 +23,21 @@ __all__ = ["Check", "run_checks"]
 
 @dataclass(frozen=True)
 class Check:
-    """One comparison: what was computed, against what, and whether it holds."""
+    """One comparison: what was computed, against what, and whether it holds.
+
+    Parameters
+    ----------
+    name : str
+        What is checked (``"DARE terminal weight P"``).
+    source : str
+        Where the paper states it (``"eq. 48"``).
+    value : float
+        The error computed (a difference to the paper's value, or a residual).
+    limit : float
+        The largest error that passes.
+    detail : str, default ""
+        What ``value`` measures, for a reader.
+    """
 
     name: str
     source: str
@@ -33,6 +47,7 @@ class Check:
 
     @property
     def ok(self) -> bool:
+        """True when ``value`` is finite and at most ``limit``."""
         return bool(np.isfinite(self.value) and self.value <= self.limit)
 
 
@@ -138,5 +153,11 @@ CHECKS: tuple[Callable[[], Check], ...] = (
 
 
 def run_checks() -> list[Check]:
-    """Run every check and return the results."""
+    """Run every check.
+
+    Returns
+    -------
+    list of Check
+        One per number of the paper the code reproduces, in a fixed order.
+    """
     return [check() for check in CHECKS]

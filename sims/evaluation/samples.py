@@ -28,6 +28,11 @@ TIME_EPS = 1e-9
 def check_log(log: Any) -> SimulationLog:
     """Check that ``log`` is a :class:`~sims.log.SimulationLog` of consistent shapes.
 
+    Parameters
+    ----------
+    log : object
+        The log to check.
+
     Returns
     -------
     SimulationLog
@@ -64,7 +69,16 @@ def check_log(log: Any) -> SimulationLog:
 
 
 def valid_rows(log: SimulationLog) -> np.ndarray:
-    """Mask (K,) of the control steps where every vehicle's state is finite.
+    """The control steps where every vehicle's state is finite.
+
+    Parameters
+    ----------
+    log : SimulationLog
+        The run.
+
+    Returns
+    -------
+    numpy.ndarray of bool, shape (K,)
 
     Raises
     ------
@@ -77,7 +91,24 @@ def valid_rows(log: SimulationLog) -> np.ndarray:
 
 
 def intervals(t: Any, mask: Any) -> list[tuple[float, float]]:
-    """Runs of ``True`` in ``mask`` as ``(t_first, t_last)`` pairs [s].
+    """Runs of ``True`` in ``mask`` as time intervals.
+
+    Parameters
+    ----------
+    t : array_like, shape (K,)
+        Sample times [s].
+    mask : array_like of bool, shape (K,)
+        The samples to group.
+
+    Returns
+    -------
+    list of (float, float)
+        ``(t_first, t_last)`` [s] of each run, in order.
+
+    Raises
+    ------
+    DimensionError
+        If ``mask`` does not have the shape of ``t``.
 
     Examples
     --------
@@ -92,7 +123,17 @@ def intervals(t: Any, mask: Any) -> list[tuple[float, float]]:
 
 
 def index_runs(mask: np.ndarray) -> list[tuple[int, int]]:
-    """Runs of ``True`` in a boolean array as ``(first, last)`` index pairs.
+    """Runs of ``True`` in a boolean array as index pairs.
+
+    Parameters
+    ----------
+    mask : numpy.ndarray of bool, shape (K,)
+        The samples to group.
+
+    Returns
+    -------
+    list of (int, int)
+        ``(first, last)`` index of each run (both included), in order.
 
     Examples
     --------
@@ -106,7 +147,26 @@ def index_runs(mask: np.ndarray) -> list[tuple[int, int]]:
 
 
 def check_rule(rule: Any, cls: type, name: str) -> Any:
-    """``rule``, or ``cls()`` for ``None``; a :class:`TypeError` naming ``name`` otherwise.
+    """``rule``, or a default ``cls()`` for ``None``.
+
+    Parameters
+    ----------
+    rule : object or None
+        The rule given.
+    cls : type
+        The rule's class.
+    name : str
+        The argument's name, for the message.
+
+    Returns
+    -------
+    object
+        ``rule`` or ``cls()``.
+
+    Raises
+    ------
+    TypeError
+        If ``rule`` is neither ``None`` nor a ``cls``, naming ``name``.
 
     Examples
     --------

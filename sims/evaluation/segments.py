@@ -25,7 +25,9 @@ from .samples import TIME_EPS, check_rule, valid_rows
 __all__ = ["Phase", "SegmentRule", "log_phases", "phases"]
 
 
-class Phase(enum.IntEnum):
+# An Enum's signature is Enum's functional API (value, names, module, ...), not parameters
+# of ours; the members are documented where they are defined.
+class Phase(enum.IntEnum):  # numpydoc ignore=PR01
     """Label of a sample for the straight/turn statistics."""
 
     TRANSIENT = 0  #: initial convergence, excluded from the straight statistics
@@ -46,7 +48,7 @@ class SegmentRule:
     converging from off-slot starts, which is not a straight-leg error.  All
     other samples are **straight**.
 
-    Attributes
+    Parameters
     ----------
     turn_threshold_deg : float, default 15.0
         Heading variation [deg] that makes a turn, in (0, 360].
@@ -148,7 +150,27 @@ def log_phases(
     min_speed: float = HEADING_MIN_SPEED,
     initial_heading: float = 0.0,
 ) -> np.ndarray:
-    """:func:`phases` of a run: a turn of the leader's course or of the formation heading."""
+    """:func:`phases` of a run: a turn of the leader's course or of the formation heading.
+
+    Parameters
+    ----------
+    log : SimulationLog
+        The run.
+    rows : numpy.ndarray of bool, shape (K,), optional
+        Which steps (default :func:`~sims.evaluation.samples.valid_rows`).
+    rule : SegmentRule, optional
+        The classification (default ``SegmentRule()``).
+    min_speed : float, default :data:`~sims.evaluation.formation.HEADING_MIN_SPEED`
+        Leader speed [m/s] below which its velocity heading is held.
+    initial_heading : float, default 0.0
+        The heading [rad] before the leader first moves.
+
+    Returns
+    -------
+    numpy.ndarray of int, shape (R,)
+        A :class:`Phase` per selected step: the larger of the leader's
+        course's and the formation heading's labels.
+    """
     ok = valid_rows(log) if rows is None else rows
     t = np.asarray(log.t, dtype=float)[ok]
     lead = np.asarray(log.states, dtype=float)[ok][:, 0]

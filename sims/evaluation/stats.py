@@ -23,28 +23,84 @@ __all__ = ["deg_max_abs", "finite_or_none", "jsonable", "max_or_none", "rms_or_n
 
 
 def finite_or_none(x: Any) -> float | None:
-    """A plain float, or ``None`` for NaN/inf (strict JSON has no NaN)."""
+    """A plain float, or ``None`` for NaN/inf (strict JSON has no NaN).
+
+    Parameters
+    ----------
+    x : float or numpy scalar
+        The number.
+
+    Returns
+    -------
+    float or None
+    """
     x = float(x)
     return x if math.isfinite(x) else None
 
 
 def rms_or_none(a: np.ndarray) -> float | None:
-    """Root mean square of ``a``, ``None`` when empty (or not finite)."""
+    """Root mean square of ``a``, ``None`` when empty (or not finite).
+
+    Parameters
+    ----------
+    a : numpy.ndarray
+        The samples, any shape.
+
+    Returns
+    -------
+    float or None
+        In the unit of ``a``.
+    """
     return finite_or_none(np.sqrt(np.mean(np.square(a)))) if a.size else None
 
 
 def max_or_none(a: np.ndarray) -> float | None:
-    """Largest entry of ``a``, ``None`` when empty (or not finite)."""
+    """Largest entry of ``a``, ``None`` when empty (or not finite).
+
+    Parameters
+    ----------
+    a : numpy.ndarray
+        The samples, any shape.
+
+    Returns
+    -------
+    float or None
+        In the unit of ``a``.
+    """
     return finite_or_none(np.max(a)) if a.size else None
 
 
 def deg_max_abs(a: np.ndarray) -> float | None:
-    """Largest ``|a|`` of angles [rad] in degrees, ``None`` when empty (or not finite)."""
+    """Largest ``|a|`` of angles in degrees, ``None`` when empty (or not finite).
+
+    Parameters
+    ----------
+    a : numpy.ndarray
+        Angles [rad], any shape.
+
+    Returns
+    -------
+    float or None
+        [deg].
+    """
     return finite_or_none(np.degrees(np.max(np.abs(a)))) if a.size else None
 
 
 def jsonable(value: Any) -> Any:
-    """Free-form metadata as JSON types (numpy scalars and arrays unwrapped)."""
+    """Free-form metadata as JSON types.
+
+    Parameters
+    ----------
+    value : object
+        Nested dicts, lists, tuples, numpy arrays and scalars, enums, strings.
+
+    Returns
+    -------
+    object
+        The same with dicts keyed by strings, lists for sequences and arrays,
+        plain numbers (``None`` for NaN/inf), enums by value, anything else
+        as its ``str``.
+    """
     if isinstance(value, dict):
         return {str(k): jsonable(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):

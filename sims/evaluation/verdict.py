@@ -70,7 +70,7 @@ EXIT_INTERRUPTED = 130
 class Limits:
     """What a run must hold to be a good run (``[limits]`` of a scenario).
 
-    Attributes
+    Parameters
     ----------
     max_tilt_deg : float, optional
         Largest ``|roll|``, ``|pitch|`` of any vehicle [deg], in (0, 90); unset:
@@ -193,6 +193,17 @@ def violations(metrics: dict[str, Any], limits: Limits) -> list[dict[str, Any]]:
 def describe(violation: dict[str, Any]) -> str:
     """One violation in words.
 
+    Parameters
+    ----------
+    violation : dict
+        An entry of ``metrics.json``'s ``violations``: ``kind``, ``vehicle``,
+        ``value``, ``limit`` and ``t`` [s] (``None``: not at one time).
+
+    Returns
+    -------
+    str
+        A sentence without a full stop.
+
     Examples
     --------
     >>> describe({"kind": "tilt", "vehicle": "follower2", "value": 42.2, "limit": 25.0, "t": 12.3})
@@ -238,6 +249,20 @@ def describe(violation: dict[str, Any]) -> str:
 def exit_code(status: ExitStatus | str, found: list[dict[str, Any]]) -> int:
     """The command line's exit code for a run that flew.
 
+    Parameters
+    ----------
+    status : ExitStatus or str
+        How the run ended (or its value, ``"runaway"``).
+    found : list of dict
+        The run's violations (:func:`violations`).
+
+    Returns
+    -------
+    int
+        :data:`EXIT_OK`, :data:`EXIT_VIOLATIONS` with a violation,
+        :data:`EXIT_EARLY` for a run that ended early, or
+        :data:`EXIT_INTERRUPTED`.
+
     Examples
     --------
     >>> exit_code(ExitStatus.COMPLETED, []), exit_code("runaway", [])
@@ -258,6 +283,15 @@ def one_line(exc: BaseException) -> str:
 
     An :class:`OSError` with a reason reads ``"<reason>: <file>"``; any
     whitespace (the newlines of a multi-line message) becomes one space.
+
+    Parameters
+    ----------
+    exc : BaseException
+        The error.
+
+    Returns
+    -------
+    str
 
     Examples
     --------
@@ -283,8 +317,19 @@ def exit_code_of(exc: BaseException) -> tuple[int, str]:
     :class:`~solvers.exceptions.FormctlError` such as a scenario error, an
     :class:`OSError`, :class:`ValueError`, :class:`TypeError`,
     :class:`ImportError`) is :data:`EXIT_BAD_INPUT`; running out of memory
-    and anything else (an internal error) is :data:`EXIT_EARLY`.  The line
-    is what the command line prints, ``"formctl: error: ..."``.
+    and anything else (an internal error) is :data:`EXIT_EARLY`.
+
+    Parameters
+    ----------
+    exc : BaseException
+        The error that stopped the command.
+
+    Returns
+    -------
+    code : int
+        The exit code.
+    line : str
+        What the command line prints, ``"formctl: error: ..."``.
 
     Examples
     --------

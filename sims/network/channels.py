@@ -36,8 +36,9 @@ __all__ = [
 ]
 
 
+# A Protocol's signature is typing's placeholder (*args, **kwargs): nothing to document.
 @runtime_checkable
-class Channel(Protocol):
+class Channel(Protocol):  # numpydoc ignore=PR01
     """Decides the fate of one message.
 
     ``delay(sender, receiver, step)`` returns the number of control steps
@@ -49,7 +50,21 @@ class Channel(Protocol):
     """
 
     def delay(self, sender: int, receiver: int, step: int) -> int | None:
-        """Steps until delivery, or ``None`` if the message is lost."""
+        """Steps until delivery, or ``None`` if the message is lost.
+
+        Parameters
+        ----------
+        sender, receiver : int
+            The link's ends, node numbers (followers ``0 .. N_F - 1``, leader ``N_F``).
+        step : int
+            Control step at which the message is sent.
+
+        Returns
+        -------
+        int or None
+            Control steps after ``step`` at which the message is delivered
+            (``0``: in the same step), or ``None`` when it is lost.
+        """
         ...
 
 
@@ -63,7 +78,20 @@ class IdealChannel:
     """
 
     def delay(self, sender: int, receiver: int, step: int) -> int:
-        """Always 0."""
+        """Steps until delivery: always 0.
+
+        Parameters
+        ----------
+        sender, receiver : int
+            The link's ends, node numbers (followers ``0 .. N_F - 1``, leader ``N_F``).
+        step : int
+            Control step at which the message is sent.
+
+        Returns
+        -------
+        int
+            0: delivered in the same step.
+        """
         return 0
 
     def __repr__(self) -> str:
@@ -110,7 +138,20 @@ class LossyChannel:
         return self._p
 
     def delay(self, sender: int, receiver: int, step: int) -> int | None:
-        """``None`` with probability ``p_loss``, else 0."""
+        """``None`` with probability ``p_loss``, else 0.
+
+        Parameters
+        ----------
+        sender, receiver : int
+            The link's ends, node numbers (followers ``0 .. N_F - 1``, leader ``N_F``).
+        step : int
+            Control step at which the message is sent.
+
+        Returns
+        -------
+        int or None
+            ``None`` when the message is lost, else 0 (delivered in the same step).
+        """
         return None if self._rng.random() < self._p else 0
 
     def __repr__(self) -> str:
@@ -145,7 +186,20 @@ class DelayChannel:
         return self._steps
 
     def delay(self, sender: int, receiver: int, step: int) -> int:
-        """Always :attr:`steps`."""
+        """Steps until delivery: always :attr:`steps`.
+
+        Parameters
+        ----------
+        sender, receiver : int
+            The link's ends, node numbers (followers ``0 .. N_F - 1``, leader ``N_F``).
+        step : int
+            Control step at which the message is sent.
+
+        Returns
+        -------
+        int
+            :attr:`steps`.
+        """
         return self._steps
 
     def __repr__(self) -> str:
@@ -153,8 +207,22 @@ class DelayChannel:
 
 
 def latency_steps(latency: float, dt: float) -> int:
-    """A latency [s] in control steps: rounded **up** (a message is read at the first step
-    at or after its arrival), with a 1e-9 relative allowance for round-off.
+    """A latency in control steps, rounded **up**.
+
+    A message is read at the first step at or after its arrival; a 1e-9
+    relative allowance absorbs round-off (0.3 s at 0.1 s is 3 steps, not 4).
+
+    Parameters
+    ----------
+    latency : float
+        Latency [s], >= 0.
+    dt : float
+        Control period [s], > 0.
+
+    Returns
+    -------
+    int
+        Steps, >= 0.
 
     Examples
     --------
@@ -183,9 +251,22 @@ def _probability(name: str, value: float) -> float:
 
 @dataclass(frozen=True)
 class Outage:
-    """Every message from ``sender`` to ``receiver`` sent in ``[start, end)`` [s] is lost.
+    """Every message from ``sender`` to ``receiver`` sent in ``[start, end)`` is lost.
 
-    ``sender`` / ``receiver``: a node number, or ``None`` for any node.
+    Parameters
+    ----------
+    sender, receiver : int or None
+        The links' ends, node numbers (followers ``0 .. N_F - 1``, leader
+        ``N_F``), or ``None`` for any node.
+    start : float
+        Start of the window [s], >= 0.
+    end : float
+        End of the window [s], > ``start``.
+
+    Raises
+    ------
+    TypeError, ValueError
+        If a time is not a number in range.
     """
 
     sender: int | None
@@ -202,7 +283,17 @@ class Outage:
         object.__setattr__(self, "end", end)
 
     def matches(self, sender: int, receiver: int) -> bool:
-        """True when this outage concerns the link ``sender -> receiver``."""
+        """True when this outage concerns the link ``sender -> receiver``.
+
+        Parameters
+        ----------
+        sender, receiver : int
+            The link's ends, node numbers.
+
+        Returns
+        -------
+        bool
+        """
         return (self.sender is None or self.sender == sender) and (
             self.receiver is None or self.receiver == receiver
         )
@@ -210,9 +301,26 @@ class Outage:
 
 @dataclass(frozen=True)
 class LinkFault:
-    """Loss, latency and jitter of the links ``sender -> receiver`` (``None``: any node).
+    """Loss, latency and jitter of the links ``sender -> receiver``.
 
     Unset values (``None``) keep those of the channel.
+
+    Parameters
+    ----------
+    sender, receiver : int or None
+        The links' ends, node numbers (followers ``0 .. N_F - 1``, leader
+        ``N_F``), or ``None`` for any node.
+    loss : float, optional
+        Probability in ``[0, 1]`` that a message is lost.
+    delay : float, optional
+        Fixed latency [s], >= 0.
+    jitter : float, optional
+        Extra latency drawn uniformly in ``[0, jitter]`` [s], >= 0.
+
+    Raises
+    ------
+    TypeError, ValueError
+        If a value is not a number in range, naming it.
     """
 
     sender: int | None
@@ -357,7 +465,21 @@ class FaultChannel:
         return got
 
     def delay(self, sender: int, receiver: int, step: int) -> int | None:
-        """Steps until delivery, or ``None`` if the message is lost."""
+        """Steps until delivery, or ``None`` if the message is lost.
+
+        Parameters
+        ----------
+        sender, receiver : int
+            The link's ends, node numbers (followers ``0 .. N_F - 1``, leader ``N_F``).
+        step : int
+            Control step at which the message is sent.
+
+        Returns
+        -------
+        int or None
+            Control steps after ``step`` at which the message is delivered
+            (``0``: in the same step), or ``None`` when it is lost.
+        """
         t = step * self._dt
         for o in self._outages:
             if o.start <= t + 1e-9 < o.end and o.matches(sender, receiver):
