@@ -68,7 +68,26 @@ _H_MAX_FT = 1000.0
 
 
 def as_turbulence_level(name: str, value: Any) -> str:
-    """``value``, one of :data:`TURBULENCE_LEVELS`; the message names ``name``."""
+    """``value``, one of :data:`TURBULENCE_LEVELS`.
+
+    Parameters
+    ----------
+    name : str
+        The argument's name, for the message.
+    value : object
+        The level given.
+
+    Returns
+    -------
+    str
+
+    Raises
+    ------
+    TypeError
+        If ``value`` is not a string.
+    ValueError
+        If it is not one of :data:`TURBULENCE_LEVELS`.
+    """
     message = f"{name} must be one of {TURBULENCE_LEVELS}, got {value!r}"
     if not isinstance(value, str):
         raise TypeError(message)
@@ -160,6 +179,22 @@ def dryden_filter(
     :math:`x_1 = \\eta/(1+\\tau s)`, :math:`x_2 = x_1/(1+\\tau s)`), so the
     state matrix is lower triangular and the discrete recursion is a pair of
     well-conditioned first-order filters, even when ``dt << tau``.
+
+    Parameters
+    ----------
+    sigma : float
+        Turbulence intensity of the axis [m/s].
+    length : float
+        Scale length ``L`` of the axis [m].
+    airspeed : float
+        ``V`` [m/s], > 0.
+    second_order : bool
+        The lateral / vertical form (else the longitudinal one).
+
+    Returns
+    -------
+    scipy.signal.StateSpace
+        Input: unit white noise; output: the gust velocity [m/s].
     """
     from scipy import signal  # lazy: loading a scenario stays free of scipy.signal
 
@@ -193,7 +228,22 @@ class ShapingFilter:
 
     ``x[k+1] = A x[k] + q[k]``, ``q[k] ~ N(0, Q)``, ``y[k] = C x[k]``;
     ``P`` is the stationary covariance (``P = A P A^T + Q``), from which the
-    first state is drawn.
+    first state is drawn.  Built by :func:`shaping_filter`.
+
+    Parameters
+    ----------
+    A : numpy.ndarray, shape (n, n)
+        Lower-triangular state transition over one step, ``e^{A_c dt}``.
+    Q : numpy.ndarray, shape (n, n)
+        Process noise covariance per step.
+    C : numpy.ndarray, shape (n,)
+        Output row [m/s per state].
+    P : numpy.ndarray, shape (n, n)
+        Stationary state covariance.
+    Q_factor : numpy.ndarray, shape (n, n)
+        ``F`` with ``F F^T = Q``.
+    P_factor : numpy.ndarray, shape (n, n)
+        ``F`` with ``F F^T = P``.
     """
 
     A: np.ndarray  # (n, n), lower triangular, e^{A_c dt}
@@ -205,14 +255,25 @@ class ShapingFilter:
 
     @property
     def order(self) -> int:
+        """Number of states ``n`` (1 for the longitudinal axis, 2 for the others)."""
         return self.A.shape[0]
 
     def simulate(self, z: np.ndarray) -> np.ndarray:
-        """Outputs ``y[0..n-1]`` [m/s] from standard normals ``z`` of shape ``(n, order)``.
+        """The filter's outputs driven by standard normal draws.
 
         Row 0 of ``z`` draws the initial state from ``P``, row ``k >= 1`` the
         noise ``q[k-1]``.  The triangular recursion runs as first-order
         :func:`scipy.signal.lfilter` passes, one per state.
+
+        Parameters
+        ----------
+        z : numpy.ndarray, shape (K, order)
+            Standard normal draws, one row per sample.
+
+        Returns
+        -------
+        numpy.ndarray, shape (K,)
+            The gust velocity ``y[0..K-1]`` [m/s] of this axis.
         """
         from scipy import signal
 
@@ -232,7 +293,27 @@ class ShapingFilter:
 def shaping_filter(
     sigma: float, length: float, airspeed: float, dt: float, second_order: bool
 ) -> ShapingFilter:
-    """The exact discretisation of :func:`dryden_filter` at step ``dt`` [s]."""
+    """The exact discretisation of :func:`dryden_filter` at step ``dt``.
+
+    Cached, its arrays read-only.
+
+    Parameters
+    ----------
+    sigma : float
+        Turbulence intensity of the axis [m/s].
+    length : float
+        Scale length ``L`` of the axis [m].
+    airspeed : float
+        ``V`` [m/s], > 0.
+    dt : float
+        Sample step [s].
+    second_order : bool
+        The lateral / vertical form (else the longitudinal one).
+
+    Returns
+    -------
+    ShapingFilter
+    """
     import scipy.linalg
     from scipy import signal
 

@@ -33,7 +33,25 @@ def _real(name: str, value: Any) -> float:
 
 
 def as_vector3(name: str, value: Any) -> tuple[float, float, float]:
-    """``value`` as 3 finite floats ``(north, east, down)``; the messages name ``name``.
+    """``value`` as 3 finite floats ``(north, east, down)``.
+
+    Parameters
+    ----------
+    name : str
+        The argument's name (``"wind.mean"``), for the messages.
+    value : sequence of 3 numbers
+        The vector given.
+
+    Returns
+    -------
+    (float, float, float)
+
+    Raises
+    ------
+    TypeError, NonFiniteError
+        If an entry is not a finite real number (or ``value`` not a sequence).
+    DimensionError
+        If ``value`` does not have 3 entries.
 
     Examples
     --------
@@ -133,6 +151,13 @@ class Gust:
 
 def as_gusts(name: str, value: Any) -> tuple[Gust, ...]:
     """``value``, a sequence of :class:`Gust` or of mappings ``{start, duration, amplitude}``.
+
+    Parameters
+    ----------
+    name : str
+        The argument's name (``"wind.gusts"``), for the messages.
+    value : sequence of Gust or of mappings
+        The gusts given.
 
     Returns
     -------

@@ -32,18 +32,24 @@ __all__ = ["SensorSettings", "Sensors"]
 class SensorSettings:
     """Sensor noise (1 sigma) and sample rate (``[sensors]``); defaults: perfect.
 
-    Attributes
+    Parameters
     ----------
-    position_noise : float
-        [m], >= 0.
-    velocity_noise : float
-        [m/s], >= 0.
-    attitude_noise_deg : float
-        [deg], >= 0.
-    rate_noise_deg_s : float
-        [deg/s], >= 0.
+    position_noise : float, default 0.0
+        Of each position component [m], >= 0.
+    velocity_noise : float, default 0.0
+        Of each body velocity component [m/s], >= 0.
+    attitude_noise_deg : float, default 0.0
+        Of each Euler angle [deg], >= 0.
+    rate_noise_deg_s : float, default 0.0
+        Of each body rate [deg/s], >= 0.
     rate_hz : float, optional
         Sample rate [Hz], > 0; measurements are held between samples.
+        Default: every control step.
+
+    Raises
+    ------
+    TypeError, ValueError
+        On a value of the wrong type or range, naming the field.
 
     Examples
     --------
@@ -111,7 +117,21 @@ class Sensors:
         self._sample = -1  # index of the held sample
 
     def measure(self, k: int, states: np.ndarray) -> np.ndarray:
-        """What the controllers see at control step ``k`` of the true ``states`` (V, 12)."""
+        """What the controllers see at a control step.
+
+        Parameters
+        ----------
+        k : int
+            The control step.
+        states : numpy.ndarray, shape (V, 12)
+            The true states.
+
+        Returns
+        -------
+        numpy.ndarray, shape (V, 12)
+            The measured states: ``states`` itself with perfect sensors, else
+            a new array, noisy and held between samples.
+        """
         if self._perfect:
             return states
         rate = self.settings.rate_hz

@@ -52,15 +52,20 @@ DEFAULT_VEHICLE = "hummingbird"
 class PlantSettings:
     """The true vehicle relative to the design one (``[plant]``); defaults: identical.
 
-    Attributes
+    Parameters
     ----------
-    mass_scale, inertia_scale, thrust_scale, arm_scale : float
-        True / nominal mass, moments of inertia (all three), rotor thrust
-        coefficient, arm length; > 0.  Default 1.
-    drag : (float, float, float)
+    mass_scale : float, default 1.0
+        True / nominal mass, > 0.
+    inertia_scale : float, default 1.0
+        True / nominal moments of inertia (all three), > 0.
+    thrust_scale : float, default 1.0
+        True / nominal rotor thrust coefficient, > 0.
+    arm_scale : float, default 1.0
+        True / nominal arm length, > 0.
+    drag : (float, float, float), default (0, 0, 0)
         Linear drag coefficients along the body x, y, z axes [N s/m], >= 0.
         Default 0 (the paper's plant has none, and no wind can act on it).
-    motor_time_constant : float
+    motor_time_constant : float, default 0.0
         Time constant of each rotor's first-order thrust lag [s], >= 0;
         0: the thrust follows the command at once.
     rotor_limits : (t_min, t_max), optional
@@ -177,7 +182,20 @@ class PlantSettings:
         )
 
     def true_params(self, nominal: QuadrotorParams) -> QuadrotorParams:
-        """The flown vehicle's :class:`QuadrotorParams` (``k_T`` is not one of them)."""
+        """The flown vehicle's parameters.
+
+        Parameters
+        ----------
+        nominal : QuadrotorParams
+            The design vehicle's.
+
+        Returns
+        -------
+        QuadrotorParams
+            ``nominal`` with the mass, inertia and arm scaled (the thrust
+            coefficient is not one of its fields: ``thrust_scale`` acts in the
+            plant).
+        """
         i = self.inertia_scale
         return dataclasses.replace(
             nominal,
@@ -190,7 +208,17 @@ class PlantSettings:
 
 
 class TrueVehicle(NamedTuple):
-    """Constants of :func:`rhs` for one vehicle (hashable: the CasADi graph is cached on it)."""
+    """Constants of :func:`rhs` for one vehicle (hashable: the CasADi graph is cached on it).
+
+    Parameters
+    ----------
+    params : QuadrotorParams
+        The flown vehicle's parameters (:meth:`PlantSettings.true_params`).
+    drag : (float, float, float)
+        Linear drag coefficients along the body x, y, z axes [N s/m].
+    motor_time_constant : float
+        Rotor thrust lag [s]; 0: none.
+    """
 
     params: QuadrotorParams  # the flown vehicle's
     drag: tuple[float, float, float]
@@ -198,6 +226,19 @@ class TrueVehicle(NamedTuple):
 
     @classmethod
     def of(cls, settings: PlantSettings, nominal: QuadrotorParams) -> TrueVehicle:
+        """The vehicle ``settings`` make of the design ``nominal``.
+
+        Parameters
+        ----------
+        settings : PlantSettings
+            ``[plant]``.
+        nominal : QuadrotorParams
+            The design vehicle's parameters.
+
+        Returns
+        -------
+        TrueVehicle
+        """
         return cls(settings.true_params(nominal), settings.drag, settings.motor_time_constant)
 
 
@@ -206,12 +247,32 @@ def rhs(
 ) -> tuple[list[Any], list[Any]]:
     """Derivatives of the 12-state and the 4 rotor thrusts, written once for every backend.
 
-    ``xs`` (12), ``rotors`` (4 actual rotor thrusts [N]), ``commands`` (4
-    commanded rotor thrusts, already scaled and clipped [N]) and ``wind`` (3,
-    NED [m/s]) are sequences of components (NumPy arrays of a common shape or
-    CasADi scalars); ``ns`` is ``numpy`` or ``casadi``.  Without motor lag the
+    Every input is a sequence of components: NumPy arrays of a common shape
+    (any number of vehicles at once) or CasADi scalars.  Without motor lag the
     rotors follow the commands at once: the commands act and ``rotors`` is
     returned unchanged (zero derivative).
+
+    Parameters
+    ----------
+    xs : sequence of 12 components
+        The 12-state (:data:`formctl.dynamics.STATES`) [m, m/s, rad, rad/s].
+    rotors : sequence of 4 components
+        The actual rotor thrusts [N].
+    commands : sequence of 4 components
+        The commanded rotor thrusts [N], already scaled and clipped.
+    wind : sequence of 3 components
+        The wind velocity [m/s, NED].
+    v : TrueVehicle
+        The flown vehicle.
+    ns : module
+        ``numpy`` or ``casadi``, whose ``sin`` and ``cos`` are used.
+
+    Returns
+    -------
+    xdot : list of 12 components
+        The state derivative (eqs. 3-12, plus drag).
+    rdot : list of 4 components
+        The rotor thrusts' derivative [N/s].
     """
     lag = v.motor_time_constant
     thrusts = rotors if lag > 0.0 else commands

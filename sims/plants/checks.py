@@ -44,17 +44,16 @@ class RunawayLimits:
     inside the range where the model still means something (eq. 9 is singular
     at ``theta = 90 deg``).
 
-    Attributes
+    Parameters
     ----------
-    max_tilt_deg : float
-        Largest ``|phi|`` and ``|theta|`` [deg], in ``(0, 90)``.  Default 80.
-    max_speed : float
+    max_tilt_deg : float, default 80.0
+        Largest ``|phi|`` and ``|theta|`` [deg], in ``(0, 90)``.
+    max_speed : float, default 50.0
         Largest speed ``||(u, v, w)||`` [m/s] (the body velocity has the
-        inertial speed's norm).  Default 50.
-    max_distance : float
+        inertial speed's norm).
+    max_distance : float, default 10000.0
         Largest distance ``||(x, y, z)||`` from the origin of frame I [m].
-        Default 10 km.
-    max_rate : float
+    max_rate : float, default 10.0
         Largest body angular speed ``||(p, q, r)||`` [rad/s].  Default 10
         (573 deg/s, several times what a hover-linearised attitude loop
         commands).
@@ -90,7 +89,29 @@ class RunawayLimits:
 
 
 def as_block(name: str, value: Any, shape: tuple[int, int]) -> np.ndarray:
-    """A float array of exactly ``shape``; finiteness is :meth:`Plant.check`'s job."""
+    """A float array of exactly ``shape``; finiteness is the plant's ``check``'s job.
+
+    Parameters
+    ----------
+    name : str
+        The argument's name, for the message.
+    value : array_like
+        The states or controls given.
+    shape : (int, int)
+        The shape required, ``(V, 12)`` or ``(V, 4)``.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``value`` as floats (a new array unless it already was one).
+
+    Raises
+    ------
+    TypeError
+        If ``value`` is not a real numeric array.
+    DimensionError
+        If it does not have ``shape``.
+    """
     if isinstance(value, (str, bytes)) or np.iscomplexobj(value):
         raise TypeError(f"{name} must be a real numeric array, got {type(value).__name__}")
     try:
@@ -105,6 +126,26 @@ def as_block(name: str, value: Any, shape: tuple[int, int]) -> np.ndarray:
 
 
 def validated_names(names: Sequence[str] | None, n: int) -> tuple[str, ...]:
+    """The vehicles' names for messages, leader first.
+
+    Parameters
+    ----------
+    names : sequence of str, optional
+        One name per vehicle; default ``"leader"``, ``"follower 1"``, ...
+    n : int
+        Number of vehicles ``V``.
+
+    Returns
+    -------
+    tuple of str
+
+    Raises
+    ------
+    TypeError
+        If ``names`` is not a sequence of strings.
+    ValueError
+        If it does not name ``n`` vehicles.
+    """
     if names is None:
         return ("leader", *(f"follower {i}" for i in range(1, n)))
     if isinstance(names, str) or not all(isinstance(s, str) for s in names):
@@ -122,9 +163,29 @@ def check_runaway(
     safe: np.ndarray,
     names: Sequence[str],
 ) -> tuple[ExitStatus | None, str]:
-    """:meth:`Plant.check` on validated (V, 12) states and (V, 4) controls, for every plant.
+    """The check of every plant: non-finite values, then the runaway limits.
 
-    ``safe`` is :func:`safe_bounds` of ``limits`` and ``names`` the vehicles' names.
+    Parameters
+    ----------
+    x : numpy.ndarray, shape (V, 12)
+        The states, validated (:func:`as_block`).
+    u : numpy.ndarray, shape (V, 4)
+        The controls ``[T_total, M_phi, M_theta, M_psi]`` [N, N m], validated.
+    limits : RunawayLimits
+        The bounds.
+    safe : numpy.ndarray, shape (12,)
+        :func:`safe_bounds` of ``limits``.
+    names : sequence of str
+        The vehicles' names, for the message.
+
+    Returns
+    -------
+    status : ExitStatus or None
+        ``None`` when every vehicle is within the limits, else
+        :attr:`~sims.log.ExitStatus.NON_FINITE` or
+        :attr:`~sims.log.ExitStatus.RUNAWAY`.
+    message : str
+        Which vehicle and which quantity (``""`` with no status).
     """
     # Per-component bounds inside the norm limits: one comparison settles the
     # usual case; NaN fails it too and falls through to the exact checks.
@@ -170,7 +231,18 @@ def _magnitude(value: float) -> str:
 
 
 def safe_bounds(lim: RunawayLimits) -> np.ndarray:
-    """Per-component bounds that imply every limit of :meth:`Plant.check`."""
+    """Per-component bounds that imply every limit of :func:`check_runaway`.
+
+    Parameters
+    ----------
+    lim : RunawayLimits
+        The limits.
+
+    Returns
+    -------
+    numpy.ndarray, shape (12,)
+        A read-only bound on ``|x_i|`` per state component, in its unit.
+    """
     safe = np.full(_N_STATES, np.finfo(float).max)  # psi: any finite value
     root3 = math.sqrt(3.0)
     safe[_POSITION] = lim.max_distance / root3

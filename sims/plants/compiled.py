@@ -51,7 +51,14 @@ def compiler() -> str | None:
 
 
 def cache_folder() -> Path:
-    """Where compiled functions are kept (see the module docstring)."""
+    """Where compiled functions are kept (see the module docstring).
+
+    Returns
+    -------
+    pathlib.Path
+        ``$FORMCTL_CACHE``, else ``$XDG_CACHE_HOME/formctl``, else
+        ``~/.cache/formctl``.
+    """
     if os.environ.get("FORMCTL_CACHE"):
         return Path(os.environ["FORMCTL_CACHE"])
     base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"

@@ -56,7 +56,21 @@ _RATIO_RTOL = 1e-9
 
 
 def substeps(control_period: Any, integration_step: Any) -> tuple[float, int]:
-    """The validated control period [s] and the RK4 steps it is integrated in.
+    """The validated control period and the RK4 steps it is integrated in.
+
+    Parameters
+    ----------
+    control_period : float
+        Control period [s], > 0.
+    integration_step : float
+        RK4 step [s], > 0.
+
+    Returns
+    -------
+    period : float
+        ``control_period`` as a float [s].
+    substeps : int
+        RK4 steps per control period.
 
     Raises
     ------
@@ -88,6 +102,21 @@ def vehicles_function(function: casadi.Function, n_vehicles: int, native: bool) 
     With ``native`` it is compiled to native code first, where a C compiler
     is at hand (:mod:`sims.plants.compiled`; the same numbers); otherwise,
     and where compiling fails, CasADi's virtual machine evaluates it.
+
+    Parameters
+    ----------
+    function : casadi.Function
+        One vehicle's period function (:func:`period_function`,
+        :func:`true_period_function`).
+    n_vehicles : int
+        Number of vehicles ``V``.
+    native : bool
+        Compile to native code where possible.
+
+    Returns
+    -------
+    casadi.Function
+        Its inputs and outputs have ``V`` columns, one per vehicle.
     """
     if native:
         function = compiled(function) or function
@@ -99,6 +128,21 @@ def period_function(params: QuadrotorParams, h: float, substeps: int) -> casadi.
     """``(x[12], u[4]) -> x(t + substeps h)`` of one vehicle: RK4 unrolled, controls constant.
 
     Cached: building costs ~20 ms (a graph of ~360 operations per substep).
+
+    Parameters
+    ----------
+    params : QuadrotorParams
+        The vehicle's parameters (eqs. 3-12 without drag or motor lag).
+    h : float
+        RK4 step [s].
+    substeps : int
+        RK4 steps per call.
+
+    Returns
+    -------
+    casadi.Function
+        Inputs ``x`` (12) and ``u`` (4, ``[T_total, M_phi, M_theta, M_psi]``
+        [N, N m]), output ``x_next`` (12).
     """
     import casadi as ca  # lazy: `import sims` stays free of CasADi
 
@@ -117,7 +161,26 @@ def period_function(params: QuadrotorParams, h: float, substeps: int) -> casadi.
 
 
 def rk4_pair(f: Any, x: Any, r: Any, h: float, substeps: int) -> tuple[Any, Any]:
-    """``substeps`` classical RK4 steps of ``(x, r)' = f(x, r)``, on NumPy arrays or CasADi SX."""
+    """``substeps`` classical RK4 steps of ``(x, r)' = f(x, r)``, on NumPy arrays or CasADi SX.
+
+    Parameters
+    ----------
+    f : callable
+        ``f(x, r) -> (xdot, rdot)``.
+    x : numpy.ndarray or casadi.SX
+        The state at the start.
+    r : numpy.ndarray or casadi.SX
+        The rotor thrusts [N] at the start.
+    h : float
+        RK4 step [s].
+    substeps : int
+        Number of steps.
+
+    Returns
+    -------
+    x, r : numpy.ndarray or casadi.SX
+        Both after ``substeps * h`` seconds.
+    """
     for _ in range(substeps):
         k1x, k1r = f(x, r)
         k2x, k2r = f(x + h / 2 * k1x, r + h / 2 * k1r)
@@ -132,8 +195,23 @@ def rk4_pair(f: Any, x: Any, r: Any, h: float, substeps: int) -> tuple[Any, Any]
 def true_period_function(vehicle: TrueVehicle, h: float, substeps: int) -> casadi.Function:
     """``(x, r, c, w) -> (x, r)`` after ``substeps`` RK4 steps of :func:`sims.plants.airframe.rhs`.
 
-    One vehicle: ``x`` its 12 states, ``r`` its 4 rotor thrusts, ``c`` the 4
-    commanded rotor thrusts and ``w`` the wind (3), both held over the period.
+    One vehicle: ``x`` its 12 states, ``r`` its 4 rotor thrusts [N], ``c`` the
+    4 commanded rotor thrusts [N] and ``w`` the wind (3, [m/s, NED]), both held
+    over the period.
+
+    Parameters
+    ----------
+    vehicle : TrueVehicle
+        The flown vehicle.
+    h : float
+        RK4 step [s].
+    substeps : int
+        RK4 steps per call.
+
+    Returns
+    -------
+    casadi.Function
+        Inputs ``x``, ``r``, ``c``, ``w``; outputs ``x_next``, ``r_next``.
     """
     import casadi as ca
 

@@ -25,8 +25,9 @@ from sims.plants.plant import Plant
 __all__ = ["PlantInterface", "make_plant", "nominal_params"]
 
 
+# A Protocol's signature is typing's placeholder (*args, **kwargs): nothing to document.
 @runtime_checkable
-class PlantInterface(Protocol):
+class PlantInterface(Protocol):  # numpydoc ignore=PR01
     """A plant the runner (:func:`sims.runner.run`) can fly: one step method, one check.
 
     States are our 12-states (:data:`formctl.dynamics.STATES`, NED / FRD),
@@ -69,11 +70,40 @@ class PlantInterface(Protocol):
         ...
 
     def step(self, states: Any, controls: Any, wind: Any = None) -> np.ndarray:
-        """States (V, 12) one control period later, controls and wind held."""
+        """The states one control period later, controls and wind held.
+
+        Parameters
+        ----------
+        states : array_like, shape (V, 12)
+            The vehicles' 12-states now.
+        controls : array_like, shape (V, 4)
+            ``[T_total, M_phi, M_theta, M_psi]`` [N, N m] of each vehicle.
+        wind : array_like, shape (3,) or (V, 3), optional
+            Wind velocity [m/s, NED]; default calm air.
+
+        Returns
+        -------
+        numpy.ndarray, shape (V, 12)
+        """
         ...
 
     def check(self, states: Any, controls: Any) -> tuple[ExitStatus | None, str]:
-        """``(None, "")``, or a non-finite / runaway status and a message naming the vehicle."""
+        """Whether the vehicles are still flying: non-finite values and runaway limits.
+
+        Parameters
+        ----------
+        states : array_like, shape (V, 12)
+            The vehicles' 12-states.
+        controls : array_like, shape (V, 4)
+            Their controls [N, N m].
+
+        Returns
+        -------
+        status : ExitStatus or None
+            ``None``, or a non-finite / runaway status.
+        message : str
+            Naming the vehicle (``""`` with no status).
+        """
         ...
 
 
@@ -83,6 +113,15 @@ def nominal_params(settings: PlantSettings) -> QuadrotorParams:
     ``"formctl"``: the paper's Table 4 (:class:`QuadrotorParams` defaults);
     ``"rotorpy"``: the vehicle's RotorPy parameter file
     (:func:`sims.plants.rotorpy.vehicles.quadrotor_params`), before the scales.
+
+    Parameters
+    ----------
+    settings : PlantSettings
+        ``[plant]``.
+
+    Returns
+    -------
+    QuadrotorParams
 
     Raises
     ------
@@ -112,9 +151,31 @@ def make_plant(
 ) -> PlantInterface:
     """The plant of ``settings.model``, flying ``n_vehicles`` designed with ``params``.
 
-    ``integration_step`` is our RK4 step; RotorPy's integrator chooses its own.
-    ``native`` is :class:`sims.plants.plant.Plant`'s (compiled period function);
-    RotorPy's plant ignores it.
+    Parameters
+    ----------
+    settings : PlantSettings
+        ``[plant]``: which model flies and how the flown vehicle differs.
+    params : QuadrotorParams
+        The controllers' design parameters (:func:`nominal_params`).
+    n_vehicles : int
+        Number of vehicles ``V``.
+    integration_step : float, default :data:`~sims.plants.integrator.DEFAULT_INTEGRATION_STEP`
+        Our RK4 step [s]; RotorPy's integrator chooses its own.
+    control_period : float, default 0.1
+        Time the controls are held [s].
+    vehicle_names : sequence of str, optional
+        Names for messages, leader first.
+    limits : RunawayLimits, optional
+        Bounds past which a vehicle is lost (default ``RunawayLimits()``).
+    native : bool, optional
+        :class:`sims.plants.plant.Plant`'s compiled period function (default:
+        where a C compiler is at hand); RotorPy's plant ignores it.
+
+    Returns
+    -------
+    PlantInterface
+        A :class:`sims.plants.plant.Plant` or a
+        :class:`sims.plants.rotorpy.plant.RotorPyPlant`.
 
     Raises
     ------

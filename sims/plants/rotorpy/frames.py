@@ -79,6 +79,16 @@ def _vector(name: str, value: Any, n: int) -> np.ndarray:
 def vector_to_enu(ned: Any) -> np.ndarray:
     """A world vector (position, velocity, wind) from NED to RotorPy's ENU world.
 
+    Parameters
+    ----------
+    ned : array_like, shape (3,)
+        North, east, down components.
+
+    Returns
+    -------
+    numpy.ndarray, shape (3,)
+        East, north, up components, in the same unit.
+
     Examples
     --------
     >>> vector_to_enu([1.0, 2.0, -3.0]).tolist()  # 1 m north, 2 m east, 3 m up
@@ -88,7 +98,18 @@ def vector_to_enu(ned: Any) -> np.ndarray:
 
 
 def vector_to_ned(enu: Any) -> np.ndarray:
-    """A world vector from RotorPy's ENU world to NED (the inverse of :func:`vector_to_enu`)."""
+    """A world vector from RotorPy's ENU world to NED (the inverse of :func:`vector_to_enu`).
+
+    Parameters
+    ----------
+    enu : array_like, shape (3,)
+        East, north, up components.
+
+    Returns
+    -------
+    numpy.ndarray, shape (3,)
+        North, east, down components, in the same unit.
+    """
     return Q_NED_ENU @ _vector("enu", enu, 3)
 
 
@@ -186,7 +207,19 @@ def rotorpy_state(
 def state_from_rotorpy(rotorpy: dict[str, Any], psi_near: float = 0.0) -> np.ndarray:
     """Our 12-state from RotorPy's state dict (the inverse of :func:`rotorpy_state`).
 
-    ``psi`` is returned within ``pi`` of ``psi_near`` (:func:`euler_from_quaternion`).
+    Parameters
+    ----------
+    rotorpy : dict
+        RotorPy's state: ``x``, ``v`` (ENU world [m, m/s]), ``q`` (attitude
+        quaternion), ``w`` (FLU body rates [rad/s]).
+    psi_near : float, default 0.0
+        The yaw [rad] returned is within ``pi`` of this
+        (:func:`euler_from_quaternion`).
+
+    Returns
+    -------
+    numpy.ndarray, shape (12,)
+        ``[x, y, z, u, v, w, phi, theta, psi, p, q, r]`` (NED / FRD).
     """
     angles = euler_from_quaternion(rotorpy["q"], psi_near)
     r_i2b = rotation_i2b(angles)
@@ -204,6 +237,16 @@ def ctbm_from_controls(controls: Any) -> dict[str, Any]:
     The collective thrust [N] is the same number; the moments [N m] are FRD
     body components, RotorPy's FLU ones are ``(M_phi, -M_theta, -M_psi)``.
 
+    Parameters
+    ----------
+    controls : array_like, shape (4,)
+        ``[T_total, M_phi, M_theta, M_psi]`` [N, N m].
+
+    Returns
+    -------
+    dict
+        ``cmd_thrust`` (float [N]) and ``cmd_moment`` (array (3,) [N m], FLU).
+
     Examples
     --------
     >>> c = ctbm_from_controls([5.0, 0.1, 0.2, 0.3])
@@ -215,5 +258,18 @@ def ctbm_from_controls(controls: Any) -> dict[str, Any]:
 
 
 def controls_from_ctbm(thrust: float, moment_flu: Any) -> np.ndarray:
-    """Our ``[T_total, M_phi, M_theta, M_psi]`` from a collective thrust and FLU moments."""
+    """Our controls from a collective thrust and FLU moments.
+
+    Parameters
+    ----------
+    thrust : float
+        Collective thrust [N].
+    moment_flu : array_like, shape (3,)
+        Body moments [N m] in RotorPy's FLU axes.
+
+    Returns
+    -------
+    numpy.ndarray, shape (4,)
+        ``[T_total, M_phi, M_theta, M_psi]`` [N, N m], FRD.
+    """
     return np.concatenate(([float(thrust)], _FLIP * _vector("moment_flu", moment_flu, 3)))

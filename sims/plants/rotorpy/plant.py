@@ -74,6 +74,16 @@ _N_STATES, _N_CONTROLS = 12, 4
 def flown_quad_params(settings: PlantSettings) -> dict[str, Any]:
     """RotorPy's ``quad_params`` of the flown vehicle: the file's, mass and inertia scaled.
 
+    Parameters
+    ----------
+    settings : PlantSettings
+        ``[plant]`` with ``model = "rotorpy"``.
+
+    Returns
+    -------
+    dict
+        A new dict, RotorPy's keys and units.
+
     Raises
     ------
     ValueError
@@ -299,7 +309,22 @@ class RotorPyPlant:
         return controls_from_ctbm(tm[0], tm[1:4])
 
     def check(self, states: Any, controls: Any) -> tuple[ExitStatus | None, str]:
-        """Non-finite and runaway states, as :meth:`sims.plants.plant.Plant.check`."""
+        """Non-finite and runaway states, as :meth:`sims.plants.plant.Plant.check`.
+
+        Parameters
+        ----------
+        states : array_like, shape (V, 12)
+            The vehicles' 12-states.
+        controls : array_like, shape (V, 4)
+            Their controls [N, N m].
+
+        Returns
+        -------
+        status : ExitStatus or None
+            ``None``, or a non-finite / runaway status.
+        message : str
+            Naming the vehicle (``""`` with no status).
+        """
         x = as_block("states", states, (self._n, _N_STATES))
         u = as_block("controls", controls, (self._n, _N_CONTROLS))
         return check_runaway(x, u, self._limits, self._safe, self._names)

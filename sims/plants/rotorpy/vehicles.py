@@ -75,7 +75,16 @@ def require_rotorpy() -> None:
 
 
 def vehicle_params(vehicle: str) -> dict[str, Any]:
-    """A deep copy of RotorPy's ``quad_params`` of ``vehicle`` (one of :data:`VEHICLES`).
+    """A deep copy of RotorPy's ``quad_params`` of ``vehicle``.
+
+    Parameters
+    ----------
+    vehicle : str
+        One of :data:`VEHICLES` (``"hummingbird"``, ``"crazyflie"``).
+
+    Returns
+    -------
+    dict
 
     Raises
     ------
@@ -108,6 +117,16 @@ def _arm_length(quad: dict[str, Any]) -> float:
 
 def quadrotor_params(quad: dict[str, Any]) -> QuadrotorParams:
     """Our design parameters from a RotorPy ``quad_params`` dict (table in the module doc).
+
+    Parameters
+    ----------
+    quad : dict
+        RotorPy's ``quad_params`` (``mass`` [kg], ``Ixx`` ... [kg m^2],
+        ``rotor_pos`` [m], ``k_eta``, ``k_m``).
+
+    Returns
+    -------
+    QuadrotorParams
 
     Raises
     ------
@@ -154,7 +173,18 @@ def quadrotor_params(quad: dict[str, Any]) -> QuadrotorParams:
 
 
 def rotor_thrust_limits(quad: dict[str, Any]) -> tuple[float, float]:
-    """Each rotor's thrust range [N], ``k_eta * omega**2`` at RotorPy's rotor speed limits.
+    """Each rotor's thrust range, ``k_eta * omega**2`` at RotorPy's rotor speed limits.
+
+    Parameters
+    ----------
+    quad : dict
+        RotorPy's ``quad_params`` (``k_eta`` [N s^2/rad^2],
+        ``rotor_speed_min``, ``rotor_speed_max`` [rad/s]).
+
+    Returns
+    -------
+    (float, float)
+        ``(t_min, t_max)`` [N].
 
     Examples
     --------

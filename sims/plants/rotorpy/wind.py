@@ -112,6 +112,11 @@ def rotorpy_wind_series(
     rng : numpy.random.Generator
         Seeds RotorPy's draws; not drawn from without turbulence.
 
+    Returns
+    -------
+    numpy.ndarray, shape (n_steps, 3)
+        Wind velocity [m/s, NED] at each sample.
+
     Raises
     ------
     PlantNotAvailableError
