@@ -32,6 +32,11 @@ __all__ = ["report_document", "write_report"]
 def write_report(report: ComparisonReport) -> dict[str, Path]:
     """Write the figures' PNGs, ``report.md`` and ``report.html`` into ``report.out_dir``.
 
+    Parameters
+    ----------
+    report : ComparisonReport
+        The comparison.
+
     Returns
     -------
     dict
@@ -53,7 +58,19 @@ def write_report(report: ComparisonReport) -> dict[str, Path]:
 
 
 def report_document(report: ComparisonReport, pngs: dict[str, bytes]) -> Document:
-    """The report of ``report`` with the figures ``pngs`` (file stem -> PNG bytes)."""
+    """The report of a comparison as a document.
+
+    Parameters
+    ----------
+    report : ComparisonReport
+        The comparison.
+    pngs : dict of str to bytes
+        Its figures: file stem to PNG bytes (:func:`~sims.compare.figures.report_figures`).
+
+    Returns
+    -------
+    sims.output.report.Document
+    """
     blocks: list[Block] = [
         Heading(f"Solver comparison: {report.scenario.name}"),
         Paragraph(_setup_text(report)),

@@ -59,7 +59,17 @@ def _finish(fig: Figure, ax: Any, title: str) -> Figure:
 
 
 def solve_time_figure(runs: Sequence[BackendRun]) -> Figure:
-    """Empirical CDF of the per-solve time of every horizontal QP, one line per backend."""
+    """Empirical CDF of the per-solve time of every horizontal QP, one line per backend.
+
+    Parameters
+    ----------
+    runs : sequence of BackendRun
+        The flown backends, in the report's order.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
     fig = Figure(figsize=(9.0, 5.0))
     ax = fig.add_subplot()
     for i, r in enumerate(runs):
@@ -81,7 +91,21 @@ def tilt_figure(
     tilt_limit_deg: float = TILT_LIMIT_DEG,
     margin_deg: float = DEFAULT_MARGIN_DEG,
 ) -> Figure:
-    """The largest tilt over the vehicles against time, per backend, with the limit."""
+    """The largest tilt over the vehicles against time, per backend, with the limit.
+
+    Parameters
+    ----------
+    runs : sequence of BackendRun
+        The flown backends, in the report's order.
+    tilt_limit_deg : float, default :data:`formctl.paper.TILT_LIMIT_DEG`
+        The limit drawn [deg].
+    margin_deg : float, default :data:`~sims.compare.tilt.DEFAULT_MARGIN_DEG`
+        Taken off the limit in the MPC [deg]; the MPC's bound is drawn when > 0.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
     fig = Figure(figsize=(9.0, 5.0))
     ax = fig.add_subplot()
     for i, r in enumerate(runs):
@@ -105,7 +129,17 @@ def tilt_figure(
 
 
 def top_view_figure(runs: Sequence[BackendRun]) -> Figure:
-    """Top view (x north across, y east up) of every vehicle, one colour per backend."""
+    """Top view (x north across, y east up) of every vehicle, one colour per backend.
+
+    Parameters
+    ----------
+    runs : sequence of BackendRun
+        The flown backends, in the report's order.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
     fig = Figure(figsize=(10.0, 7.0))
     ax = fig.add_subplot()
     if runs:
@@ -137,7 +171,19 @@ def top_view_figure(runs: Sequence[BackendRun]) -> Figure:
 
 
 def formation_error_figure(runs: Sequence[BackendRun], initial_heading: float = 0.0) -> Figure:
-    """The worst follower's formation error against time, per backend (docs/metrics.md)."""
+    """The worst follower's formation error against time, per backend (docs/metrics.md).
+
+    Parameters
+    ----------
+    runs : sequence of BackendRun
+        The flown backends, in the report's order.
+    initial_heading : float, default 0.0
+        The formation heading [rad] before the leader first moves (``leader.psi``).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
     fig = Figure(figsize=(9.0, 5.0))
     ax = fig.add_subplot()
     for i, r in enumerate(runs):
@@ -161,7 +207,17 @@ def formation_error_figure(runs: Sequence[BackendRun], initial_heading: float = 
 
 
 def input_difference_figure(runs: Sequence[BackendRun]) -> Figure:
-    """``max_v |u - u_analytic|`` against time for every constrained backend."""
+    """``max_v |u - u_analytic|`` [m/s^4] against time for every constrained backend.
+
+    Parameters
+    ----------
+    runs : sequence of BackendRun
+        The flown backends, in the report's order.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
     fig = Figure(figsize=(9.0, 4.5))
     ax = fig.add_subplot()
     for i, r in enumerate(runs):
@@ -186,7 +242,18 @@ FIGURES = {
 
 
 def report_figures(report: ComparisonReport) -> dict[str, Figure]:
-    """The figures of :data:`FIGURES` for ``report``'s runs, by file stem, in that order."""
+    """The figures of :data:`FIGURES` for ``report``'s runs.
+
+    Parameters
+    ----------
+    report : ComparisonReport
+        The comparison.
+
+    Returns
+    -------
+    dict of str to matplotlib.figure.Figure
+        By file stem, in the order of :data:`FIGURES`.
+    """
     runs = report.runs
     return {
         "tilt": tilt_figure(runs, report.tilt_limit_deg, report.margin_deg),
@@ -198,7 +265,17 @@ def report_figures(report: ComparisonReport) -> dict[str, Figure]:
 
 
 def png(fig: Figure) -> bytes:
-    """``fig`` as PNG bytes at the run figures' resolution (:data:`sims.output.figures.DPI`)."""
+    """``fig`` as PNG bytes at the run figures' resolution (:data:`sims.output.figures.DPI`).
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure.
+
+    Returns
+    -------
+    bytes
+    """
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=DPI)
     return buf.getvalue()

@@ -28,15 +28,17 @@ INPUTS = ("M~theta", "M~phi")
 class InputDifference:
     """A backend's first controls against the closed form at the same state and reference.
 
-    Attributes
+    Parameters
     ----------
     max_abs : float
         ``max |u - u_analytic|`` over steps, vehicles and both inputs
         [m/s^4] (normalised moments of eq. 43).
     t_s : float or None
         When it happened [s] (None for a run without steps).
-    vehicle, input : str or None
-        For whom and on which input (``"M~theta"``, ``"M~phi"``).
+    vehicle : str or None
+        For whom.
+    input : str or None
+        On which input (``"M~theta"``, ``"M~phi"``).
     max_abs_inactive : float or None
         The same maximum over the (step, vehicle) pairs whose QP had no
         active constraint: zero up to the solver's accuracy, since a QP whose
@@ -47,7 +49,7 @@ class InputDifference:
         constraint row.
     n_steps : int
         Control steps compared.
-    active_by_vehicle : dict
+    active_by_vehicle : dict of str to int
         Vehicle name -> steps with an active constraint.
     """
 
@@ -75,6 +77,15 @@ def backend_numbers(
     written to the run's ``metrics.json``); that one counts the control steps
     of ``log`` at which :func:`~sims.compare.tilt.tilt_series` exceeds
     ``tilt_limit_deg``.
+
+    Parameters
+    ----------
+    metrics : dict
+        The run's :func:`~sims.evaluation.metrics.compute_metrics`.
+    log : SimulationLog
+        The run.
+    tilt_limit_deg : float, default :data:`formctl.paper.TILT_LIMIT_DEG`
+        The limit [deg] of ``time_above_limit_s``.
 
     Returns
     -------
@@ -129,6 +140,15 @@ def backend_numbers(
 
 def input_difference(log: SimulationLog) -> InputDifference:
     """Per-step ``|u - u_analytic|`` of a run recorded with ``record_analytic``.
+
+    Parameters
+    ----------
+    log : SimulationLog
+        The run, with ``moments``, ``analytic_moments`` and ``active_constraints``.
+
+    Returns
+    -------
+    InputDifference
 
     Raises
     ------

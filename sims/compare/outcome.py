@@ -32,6 +32,16 @@ def outcome_text(report: ComparisonReport) -> str:
     worst-follower formation error and median solve time (against the
     analytic run when it completed); then the runs that ended early and the
     skipped backends.
+
+    Parameters
+    ----------
+    report : ComparisonReport
+        The comparison, its runs flown.
+
+    Returns
+    -------
+    str
+        One paragraph.
     """
     a = report.analytic
     done = [r for r in report.constrained if r.completed]

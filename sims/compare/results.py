@@ -18,7 +18,7 @@ __all__ = ["BackendRun", "ComparisonReport", "SkippedBackend"]
 class BackendRun:
     """One backend's closed loop.
 
-    Attributes
+    Parameters
     ----------
     backend : str
         Registry name.
@@ -52,7 +52,15 @@ class BackendRun:
 
 @dataclass(frozen=True)
 class SkippedBackend:
-    """A requested backend that did not fly: not installed, failed to build or to run."""
+    """A requested backend that did not fly: not installed, failed to build or to run.
+
+    Parameters
+    ----------
+    backend : str
+        Registry name.
+    reason : str
+        Why, in one line.
+    """
 
     backend: str
     reason: str
@@ -62,24 +70,26 @@ class SkippedBackend:
 class ComparisonReport:
     """What :func:`~sims.compare.run.compare` produced.
 
-    Attributes
+    Parameters
     ----------
     scenario : Scenario
         The scenario as flown by every backend (before the per-backend
         controller overrides).
-    tilt_limit_deg, margin_deg : float
-        The limit [deg] and the margin [deg] taken off it in the linear model.
+    tilt_limit_deg : float
+        The tilt limit [deg].
+    margin_deg : float
+        The margin [deg] taken off it in the linear model.
     soft : bool
         Whether the tilt constraint was slack-penalised.
     runs : list of BackendRun
         In the order requested.
     skipped : list of SkippedBackend
         With the reason.
-    outcome : str
+    outcome : str, default ""
         The outcome paragraph of the report (:func:`~sims.compare.outcome.outcome_text`).
-    out_dir : pathlib.Path
+    out_dir : pathlib.Path, default Path(".")
         The report folder.
-    files : dict
+    files : dict of str to pathlib.Path, default {}
         ``"report_md"``, ``"report_html"`` and one entry per figure -> path.
     """
 
@@ -95,6 +105,15 @@ class ComparisonReport:
 
     def run(self, backend: str) -> BackendRun:
         """The run of ``backend``.
+
+        Parameters
+        ----------
+        backend : str
+            Registry name.
+
+        Returns
+        -------
+        BackendRun
 
         Raises
         ------
@@ -122,6 +141,11 @@ class ComparisonReport:
 
         For a report written in one folder and moved whole to another (the
         command line writes into a temporary sibling and renames it).
+
+        Parameters
+        ----------
+        out_dir : str or pathlib.Path
+            The folder the report now is in.
         """
         new, old = Path(out_dir), self.out_dir
 
@@ -136,7 +160,13 @@ class ComparisonReport:
         self.out_dir = new
 
     def add(self, item: BackendRun | SkippedBackend) -> None:
-        """Append a flown run to :attr:`runs`, a skipped backend to :attr:`skipped`."""
+        """Append a flown run to :attr:`runs`, a skipped backend to :attr:`skipped`.
+
+        Parameters
+        ----------
+        item : BackendRun or SkippedBackend
+            The backend's outcome.
+        """
         if isinstance(item, BackendRun):
             self.runs.append(item)
         else:

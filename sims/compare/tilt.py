@@ -33,6 +33,18 @@ def tilt_series(log: SimulationLog) -> tuple[np.ndarray, np.ndarray]:
     The tilt of Section 8 ("acceptable angles ... 25 deg"), per axis as in
     ``within_tilt_limit`` of :func:`sims.evaluation.metrics.compute_metrics`; only rows
     with every state finite.
+
+    Parameters
+    ----------
+    log : SimulationLog
+        The run.
+
+    Returns
+    -------
+    t : numpy.ndarray, shape (R,)
+        Times [s] of the valid steps.
+    tilt : numpy.ndarray, shape (R,)
+        The largest ``max(|phi|, |theta|)`` over the vehicles [deg] at each.
     """
     ok = valid_rows(log)
     t = np.asarray(log.t, dtype=float)[ok]

@@ -205,6 +205,15 @@ def _window(log: SimulationLog, name: str, window: Any) -> tuple[float, float]:
 def trajectories_3d(log: SimulationLog) -> Figure:
     """Fig. 13: the vehicles' 3D trajectories (x north, y east, altitude up).
 
+    Parameters
+    ----------
+    log : SimulationLog
+        The run.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+
     Raises
     ------
     TypeError, DimensionError
@@ -240,6 +249,10 @@ def top_view(log: SimulationLog, *, every_s: float = 10.0) -> Figure:
         The run.
     every_s : float, default 10.0
         Time [s] between formation snapshots, > 0.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
 
     Raises
     ------
@@ -295,6 +308,15 @@ def altitude_climb(log: SimulationLog) -> Figure:
     The leader's detected climbs and descents (:func:`sims.evaluation.metrics.climb_segments`)
     are shaded.
 
+    Parameters
+    ----------
+    log : SimulationLog
+        The run.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+
     Raises
     ------
     TypeError, DimensionError
@@ -325,6 +347,15 @@ def _limit_lines(ax: Axes) -> None:
 def roll(log: SimulationLog) -> Figure:
     """Fig. 16: roll angle ``phi`` of every vehicle, with the ±25 deg limit lines.
 
+    Parameters
+    ----------
+    log : SimulationLog
+        The run.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+
     Raises
     ------
     TypeError, DimensionError
@@ -336,6 +367,15 @@ def roll(log: SimulationLog) -> Figure:
 def pitch(log: SimulationLog) -> Figure:
     """Fig. 17: pitch angle ``theta`` of every vehicle, with the ±25 deg limit lines.
 
+    Parameters
+    ----------
+    log : SimulationLog
+        The run.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+
     Raises
     ------
     TypeError, DimensionError
@@ -346,6 +386,15 @@ def pitch(log: SimulationLog) -> Figure:
 
 def yaw(log: SimulationLog) -> Figure:
     """Fig. 18: yaw angle ``psi`` of every vehicle (wrapped to (-180, 180] deg).
+
+    Parameters
+    ----------
+    log : SimulationLog
+        The run.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
 
     Raises
     ------
@@ -364,6 +413,10 @@ def altitude_zoom(log: SimulationLog, window: Any = None) -> Figure:
         The run.
     window : (start_s, end_s), optional
         Time window [s]; default ``default_windows(log)["altitude_zoom"]``.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
 
     Raises
     ------
@@ -405,6 +458,10 @@ def attitude_zoom_start(log: SimulationLog, window: Any = None) -> Figure:
     window : (start_s, end_s), optional
         Time window [s]; default ``default_windows(log)["attitude_zoom_start"]``.
 
+    Returns
+    -------
+    matplotlib.figure.Figure
+
     Raises
     ------
     TypeError, DimensionError, ValueError
@@ -423,6 +480,10 @@ def attitude_zoom_end(log: SimulationLog, window: Any = None) -> Figure:
         The run.
     window : (start_s, end_s), optional
         Time window [s]; default ``default_windows(log)["attitude_zoom_end"]``.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
 
     Raises
     ------
@@ -445,6 +506,10 @@ def circle_zoom(log: SimulationLog, window: Any = None) -> Figure:
         The run.
     window : (start_s, end_s), optional
         Time window [s]; default ``default_windows(log)["circle_zoom"]``.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
 
     Raises
     ------
@@ -475,6 +540,10 @@ def formation_error(
         Straight / turn / transient rule (default ``SegmentRule()``).
     heading_min_speed : float, default :data:`sims.evaluation.metrics.HEADING_MIN_SPEED`
         Leader speed [m/s] below which the heading is held.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
 
     Raises
     ------

@@ -71,6 +71,22 @@ def safe_name(name: str, max_length: int = MAX_NAME_LENGTH) -> str:
     parent folders); a name longer than ``max_length`` is cut and given a
     hash of the whole name, so that two long names stay apart.  An empty
     result is ``"run"``.
+
+    Parameters
+    ----------
+    name : str
+        Any text.
+    max_length : int, default :data:`MAX_NAME_LENGTH`
+        Longest result, in characters.
+
+    Returns
+    -------
+    str
+
+    Raises
+    ------
+    TypeError
+        If ``name`` is not a string.
     """
     if not isinstance(name, str):
         raise TypeError(f"name must be a string, got {type(name).__name__}")
@@ -84,7 +100,20 @@ def safe_name(name: str, max_length: int = MAX_NAME_LENGTH) -> str:
 
 
 def default_folder(name: str, root: str | Path = "runs") -> Path:
-    """The default output folder of a run called ``name``: ``root/<safe name>``."""
+    """The default output folder of a run called ``name``: ``root/<safe name>``.
+
+    Parameters
+    ----------
+    name : str
+        The run's name (its scenario's).
+    root : str or pathlib.Path, default "runs"
+        The folder the runs' folders are in.
+
+    Returns
+    -------
+    pathlib.Path
+        ``root / safe_name(name)``.
+    """
     return Path(root) / safe_name(name)
 
 
@@ -260,6 +289,11 @@ class OutputFolder:
         Two renames (the old folder aside, the new one in) with Ctrl-C held
         back between them, so that an interrupt leaves either the old run or
         the new one in place, never neither.
+
+        Returns
+        -------
+        pathlib.Path
+            The folder, now holding the run's files.
         """
         if self.committed:
             return self.path

@@ -274,7 +274,19 @@ def _climb_table(climbs: list[dict[str, Any]]) -> Table:
 
 
 def summary_markdown(metrics: dict[str, Any], figures: list[Path] | None = None) -> str:
-    """:func:`summary_document` as Markdown, the text of ``summary.md``."""
+    """:func:`summary_document` as Markdown, the text of ``summary.md``.
+
+    Parameters
+    ----------
+    metrics : dict
+        The run's :func:`~sims.evaluation.metrics.compute_metrics`.
+    figures : list of pathlib.Path, optional
+        The figures to show, relative to the summary.
+
+    Returns
+    -------
+    str
+    """
     return to_markdown(summary_document(metrics, figures))
 
 

@@ -66,6 +66,19 @@ MISSING = "n/a"
 def fixed(x: float | None, digits: int = 2) -> str:
     """``x`` with ``digits`` decimals, or ``"n/a"`` for None.
 
+    Parameters
+    ----------
+    x : float or None
+        The number.
+    digits : int, default 2
+        Decimals.
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
     >>> fixed(3.14159), fixed(2.0, 1), fixed(None)
     ('3.14', '2.0', 'n/a')
     """
@@ -84,7 +97,20 @@ def _strings(name: str, values: Sequence[str]) -> tuple[str, ...]:
 
 @dataclass(frozen=True)
 class Heading:
-    """A section heading; ``level`` 1 is the document's title."""
+    """A section heading.
+
+    Parameters
+    ----------
+    text : str
+        The heading.
+    level : int, default 1
+        1 (the document's title) to 6.
+
+    Raises
+    ------
+    ValueError
+        If ``level`` is not an integer in 1..6.
+    """
 
     text: str
     level: int = 1
@@ -100,14 +126,31 @@ class Heading:
 
 @dataclass(frozen=True)
 class Paragraph:
-    """A paragraph of text (inline forms allowed)."""
+    """A paragraph of text.
+
+    Parameters
+    ----------
+    text : str
+        The text (inline forms allowed: ``code``, links).
+    """
 
     text: str
 
 
 @dataclass(frozen=True)
 class BulletList:
-    """An unordered list, one string per item."""
+    """An unordered list, one string per item.
+
+    Parameters
+    ----------
+    items : sequence of str
+        The items, in order (inline forms allowed).
+
+    Raises
+    ------
+    TypeError
+        If an item is not a string.
+    """
 
     items: Sequence[str]
 
@@ -117,7 +160,22 @@ class BulletList:
 
 @dataclass(frozen=True)
 class Table:
-    """A table: one header row and rows of the same length, every cell a string."""
+    """A table: one header row and rows of the same length, every cell a string.
+
+    Parameters
+    ----------
+    head : sequence of str
+        The column headers.
+    rows : sequence of sequences of str
+        The rows, each with one cell per column.
+
+    Raises
+    ------
+    TypeError
+        If a cell is not a string.
+    ValueError
+        If a row does not have one cell per column.
+    """
 
     head: Sequence[str]
     rows: Sequence[Sequence[str]]
@@ -138,7 +196,7 @@ class Table:
 class Image:
     """A PNG figure: ``file`` beside the Markdown (a relative link), ``png`` embedded in HTML.
 
-    Attributes
+    Parameters
     ----------
     file : str
         Path of the PNG relative to the Markdown file.
@@ -160,11 +218,17 @@ Block = Heading | Paragraph | BulletList | Table | Image
 class Document:
     """A document: its blocks in reading order.
 
-    Attributes
+    Parameters
     ----------
-    blocks : sequence of Block
+    blocks : sequence of Heading, Paragraph, BulletList, Table or Image
+        The content, in reading order.
     title : str, optional
         The HTML page's title; the first level-1 heading by default.
+
+    Raises
+    ------
+    TypeError
+        If a block is of another type.
     """
 
     blocks: Sequence[Block]
@@ -212,7 +276,18 @@ def _md_block(b: Block) -> list[str]:
 
 
 def to_markdown(document: Document) -> str:
-    """``document`` as Markdown: blocks separated by a blank line, images as relative links."""
+    """``document`` as Markdown: blocks separated by a blank line, images as relative links.
+
+    Parameters
+    ----------
+    document : Document
+        The report.
+
+    Returns
+    -------
+    str
+        The Markdown text, ending in a newline.
+    """
     return "\n\n".join("\n".join(_md_block(b)) for b in document.blocks) + "\n"
 
 
@@ -267,7 +342,18 @@ def _html_block(b: Block) -> str:
 
 
 def to_html(document: Document) -> str:
-    """``document`` as one self-contained HTML page (inline CSS, images as data URIs)."""
+    """``document`` as one self-contained HTML page (inline CSS, images as data URIs).
+
+    Parameters
+    ----------
+    document : Document
+        The report.
+
+    Returns
+    -------
+    str
+        The page.
+    """
     return (
         '<!DOCTYPE html>\n<html lang="en">\n<head>\n<meta charset="utf-8">\n'
         f"<title>{html.escape(document.page_title)}</title>\n<style>{_CSS}</style>\n</head>\n"

@@ -46,6 +46,18 @@ _DISTRIBUTIONS = (
 def console_level(verbose: int = 0, quiet: bool = False) -> int:
     """The console's level for ``-v`` given ``verbose`` times, or ``--quiet``.
 
+    Parameters
+    ----------
+    verbose : int, default 0
+        How many times ``-v`` was given.
+    quiet : bool, default False
+        ``--quiet``: errors only.
+
+    Returns
+    -------
+    int
+        A :mod:`logging` level.
+
     Examples
     --------
     >>> console_level(), console_level(1), console_level(2), console_level(quiet=True)
@@ -57,7 +69,14 @@ def console_level(verbose: int = 0, quiet: bool = False) -> int:
 
 
 def versions() -> dict[str, str]:
-    """Python's version and each dependency's (``"not installed"`` if absent)."""
+    """Python's version and each dependency's.
+
+    Returns
+    -------
+    dict of str to str
+        ``python``, ``platform``, then each distribution's version
+        (``"not installed"`` if absent).
+    """
     out = {"python": platform.python_version(), "platform": platform.platform()}
     for name in _DISTRIBUTIONS:
         try:
@@ -68,7 +87,15 @@ def versions() -> dict[str, str]:
 
 
 def log_header(command: Sequence[str], settings: Mapping[str, Any] | None = None) -> None:
-    """Log the command line, the versions and the run's settings (as TOML)."""
+    """Log the command line, the versions and the run's settings (as TOML).
+
+    Parameters
+    ----------
+    command : sequence of str
+        The command line's arguments after ``formctl``.
+    settings : mapping, optional
+        The run's settings (a scenario's :meth:`~sims.scenario.Scenario.to_dict`).
+    """
     log = logging.getLogger(LOGGER)
     log.info("command: formctl %s", " ".join(command))
     log.info("versions: %s", ", ".join(f"{k} {v}" for k, v in versions().items()))

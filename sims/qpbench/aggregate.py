@@ -43,6 +43,18 @@ SHIFT_S = 10e-6
 def shifted_geometric_mean(values: Iterable[float], shift: float = SHIFT_S) -> float:
     """``(prod (v_i + shift))^(1/n) - shift``, computed through logarithms.
 
+    Parameters
+    ----------
+    values : iterable of float
+        Times [s].
+    shift : float, default :data:`SHIFT_S`
+        The shift [s], which keeps tiny times from dominating the mean.
+
+    Returns
+    -------
+    float
+        [s]; NaN without values.
+
     Examples
     --------
     >>> round(shifted_geometric_mean([1.0, 4.0], shift=0.0), 12)
@@ -60,6 +72,18 @@ def write_solves(rows: Sequence[dict[str, Any]], path: str | Path) -> Path:
     Floats are written with Python's shortest round-trip repr (read back exactly);
     an empty cell is a value that does not exist (``iterations`` of a backend
     without a count, ``tolerance`` outside the sweep).
+
+    Parameters
+    ----------
+    rows : sequence of dict
+        The solves' rows, each with every column.
+    path : str or pathlib.Path
+        The file to write.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
     """
     out = Path(path)
     with out.open("w", newline="", encoding="utf-8") as f:
@@ -71,7 +95,18 @@ def write_solves(rows: Sequence[dict[str, Any]], path: str | Path) -> Path:
 
 
 def read_solves(path: str | Path) -> list[dict[str, Any]]:
-    """The rows of a ``solves.csv`` with numbers as numbers (empty cells as ``""``)."""
+    """The rows of a ``solves.csv`` with numbers as numbers.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The file.
+
+    Returns
+    -------
+    list of dict
+        One per solve, keyed by column; an empty cell is ``""``.
+    """
     ints = ("horizon", "repeat", "step", "iterations")
     floats = ("tolerance", "total_time_s", "solver_time_s", "setup_time_s", "objective",
               "primal_residual", "first_control_error")  # fmt: skip
@@ -99,6 +134,16 @@ def aggregate(rows: Sequence[dict[str, Any]]) -> list[Aggregate]:
     median_setup_ms, max_first_control_error, sgm_slowdown``.  Timings are
     over the successful solves; ``sgm_slowdown`` over all (see the module
     docstring).
+
+    Parameters
+    ----------
+    rows : sequence of dict
+        The solves' rows (:data:`sims.qpbench.run.COLUMNS`).
+
+    Returns
+    -------
+    list of Aggregate
+        Sorted by backend, horizon, start.
     """
     groups: dict[tuple[str, int, str], list[dict[str, Any]]] = defaultdict(list)
     for r in rows:

@@ -42,6 +42,16 @@ _REQUIRED = {"system": ("A", "B", "dt"), "cost": ("Q", "R")}
 def load_problem(path: str | Path) -> LinearMPCProblem:
     """Read a problem file.
 
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        A TOML problem file (``examples/cartpole.toml``); a file without
+        ``name`` takes its stem.
+
+    Returns
+    -------
+    formctl.linear_problem.LinearMPCProblem
+
     Raises
     ------
     ScenarioError

@@ -138,7 +138,21 @@ def _cell(x: float, digits: int = 1) -> str:
 
 
 def write_benchmark(result: BenchmarkResult, out_dir: str | Path) -> dict[str, Path]:
-    """Write ``solves.csv``, ``aggregates.json``, the figures and ``report.md``/``report.html``."""
+    """Write ``solves.csv``, ``aggregates.json``, the figures and ``report.md``/``report.html``.
+
+    Parameters
+    ----------
+    result : BenchmarkResult
+        The benchmark.
+    out_dir : str or pathlib.Path
+        The folder, created if need be.
+
+    Returns
+    -------
+    dict of str to pathlib.Path
+        ``solves_csv``, ``aggregates_json``, one entry per figure,
+        ``report_md`` and ``report_html``.
+    """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     files = {"solves_csv": write_solves(result.rows, out / "solves.csv")}

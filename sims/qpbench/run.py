@@ -74,21 +74,23 @@ _REFERENCE_ORDER = ("daqp", "qpsolvers:daqp", "osqp")
 class BenchmarkSettings:
     """What :func:`run_benchmark` flies.
 
-    Attributes
+    Parameters
     ----------
-    backends : sequence of str
-        Registry names; default every installed backend.
-    horizons : sequence of int
-        Horizons ``N``; default the problem's.
-    repeat : int
+    backends : sequence of str, default ()
+        Registry names; empty: every installed backend.
+    horizons : sequence of int, default ()
+        Horizons ``N``; empty: the problem's.
+    repeat : int, default 1
         Runs of each configuration (timings: median and spread).
-    starts : sequence of {"warm", "cold"}
-    formulation : {"condensed", "sparse"}
-    tolerances : sequence of float
+    starts : sequence of {"warm", "cold"}, default ("warm", "cold")
+        Warm-started solves (from the previous plan) and cold ones.
+    formulation : {"condensed", "sparse"}, default "condensed"
+        QP transcription (:mod:`formctl.transcription`).
+    tolerances : sequence of float, default :data:`DEFAULT_TOLERANCES`
         OSQP's tolerance sweep at the problem's horizon, warm; empty: none.
-    seed : int
+    seed : int, default 0
         Seed of the plant noise.
-    time_budget_s : float
+    time_budget_s : float, default 10.0
         Solving time [s] one closed-loop run may take; a backend past it is
         stopped there (its rows kept) and not flown at longer horizons, as
         qpbenchmark's time limit (casadi:proxqp takes ~2 s per solve on the
@@ -127,7 +129,23 @@ class BenchmarkSettings:
 
 @dataclass
 class BenchmarkResult:
-    """Every solve's row, the backends that could not be flown, and the environment."""
+    """Every solve's row, the backends that could not be flown, and the environment.
+
+    Parameters
+    ----------
+    problem : formctl.linear_problem.LinearMPCProblem
+        The problem flown.
+    settings : BenchmarkSettings
+        How.
+    rows : list of dict, default []
+        One per solve, keyed by :data:`COLUMNS`.
+    skipped : dict of str to str, default {}
+        What could not be flown (a backend, or ``"N=<h>"``) -> the reason.
+    environment : dict, default {}
+        Machine, Python and backend versions.
+    wall_time_s : float, default nan
+        Wall time of the whole benchmark [s].
+    """
 
     problem: LinearMPCProblem
     settings: BenchmarkSettings
@@ -137,7 +155,19 @@ class BenchmarkResult:
     wall_time_s: float = float("nan")
 
     def column(self, name: str, **where: Any) -> np.ndarray:
-        """Column ``name`` of the rows matching ``where`` (e.g. ``backend="daqp"``)."""
+        """Column ``name`` of the rows matching ``where``.
+
+        Parameters
+        ----------
+        name : str
+            A column of :data:`COLUMNS`.
+        **where : object
+            Column -> value the rows must have (``backend="daqp"``).
+
+        Returns
+        -------
+        numpy.ndarray of object, shape (R,)
+        """
         return np.array(
             [r[name] for r in self.rows if all(r[k] == v for k, v in where.items())], dtype=object
         )
@@ -265,6 +295,20 @@ def run_benchmark(
     A backend that cannot be built (not installed, a QP it refuses) is
     skipped with its one-line reason; a solve that fails is a row with its
     status (the closed loop goes on with the previous plan).
+
+    Parameters
+    ----------
+    problem : formctl.linear_problem.LinearMPCProblem
+        The problem.
+    settings : BenchmarkSettings, optional
+        What to fly (default ``BenchmarkSettings()``).
+    progress : callable, optional
+        Called with one line of text before each closed-loop run (backend,
+        horizon, start, repeat).
+
+    Returns
+    -------
+    BenchmarkResult
     """
     s = settings or BenchmarkSettings()
     backends = s.backends or tuple(solvers.available())
