@@ -63,7 +63,7 @@ def require_dependencies() -> None:
 class Engine:
     """Where the runs fly.
 
-    Attributes
+    Parameters
     ----------
     workers : int, optional
         Processes of a local cluster, >= 1.
@@ -72,6 +72,12 @@ class Engine:
         Exactly one of ``workers`` and ``scheduler``.
     retries : int, default :data:`DEFAULT_RETRIES`
         Retries of a task that raised, >= 0.
+
+    Raises
+    ------
+    ValueError
+        If not exactly one of ``workers`` and ``scheduler`` is given, or a
+        value is out of range.
     """
 
     workers: int | None = None
@@ -94,7 +100,13 @@ class Engine:
             raise ValueError(f"retries must be an integer >= 0, got {self.retries!r}")
 
     def describe(self) -> str:
-        """Where, in words (for the summary)."""
+        """Where, in words (for the summary).
+
+        Returns
+        -------
+        str
+            ``"4 local worker processes"`` or ``"the cluster at <address>"``.
+        """
         if self.scheduler is not None:
             return f"the cluster at {self.scheduler}"
         return f"{self.workers} local worker process{'es' if self.workers != 1 else ''}"
@@ -150,6 +162,18 @@ def execute(
     A task that could not be completed (it raised past its retries, its
     workers kept dying, the scheduler went away) goes to ``on_lost`` with a
     one-line reason.  ``on_done`` runs on this machine, so it may write files.
+
+    Parameters
+    ----------
+    tasks : sequence of RunTask
+        The runs to fly.
+    engine : Engine
+        Where.
+    on_done : callable
+        ``on_done(task, outcome)`` with the task's
+        :func:`~sims.campaign.task.fly` outcome.
+    on_lost : callable
+        ``on_lost(task, reason)`` for a task that could not be completed.
     """
     if not tasks:
         return

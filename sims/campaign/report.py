@@ -47,7 +47,19 @@ BINS = 5
 
 
 def plot_axes(spec: CampaignSpec) -> list[tuple[str, bool]]:
-    """The table columns to plot against, each with whether it is categorical."""
+    """The table columns to plot against.
+
+    Parameters
+    ----------
+    spec : CampaignSpec
+        The campaign.
+
+    Returns
+    -------
+    list of (str, bool)
+        Each column (the grid's keys, then the random ones; ``<key>.speed``
+        for ``uniform_speed``) with whether it is categorical.
+    """
     out = [(key, True) for key, _ in spec.grid]
     if spec.samples:
         for key, dist in spec.random:
@@ -170,7 +182,26 @@ def write_report(
     lost: Mapping[str, str] | None = None,
     engine: str = "",
 ) -> dict[str, Path]:
-    """Write ``report.md``, ``report.html`` and one ``figure_<axis>.png`` per axis."""
+    """Write ``report.md``, ``report.html`` and one ``figure_<axis>.png`` per axis.
+
+    Parameters
+    ----------
+    spec : CampaignSpec
+        The campaign.
+    rows : sequence of mapping
+        The table's rows (:func:`~sims.campaign.results.table_rows`).
+    out_dir : str or pathlib.Path
+        The campaign's folder.
+    lost : mapping of str to str, optional
+        Run id -> why it could not be completed.
+    engine : str, default ""
+        Where the runs flew, in words (:meth:`~sims.campaign.execute.Engine.describe`).
+
+    Returns
+    -------
+    dict of str to pathlib.Path
+        One entry per figure, ``report_md`` and ``report_html``.
+    """
     from ..compare.figures import png
 
     out = Path(out_dir)

@@ -46,6 +46,15 @@ WHERE = ("wall_time_s", "host")
 def is_timing(column: str) -> bool:
     """Whether a column measures the execution (time, host) rather than the flight.
 
+    Parameters
+    ----------
+    column : str
+        A column of the table.
+
+    Returns
+    -------
+    bool
+
     Examples
     --------
     >>> is_timing("metrics.solver_stats.median_us"), is_timing("formation_rms_m")
@@ -59,7 +68,23 @@ def is_timing(column: str) -> bool:
 
 
 def record(run: Run, outcome: Mapping[str, Any], version: str) -> dict[str, Any]:
-    """What is saved of a finished run."""
+    """What is saved of a finished run.
+
+    Parameters
+    ----------
+    run : Run
+        The run.
+    outcome : mapping
+        Its :func:`~sims.campaign.task.fly` outcome.
+    version : str
+        The campaign's code version.
+
+    Returns
+    -------
+    dict
+        ``run_id``, ``code_version``, ``params``, ``seed``, ``sample``,
+        ``outcome``, ``scenario``.
+    """
     return {
         "run_id": run.run_id,
         "code_version": version,
@@ -96,7 +121,18 @@ class RunStore:
         self.folder.mkdir(parents=True, exist_ok=True)
 
     def save(self, rec: Mapping[str, Any]) -> Path:
-        """Write one run's record atomically (aside, then renamed into place)."""
+        """Write one run's record atomically (aside, then renamed into place).
+
+        Parameters
+        ----------
+        rec : mapping
+            The run's :func:`record`.
+
+        Returns
+        -------
+        pathlib.Path
+            ``runs/<run_id>.json``.
+        """
         path = self.folder / f"{rec['run_id']}.json"
         fd, tmp = tempfile.mkstemp(prefix=f".{rec['run_id']}.", dir=self.folder)
         try:
@@ -109,11 +145,27 @@ class RunStore:
         return path
 
     def finished(self) -> set[str]:
-        """The ids of the runs saved so far (without reading them)."""
+        """The ids of the runs saved so far (without reading them).
+
+        Returns
+        -------
+        set of str
+        """
         return {p.stem for p in self.folder.glob("*.json")}
 
     def load(self, ids: Iterable[str]) -> dict[str, dict[str, Any]]:
-        """The records of ``ids`` that are saved, by id (a damaged file counts as not run)."""
+        """The records of ``ids`` that are saved.
+
+        Parameters
+        ----------
+        ids : iterable of str
+            Run ids.
+
+        Returns
+        -------
+        dict of str to dict
+            Run id -> record, for the ids saved (a damaged file counts as not run).
+        """
         out = {}
         for rid in ids:
             try:
@@ -138,6 +190,18 @@ def table_rows(runs: Sequence[Run], records: Mapping[str, Mapping[str, Any]]) ->
     The parameters are this campaign's (``run.params``): a record found under
     the same id may come from another campaign that reached the same scenario
     by other keys; only its outcome is taken.
+
+    Parameters
+    ----------
+    runs : sequence of Run
+        The campaign's runs.
+    records : mapping of str to mapping
+        Run id -> saved record (:meth:`RunStore.load`).
+
+    Returns
+    -------
+    list of dict
+        One row per run with a record.
     """
     rows = []
     for run in runs:
@@ -153,7 +217,19 @@ def table_rows(runs: Sequence[Run], records: Mapping[str, Mapping[str, Any]]) ->
 
 
 def columns(rows: Sequence[Mapping[str, Any]], axes: Sequence[str]) -> list[str]:
-    """The table's columns: id, parameters, seed, sample, outcome, summary, metrics, where."""
+    """The table's columns: id, parameters, seed, sample, outcome, summary, metrics, where.
+
+    Parameters
+    ----------
+    rows : sequence of mapping
+        The table's rows.
+    axes : sequence of str
+        The campaign's axes (dotted keys), whose columns come first, in this order.
+
+    Returns
+    -------
+    list of str
+    """
     seen: dict[str, None] = {}
     for row in rows:
         seen.update(dict.fromkeys(row))
@@ -187,7 +263,22 @@ def _column_type(pa: Any, values: list[Any]) -> Any:
 def write_tables(
     rows: Sequence[Mapping[str, Any]], axes: Sequence[str], out_dir: str | Path
 ) -> dict[str, Path]:
-    """Write ``results.parquet`` and ``results.csv`` (the same table) into ``out_dir``."""
+    """Write ``results.parquet`` and ``results.csv`` (the same table) into ``out_dir``.
+
+    Parameters
+    ----------
+    rows : sequence of mapping
+        The table's rows.
+    axes : sequence of str
+        The campaign's axes (:func:`columns`).
+    out_dir : str or pathlib.Path
+        The campaign's folder.
+
+    Returns
+    -------
+    dict of str to pathlib.Path
+        ``parquet`` and ``csv``.
+    """
     import pyarrow as pa
     import pyarrow.csv as pacsv
     import pyarrow.parquet as pq

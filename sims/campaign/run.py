@@ -37,7 +37,7 @@ CAMPAIGN_MARKERS = frozenset({"runs", "campaign.json"})
 class CampaignOutcome:
     """What a campaign did.
 
-    Attributes
+    Parameters
     ----------
     total : int
         Runs of the campaign (each id once).
@@ -47,12 +47,13 @@ class CampaignOutcome:
         Runs flown now and stored.
     failed : int
         Runs in the table whose exit code is not 0 (they are data, not errors).
-    lost : dict
+    lost : dict of str to str, default {}
         Run id -> reason, for runs that could not be completed (not stored).
-    duplicates : int
+    duplicates : int, default 0
         Combinations that coincide with another run (flown once).
-    wall_time_s : float
-    files : dict
+    wall_time_s : float, default 0.0
+        Wall time of the campaign [s].
+    files : dict of str to pathlib.Path, default {}
         Name -> path of what was written.
     """
 
@@ -96,12 +97,17 @@ def run_campaign(
     Parameters
     ----------
     spec : CampaignSpec
+        The campaign (:func:`~sims.campaign.spec.load_campaign`).
     out_dir : str or Path
         The campaign's folder, created or reused.
     engine : Engine
         Local workers or a scheduler address.
     progress : callable, optional
         ``progress(k, n)`` after each of the ``n`` runs flown now arrives.
+
+    Returns
+    -------
+    CampaignOutcome
 
     Raises
     ------

@@ -35,6 +35,15 @@ __all__ = ["Resolved", "Run", "apply_keys", "canonical_json", "resolve", "run_id
 def canonical_json(data: Any) -> str:
     """``data`` as JSON with sorted keys and no spaces: equal data, equal text.
 
+    Parameters
+    ----------
+    data : object
+        Plain JSON data (no NaN).
+
+    Returns
+    -------
+    str
+
     Examples
     --------
     >>> canonical_json({"b": [1, 2.5], "a": "x"})
@@ -44,7 +53,19 @@ def canonical_json(data: Any) -> str:
 
 
 def run_id(scenario: Mapping[str, Any], version: str) -> str:
-    """The id of a run: 16 hex digits of SHA-256 of its resolved scenario and code version."""
+    """The id of a run: 16 hex digits of SHA-256 of its resolved scenario and code version.
+
+    Parameters
+    ----------
+    scenario : mapping
+        The resolved scenario (``Scenario.to_dict()``).
+    version : str
+        The code version.
+
+    Returns
+    -------
+    str
+    """
     text = canonical_json({"scenario": scenario, "code": version})
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
@@ -53,7 +74,7 @@ def run_id(scenario: Mapping[str, Any], version: str) -> str:
 class Run:
     """One resolved run of a campaign.
 
-    Attributes
+    Parameters
     ----------
     run_id : str
         :func:`run_id` of ``scenario``.
@@ -79,13 +100,16 @@ class Run:
 class Resolved:
     """The runs of a campaign, in campaign order, each id once.
 
-    Attributes
+    Parameters
     ----------
     runs : tuple of Run
+        The runs.
     duplicates : int
         Combinations that resolved to a run already listed (random choices
         that coincide) and are therefore flown once.
     code_version : str
+        The code version the ids were made with
+        (:func:`~sims.campaign.version.code_version`).
     """
 
     runs: tuple[Run, ...]
@@ -95,6 +119,23 @@ class Resolved:
 
 def apply_keys(data: dict[str, Any], values: Mapping[str, Any]) -> dict[str, Any]:
     """``data`` (a scenario's ``to_dict()``) with dotted keys set; ``data`` is not changed.
+
+    Parameters
+    ----------
+    data : dict
+        Plain scenario data.
+    values : mapping
+        Dotted key (``"network.loss"``) -> value.
+
+    Returns
+    -------
+    dict
+        A new dict.
+
+    Raises
+    ------
+    ScenarioError
+        If a key goes through a value that is not a table.
 
     Examples
     --------
@@ -154,6 +195,15 @@ def _samples(spec: CampaignSpec) -> list[tuple[int | None, dict[str, Any], dict[
 
 def resolve(spec: CampaignSpec) -> Resolved:
     """Every run of ``spec``, validated, with its id.
+
+    Parameters
+    ----------
+    spec : CampaignSpec
+        The campaign.
+
+    Returns
+    -------
+    Resolved
 
     Raises
     ------

@@ -61,13 +61,15 @@ _RESERVED = ("seed",)
 class CampaignError(FormctlError, ValueError):
     """A campaign file that cannot be run; ``str()`` is ``"<file>: <location> <problem>"``.
 
-    Attributes
+    The three parts are kept as attributes of the same names.
+
+    Parameters
     ----------
     problem : str
         What is wrong.
-    location : str
+    location : str, default ""
         Where in the file (``grid."network.loss"[2]``), empty for the whole file.
-    source : str
+    source : str, default ""
         The campaign file.
     """
 
@@ -114,7 +116,7 @@ def _pair(where: str, value: Any, *, ordered: bool = True) -> tuple[float, float
 class Distribution:
     """How one ``[random]`` key is drawn.
 
-    Attributes
+    Parameters
     ----------
     kind : str
         One of :data:`DISTRIBUTIONS`:
@@ -160,7 +162,25 @@ class Distribution:
 
     @classmethod
     def from_table(cls, where: str, table: Any) -> Distribution:
-        """A distribution from its TOML table, e.g. ``{ uniform = [0.8, 1.2] }``."""
+        """A distribution from its TOML table, e.g. ``{ uniform = [0.8, 1.2] }``.
+
+        Parameters
+        ----------
+        where : str
+            The table's location in the file, for messages.
+        table : object
+            The parsed table.
+
+        Returns
+        -------
+        Distribution
+
+        Raises
+        ------
+        CampaignError
+            If the table does not name exactly one distribution with valid
+            arguments, located at ``where``.
+        """
         if not isinstance(table, Mapping):
             raise CampaignError(
                 f"must be a table naming a distribution ({', '.join(DISTRIBUTIONS)}), e.g. "
@@ -204,10 +224,21 @@ class Distribution:
         return cls(kind, args, direction)
 
     def draw(self, rng: Any) -> tuple[Any, dict[str, float]]:
-        """One value drawn with ``rng`` (a ``numpy.random.Generator``), and its extra columns.
+        """One value drawn, and its extra columns.
 
-        ``uniform_speed`` gives ``{"speed": s, "direction_deg": d}`` besides the vector,
-        so a report can plot against the speed.
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+            Source of the draw.
+
+        Returns
+        -------
+        value : float, int, list or object
+            The value (a ``[north, east, 0]`` list [m/s] for ``uniform_speed``,
+            one of the choices for ``choice``).
+        extra : dict of str to float
+            ``uniform_speed``: ``{"speed": s, "direction_deg": d}`` [m/s, deg],
+            so a report can plot against the speed; empty otherwise.
         """
         a = self.args
         if self.kind == "uniform":
@@ -270,7 +301,7 @@ def _dotted(where: str, key: str) -> str:
 class CampaignSpec:
     """A validated campaign (module docstring, ``docs/campaign.md``).
 
-    Attributes
+    Parameters
     ----------
     name : str
         The campaign's name (the file's stem unless given).
@@ -278,20 +309,21 @@ class CampaignSpec:
         The base scenario: a shipped name or the path of a file.
     seeds : tuple of int
         The scenario seeds every combination is flown with, >= 0, no repeats, >= 1 seed.
-    overrides : tuple of (str, value)
+    overrides : tuple of (str, value), default ()
         Fixed dotted-key changes to the base scenario.
-    grid : tuple of (str, tuple)
+    grid : tuple of (str, tuple), default ()
         Axes: dotted key and its values (>= 1, one type, no repeats); every
         combination is run.
-    samples : int
+    samples : int, default 0
         Random samples per grid combination, >= 0 (0: ``random`` is not drawn).
-    random : tuple of (str, Distribution)
+    random : tuple of (str, Distribution), default ()
         The keys drawn per sample.
-    random_seed : int
+    random_seed : int, default 0
         Seed of the draws, >= 0; sample ``i`` of key ``k`` comes from its own
         stream, so adding samples or keys keeps the earlier draws.
-    description : str
-    source : str
+    description : str, default ""
+        One line for humans.
+    source : str, default ""
         The file (for messages).
     """
 
@@ -379,7 +411,26 @@ class CampaignSpec:
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], source: str = "", name: str = "") -> CampaignSpec:
-        """A spec from a parsed campaign document; ``name`` is used when it has none."""
+        """A spec from a parsed campaign document.
+
+        Parameters
+        ----------
+        data : mapping
+            The parsed TOML document (``docs/campaign.md``).
+        source : str, default ""
+            The file, for messages.
+        name : str, default ""
+            The campaign's name when the document has none.
+
+        Returns
+        -------
+        CampaignSpec
+
+        Raises
+        ------
+        CampaignError
+            On an unknown key or a bad value, located in the document.
+        """
         try:
             return _from_dict(data, source, name)
         except CampaignError as exc:
@@ -430,6 +481,15 @@ def load_campaign(path: str | Path) -> CampaignSpec:
 
     A ``scenario`` that is a relative path is taken relative to the campaign
     file's folder (so a campaign and its scenario travel together).
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The campaign file (TOML); without ``name`` the campaign takes its stem.
+
+    Returns
+    -------
+    CampaignSpec
 
     Raises
     ------

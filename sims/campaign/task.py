@@ -43,9 +43,10 @@ class CodeVersionError(FormctlError, RuntimeError):
 class RunTask:
     """What a worker needs to fly one run.
 
-    Attributes
+    Parameters
     ----------
     run_id : str
+        The run's id (:func:`~sims.campaign.runs.run_id`).
     code_version : str
         The campaign's (:func:`sims.campaign.version.code_version`); the worker checks its own.
     scenario : dict
@@ -62,6 +63,17 @@ def flatten(metrics: Mapping[str, Any], prefix: str = "metrics.") -> dict[str, A
 
     Strings and lists (violations, corners, labels) are left out, and so are
     :data:`SKIPPED_METRICS`.
+
+    Parameters
+    ----------
+    metrics : mapping
+        A run's :func:`~sims.evaluation.metrics.compute_metrics` (or a subtree).
+    prefix : str, default "metrics."
+        Prefixed to every name.
+
+    Returns
+    -------
+    dict
 
     Examples
     --------
@@ -120,7 +132,19 @@ def _quiet() -> Iterator[None]:
 
 
 def fly(task: RunTask) -> dict[str, Any]:
-    """Fly one run; its outcome as a flat dict (:data:`sims.campaign.results.OUTCOME`).
+    """Fly one run (on a worker).
+
+    Parameters
+    ----------
+    task : RunTask
+        The run.
+
+    Returns
+    -------
+    dict
+        The outcome, flat: :data:`sims.campaign.results.OUTCOME`, the headline
+        numbers, the metrics (:func:`flatten`), ``wall_time_s`` and ``host``.
+        A run that raised is an outcome too (its exit code and error).
 
     Raises
     ------

@@ -42,7 +42,12 @@ __all__ = ["EXIT_CODES", "build_parser", "main"]
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The ``formctl`` argument parser, one subcommand per module (exit codes in its epilog)."""
+    """The ``formctl`` argument parser, one subcommand per module (exit codes in its epilog).
+
+    Returns
+    -------
+    argparse.ArgumentParser
+    """
     common, outputs = common_options(), output_options()
     parser = argparse.ArgumentParser(
         prog="formctl",
@@ -61,7 +66,18 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``formctl`` command; returns the exit code (:data:`EXIT_CODES`)."""
+    """Entry point of the ``formctl`` command.
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        The arguments after ``formctl`` (default ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        The exit code (:data:`EXIT_CODES`).
+    """
     # Small matrices everywhere: BLAS threads only contend for the cores.  Set
     # before the command imports numpy; a user's explicit setting wins.
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")

@@ -13,7 +13,18 @@ __all__ = ["add_parser", "run"]
 
 
 def run(args: argparse.Namespace) -> int:
-    """``formctl campaign FILE --out DIR``: every run of a study, resumable (sims.campaign)."""
+    """``formctl campaign FILE --out DIR``: every run of a study, resumable (:mod:`sims.campaign`).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit code (:data:`sims.cli.EXIT_CODES`).
+    """
     from ..campaign import Engine, load_campaign, run_campaign
     from ..campaign.execute import require_dependencies
     from ..evaluation.verdict import EXIT_INTERRUPTED, EXIT_OK
@@ -57,7 +68,13 @@ def run(args: argparse.Namespace) -> int:
 
 
 def add_parser(sub: Any) -> None:
-    """The ``campaign`` subcommand of ``sub`` (its own options: no ``-v``, no ``--overwrite``)."""
+    """Add the ``campaign`` subcommand (its own options: no ``-v``, no ``--overwrite``).
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The ``formctl`` parser's subcommands (``add_subparsers()``).
+    """
     formatter = argparse.RawDescriptionHelpFormatter
     camp = sub.add_parser(
         "campaign",

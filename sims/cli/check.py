@@ -9,7 +9,18 @@ __all__ = ["add_parser", "run"]
 
 
 def run(_: argparse.Namespace) -> int:
-    """``formctl check``: recompute the paper's reproducible numbers; the exit code."""
+    """``formctl check``: recompute the paper's reproducible numbers.
+
+    Parameters
+    ----------
+    _ : argparse.Namespace
+        The parsed command line (unused).
+
+    Returns
+    -------
+    int
+        0 when every check holds, 1 otherwise.
+    """
     from ..evaluation.paper_check import run_checks
 
     results = run_checks()
@@ -26,6 +37,12 @@ def run(_: argparse.Namespace) -> int:
 
 
 def add_parser(sub: Any) -> None:
-    """The ``check`` subcommand of ``sub``."""
+    """Add the ``check`` subcommand.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The ``formctl`` parser's subcommands (``add_subparsers()``).
+    """
     check = sub.add_parser("check", help="recompute the paper's reproducible numbers")
     check.set_defaults(func=run)

@@ -42,12 +42,36 @@ exit codes:
 
 
 def given(args: argparse.Namespace, *names: str) -> dict[str, Any]:
-    """The options among ``names`` that were given on the command line."""
+    """The options among ``names`` that were given on the command line.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+    *names : str
+        Option destinations (``"solver"``, ``"horizon"``).
+
+    Returns
+    -------
+    dict
+        Name -> value, for the options that are not ``None``.
+    """
     return {n: getattr(args, n) for n in names if getattr(args, n) is not None}
 
 
 def fmt(value: Any, digits: int = 2) -> str:
     """A number with ``digits`` decimals, ``-`` for a missing one.
+
+    Parameters
+    ----------
+    value : float or None
+        The number.
+    digits : int, default 2
+        Decimals.
+
+    Returns
+    -------
+    str
 
     Examples
     --------
@@ -58,7 +82,18 @@ def fmt(value: Any, digits: int = 2) -> str:
 
 
 def line_progress(quiet: bool) -> Callable[[str], None]:
-    """A progress callback printing each line on standard error, silent with ``quiet``."""
+    """A progress callback printing each line on standard error, silent with ``quiet``.
+
+    Parameters
+    ----------
+    quiet : bool
+        Print nothing.
+
+    Returns
+    -------
+    callable
+        ``progress(line)``.
+    """
 
     def progress(line: str) -> None:
         if not quiet:
@@ -68,10 +103,20 @@ def line_progress(quiet: bool) -> Callable[[str], None]:
 
 
 def report_error(exc: BaseException) -> int:
-    """Print an error that stopped a command as one line; its exit code.
+    """Print an error that stopped a command as one line, on standard error.
 
     The mapping is the verdict's (:func:`sims.evaluation.verdict.exit_code_of`),
     shared with the campaign's workers.
+
+    Parameters
+    ----------
+    exc : BaseException
+        The error.
+
+    Returns
+    -------
+    int
+        The exit code.
     """
     from ..evaluation.verdict import exit_code_of
 
@@ -83,9 +128,20 @@ def report_error(exc: BaseException) -> int:
 class ProgressBar:
     """A one-line text progress bar on a stream (no dependency).
 
-    ``unit`` names what is counted (``"step"``, ``"run"``); with ``eta`` the
-    line also says how long the rest should take, from the pace since the
-    first report (a campaign's first run also pays for starting the workers).
+    Call it as ``bar(k, k_max)`` after each of ``k_max`` items; on a stream
+    that is not a terminal (a log file) it writes one line per 10 %.
+
+    Parameters
+    ----------
+    stream : file-like, optional
+        Where to write (default ``sys.stderr``).
+    width : int, default 30
+        Characters of the bar.
+    unit : str, default "step"
+        What is counted (``"step"``, ``"run"``).
+    eta : bool, default False
+        Also say how long the rest should take, from the pace since the
+        first report (a campaign's first run also pays for starting the workers).
     """
 
     def __init__(
@@ -132,13 +188,20 @@ class ProgressBar:
         self.stream.flush()
 
     def close(self) -> None:
+        """End the bar's line (on a terminal)."""
         if self.interactive:
             self.stream.write("\n")
             self.stream.flush()
 
 
 def common_options() -> argparse.ArgumentParser:
-    """Options every command that runs something takes: ``-v``, ``--quiet``, ``--debug``."""
+    """Options every command that runs something takes: ``-v``, ``--quiet``, ``--debug``.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        A parent parser (``add_help=False``).
+    """
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument(
         "-v",
@@ -157,7 +220,13 @@ def common_options() -> argparse.ArgumentParser:
 
 
 def output_options() -> argparse.ArgumentParser:
-    """``--overwrite``, for the commands that write a run folder."""
+    """``--overwrite``, for the commands that write a run folder.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        A parent parser (``add_help=False``).
+    """
     outputs = argparse.ArgumentParser(add_help=False)
     outputs.add_argument(
         "--overwrite",

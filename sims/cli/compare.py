@@ -13,7 +13,18 @@ __all__ = ["add_parser", "compare_summary_lines", "run", "run_problem"]
 
 
 def compare_summary_lines(report: Any) -> list[str]:
-    """The one-screen summary printed at the end of ``formctl compare``."""
+    """The one-screen summary printed at the end of ``formctl compare``.
+
+    Parameters
+    ----------
+    report : sims.compare.ComparisonReport
+        The comparison, written.
+
+    Returns
+    -------
+    list of str
+        The lines.
+    """
     lines = [
         f"scenario {report.scenario.name}  tilt limit {report.tilt_limit_deg:g} deg "
         f"(MPC bound {report.tilt_limit_deg - report.margin_deg:g} deg"
@@ -40,9 +51,19 @@ def compare_summary_lines(report: Any) -> list[str]:
 
 
 def run(args: argparse.Namespace) -> int:
-    """``formctl compare``: every backend on one scenario; the exit code.
+    """``formctl compare``: every backend on one scenario.
 
     With ``--problem``, every backend on a linear MPC problem instead (:func:`run_problem`).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit code (:data:`sims.cli.EXIT_CODES`).
     """
     import solvers
 
@@ -93,7 +114,18 @@ def run(args: argparse.Namespace) -> int:
 
 
 def run_problem(args: argparse.Namespace) -> int:
-    """``formctl compare --problem FILE``: every backend on a linear MPC problem; the exit code."""
+    """``formctl compare --problem FILE``: every backend on a linear MPC problem.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit code (:data:`sims.cli.EXIT_CODES`).
+    """
     import solvers
 
     from ..evaluation.verdict import EXIT_BAD_INPUT, EXIT_OK
@@ -140,7 +172,17 @@ def run_problem(args: argparse.Namespace) -> int:
 def add_parser(
     sub: Any, common: argparse.ArgumentParser, outputs: argparse.ArgumentParser
 ) -> None:
-    """The ``compare`` subcommand of ``sub``."""
+    """Add the ``compare`` subcommand.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The ``formctl`` parser's subcommands (``add_subparsers()``).
+    common : argparse.ArgumentParser
+        The shared options (:func:`~sims.cli.common.common_options`).
+    outputs : argparse.ArgumentParser
+        ``--overwrite`` (:func:`~sims.cli.common.output_options`).
+    """
     formatter = argparse.RawDescriptionHelpFormatter
     comp = sub.add_parser(
         "compare",

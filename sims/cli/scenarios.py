@@ -9,7 +9,18 @@ __all__ = ["add_parser", "run"]
 
 
 def run(_: argparse.Namespace) -> int:
-    """``formctl scenarios``: list the shipped scenarios; the exit code."""
+    """``formctl scenarios``: list the shipped scenarios.
+
+    Parameters
+    ----------
+    _ : argparse.Namespace
+        The parsed command line (unused).
+
+    Returns
+    -------
+    int
+        0.
+    """
     from ..scenario import available_scenarios, load_scenario
 
     for name in available_scenarios():
@@ -18,5 +29,11 @@ def run(_: argparse.Namespace) -> int:
 
 
 def add_parser(sub: Any) -> None:
-    """The ``scenarios`` subcommand of ``sub``."""
+    """Add the ``scenarios`` subcommand.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The ``formctl`` parser's subcommands (``add_subparsers()``).
+    """
     sub.add_parser("scenarios", help="list the shipped scenarios").set_defaults(func=run)

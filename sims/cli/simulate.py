@@ -25,7 +25,27 @@ QUICK_DRAG = (0.1, 0.1, 0.2)
 
 
 def apply_plant_options(scenario: Any, args: argparse.Namespace) -> Any:
-    """``--plant`` and ``--vehicle`` as overrides; RotorPy missing is a usage error (exit 2)."""
+    """Apply ``--plant`` and ``--vehicle`` as overrides.
+
+    Parameters
+    ----------
+    scenario : sims.scenario.Scenario
+        The scenario.
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    sims.scenario.Scenario
+        ``scenario`` with the options as overrides.
+
+    Raises
+    ------
+    SystemExit
+        For ``--vehicle`` with ``--plant formctl`` (a usage error).
+    PlantNotAvailableError
+        When RotorPy is needed and not installed (exit 2, with the install hint).
+    """
     plant = given(args, "plant", "vehicle")
     if "plant" in plant:
         plant["model"] = plant.pop("plant")
@@ -43,7 +63,29 @@ def apply_plant_options(scenario: Any, args: argparse.Namespace) -> Any:
 
 
 def apply_environment_options(scenario: Any, args: argparse.Namespace) -> Any:
-    """``--wind``, ``--wind-direction``, ``--turbulence``, ``--wind-source``, ``--mass-scale``."""
+    """Apply the wind options and ``--mass-scale``.
+
+    The wind options are ``--wind``, ``--wind-direction``, ``--turbulence``
+    and ``--wind-source``; a wind on a plant without drag adds the quick drag
+    coefficients (:data:`QUICK_DRAG`), so that the wind acts.
+
+    Parameters
+    ----------
+    scenario : sims.scenario.Scenario
+        The scenario.
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    sims.scenario.Scenario
+        ``scenario`` with the options as overrides.
+
+    Raises
+    ------
+    SystemExit
+        For ``--wind-direction`` without ``--wind`` (a usage error).
+    """
     import math
 
     wind: dict[str, Any] = {}
@@ -67,7 +109,20 @@ def apply_environment_options(scenario: Any, args: argparse.Namespace) -> Any:
 
 
 def summary_lines(metrics: dict[str, Any], out_dir: Path | None) -> list[str]:
-    """The one-screen summary printed at the end of ``formctl simulate``."""
+    """The one-screen summary printed at the end of ``formctl simulate``.
+
+    Parameters
+    ----------
+    metrics : dict
+        The run's :func:`~sims.evaluation.metrics.compute_metrics`.
+    out_dir : pathlib.Path or None
+        The run's folder (``None``: no line about the outputs).
+
+    Returns
+    -------
+    list of str
+        The lines.
+    """
     from ..evaluation.verdict import describe
 
     m = metrics
@@ -122,7 +177,18 @@ def summary_lines(metrics: dict[str, Any], out_dir: Path | None) -> list[str]:
 
 
 def run(args: argparse.Namespace) -> int:
-    """``formctl simulate``: fly a scenario, write its folder, print the summary; the exit code."""
+    """``formctl simulate``: fly a scenario, write its folder, print the summary.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit code (:data:`sims.cli.EXIT_CODES`).
+    """
     from ..evaluation.verdict import exit_code
     from ..output.outdir import OutputFolder, default_folder
     from ..output.runlog import attach, console_level, log_header
@@ -169,7 +235,17 @@ def run(args: argparse.Namespace) -> int:
 def add_parser(
     sub: Any, common: argparse.ArgumentParser, outputs: argparse.ArgumentParser
 ) -> None:
-    """The ``simulate`` subcommand of ``sub`` (its choices are the schema's own names)."""
+    """Add the ``simulate`` subcommand (its choices are the schema's own names).
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The ``formctl`` parser's subcommands (``add_subparsers()``).
+    common : argparse.ArgumentParser
+        The shared options (:func:`~sims.cli.common.common_options`).
+    outputs : argparse.ArgumentParser
+        ``--overwrite`` (:func:`~sims.cli.common.output_options`).
+    """
     from formctl.leader import FORMATION_MODES
 
     from ..environment.wind import TURBULENCE_LEVELS, WIND_SOURCES

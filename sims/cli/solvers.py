@@ -9,7 +9,18 @@ __all__ = ["add_parser", "run"]
 
 
 def run(_: argparse.Namespace) -> int:
-    """``formctl solvers``: list the installed QP backends; the exit code."""
+    """``formctl solvers``: list the installed QP backends.
+
+    Parameters
+    ----------
+    _ : argparse.Namespace
+        The parsed command line (unused).
+
+    Returns
+    -------
+    int
+        0.
+    """
     import solvers
 
     print("\n".join(solvers.available()))
@@ -17,5 +28,11 @@ def run(_: argparse.Namespace) -> int:
 
 
 def add_parser(sub: Any) -> None:
-    """The ``solvers`` subcommand of ``sub``."""
+    """Add the ``solvers`` subcommand.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The ``formctl`` parser's subcommands (``add_subparsers()``).
+    """
     sub.add_parser("solvers", help="list the installed QP backends").set_defaults(func=run)
