@@ -86,6 +86,7 @@ numpydoc_validation_exclude = {
     r"^formctl\.consensus\.",
     # TODO(issue 22): remove once formctl.dynamics is rewritten
     r"^formctl\.dynamics\.",
-    # TODO(issue 22): remove once sims is rewritten (its docstrings are outside this change)
-    r"^sims\.",
+    # TODO(issue 22): remove once runner/network docstrings are done
+    r"^sims\.runner\.",
+    r"^sims\.network\.network\.",
 }

@@ -138,7 +138,7 @@ def violations(metrics: dict[str, Any], limits: Limits) -> list[dict[str, Any]]:
         A run's metrics.
     limits : Limits
         What it must hold; ``max_tilt_deg`` already resolved by the caller
-        (:meth:`sims.scenario.Scenario.limits`).
+        (:meth:`sims.scenario.Scenario.verdict_limits`).
 
     Returns
     -------
