@@ -42,274 +42,32 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from . import fdm
-from .consensus import GAIN_SCALINGS, ConsensusGains
+from .consensus import ConsensusGains
 from .dynamics import inertial_velocity
 from .exceptions import DimensionError
-from .lqt import LQT
+from .follower_design import FollowerDesign
+from .messages import NO_MESSAGE, Received
 from .models import physical_moments
 from .mpc import CondensedMPC
-from .offset_free import OffsetFree
 from .params import QuadrotorParams
 from .plan import Plan
-from .rollout import ConsensusRollout, FleetRollouts
+from .rollout import FleetRollouts
 from .stale import NEVER, StaleMessages, TrajectoryAger, shift_profile
 from .strategy import ControllerSettings, HorizontalSolve, solve_horizontal
 from .topology import Topology
 from .yaw import YawPI
 
-__all__ = [
-    "NO_MESSAGE",
-    "FleetOutput",
-    "FollowerDesign",
-    "FollowerFleet",
-    "FollowerOutput",
-    "FollowerStrategy",
-    "Received",
-]
+__all__ = ["FleetOutput", "FollowerFleet", "FollowerOutput", "FollowerStrategy"]
 
 Array = NDArray[np.float64]
 Index = NDArray[np.int64]
-
-#: :attr:`Received.trajectory` of a follower that holds no message yet.
-NO_MESSAGE = -1
-
-
-@dataclass(frozen=True)
-class Received:
-    """What ``F`` followers hold at one control step (the network's delivery).
-
-    The leader's trajectory messages that some follower holds, and, per
-    follower, which of them it holds and how old it is; the newest state of
-    every *link* (receiver follower, sender follower) and its age.  The links
-    are ordered follower by follower (in the fleet's row order), each
-    follower's in the order of :meth:`Topology.known_nodes` after itself:
-    :func:`links` lists them.
-
-    Attributes
-    ----------
-    formation : numpy.ndarray, shape (T, F_all, N+1, 2)
-        The ``T`` distinct trajectory messages held: each every follower's
-        desired formation positions ``[x, y]`` [m] over the horizon (eqs.
-        30-36), follower ``j`` in row ``j`` (node numbers).
-    altitude : numpy.ndarray, shape (T, N+1)
-        Their desired altitudes [m] (Section 5.1.2).
-    sent : numpy.ndarray of int, shape (T,)
-        Their send steps (the same for the same message from step to step).
-    trajectory : numpy.ndarray of int, shape (F,)
-        The message (index into the ``T``) each follower holds,
-        :data:`NO_MESSAGE` (-1) for none yet.
-    trajectory_age : numpy.ndarray of int, shape (F,)
-        Control steps since it was sent (0: fresh); -1 for none.
-    neighbour_states : numpy.ndarray, shape (E, 8)
-        The newest normalised horizontal state (eq. 43) received on each link;
-        NaN where none was.
-    state_age : numpy.ndarray of int, shape (E,)
-        Steps since each was sent; -1 for none.
-    """
-
-    formation: Array
-    altitude: Array
-    sent: Index
-    trajectory: Index
-    trajectory_age: Index
-    neighbour_states: Array
-    state_age: Index
-
-    @classmethod
-    def fresh(
-        cls,
-        formation: ArrayLike,
-        altitude: ArrayLike,
-        published: ArrayLike,
-        topology: Topology,
-        rows: Sequence[int] | None = None,
-        *,
-        step: int = 0,
-    ) -> Received:
-        """What followers ``rows`` hold on the paper's network: everything just sent.
-
-        Parameters
-        ----------
-        formation : array_like, shape (F_all, N+1, 2)
-            The leader's desired formation positions of every follower [m].
-        altitude : array_like, shape (N+1,)
-            Its desired altitude [m].
-        published : array_like, shape (F_all, 8)
-            What every follower published this step (eq. 43 states).
-        topology : Topology
-            The active graph.
-        rows : sequence of int, optional
-            The receiving followers, in order (default all).
-        step : int, default 0
-            The send step.
-
-        Returns
-        -------
-        Received
-        """
-        f = np.asarray(formation, dtype=float)
-        rows_ = topology.followers(rows, "rows")
-        _, senders = links(topology, rows_)
-        n = len(rows_)
-        return cls(
-            formation=f[None],
-            altitude=np.asarray(altitude, dtype=float)[None],
-            sent=np.array([step]),
-            trajectory=np.zeros(n, dtype=np.int64),
-            trajectory_age=np.zeros(n, dtype=np.int64),
-            neighbour_states=np.asarray(published, dtype=float)[senders],
-            state_age=np.zeros(len(senders), dtype=np.int64),
-        )
-
-
-def links(topology: Topology, rows: Sequence[int]) -> tuple[Index, Index]:
-    """The links of followers ``rows``: each link's receiver row and sender node, (E,) each.
-
-    Follower by follower in the order of ``rows``, each follower's follower
-    in-neighbours in the order of :meth:`Topology.known_nodes` (the order of
-    :attr:`Received.neighbour_states`).
-
-    Parameters
-    ----------
-    topology : Topology
-        The graph.
-    rows : sequence of int
-        The receiving followers.
-
-    Returns
-    -------
-    receiver : numpy.ndarray of int
-        The row (position in ``rows``) of each link's receiver.
-    sender : numpy.ndarray of int
-        Each link's sending follower (node number).
-    """
-    receiver: list[int] = []
-    sender: list[int] = []
-    for r, i in enumerate(rows):
-        nodes = topology.known_nodes(i)[1:]
-        receiver += [r] * len(nodes)
-        sender += nodes
-    return np.array(receiver, dtype=np.int64), np.array(sender, dtype=np.int64)
-
-
-class FollowerDesign:
-    """What the followers of one design share: the stateless part of Fig. 5.
-
-    The consensus rollouts of every graph (built and checked here), the MPC
-    and LQT gains, the offset-free observers' design, the predictions of aged
-    neighbour states; :class:`FollowerFleet` holds the per-follower state.
-
-    Parameters
-    ----------
-    topology : Topology or sequence of Topology
-        Communication graph (eq. 15).  A sequence: the graphs the network may
-        switch among, the first active (:meth:`FollowerFleet.switch_topology`).
-    params : QuadrotorParams, optional
-        The followers' parameters (Table 4 by default).
-    settings : ControllerSettings, optional
-        Default: :meth:`ControllerSettings.follower` (eqs. 48-49).
-    gains : ConsensusGains, optional
-        Eq. (47) by default.
-    followers : sequence of int, optional
-        The followers this design serves (default all of the graph); the
-        rollouts are prepared for them only.
-    fdm_boundary : str, default "cubic"
-        Boundary treatment of eq. (40) (:func:`formctl.fdm.derivatives`).
-    gain_scaling : {"paper", "normalised"}, default "paper"
-        Link weights of eq. (15) (:func:`formctl.consensus.coupling_matrix`).
-    stale : StaleMessages, optional
-        What to make of aged and missing messages (default: ``"shift"``
-        compensation, :class:`formctl.stale.StaleMessages`).
-
-    Raises
-    ------
-    TypeError, ValueError
-        On an argument of the wrong type or value.
-    formctl.TopologyError
-        If a prepared follower's rollout is unstable in any of the graphs
-        (the message names the follower and its spectral radius).
-    SolverError
-        If the MPC or LQT cannot be built (e.g. no stabilising DARE).
-    """
-
-    def __init__(
-        self,
-        topology: Topology | Sequence[Topology],
-        params: QuadrotorParams | None = None,
-        settings: ControllerSettings | None = None,
-        *,
-        gains: ConsensusGains | None = None,
-        followers: Sequence[int] | None = None,
-        fdm_boundary: str = fdm.DEFAULT_BOUNDARY,
-        gain_scaling: str = "paper",
-        stale: StaleMessages | None = None,
-    ) -> None:
-        graphs = (topology,) if isinstance(topology, Topology) else tuple(topology)
-        if not graphs or not all(isinstance(g, Topology) for g in graphs):
-            raise TypeError(
-                "topology must be a Topology or a non-empty sequence of Topology, "
-                f"got {type(topology).__name__}"
-            )
-        if any(g.n_followers != graphs[0].n_followers for g in graphs):
-            raise ValueError("every topology must have the same followers")
-        self.stale = StaleMessages() if stale is None else stale
-        if not isinstance(self.stale, StaleMessages):
-            raise TypeError(f"stale must be a StaleMessages, got {type(stale).__name__}")
-        if gain_scaling not in GAIN_SCALINGS:
-            raise ValueError(f"gain_scaling must be one of {GAIN_SCALINGS}, got {gain_scaling!r}")
-        if fdm_boundary not in fdm.BOUNDARIES:
-            raise ValueError(f"fdm_boundary must be one of {fdm.BOUNDARIES}, got {fdm_boundary!r}")
-        self.params = params or QuadrotorParams()
-        self.settings = settings or ControllerSettings.follower()
-        if not isinstance(self.settings, ControllerSettings):
-            raise TypeError(
-                f"settings must be a ControllerSettings, got {type(self.settings).__name__}"
-            )
-        self.fdm_boundary = fdm_boundary
-        self.topologies = graphs
-        self.followers = graphs[0].followers(followers, "followers")
-        s, p = self.settings, self.params
-        model = s.horizontal_model(p)
-        #: The consensus rollout of every graph, prepared for :attr:`followers`.
-        self.rollouts = tuple(
-            ConsensusRollout(
-                g,
-                model,
-                gains or ConsensusGains(),
-                s.horizon,
-                followers=self.followers,
-                scaling=gain_scaling,
-            )
-            for g in graphs
-        )
-        #: The horizontal MPC: the closed form, shared by every follower; with a
-        #: QP backend each follower of a fleet has its own (its warm start), and
-        #: this one serves for the design's closed form (``record_analytic``).
-        self.mpc: CondensedMPC = s.build_mpc(p)
-        self.lqt: LQT = s.build_lqt(p)
-        #: The observers' design (its estimates are the fleet's), or ``None``.
-        self.offset_free: OffsetFree | None = s.build_offset_free(p)
-        self.yaw = s.yaw_settings(p)
-        dt = s.dt
-        #: ``A^a`` (a = 0 .. max state age in steps): aged neighbour states predicted.
-        A = self.rollouts[0].A
-        powers = [np.eye(A.shape[0])]
-        for _ in range(self.stale.state_steps(dt)):
-            powers.append(A @ powers[-1])
-        self.powers = np.array(powers)
-        self.powers.setflags(write=False)
-
-    @property
-    def closed_form(self) -> bool:
-        """True when the horizontal MPC is the paper's closed form (no QP backend)."""
-        return self.mpc.backend is None
 
 
 @dataclass(frozen=True)
 class FleetOutput:
     """What one step of the fleet produces, follower row ``f`` in row ``f``.
 
-    Attributes
+    Parameters
     ----------
     controls : numpy.ndarray, shape (F, 4)
         ``[T_total, M_phi, M_theta, M_psi]`` [N, N m].
@@ -667,7 +425,7 @@ class FollowerFleet:
 class FollowerOutput:
     """What one follower's step produces (:meth:`FollowerStrategy.step`).
 
-    Attributes
+    Parameters
     ----------
     controls : numpy.ndarray, shape (4,)
         ``[T_total, M_phi, M_theta, M_psi]`` [N, N m].

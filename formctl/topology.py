@@ -15,16 +15,11 @@ from typing import Any
 
 import numpy as np
 
-from solvers.validation import as_array, as_positive_int
+from solvers.validation import as_array, as_positive_int, read_only
 
 from .exceptions import TopologyError
 
 __all__ = ["Topology"]
-
-
-def _readonly(a: np.ndarray) -> np.ndarray:
-    a.setflags(write=False)
-    return a
 
 
 class Topology:
@@ -95,16 +90,27 @@ class Topology:
                 f"followers {unreachable} are not reachable from the leader (node {n_f}) "
                 "along directed edges j -> i (adjacency[i, j] = 1)"
             )
-        self._a = _readonly(a)
+        self._a = read_only(a)
         self._n_f = n_f
         self._in = tuple(tuple(np.flatnonzero(row).tolist()) for row in a)
-        self._laplacian = _readonly(np.diag(a[:n_f].sum(axis=1)) - a[:n_f, :n_f])
+        self._laplacian = read_only(np.diag(a[:n_f].sum(axis=1)) - a[:n_f, :n_f])
 
     @classmethod
     def from_edges(cls, n_followers: int, edges: Iterable[tuple[int, int]]) -> Topology:
         """A topology from ``(receiver, sender)`` pairs, i.e. ``a[receiver, sender] = 1``.
 
         The leader is node ``n_followers``.  Duplicated pairs count once.
+
+        Parameters
+        ----------
+        n_followers : int
+            Followers, >= 1.
+        edges : iterable of (int, int)
+            ``(receiver, sender)`` node pairs.
+
+        Returns
+        -------
+        Topology
 
         Raises
         ------
@@ -141,7 +147,17 @@ class Topology:
 
     @classmethod
     def star(cls, n_followers: int) -> Topology:
-        """Every follower hears only the leader."""
+        """Every follower hears only the leader.
+
+        Parameters
+        ----------
+        n_followers : int
+            Followers, >= 1.
+
+        Returns
+        -------
+        Topology
+        """
         n_f = as_positive_int("n_followers", n_followers)
         return cls.from_edges(n_f, [(i, n_f) for i in range(n_f)])
 
@@ -171,11 +187,30 @@ class Topology:
         return self._laplacian
 
     def in_neighbours(self, i: int) -> tuple[int, ...]:
-        """Nodes node ``i`` receives from (``a_ij = 1``), ascending; the leader's is empty."""
+        """Nodes node ``i`` receives from (``a_ij = 1``), ascending; the leader's is empty.
+
+        Parameters
+        ----------
+        i : int
+            A node (a follower, or the leader).
+
+        Returns
+        -------
+        tuple of int
+        """
         return self._in[_node_index("i", i, self._n_f)]
 
     def known_nodes(self, i: int) -> tuple[int, ...]:
         """Follower ``i`` then its follower in-neighbours: the nodes whose states it knows.
+
+        Parameters
+        ----------
+        i : int
+            A follower.
+
+        Returns
+        -------
+        tuple of int
 
         Raises
         ------
