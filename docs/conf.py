@@ -60,6 +60,7 @@ numpydoc_validation_exclude = {
     # An Enum's signature is Enum's own functional API (value, names, module, ...),
     # not parameters of ours; its members are documented in its docstring.
     r"^solvers\.solution\.Status$",
-    # TODO(issue 22): remove once sims is rewritten (its docstrings are outside this change)
-    r"^sims\.",
+    # TODO(issue 22): remove once runner/network docstrings are done
+    r"^sims\.runner\.",
+    r"^sims\.network\.network\.",
 }
