@@ -157,18 +157,23 @@ Key = tuple[str, str]
 
 _RUN: Key = ("sims/runner.py", "run")
 _LEADER: Key = ("formctl/leader.py", "step")
-_FOLLOWER: Key = ("formctl/follower.py", "step")
-#: The followers of one design stepped together (formctl/fleet.py), the default.
-_FLEET: Key = ("formctl/fleet.py", "step")
+#: Every follower of the formation, one FollowerFleet stepped on stacked arrays.
+_FOLLOWERS: Key = ("formctl/follower.py", "step")
 #: Blocks under a strategy's step method: label -> callees (edges from the step).
 _STRATEGY_BLOCKS: dict[str, tuple[Key, ...]] = {
-    "FDM, Eq. (40)": (
+    # The fleet differences every trajectory message once and gathers each
+    # follower's known nodes from it (FollowerFleet._desired).
+    "FDM of the messages, Eq. (40), gathered": (
         ("formctl/fdm.py", "horizontal_desired_states"),
         ("formctl/fdm.py", "vertical_desired_states"),
+        ("formctl/follower.py", "_desired"),
     ),
-    "consensus, Eq. (15)": (("formctl/consensus.py", "flight_path"),),
-    "waypoint reference": (("formctl/references.py", "step"),),
+    "aged trajectories shifted (formctl.stale)": (("formctl/stale.py", "desired"),),
+    "neighbour states aged, or on their slots": (("formctl/follower.py", "_neighbour_states"),),
+    "consensus flight paths, Eq. (15)": (("formctl/rollout.py", "flight_paths"),),
+    "waypoint reference": (("formctl/waypoints.py", "step"),),
     "altitude reference": (("formctl/references.py", "reference"),),
+    "desired altitude aged, Eq. (40), LQT rows": (("formctl/follower.py", "_vertical"),),
     "formation, Eqs. (30)-(36)": (
         ("formctl/formation.py", "desired_positions"),
         ("formctl/dynamics.py", "inertial_velocity"),
@@ -176,42 +181,52 @@ _STRATEGY_BLOCKS: dict[str, tuple[Key, ...]] = {
     ),
     "formation heading (bounded rate)": (("formctl/heading.py", "step"),),
     "MPC in the yaw frame, Eq. (29)": (("formctl/strategy.py", "solve_horizontal"),),
-    # LQT.solve is inherited from formctl/plan.py; CondensedMPC's own call of it is
-    # counted under the MPC because only edges from the step method are summed.
-    "LQT, Eq. (19)": (("formctl/plan.py", "solve"), ("formctl/lqt.py", "solve")),
+    # The leader's LQT.solve is inherited from formctl/plan.py, as is the fleet's
+    # batched first_controls; the MPC's own calls of them are made inside
+    # solve_horizontal and counted there, because only edges from the step are summed.
+    "LQT, Eq. (19)": (("formctl/plan.py", "solve"), ("formctl/plan.py", "first_controls")),
     "yaw PI and reference": (("formctl/yaw.py", "step"), ("formctl/yaw.py", "step_many")),
-    # The fleet's closed form: FDM, consensus, correction and gains as one map; the
-    # chain block by block serves QP backends (the MPC inside it) and non-finite inputs.
-    "closed form, Eqs. (15)-(29) as one map": (("formctl/fleet.py", "first_controls"),),
-    "fleet chain block by block": (("formctl/fleet.py", "_chain"),),
     "offset-free observers and corrections": (
         ("formctl/offset_free.py", "estimate"),
         ("formctl/offset_free.py", "reference"),
         ("formctl/offset_free.py", "predicted"),
+        ("formctl/offset_free.py", "thrust"),
         ("formctl/offset_free.py", "applied"),
     ),
     "measurement, Eq. (43)": (("formctl/strategy.py", "measure"),),
     "thrust and moments": (
+        ("formctl/strategy.py", "tilt_factor"),
         ("formctl/strategy.py", "thrust"),
+        ("formctl/strategy.py", "applied_dT"),
+        ("formctl/strategy.py", "yaw_moment"),
         ("formctl/models.py", "physical_moments"),
     ),
+    "what was received checked": (("formctl/follower.py", "_check"),),
 }
 #: Blocks called by the runner's loop, other than the strategies.
 _LOOP_BLOCKS: dict[str, tuple[Key, ...]] = {
     "network": (
         ("sims/network/network.py", "publish_states"),
         ("sims/network/network.py", "send_trajectories"),
-        ("sims/network/network.py", "inbox"),
+        ("sims/network/network.py", "received"),
     ),
+    # FollowerFleet.observe: measure, estimate, and what each follower publishes.
     "measure, estimate, publish (followers)": (
-        ("formctl/strategy.py", "measure"),
-        ("sims/runner.py", "_measure_followers"),
-        ("formctl/fleet.py", "estimate"),
-        ("formctl/fleet.py", "published_states"),
+        ("formctl/follower.py", "observe"),
+        ("formctl/follower.py", "estimates"),
     ),
     "sensors": (("sims/environment/sensors.py", "measure"),),
     "plant (RK4, checks)": (("sims/plants/plant.py", "step"), ("sims/plants/plant.py", "check")),
-    "logging (solver stats)": (("sims/runner.py", "_record"), ("sims/runner.py", "_record_fleet")),
+    "logging (solver stats, disturbance estimates)": (
+        ("sims/runner.py", "_record"),
+        ("formctl/follower.py", "disturbances"),
+        ("formctl/offset_free.py", "disturbances"),
+        ("formctl/follower.py", "plans"),
+        ("formctl/follower.py", "solve_time"),
+        ("formctl/follower.py", "moments"),
+        ("formctl/follower.py", "analytic"),
+        ("formctl/plan.py", "first"),
+    ),
 }
 
 
@@ -248,8 +263,7 @@ def profile_split(stats: dict) -> list[tuple[int, str, float]]:
     """``(indent, label, seconds)`` rows of the loop's time by block of the diagram."""
     loop = _cumulative(stats, _RUN)
     out: list[tuple[int, str, float]] = [(0, "loop (sims.runner.run)", loop)]
-    # The followers are one FollowerFleet (the paper's network) or stepped one by one.
-    strategies = (("leader (Fig. 3)", (_LEADER,)), ("followers (Fig. 5)", (_FOLLOWER, _FLEET)))
+    strategies = (("leader (Fig. 3)", (_LEADER,)), ("followers (Fig. 5)", (_FOLLOWERS,)))
     for label, keys in strategies:
         total = _edge_time(stats, keys, _RUN)
         out.append((1, label, total))
