@@ -402,7 +402,7 @@ class ControllerSettings:
         with tilt compensation.
 
         One vehicle (``state`` (12,), ``dT`` a number) or several of this
-        design at once (``state`` (k, 12), ``dT`` (k,); :mod:`formctl.fleet`).
+        design at once (``state`` (k, 12), ``dT`` (k,); :class:`formctl.follower.FollowerFleet`).
         ``tilt`` is :meth:`tilt_factor` of ``state`` when the caller has it.
         """
         thrust = params.hover_thrust + dT
