@@ -33,12 +33,13 @@ from numpy.typing import ArrayLike, NDArray
 
 from solvers.validation import as_array, as_positive_int, as_positive_scalar
 
-from .exceptions import DimensionError
+from .exceptions import DimensionError, NonFiniteError
 
 __all__ = [
     "BOUNDARIES",
     "DEFAULT_BOUNDARY",
     "MIN_SAMPLES",
+    "DesiredStates",
     "derivatives",
     "differentiation_matrices",
     "horizontal_desired_states",
@@ -457,3 +458,121 @@ def vertical_desired_states(
     n = f.shape[0]
     w = -(_operator(n, h, boundary)[n : 2 * n] @ f)
     return np.column_stack((f, w))
+
+
+class DesiredStates:
+    """Eq. (40) for trajectories of one length and period: the operator built once.
+
+    :func:`horizontal_desired_states` and :func:`vertical_desired_states`
+    for a control loop that differentiates ``samples``-long trajectories
+    every step: the operators are built and checked here, and each call is
+    one product on a stacked array, with the shapes checked and one sum
+    telling whether the input is finite.  The results are those functions'
+    (the same operator; to round-off of the product's order).
+
+    Parameters
+    ----------
+    samples : int
+        Samples per trajectory ``N + 1``, at least :data:`MIN_SAMPLES` ``[boundary]``.
+    dt : float
+        Sample interval [s], > 0.
+    boundary : {"cubic", "linear", "one_sided"}, default "cubic"
+        Boundary treatment, see :func:`derivatives`.
+
+    Raises
+    ------
+    ValueError, DimensionError, TypeError
+        On a bad ``samples``, ``dt`` or ``boundary``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> t = 0.1 * np.arange(10)
+    >>> eq40 = DesiredStates(10, 0.1)
+    >>> eq40.horizontal(np.column_stack((2.0 * t, 0.5 * t**2))[None])[0, 4].round(12).tolist()
+    [0.8, 0.08, 2.0, 0.4, 0.0, 1.0, 0.0, 0.0]
+    >>> eq40.vertical(4.0 * t[None])[0, :3, 1].round(12).tolist()
+    [-4.0, -4.0, -4.0]
+    """
+
+    def __init__(self, samples: int, dt: float, *, boundary: str = DEFAULT_BOUNDARY) -> None:
+        n = as_positive_int("samples", samples)
+        _, h = _checked("samples", np.zeros(n), dt, boundary, converted=True)
+        self.samples, self.dt, self.boundary = n, h, boundary
+        op = _operator(n, h, boundary)  # rows [I; D1; D2; D3], (4 n, n)
+        # The rows reordered sample by sample (the value and its three derivatives
+        # at t_k together): the product on (n, 2) positions is then (4 n, 2), read
+        # as the (n, 8) rows [x, y, x', y', x'', y'', x''', y'''] without a transpose.
+        by_sample = op.reshape(4, n, n).transpose(1, 0, 2).reshape(4 * n, n)
+        self._horizontal = _frozen(by_sample)
+        self._rate_t = _frozen(-op[n : 2 * n].T)  # w = -h', applied on the right
+
+    def horizontal(self, positions: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The desired states of eq. (40) of ``m`` trajectories at once.
+
+        Parameters
+        ----------
+        positions : numpy.ndarray, shape (m, N+1, 2)
+            Desired ``[x, y]`` [m], finite.
+
+        Returns
+        -------
+        numpy.ndarray, shape (m, N+1, 8)
+            ``[x, y, u, v, th~, ph~, q~, p~]`` (a new array), as
+            :func:`horizontal_desired_states`.
+
+        Raises
+        ------
+        DimensionError, NonFiniteError
+            If ``positions`` is not a finite array of that shape.
+        """
+        p = _stacked("positions", positions, (self.samples, 2))
+        return np.matmul(self._horizontal, p).reshape(len(p), self.samples, 8)
+
+    def vertical(self, altitudes: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The desired vertical states ``[h, w]`` of ``m`` altitude profiles at once.
+
+        Parameters
+        ----------
+        altitudes : numpy.ndarray, shape (m, N+1)
+            Desired altitudes ``h`` [m], finite.
+
+        Returns
+        -------
+        numpy.ndarray, shape (m, N+1, 2)
+            ``[h, w]`` [m, m/s] (a new array), as :func:`vertical_desired_states`.
+
+        Raises
+        ------
+        DimensionError, NonFiniteError
+            If ``altitudes`` is not a finite array of that shape.
+        """
+        a = _stacked("altitudes", altitudes, (self.samples,))
+        out = np.empty((len(a), self.samples, 2))
+        out[:, :, 0] = a
+        np.matmul(a, self._rate_t, out=out[:, :, 1])
+        return out
+
+
+def _frozen(a: NDArray[np.float64]) -> NDArray[np.float64]:
+    out = np.ascontiguousarray(a)
+    out.setflags(write=False)
+    return out
+
+
+def _stacked(name: str, value: ArrayLike, shape: tuple[int, ...]) -> NDArray[np.float64]:
+    """``value`` as a finite float array ``(m, *shape)``; the usual input costs a shape
+    test and one sum (a NaN or inf entry makes it NaN or inf)."""
+    arr = value if type(value) is np.ndarray and value.dtype == np.float64 else None
+    if arr is None:
+        arr = as_array(name, value, finite=False)
+    if arr.shape[1:] != shape or arr.ndim != len(shape) + 1:
+        raise DimensionError(
+            f"{name} must have shape (m, {', '.join(map(str, shape))}), got shape {arr.shape}"
+        )
+    if not math.isfinite(_add(arr, axis=None)) and not np.isfinite(arr).all():
+        raise NonFiniteError(f"{name} must be finite, got NaN or inf entries")
+    return arr
+
+
+_add = np.add.reduce  # the ufunc's own reduce: no Python wrapper in the per-step path

@@ -214,6 +214,8 @@ class FollowerFleet:
         self._position = np.zeros(self.topology.n_followers, dtype=np.int64)
         self._position[self._needed] = np.arange(len(self._needed))
         self._gather = self._position[fr.nodes]  # each row's node among the needed
+        # Every follower's slot is read (the usual graph): the message's rows as they are.
+        self._every_node = len(self._needed) == self.topology.n_followers
         F, M = self.n, self.settings.horizon + 1
         E = len(self._neighbours)
         # What a Received must hold (_check): trajectories, formation rows, altitude, links.
@@ -313,7 +315,7 @@ class FollowerFleet:
         # Eq. (40) of every message once, then each follower's known nodes gathered.
         desired = self._desired(received, held, alone, current)
         if stale.shifts:
-            sent = np.where(alone, NEVER, self._step - age)
+            sent = np.full(F, self._step) if current else np.where(alone, NEVER, self._step - age)
             desired = self._ager.desired(desired, fr.owner, sent, age)
         self._step += 1
         rows = np.empty((len(fr.nodes), 8))
@@ -381,10 +383,10 @@ class FollowerFleet:
         self, received: Received, held: Index, alone: NDArray[np.bool_], current: bool
     ) -> Array:
         """Every follower's known nodes' desired states (R, N+1, 8), as sent (eq. 40)."""
-        fr, dt, boundary = self._rollouts, self.settings.dt, self.design.fdm_boundary
+        fr, eq40 = self._rollouts, self.design.desired_states
         if current:  # one message for all: eq. (40) once, every row gathered from it
-            formation = received.formation[0][self._needed]
-            d = fdm.horizontal_desired_states(formation, dt, boundary=boundary)
+            f = received.formation[0]
+            d = eq40.horizontal(f if self._every_node else f[self._needed])
             self._fdm_cache = {int(received.sent[0]): d}
             return d[self._gather]
         cache: dict[int, Array] = {}
@@ -396,8 +398,7 @@ class FollowerFleet:
             sent = int(received.sent[t])
             held_d = self._fdm_cache.get(sent)
             if held_d is None:
-                formation = received.formation[t][self._needed]
-                held_d = fdm.horizontal_desired_states(formation, dt, boundary=boundary)
+                held_d = eq40.horizontal(received.formation[t][self._needed])
             cache[sent] = d = held_d
             out[rows] = d[self._position[fr.nodes[rows]]]
         self._fdm_cache = cache  # the messages no follower holds any more are let go
@@ -407,7 +408,7 @@ class FollowerFleet:
             hold = np.broadcast_to(
                 self._hold[fr.owner[rows], None, :2], (len(rows), out.shape[1], 2)
             )
-            out[rows] = fdm.horizontal_desired_states(hold, dt, boundary=boundary)
+            out[rows] = eq40.horizontal(hold)
         return out
 
     def _neighbour_states(self, received: Received, desired: Array, current: bool) -> Array:
@@ -446,11 +447,9 @@ class FollowerFleet:
         F, M = self.n, self.settings.horizon + 1
         out = np.empty((F, 2 + 2 * M))
         out[:, :2] = xv
+        eq40 = self.design.desired_states
         if current:  # one altitude for all: eq. (40) once
-            ref = fdm.vertical_desired_states(
-                received.altitude[0], self.settings.dt, boundary=self.design.fdm_boundary
-            )
-            out[:, 2:] = ref.ravel()
+            out[:, 2:] = eq40.vertical(received.altitude[:1]).reshape(1, -1)
             return out
         altitude = received.altitude[np.where(alone, 0, held)] if len(received.altitude) else None
         if altitude is None:
@@ -460,10 +459,7 @@ class FollowerFleet:
             altitude[alone] = self._hold[alone, 2:3]
         if np.count_nonzero(age):
             altitude = shift_profile(altitude, age, hold_after=self._trajectory_steps)
-        ref = fdm.vertical_desired_states(
-            altitude, self.settings.dt, boundary=self.design.fdm_boundary
-        )
-        out[:, 2:] = ref.reshape(F, -1)
+        out[:, 2:] = eq40.vertical(altitude).reshape(F, -1)
         return out
 
 

@@ -105,6 +105,8 @@ class FollowerDesign:
         self.topologies = graphs
         self.followers = graphs[0].followers(followers, "followers")
         s, p = self.settings, self.params
+        #: Eq. (40) on the leader's trajectories (N + 1 samples), its operators built once.
+        self.desired_states = fdm.DesiredStates(s.horizon + 1, s.dt, boundary=fdm_boundary)
         model = s.horizontal_model(p)
         #: The consensus rollout of every graph, prepared for :attr:`followers`.
         self.rollouts = tuple(

@@ -11,7 +11,6 @@ link's newest state and its age.  :func:`links` gives the links' order.
 
 from __future__ import annotations
 
-import functools
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -70,15 +69,19 @@ class Received:
     neighbour_states: Array
     state_age: Index
 
-    @functools.cached_property
+    @property
     def current(self) -> bool:
         """True when every follower holds one message, just sent, and every link's state
         arrived this step (the paper's network): nothing to age, shift or predict."""
-        return (
-            len(self.sent) == 1
-            and not np.count_nonzero(self.trajectory_age)
-            and not np.count_nonzero(self.state_age)
-        )
+        known = self.__dict__.get("_current")  # worked out once (the fields are frozen)
+        if known is None:
+            known = (
+                len(self.sent) == 1
+                and not np.count_nonzero(self.trajectory_age)
+                and not np.count_nonzero(self.state_age)
+            )
+            self.__dict__["_current"] = known
+        return known
 
     @classmethod
     def fresh(

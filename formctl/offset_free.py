@@ -379,6 +379,11 @@ class OffsetFree:
             G[k + 1] = A @ G[k] + Bd
         self._G = G
         self._G_t = G.reshape(-1, 2).T.copy()  # (2, 8 (N+1)), for _forced
+        # The correction of :meth:`corrected` as one map of d: G_k d, plus d on the
+        # tilt pair of every sample (2, 8 (N+1)).
+        E = np.zeros((horizon + 1, 8, 2))
+        E[:, range(8)[_TILT_ROWS], (0, 1)] = 1.0  # row 4 takes d_n, row 5 d_e
+        self._correction_t = (G + E).reshape(-1, 2).T.copy()
 
     @property
     def horizontal_disturbance(self) -> np.ndarray:
@@ -425,10 +430,11 @@ class OffsetFree:
         """``reference`` (N+1, 8) corrected for a disturbance ``d`` (2,) [m/s^2], or
         stacked (k, N+1, 8) and (k, 2): :meth:`reference` at given estimates (linear in
         both; a new array)."""
-        # G_k d for every k (and every vehicle of a stacked layer, (k, N+1, 8)).
-        out = reference - self._forced(d, reference.shape[-2])
-        out[..., _TILT_ROWS] -= d[..., None, :]
-        return out
+        # G_k d + d on the tilt pair for every k (and every vehicle of a stacked
+        # layer, (k, N+1, 8)): one product with the (2, 8 (N+1)) map.
+        samples = reference.shape[-2]
+        flat = d @ self._correction_t[:, : 8 * samples]
+        return reference - flat.reshape(*d.shape[:-1], samples, 8)
 
     def _forced(self, d: np.ndarray, samples: int) -> np.ndarray:
         """``G_k d`` for ``k < samples``, (samples, 8), or (v, samples, 8) for stacked ``d``."""

@@ -473,12 +473,28 @@ class FleetRollouts:
             key = len(plan.nodes).to_bytes(4, "little") + plan.L.tobytes()
             groups.setdefault(key, []).append(f)
         self._gain_t = rollout.gains.matrix.T.copy()
-        #: Per group: (members (g,), their rows (g, n), Phi^T, Gamma^T).
-        self._groups = []
+        N = rollout.horizon
+        #: Per group: its followers and their rows (slices where they are consecutive,
+        #: as they are unless the graph interleaves them), Phi^T and Gamma^T.  Gamma^T
+        #: has zero rows for the drive of the last sample, so the drive of every row's
+        #: N + 1 samples enters as it is, (n (N+1) 2) per follower, without a copy.
+        self._groups: list[tuple[Any, Any, np.ndarray, np.ndarray]] = []
         for members in groups.values():
             plan = plans[members[0]]
-            index = np.array([self.offsets[f] + np.arange(len(plan.nodes)) for f in members])
-            self._groups.append((np.array(members), index, plan.Phi.T.copy(), plan.Gamma.T.copy()))
+            n = len(plan.nodes)
+            index = np.array([self.offsets[f] + np.arange(n) for f in members])
+            gamma = plan.Gamma.T.reshape(n, N, 2, -1)
+            padded = np.zeros((n, N + 1, 2, gamma.shape[-1]))
+            padded[:, :N] = gamma
+            if members == list(range(members[0], members[0] + len(members))):
+                first, last = members[0], members[-1] + 1
+                who: Any = slice(first, last)
+                where: Any = slice(int(self.offsets[first]), int(self.offsets[last]))
+            else:
+                who, where = np.array(members), index
+            self._groups.append(
+                (who, where, plan.Phi.T.copy(), padded.reshape(n * (N + 1) * 2, -1))
+            )
 
     def flight_paths(self, states: ArrayLike, desired: ArrayLike) -> NDArray[np.float64]:
         """Every follower's flight path (F, N+1, 8).
@@ -497,12 +513,18 @@ class FleetRollouts:
         """
         s = np.asarray(states, dtype=float)
         d = np.asarray(desired, dtype=float)
-        N = self.rollout.horizon
-        drive = d[:, :N] @ self._gain_t  # (R, N, 2): K_c d_j(t)
-        out = np.empty((len(self.offsets) - 1, (N + 1) * N_STATES))
-        for members, index, phi_t, gamma_t in self._groups:
-            g = len(members)
-            out[members] = _paths(
-                phi_t, gamma_t, s[index].reshape(g, -1), drive[index].reshape(g, -1)
-            )
-        return out.reshape(-1, N + 1, N_STATES)
+        R, M = d.shape[0], self.rollout.horizon + 1
+        drive = (d.reshape(R * M, N_STATES) @ self._gain_t).reshape(R, 2 * M)  # K_c d_j(t)
+        out = np.empty((len(self.offsets) - 1, M * N_STATES))
+        for who, where, phi_t, gamma_t in self._groups:
+            if type(who) is slice:  # consecutive rows: views, and the products in place
+                g = who.stop - who.start
+                mine = out[who]
+                np.matmul(s[where].reshape(g, -1), phi_t, out=mine)
+                mine += drive[where].reshape(g, -1) @ gamma_t
+            else:
+                g = len(who)
+                out[who] = _paths(
+                    phi_t, gamma_t, s[where].reshape(g, -1), drive[where].reshape(g, -1)
+                )
+        return out.reshape(-1, M, N_STATES)

@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from typing import TypeVar, cast
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -54,6 +55,9 @@ YAW_MODES = ("hold", "course")
 DEFAULT_YAW_RATE = math.radians(30.0)
 #: Speed over ground [m/s] below which the course (and the yaw reference) is held.
 DEFAULT_COURSE_MIN_SPEED = 1.0
+
+#: What the PI law runs on: one vehicle's floats, or every vehicle's arrays (count,).
+_F = TypeVar("_F", float, NDArray[np.float64])
 
 
 @dataclass(frozen=True)
@@ -220,8 +224,16 @@ class YawPI:
             raise ValueError(
                 f"step is for one vehicle and this YawPI holds {self.count}; use step_many"
             )
-        values = np.array([_scalar("psi", psi), _scalar("r", r), _scalar("psi_ref", psi_ref)])
-        return float(self.step_many(values[0:1], values[1:2], values[2:3])[0])
+        # The one vehicle's law in floats (the same operations as step_many's arrays).
+        z_angle, r_c, z_rate, moment = self._law(
+            _scalar("psi", psi),
+            _scalar("r", r),
+            _scalar("psi_ref", psi_ref),
+            float(self._z_angle[0]),
+            float(self._z_rate[0]),
+        )
+        self._z_angle[0], self._rate_command[0], self._z_rate[0] = z_angle, r_c, z_rate
+        return float(moment)
 
     def step_many(
         self, psi: NDArray[np.float64], r: NDArray[np.float64], psi_ref: NDArray[np.float64]
@@ -250,16 +262,20 @@ class YawPI:
                 f"psi, r and psi_ref must have shape ({self.count},), got {np.shape(psi)}, "
                 f"{np.shape(r)} and {np.shape(psi_ref)}"
             )
-        s = self.settings
-        e_angle = wrap_angle(psi_ref - psi)
-        self._z_angle, r_c = _pi(
-            e_angle, self._z_angle, s.kp_angle, s.ki_angle, s.dt, s.rate_limit
-        )
-        self._rate_command = r_c
-        self._z_rate, moment = _pi(
-            r_c - r, self._z_rate, s.kp_rate, s.ki_rate, s.dt, s.moment_limit
+        self._z_angle, self._rate_command, self._z_rate, moment = self._law(
+            psi, r, psi_ref, self._z_angle, self._z_rate
         )
         return moment
+
+    def _law(self, psi: _F, r: _F, psi_ref: _F, z_angle: _F, z_rate: _F) -> tuple[_F, _F, _F, _F]:
+        """The dual loop of Section 6.2 on floats or on arrays ``(count,)`` alike: the new
+        integrators, the rate command and the moment (new values)."""
+        s = self.settings
+        z_angle, r_c = _pi(
+            wrap_angle(psi_ref - psi), z_angle, s.kp_angle, s.ki_angle, s.dt, s.rate_limit
+        )
+        z_rate, moment = _pi(r_c - r, z_rate, s.kp_rate, s.ki_rate, s.dt, s.moment_limit)
+        return z_angle, r_c, z_rate, moment
 
 
 def _out(values: NDArray[np.float64]) -> float | NDArray[np.float64]:
@@ -276,28 +292,22 @@ def _scalar(name: str, value: ArrayLike) -> float:
     return float(as_array(name, value, shape=()))
 
 
-def _pi(
-    error: NDArray[np.float64],
-    z: NDArray[np.float64],
-    kp: float,
-    ki: float,
-    dt: float,
-    limit: float | None,
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """A PI step with clamping anti-windup, element-wise: the new integrators and the
-    limited outputs (new arrays)."""
+def _pi(error: _F, z: _F, kp: float, ki: float, dt: float, limit: float | None) -> tuple[_F, _F]:
+    """A PI step with clamping anti-windup, element-wise on floats or arrays: the new
+    integrators and the limited outputs (new values)."""
     z_new = z + dt * error
     out = kp * error + ki * z_new
     if limit is None:
         return z_new, out
-    over = np.abs(out) > limit
+    over = abs(out) > limit
     if not np.count_nonzero(over):  # the usual step: nothing frozen, nothing to clip
         return z_new, out
-    # Saturated and the error pushes further out: do not integrate.
+    # Saturated and the error pushes further out: do not integrate (NumPy's where and
+    # clip give 0-d arrays for floats; the caller's float() takes them).
     frozen = over & (error * out > 0.0)
-    z_new = np.where(frozen, z, z_new)
-    out = np.where(frozen, kp * error + ki * z_new, out)
-    return z_new, np.clip(out, -limit, limit)
+    held = np.where(frozen, z, z_new)
+    clipped = np.clip(np.where(frozen, kp * error + ki * held, out), -limit, limit)
+    return cast(_F, held), cast(_F, clipped)
 
 
 class YawReference:
@@ -398,8 +408,12 @@ class YawReference:
             raise ValueError(
                 f"step is for one vehicle and this YawReference holds {self.count}; use step_many"
             )
-        v = np.asarray(velocity, dtype=float).reshape(1, 2)
-        return float(self.step_many(np.array([_scalar("psi", psi)]), v)[0])
+        v = velocity if type(velocity) is np.ndarray else np.asarray(velocity, dtype=float)
+        if v.shape != (2,):
+            v = v.reshape(2)  # raises on a wrong size
+        ref = self._law(_scalar("psi", psi), float(v[0]), float(v[1]), float(self._ref[0]))
+        self._ref[0] = ref
+        return float(ref)
 
     def step_many(
         self, psi: NDArray[np.float64], velocity: NDArray[np.float64]
@@ -423,14 +437,18 @@ class YawReference:
                 f"psi must have shape ({self.count},) and velocity ({self.count}, 2), got "
                 f"{np.shape(psi)} and {np.shape(velocity)}"
             )
-        ref = self._ref
-        unset = np.isnan(ref)
+        self._ref = self._law(psi, velocity[:, 0], velocity[:, 1], self._ref)
+        return self._ref.copy()
+
+    def _law(self, psi: _F, v_north: _F, v_east: _F, ref: _F) -> _F:
+        """The reference of floats or of arrays ``(count,)`` alike: the latch of the first
+        step, then (``"course"``) the bounded turn toward the course (new values)."""
+        unset = ref != ref  # NaN: not latched yet
         if np.count_nonzero(unset):
-            ref = np.where(unset, psi, ref)
+            ref = cast(_F, np.where(unset, psi, ref))
         if self.mode == "course":
-            moving = np.hypot(velocity[:, 0], velocity[:, 1]) >= self.min_speed
+            moving = np.hypot(v_north, v_east) >= self.min_speed
             step = self.max_rate * self.dt
-            turn = wrap_angle(np.arctan2(velocity[:, 1], velocity[:, 0]) - ref)
-            ref = np.where(moving, wrap_angle(ref + np.clip(turn, -step, step)), ref)
-        self._ref = ref
-        return ref.copy()
+            turn = wrap_angle(np.arctan2(v_east, v_north) - ref)
+            ref = cast(_F, np.where(moving, wrap_angle(ref + np.clip(turn, -step, step)), ref))
+        return ref

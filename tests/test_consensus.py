@@ -24,7 +24,7 @@ from formctl.discretization import discretize
 from formctl.exceptions import DimensionError, NonFiniteError, TopologyError
 from formctl.fdm import horizontal_desired_states
 from formctl.models import horizontal
-from formctl.rollout import ConsensusRollout
+from formctl.rollout import ConsensusRollout, FleetRollouts
 
 DT = paper.SAMPLE_TIME
 
@@ -328,6 +328,41 @@ def test_flight_path_matches_step_by_step_eq_15(sysd, name, rng):
         paths = roll.flight_paths(i, states, desired)
         assert paths.shape == (len(nodes), horizon + 1, 8)
         np.testing.assert_allclose(paths, want, atol=TOL["consensus_loop_rel"] * scale)
+
+
+@pytest.mark.filterwarnings("ignore::formctl.consensus.UnstableRolloutWarning")
+@given(
+    n=st.integers(1, 6),
+    edges=st.sets(st.tuples(st.integers(0, 6), st.integers(0, 6)), max_size=20),
+    rows=st.permutations(range(6)),
+    keep=st.integers(1, 6),
+    seed=st.integers(0, 2**32 - 1),
+)
+def test_property_fleet_rollouts_are_each_followers_rollout(n, edges, rows, keep, seed):
+    # Any graph in which every follower hears the leader (its rollout may still be
+    # unstable with the paper's link weights: the test is about the maps), any subset
+    # of followers in any order: followers with equal maps share a product, in
+    # consecutive rows or interleaved with others.
+    pairs = {(i, j) for i, j in edges if i < n and j <= n and i != j} | {(i, n) for i in range(n)}
+    topo = Topology.from_edges(n, sorted(pairs))
+    order = [f for f in rows if f < n][: max(1, min(keep, n))]
+    horizon = 8
+    sysd, g = discretize(horizontal(), DT), ConsensusGains()
+    roll = ConsensusRollout(topo, sysd, g, horizon, on_unstable="warn")
+    fleet = FleetRollouts(roll, order)
+    rng = np.random.default_rng(seed)
+    states, desired = random_inputs(rng, len(fleet.nodes), horizon)
+    paths = fleet.flight_paths(states, desired)
+    assert paths.shape == (len(order), horizon + 1, 8)
+    for row, i in enumerate(order):
+        mine = slice(fleet.offsets[row], fleet.offsets[row + 1])
+        assert tuple(fleet.nodes[mine]) == topo.known_nodes(i)
+        nodes = topo.known_nodes(i)
+        want = reference_rollout(
+            topo.adjacency, sysd.A, sysd.B, g.beta, nodes, states[mine], desired[mine]
+        )[0]
+        scale = max(1.0, np.max(np.abs(want)))
+        np.testing.assert_allclose(paths[row], want, atol=TOL["consensus_loop_rel"] * scale)
 
 
 # Random gains are often unstable; the test is about the map, not stability.

@@ -158,6 +158,27 @@ def test_the_reference_shift_is_the_compensated_state_s_prediction():
         Ak = A @ Ak
 
 
+@given(k=st.integers(1, 4), samples=st.integers(1, 21), seed=st.integers(0, 2**32 - 1))
+@settings(max_examples=30, deadline=None)
+def test_the_corrected_reference_is_shifted_by_the_compensated_prediction(k, samples, seed):
+    # corrected(r, d)_j = r_j - A^j S d (G_j d, and d on the tilt pair): each vehicle's
+    # sample j written out with the matrix power, one vehicle alone and stacked.
+    of = OffsetFree(P, DT, 20)
+    A = of.horizontal.A[:8, :8]
+    S = np.zeros((8, 2))
+    S[4, 0] = S[5, 1] = 1.0
+    rng = np.random.default_rng(seed)
+    ref, d = rng.normal(size=(k, samples, 8)) * 10.0, rng.normal(size=(k, 2))
+    want = np.array(
+        [
+            [ref[v, j] - np.linalg.matrix_power(A, j) @ S @ d[v] for j in range(samples)]
+            for v in range(k)
+        ]
+    )
+    np.testing.assert_allclose(of.corrected(ref, d), want, atol=TOL["roundoff_abs"])
+    np.testing.assert_allclose(of.corrected(ref[0], d[0]), want[0], atol=TOL["roundoff_abs"])
+
+
 @given(d=st.tuples(st.floats(-2, 2), st.floats(-2, 2)), f=st.floats(-5, 5))
 @settings(max_examples=30, deadline=None)
 def test_a_constant_disturbance_is_estimated_exactly(d, f):
