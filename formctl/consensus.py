@@ -67,12 +67,13 @@ class UnstableRolloutWarning(UserWarning):
 class ConsensusGains:
     """Gains ``(beta_1, beta_2, beta_3, beta_4)`` of eq. (15) on the blocks of eq. (41).
 
-    Attributes
+    Parameters
     ----------
-    beta : tuple of 4 float
+    beta : tuple of 4 float, default (13, 30, 60, 5)
         Gains on the position [1/s^4], velocity [1/s^3], attitude [1/s^2] and
-        body-rate [1/s] errors of the normalised state of eq. (43); the input
-        is the normalised moment [m/s^4].  Default eq. (47): (13, 30, 60, 5).
+        body-rate [1/s] errors of the normalised state of eq. (43), each >= 0;
+        the input is the normalised moment [m/s^4].  Default eq. (47)
+        (:data:`formctl.paper.CONSENSUS_GAINS`).
 
     Raises
     ------
@@ -249,7 +250,41 @@ def spectral_radius(
     *,
     scaling: str = "paper",
 ) -> float:
-    """Largest eigenvalue modulus of :func:`closed_loop_matrix` (< 1: errors decay)."""
+    r"""Largest eigenvalue modulus of :func:`closed_loop_matrix` (< 1: errors decay).
+
+    .. math::
+
+        \rho = \max_k |\lambda_k(I \otimes A - L_S \otimes B K_c)|,
+
+    the spectral radius of the stacked error dynamics of eq. (15) on ``nodes``.
+    The consensus errors of the rollout decay geometrically when ``rho < 1``.
+
+    Parameters
+    ----------
+    topology : Topology
+        The communication graph.
+    sysd : control.StateSpace or (A, B)
+        Discrete normalised model of eq. (44), A (8, 8), B (8, 2).
+    gains : ConsensusGains
+        ``beta_1 .. beta_4`` of eq. (47).
+    nodes : sequence of int, optional
+        Distinct follower indices, default all followers, as in
+        :func:`closed_loop_matrix`.
+    scaling : {"paper", "normalised"}, default "paper"
+        Link weights, :func:`coupling_matrix`.
+
+    Returns
+    -------
+    float
+        ``rho`` >= 0 (dimensionless).
+
+    Raises
+    ------
+    TypeError
+        If an argument has the wrong type.
+    ValueError, DimensionError
+        As :func:`closed_loop_matrix`.
+    """
     M = closed_loop_matrix(topology, sysd, gains, nodes, scaling=scaling)
     return float(np.max(np.abs(np.linalg.eigvals(M))))
 
@@ -412,8 +447,35 @@ def rollout_radii(
     """Spectral radius of each follower's own rollout (its known nodes), ``{i: rho}``.
 
     Follower ``i`` rolls eq. (15) out over ``topology.known_nodes(i)`` only
-    (:class:`ConsensusRollout`), so its flight path converges when the
-    principal subsystem on those nodes is stable: ``rho < 1``.
+    (:class:`formctl.rollout.ConsensusRollout`), so its flight path converges
+    when the principal subsystem on those nodes is stable: ``rho < 1``.
+
+    Parameters
+    ----------
+    topology : Topology
+        The communication graph.
+    sysd : control.StateSpace or (A, B)
+        Discrete normalised model of eq. (44), A (8, 8), B (8, 2).
+    gains : ConsensusGains
+        ``beta_1 .. beta_4`` of eq. (47).
+    scaling : {"paper", "normalised"}, default "paper"
+        Link weights, :func:`coupling_matrix`.
+    followers : sequence of int, optional
+        Distinct follower indices whose rollouts are measured, default all.
+
+    Returns
+    -------
+    dict of int to float
+        :func:`spectral_radius` of ``topology.known_nodes(i)`` for each
+        follower ``i`` of ``followers``, in that order.
+
+    Raises
+    ------
+    TypeError
+        If an argument has the wrong type.
+    ValueError, DimensionError
+        If ``sysd`` is continuous-time, A or B has the wrong shape, or
+        ``followers`` are not distinct follower indices.
 
     Examples
     --------
@@ -434,6 +496,45 @@ def rollout_radii(
 def rollout_stable(
     topology: Topology, sysd: Any, gains: ConsensusGains, *, scaling: str = "paper"
 ) -> bool:
-    """True when every follower's rollout is stable (:func:`rollout_radii` all < 1)."""
+    """True when every follower's rollout is stable (:func:`rollout_radii` all < 1).
+
+    Parameters
+    ----------
+    topology : Topology
+        The communication graph.
+    sysd : control.StateSpace or (A, B)
+        Discrete normalised model of eq. (44), A (8, 8), B (8, 2).
+    gains : ConsensusGains
+        ``beta_1 .. beta_4`` of eq. (47).
+    scaling : {"paper", "normalised"}, default "paper"
+        Link weights, :func:`coupling_matrix`.
+
+    Returns
+    -------
+    bool
+        Whether the rollout of eq. (15) of every follower over its known nodes
+        has spectral radius < 1.
+
+    Raises
+    ------
+    TypeError
+        If an argument has the wrong type.
+    ValueError, DimensionError
+        If ``sysd`` is continuous-time or A or B has the wrong shape.
+
+    Examples
+    --------
+    The paper's ZOH model at 0.1 s is stable on Fig. 1b, its forward-Euler
+    discretisation is not (:func:`closed_loop_matrix`, Notes):
+
+    >>> from formctl.discretization import discretize
+    >>> from formctl.models import horizontal
+    >>> c = horizontal()
+    >>> euler = (np.eye(8) + 0.1 * c.A, 0.1 * c.B)
+    >>> rollout_stable(Topology.paper(), discretize(c, 0.1), ConsensusGains())
+    True
+    >>> rollout_stable(Topology.paper(), euler, ConsensusGains())
+    False
+    """
     radii = rollout_radii(topology, sysd, gains, scaling=scaling)
     return all(r < 1.0 for r in radii.values())

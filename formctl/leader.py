@@ -44,24 +44,49 @@ DEFAULT_FORMATION_MODE = "improved"
 
 @dataclass(frozen=True)
 class LeaderOutput:
-    """What one leader step produces.
+    """What one leader step produces (:meth:`LeaderStrategy.step`).
 
-    Attributes
+    Parameters
     ----------
-    controls : (4,) ``[T_total, M_phi, M_theta, M_psi]`` [N, N m]
-    formation : (N_F, N+1, 2) each follower's desired ``[x, y]`` over the horizon [m]
-    altitude : (N+1,) the followers' desired altitude over the horizon [m]
-    horizontal, vertical : the MPC and LQT plans (the horizontal one in the yaw frame)
-    active_waypoint : index of the active waypoint; ``done`` once the last one is reached
-    formation_heading : the formation's heading ``psi_F`` [rad] at this step
-    reference : (3,) the leader's own commanded reference at this step,
-        ``[x_ref, y_ref, h_ref]`` [m] (row 0 of its horizontal and vertical references)
-    altitude_target : the target altitude of the active altitude command [m]
-        (NaN when it has none: holding, or climbing at a rate)
-    solve_time : wall time of the horizontal MPC solve [s]
-    analytic : (2,) or None, the unconstrained closed-form first control of
+    controls : numpy.ndarray, shape (4,)
+        ``[T_total, M_phi, M_theta, M_psi]`` [N, N m, N m, N m], the controls
+        of eq. (12) (:data:`formctl.dynamics.CONTROLS`) to hold over the next
+        period.
+    formation : numpy.ndarray, shape (N_F, N+1, 2)
+        Each follower's desired formation position ``[x, y]`` [m] over the
+        horizon, inertial (eqs. 30-36, :func:`formctl.formation.desired_positions`),
+        what the leader sends the followers.
+    altitude : numpy.ndarray, shape (N+1,)
+        The followers' desired altitude ``h`` [m] over the horizon: the
+        leader's predicted altitude of its LQT (Section 5.1.2).
+    horizontal : Plan
+        The horizontal MPC's plan of eq. (29), in the leader's yaw frame
+        (:mod:`formctl.yawframe`); its first control is ``[M~theta, M~phi]``.
+    vertical : Plan
+        The LQT's plan of eq. (19) on ``[h, w]``; its first control is the
+        thrust deviation ``dT`` [N].
+    active_waypoint : int
+        Index of the waypoint the leader is heading to (the last one at the end).
+    done : bool
+        True once the leader has come within the arrival radius of its last
+        waypoint.
+    formation_heading : float, default 0.0
+        The formation's heading ``psi_F`` [rad] at this step (eqs. 33-34,
+        :class:`formctl.heading.FormationHeading`).
+    reference : numpy.ndarray, shape (3,), optional
+        The leader's own commanded reference at this step,
+        ``[x_ref, y_ref, h_ref]`` [m] (row 0 of its horizontal and vertical
+        references).
+    altitude_target : float, default NaN
+        The target altitude [m] of the active altitude command (Table 3); NaN
+        when it has none (holding, or climbing at a rate).
+    solve_time : float, default NaN
+        Wall time of the horizontal MPC solve [s].
+    analytic : numpy.ndarray, shape (2,), optional
+        The unconstrained closed-form first control ``[M~theta, M~phi]`` of
         eq. (29) at the same state and reference (``record_analytic``), for
-        comparing a constrained backend with the paper's solution
+        comparing a constrained backend with the paper's solution; ``None``
+        otherwise.
     """
 
     controls: np.ndarray
@@ -189,7 +214,36 @@ class LeaderStrategy:
         self.yaw_reference = self.settings.build_yaw_reference(initial_yaw)
 
     def step(self, state: np.ndarray) -> LeaderOutput:
-        """One control period from the leader's measured 12-state."""
+        """One control period from the leader's measured 12-state (Fig. 3).
+
+        The measurement becomes the controller states of eqs. (43) and (38)
+        (filtered by the offset-free layer when there is one); the waypoint
+        reference advances (and an altitude event of a waypoint just passed
+        takes effect); the MPC of eq. (29) solves in the yaw frame and the LQT
+        of eq. (19) gives ``dT``; the thrust is ``m g + dT`` (Section 6.2, with
+        tilt compensation divided by ``cos phi cos theta``) and the yaw PI's
+        moment follows; finally the predicted trajectory and the formation
+        heading give every follower's desired trajectory (eqs. 33-36).
+
+        Parameters
+        ----------
+        state : numpy.ndarray, shape (12,)
+            The leader's measured state ``[x, y, z, u, v, w, phi, theta, psi,
+            p, q, r]`` [m, m/s, rad, rad/s] (:data:`formctl.dynamics.STATES`).
+
+        Returns
+        -------
+        LeaderOutput
+            The controls to apply and the trajectories to send.
+
+        Raises
+        ------
+        SolverError
+            If a QP backend's solution is not accepted and the MPC's fallback
+            is ``"raise"``.
+        NonFiniteError
+            If the state (or the reference built from it) is not finite.
+        """
         p, s, of = self.params, self.settings, self.offset_free
         psi = float(state[8])
         xh, xv = s.measure(state, p)

@@ -81,26 +81,30 @@ class ObserverSettings:
     new disturbance is estimated: with the defaults a step in a force settles
     to 5 % in about 1.5 s horizontally and 1 s vertically.
 
-    Attributes
+    Parameters
     ----------
-    position_noise : float
-        Position measurement noise [m], > 0.  Default 0.02.
-    velocity_noise : float
-        Velocity measurement noise [m/s], > 0.  Default 0.02.
-    attitude_noise_deg : float
-        Roll and pitch measurement noise [deg], > 0.  Default 0.5.
-    rate_noise_deg_s : float
-        Body-rate measurement noise [deg/s], > 0.  Default 1.
-    process_noise : float
+    position_noise : float, default 0.02
+        Position measurement noise [m], > 0.
+    velocity_noise : float, default 0.02
+        Velocity measurement noise [m/s], > 0.
+    attitude_noise_deg : float, default 0.5
+        Roll and pitch measurement noise [deg], > 0.
+    rate_noise_deg_s : float, default 1.0
+        Body-rate measurement noise [deg/s], > 0.
+    process_noise : float, default 0.5
         Model error as a fraction of the measurement noise per control step,
         > 0: each state's process noise is this times its measurement noise.
-        Default 0.5.
-    horizontal_disturbance_rate : float
+    horizontal_disturbance_rate : float, default 0.5
         Random-walk intensity of the horizontal disturbance [m/s^2 per
-        sqrt(s)], > 0.  Default 0.5.
-    vertical_disturbance_rate : float
+        sqrt(s)], > 0: its 1-sigma change per step is this times
+        ``sqrt(dt)``.
+    vertical_disturbance_rate : float, default 2.0
         Random-walk intensity of the vertical disturbance [N per sqrt(s)], > 0.
-        Default 2.0.
+
+    Raises
+    ------
+    ValueError, TypeError, NonFiniteError
+        If a value is not a finite positive number.
 
     Examples
     --------
@@ -121,14 +125,33 @@ class ObserverSettings:
             object.__setattr__(self, name, as_positive_scalar(name, getattr(self, name)))
 
     def horizontal_measurement(self, g: float) -> np.ndarray:
-        """Measurement 1-sigma of the normalised horizontal state of eq. (43)."""
+        """Measurement 1-sigma of the normalised horizontal state of eq. (43).
+
+        Parameters
+        ----------
+        g : float
+            Gravitational acceleration [m/s^2]: the angles [rad] scale by it as
+            in ``T_s`` of eq. (43) (``th~ = -g theta``).
+
+        Returns
+        -------
+        numpy.ndarray, shape (8,)
+            Sigmas of ``[x, y, u, v, th~, ph~, q~, p~]``, pairs in [m], [m/s],
+            [m/s^2], [m/s^3].
+        """
         tilt = g * math.radians(self.attitude_noise_deg)
         rate = g * math.radians(self.rate_noise_deg_s)
         pos, vel = self.position_noise, self.velocity_noise
         return np.array([pos, pos, vel, vel, tilt, tilt, rate, rate])
 
     def vertical_measurement(self) -> np.ndarray:
-        """Measurement 1-sigma of ``[h, w]``."""
+        """Measurement 1-sigma of ``[h, w]``, the vertical state of eq. (38).
+
+        Returns
+        -------
+        numpy.ndarray, shape (2,)
+            ``[position_noise, velocity_noise]`` [m, m/s].
+        """
         return np.array([self.position_noise, self.velocity_noise])
 
 
@@ -153,12 +176,16 @@ class DisturbanceObserver:
         Random-walk 1-sigma of each disturbance per step.
     measurement_std : array_like, shape (n,)
         Measurement noise 1-sigma of each state.
+    count : int, default 1
+        How many vehicles' estimates the filter holds: one design, the
+        estimates stacked in ``count`` rows and updated together.
 
     Raises
     ------
     ValueError
-        If a shape does not match, a sigma is not positive, or the augmented
-        pair is not detectable (python-control's message is kept).
+        If a shape does not match, a sigma is not positive, the augmented
+        pair is not detectable (python-control's message is kept), or
+        ``count`` is not an integer >= 1.
 
     Examples
     --------
@@ -240,8 +267,25 @@ class DisturbanceObserver:
         return rows[0].copy() if self.count == 1 else rows.copy()
 
     def fresh(self, count: int | None = None) -> DisturbanceObserver:
-        """A filter of the same design (its matrices shared, read-only by use) with no
-        estimate yet, for ``count`` vehicles (default: as many as this one)."""
+        """A filter of the same design with no estimate yet, for ``count`` vehicles.
+
+        Its matrices are this one's, shared (read-only by use).
+
+        Parameters
+        ----------
+        count : int, optional
+            How many vehicles the new filter holds; default as many as this one.
+
+        Returns
+        -------
+        DisturbanceObserver
+            A new filter; this one is unchanged.
+
+        Raises
+        ------
+        ValueError, TypeError
+            If ``count`` is not an integer >= 1.
+        """
         out = copy.copy(self)
         out.count = self.count if count is None else as_positive_int("count", count)
         out.reset()
@@ -278,8 +322,22 @@ class DisturbanceObserver:
         return out[0].copy() if single else out.copy()
 
     def predict(self, u: Any) -> None:
-        """Propagate the estimates over one step with the applied inputs ``u``,
-        (m,) for one vehicle or (count, m)."""
+        """Propagate the estimates over one step with the applied inputs ``u``.
+
+        ``x^-_{k+1} = A_a x^_k + B_a u_k``, for the next :meth:`update`;
+        nothing (``u`` ignored) before the first :meth:`update`.
+
+        Parameters
+        ----------
+        u : array_like, shape (m,) or (count, m)
+            The inputs applied over the step, one vehicle's (``count = 1``) or
+            every vehicle's in rows.
+
+        Raises
+        ------
+        DimensionError
+            If ``u`` does not have one of these shapes.
+        """
         if self._x is not None:
             u_rows, _ = self._rows("u", u, self.B.shape[1])
             self._prior = self._x @ self.A.T + u_rows @ self.B.T
@@ -323,6 +381,12 @@ class OffsetFree:
         How many vehicles' estimates the layer holds.  Every per-vehicle
         argument and result is then an array with ``count`` rows; with one
         vehicle they may also be one vehicle's (``(8,)``, a float).
+
+    Raises
+    ------
+    TypeError, ValueError
+        If ``settings`` is not an :class:`ObserverSettings`, ``dt`` or ``count``
+        is not positive, or an augmented model has no Kalman filter.
 
     Notes
     -----
@@ -407,24 +471,66 @@ class OffsetFree:
     def estimate(self, xh: np.ndarray, xv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Filtered controller states from measured ones (both new arrays, their shapes).
 
+        Both observers' :meth:`DisturbanceObserver.update`.
+
         Parameters
         ----------
         xh : numpy.ndarray, shape (8,) or (count, 8)
             Measured normalised horizontal states (eq. 43), inertial.
         xv : numpy.ndarray, shape (2,) or (count, 2)
             Measured vertical states ``[h, w]`` [m, m/s].
+
+        Returns
+        -------
+        xh, xv : numpy.ndarray
+            The filtered states, the shapes of the arguments.
+
+        Raises
+        ------
+        DimensionError
+            If a shape does not match the layer's ``count``.
         """
         return self.horizontal.update(xh), self.vertical.update(xv)
 
     def reference(self, reference: np.ndarray) -> np.ndarray:
-        """The horizontal reference (N+1, 8) or (count, N+1, 8), inertial, corrected for
-        each vehicle's disturbance estimate (a new array)."""
+        """The horizontal reference, corrected for each vehicle's disturbance estimate.
+
+        :meth:`corrected` at the estimate ``d^``: what the nominal MPC of
+        eq. (29) must track for the disturbed vehicle to track ``reference``.
+
+        Parameters
+        ----------
+        reference : numpy.ndarray, shape (N+1, 8) or (count, N+1, 8)
+            Normalised horizontal references ``r_0 .. r_N`` (eq. 43),
+            inertial: one vehicle's (``count = 1``) or one per vehicle.
+
+        Returns
+        -------
+        numpy.ndarray
+            A new array of the shape of ``reference``.
+        """
         return self.corrected(reference, self.horizontal.disturbance)
 
     def corrected(self, reference: np.ndarray, d: np.ndarray) -> np.ndarray:
-        """``reference`` (N+1, 8) corrected for a disturbance ``d`` (2,) [m/s^2], or
-        stacked (k, N+1, 8) and (k, 2): :meth:`reference` at given estimates (linear in
-        both; a new array)."""
+        """``reference`` corrected for a disturbance ``d``: :meth:`reference` at given estimates.
+
+        ``r'_k = r_k - G_k d`` (``G_k = sum_{j<k} A^j B_d``), the tilt rows
+        ``[th~, ph~]`` moved by ``-d`` besides (the steady tilt that cancels it).
+
+        Parameters
+        ----------
+        reference : numpy.ndarray, shape (M, 8) or (k, M, 8)
+            Normalised horizontal references ``r_0 .. r_{M-1}`` (eq. 43),
+            inertial, ``M <= N + 1``; one or ``k`` stacked.
+        d : numpy.ndarray, shape (2,) or (k, 2)
+            Acceleration biases ``[a_n, a_e]`` [m/s^2], inertial, one per
+            reference.
+
+        Returns
+        -------
+        numpy.ndarray
+            A new array of the shape of ``reference``.
+        """
         # G_k d for every k (and every vehicle of a stacked layer, (k, N+1, 8)).
         out = reference - self._forced(d, reference.shape[-2])
         out[..., _TILT_ROWS] -= d[..., None, :]
@@ -437,35 +543,84 @@ class OffsetFree:
         return flat.reshape(*d.shape[:-1], samples, 8)
 
     def compensated(self, xh: np.ndarray) -> np.ndarray:
-        """``xh`` (8,) or (count, 8) with its tilt pair replaced by the net acceleration
-        ``th~ + d^`` (a new array).
+        """``xh`` with its tilt pair replaced by the net acceleration ``th~ + d^``.
 
         The compensated state follows the *nominal* model exactly (``(th~ + d)'
         = q~`` for a constant ``d``), so a rollout of eq. (15) or a prediction of
         a neighbour with the design model ``A`` is right in it; the consensus
         uses it for every vehicle (each publishes its own).
+
+        Parameters
+        ----------
+        xh : numpy.ndarray, shape (8,) or (count, 8)
+            Normalised horizontal states (eq. 43), inertial, usually those of
+            :meth:`estimate`.
+
+        Returns
+        -------
+        numpy.ndarray
+            A new array of the shape of ``xh``: ``x~ = x^ + S d^``, ``S``
+            putting the estimate ``d^`` [m/s^2] on rows 4-5.
         """
         out = np.array(xh, dtype=float)
         out[..., _TILT_ROWS] += self.horizontal.disturbance
         return out
 
     def predicted(self, states: np.ndarray) -> np.ndarray:
-        """The MPC's nominal predicted states (N+1, 8), inertial, plus ``G_k d^``."""
+        """The MPC's nominal predicted states plus the disturbance's response ``G_k d^``.
+
+        Where the augmented model puts the disturbed vehicle (module notes,
+        step 3); for one vehicle's layer (``count = 1``, the leader's).
+
+        Parameters
+        ----------
+        states : numpy.ndarray, shape (M, 8)
+            The plan's predicted normalised states ``x_0 .. x_{M-1}``,
+            inertial, ``M <= N + 1``.
+
+        Returns
+        -------
+        numpy.ndarray, shape (M, 8)
+            A new array.
+        """
         return states + self._forced(self.horizontal.disturbance, len(states))
 
     def thrust(self, dT: Any) -> Any:
-        """The vertical command ``dT - d^`` [N] that cancels the force bias: ``dT`` a
-        float for one vehicle, else (count,)."""
+        """The vertical command ``dT - d^`` [N] that cancels the force bias (``B_d = B``).
+
+        Parameters
+        ----------
+        dT : float or numpy.ndarray, shape (count,)
+            The LQT's thrust deviations [N] (eq. 19), a float for one vehicle.
+
+        Returns
+        -------
+        float or numpy.ndarray, shape (count,)
+            The corrected deviations [N].
+        """
         return dT - self.vertical_disturbance
 
     def applied(self, moments: np.ndarray, psi: Any, dT: Any) -> None:
         """Propagate both observers with what was commanded.
 
-        ``moments`` are the body ``[M~theta, M~phi]`` of the MPC's plan (the yaw
-        frame, :mod:`formctl.yawframe`), (2,) or (count, 2), turned by the yaws
-        ``psi`` [rad] (a float or (count,)) into the inertial frame the
-        observers work in (the normalised model is the same in every frame);
-        ``dT`` is the vertical command actually sent [N], a float or (count,).
+        The moments are turned into the inertial frame the observers work in
+        (the normalised model is the same in every frame, :mod:`formctl.yawframe`).
+
+        Parameters
+        ----------
+        moments : numpy.ndarray, shape (2,) or (count, 2)
+            The body ``[M~theta, M~phi]`` [m/s^4] of the MPC's plan (its first
+            control, in the yaw frame).
+        psi : float or numpy.ndarray, shape (count,)
+            The yaws [rad] of the vehicles' frames.
+        dT : float or numpy.ndarray, shape (count,)
+            The vertical command actually sent [N]
+            (:meth:`formctl.strategy.ControllerSettings.applied_dT` of the thrust sent).
+
+        Raises
+        ------
+        DimensionError
+            If a shape does not match the layer's ``count``.
         """
         self.horizontal.predict(to_inertial(moments, psi))
         self.vertical.predict(np.asarray(dT, dtype=float)[..., None])
@@ -476,12 +631,26 @@ class OffsetFree:
         self.vertical.reset()
 
     def fresh(self, count: int | None = None) -> OffsetFree:
-        """A new layer of the same design (filters, gains, corrections) with no estimate
-        yet, for ``count`` vehicles (default: as many as this one).
+        """A new layer of the same design with no estimate yet, for ``count`` vehicles.
 
-        The matrices are shared, read-only by use; only the estimates are
-        per vehicle.  Building one costs two Kalman designs (``dlqe``), so a
-        formation of identical vehicles builds it once.
+        The filters, gains and corrections are shared, read-only by use; only
+        the estimates are per vehicle.  Building one costs two Kalman designs
+        (``dlqe``), so a formation of identical vehicles builds it once.
+
+        Parameters
+        ----------
+        count : int, optional
+            How many vehicles the new layer holds; default as many as this one.
+
+        Returns
+        -------
+        OffsetFree
+            A new layer; this one is unchanged.
+
+        Raises
+        ------
+        ValueError, TypeError
+            If ``count`` is not an integer >= 1.
         """
         out = copy.copy(self)
         out.horizontal = self.horizontal.fresh(count)

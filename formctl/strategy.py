@@ -61,15 +61,15 @@ def _diag(name: str, value: Any, n: int, *, positive: bool = False) -> tuple[flo
 class Weights:
     """The weights of one vehicle's horizontal QP and vertical LQT (eqs. 45-49).
 
-    Attributes
+    Parameters
     ----------
     horizontal_q : tuple of 8 floats
         Diagonal of Q on the normalised horizontal state (eq. 43), >= 0.
     horizontal_r : tuple of 2 floats
-        Diagonal of R on ``[M~theta, M~phi]``, > 0; P comes from the DARE
-        (Section 7.1, Ref. [18]).
+        Diagonal of R on ``[M~theta, M~phi]`` [s^8/m^2], > 0; P comes from the
+        DARE (Section 7.1, Ref. [18]).
     vertical_q, vertical_p : tuple of 2 floats
-        Diagonals of Q and P on ``[h, w]`` (eqs. 46, 49), >= 0.
+        Diagonals of Q and the terminal weight P on ``[h, w]`` (eqs. 46, 49), >= 0.
     vertical_r : float
         R on ``dT`` [1/N^2], > 0.
 
@@ -116,11 +116,21 @@ class Weights:
         )
 
     def horizontal(self) -> tuple[np.ndarray, np.ndarray]:
-        """``(Q, R)`` of the horizontal QP as new arrays (P comes from the DARE)."""
+        """``(Q, R)`` of the horizontal QP as new arrays (P comes from the DARE).
+
+        Returns
+        -------
+        Q, R : numpy.ndarray, shapes (8, 8) and (2, 2)
+        """
         return np.diag(self.horizontal_q), np.diag(self.horizontal_r)
 
     def vertical(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(Q, R, P)`` of the vertical LQT as new arrays, ``R`` of shape (1, 1)."""
+        """``(Q, R, P)`` of the vertical LQT as new arrays, ``R`` of shape (1, 1).
+
+        Returns
+        -------
+        Q, R, P : numpy.ndarray, shapes (2, 2), (1, 1) and (2, 2)
+        """
         return np.diag(self.vertical_q), np.array([[self.vertical_r]]), np.diag(self.vertical_p)
 
 
@@ -128,43 +138,41 @@ class Weights:
 class ControllerSettings:
     """How one vehicle's horizontal MPC, vertical LQT and yaw PI are built.
 
-    Attributes
+    Parameters
     ----------
     weights : Weights
         Q, R, P of the horizontal QP and the vertical LQT.
-    horizon : int
+    horizon : int, default 20
         MPC / LQT horizon [steps] (default 20 = 2 s; not in the paper).
-    dt : float
+    dt : float, default 0.1
         Control period [s] (0.1, Section 6.1).
-    mpc : MPCSettings
-        How the horizontal MPC's QP is solved (backend, transcription, fallback).
-    limits : HorizontalLimits
+    mpc : MPCSettings, optional
+        How the horizontal MPC's QP is solved; default the closed form of eq. (29).
+    limits : HorizontalLimits, optional
         Tilt, speed and input limits of the horizontal MPC (none by default).
-    constraints : tuple
+    constraints : tuple, default ()
         Further :mod:`formctl.constraints` objects, beside ``limits``.
     tilt_compensation : bool, default True
         ``T = (m g + dT) / (cos phi cos theta)`` instead of the paper's
         ``m g + dT`` (Section 6.2), removing the altitude loss in tilted
         flight that the paper reports as an oscillation (Section 8).
-    velocity : {"inertial", "body"}
+    velocity : {"inertial", "body"}, default "inertial"
         Which measured velocities fill the linear models' velocity states
         (:func:`formctl.measurement.controller_states`).
     yaw : YawPISettings, optional
-        Gains of the dual-loop yaw PI.  Default ``None``: the documented
-        design (:class:`formctl.yaw.YawPISettings`) moved to the inertia of
-        the vehicle the PI is built for (:meth:`YawPISettings.for_inertia`,
-        in :meth:`yaw_settings`), so a vehicle built from its own parameters
-        gets gains for its own ``I_zz``.  Given gains are used as they are.
-    yaw_mode : {"hold", "course"}
+        Gains of the dual-loop yaw PI.  Default ``None``: the documented design
+        moved to the ``I_zz`` of the vehicle the PI is built for
+        (:meth:`yaw_settings`).  Given gains are used as they are.
+    yaw_mode : {"hold", "course"}, default "hold"
         What the yaw PI holds (:class:`formctl.yaw.YawReference`): the
         initial yaw (the paper's) or the course over ground.
-    yaw_rate_limit : float
+    yaw_rate_limit : float, default 30 deg/s
         Largest rate of the course-following yaw reference [rad/s].
     offset_free : bool, default True
         Estimate a constant disturbance per axis and correct the targets
         (:mod:`formctl.offset_free`); false is the paper's controller, which
         keeps a steady error under any force its design model does not know.
-    observer : ObserverSettings
+    observer : ObserverSettings, optional
         Noise covariances of the offset-free Kalman filters.
     rotor_limits : (t_min, t_max), optional
         Per-rotor thrust range [N] the commands must respect: the
@@ -246,8 +254,7 @@ class ControllerSettings:
         Raises
         ------
         TypeError
-            If ``weights`` is given (these are the paper's; build
-            ``ControllerSettings(weights=...)`` for others).
+            If ``weights`` is given: build ``ControllerSettings(weights=...)`` for others.
         """
         return cls(_paper_weights("leader", kwargs, Weights.leader()), **kwargs)
 
@@ -267,8 +274,7 @@ class ControllerSettings:
         Raises
         ------
         TypeError
-            If ``weights`` is given (these are the paper's; build
-            ``ControllerSettings(weights=...)`` for others).
+            If ``weights`` is given: build ``ControllerSettings(weights=...)`` for others.
         """
         return cls(_paper_weights("follower", kwargs, Weights.follower()), **kwargs)
 
@@ -280,6 +286,10 @@ class ControllerSettings:
         ----------
         params : QuadrotorParams
             The vehicle's parameters.
+
+        Returns
+        -------
+        control.StateSpace
         """
         return discretize(horizontal(params), self.dt)
 
@@ -290,6 +300,10 @@ class ControllerSettings:
         ----------
         params : QuadrotorParams
             The vehicle's parameters.
+
+        Returns
+        -------
+        CondensedMPC
         """
         Q, R = self.weights.horizontal()
         limits = self.limits
@@ -314,6 +328,10 @@ class ControllerSettings:
         ----------
         params : QuadrotorParams
             The vehicle's parameters.
+
+        Returns
+        -------
+        LQT
         """
         Q, R, P = self.weights.vertical()
         return LQT(discretize(vertical(params), self.dt), Q, R, self.horizon, P=P)
@@ -327,6 +345,10 @@ class ControllerSettings:
             The vehicles' design parameters.
         count : int, default 1
             How many vehicles of this design the layer estimates.
+
+        Returns
+        -------
+        OffsetFree or None
         """
         if not self.offset_free:
             return None
@@ -344,6 +366,10 @@ class ControllerSettings:
         ----------
         params : QuadrotorParams
             The vehicle's parameters.
+
+        Returns
+        -------
+        YawPISettings
         """
         return YawPISettings().for_inertia(params.Izz) if self.yaw is None else self.yaw
 
@@ -356,6 +382,10 @@ class ControllerSettings:
             The vehicles' parameters.
         count : int, default 1
             How many vehicles.
+
+        Returns
+        -------
+        YawPI
         """
         return YawPI(self.yaw_settings(params), count=count)
 
@@ -368,6 +398,10 @@ class ControllerSettings:
             The reference at the start [rad] (default: each vehicle's first measured yaw).
         count : int, default 1
             How many vehicles.
+
+        Returns
+        -------
+        YawReference
         """
         return YawReference(
             self.yaw_mode, initial, dt=self.dt, max_rate=self.yaw_rate_limit, count=count
@@ -392,18 +426,38 @@ class ControllerSettings:
         return controller_states(state, params, self.velocity)
 
     def tilt_factor(self, state: np.ndarray) -> Any:
-        """``cos phi cos theta`` of ``state`` (capped below at 0.5) with tilt compensation,
-        ``None`` without: for :meth:`thrust` and :meth:`applied_dT` of one step, which
-        then need not compute it twice."""
+        """``cos phi cos theta`` (capped below at 0.5) with tilt compensation, else ``None``.
+
+        Parameters
+        ----------
+        state : numpy.ndarray, shape (12,) or (k, 12)
+            Measured 6DOF states (roll and pitch [rad] in columns 6, 7).
+
+        Returns
+        -------
+        float, numpy.ndarray of shape (k,), or None
+            For :meth:`thrust` and :meth:`applied_dT` of the same step.
+        """
         return _tilt_factor(state) if self.tilt_compensation else None
 
     def thrust(self, state: np.ndarray, params: QuadrotorParams, dT: Any, tilt: Any = None) -> Any:
-        """``T_total = m g + dT`` (Section 6.2), divided by ``cos phi cos theta``
-        with tilt compensation.
+        """``T_total = m g + dT`` (Section 6.2), over ``cos phi cos theta`` with tilt compensation.
 
-        One vehicle (``state`` (12,), ``dT`` a number) or several of this
-        design at once (``state`` (k, 12), ``dT`` (k,); :class:`formctl.follower.FollowerFleet`).
-        ``tilt`` is :meth:`tilt_factor` of ``state`` when the caller has it.
+        Parameters
+        ----------
+        state : numpy.ndarray, shape (12,) or (k, 12)
+            Measured 6DOF states, of ``k`` vehicles for :class:`~formctl.follower.FollowerFleet`.
+        params : QuadrotorParams
+            The vehicles' parameters (``m g`` [N], the rotor budget).
+        dT : float or numpy.ndarray, shape (k,)
+            The LQT's thrust deviation from hover [N] (eq. 19).
+        tilt : float or numpy.ndarray, shape (k,), optional
+            :meth:`tilt_factor` of ``state`` when the caller has it.
+
+        Returns
+        -------
+        float or numpy.ndarray, shape (k,)
+            ``T_total`` [N], clipped to the rotor budget if there is one.
         """
         thrust = params.hover_thrust + dT
         if self.tilt_compensation:
@@ -416,19 +470,53 @@ class ControllerSettings:
     def applied_dT(
         self, state: np.ndarray, params: QuadrotorParams, thrust: Any, tilt: Any = None
     ) -> Any:
-        """The inverse of :meth:`thrust`: the ``dT`` [N] a (possibly clipped) thrust amounts to
-        (``tilt`` as there)."""
+        """The inverse of :meth:`thrust`: the ``dT`` [N] a (possibly clipped) thrust amounts to.
+
+        Parameters
+        ----------
+        state, params, tilt : numpy.ndarray, QuadrotorParams, float or numpy.ndarray
+            As in :meth:`thrust`.
+        thrust : float or numpy.ndarray, shape (k,)
+            The total thrust ``T_total`` [N] sent.
+
+        Returns
+        -------
+        float or numpy.ndarray, shape (k,)
+            ``T_total cos phi cos theta - m g`` [N] (no factor without tilt compensation).
+        """
         if self.tilt_compensation:
             thrust = thrust * (_tilt_factor(state) if tilt is None else tilt)
         return thrust - params.hover_thrust
 
     def yaw_moment(self, params: QuadrotorParams, m_psi: Any) -> Any:
-        """The yaw PI's moment [N m], clipped to the rotor budget if there is one."""
+        """The yaw PI's moment [N m], clipped to the rotor budget if there is one.
+
+        Parameters
+        ----------
+        params : QuadrotorParams
+            The vehicles' parameters (the rotor budget).
+        m_psi : float or numpy.ndarray, shape (k,)
+            The yaw PI's moments ``M_psi`` [N m].
+
+        Returns
+        -------
+        float or numpy.ndarray, shape (k,)
+        """
         budget = self.rotor_budget(params)
         return m_psi if budget is None else budget.clip_yaw(m_psi)
 
     def rotor_budget(self, params: QuadrotorParams) -> RotorBudget | None:
-        """The command bounds of ``rotor_limits`` for ``params`` (``None`` without limits)."""
+        """The command bounds of ``rotor_limits`` for ``params`` (``None`` without limits).
+
+        Parameters
+        ----------
+        params : QuadrotorParams
+            The vehicle's parameters.
+
+        Returns
+        -------
+        RotorBudget or None
+        """
         if self.rotor_limits is None:
             return None
         return _budget(params, self.rotor_limits)

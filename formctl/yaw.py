@@ -60,31 +60,37 @@ DEFAULT_COURSE_MIN_SPEED = 1.0
 class YawPISettings:
     """Gains and limits of :class:`YawPI` (not in the paper; see the module notes).
 
-    Attributes
-    ----------
-    kp_angle : float
-        Outer proportional gain [1/s] (rad/s of rate command per rad).
-    ki_angle : float
-        Outer integral gain [1/s^2].
-    kp_rate : float
-        Inner proportional gain [N m s/rad].
-    ki_rate : float
-        Inner integral gain [N m/rad].
-    dt : float
-        Control period [s], Section 6.1: 0.1.
-    rate_limit : float or None
-        Largest ``|r_c|`` [rad/s]; ``None`` for none.
-    moment_limit : float or None
-        Largest ``|M_psi|`` [N m]; ``None`` for none.
+    The defaults are the pole-placement design of the module docstring for
+    Table 4's ``I_zz = 0.0018 kg m^2``; :meth:`for_inertia` moves them to
+    another vehicle.
 
-    Anti-windup is by clamping (conditional integration, as in Simulink's PID
-    block): while a loop's output is at its limit and its error would drive
-    it further out, that loop's integrator is frozen.
+    Parameters
+    ----------
+    kp_angle : float, default 2.0
+        Outer proportional gain ``K_ppsi`` [1/s] (rad/s of rate command per rad).
+    ki_angle : float, default 2.5
+        Outer integral gain ``K_ipsi`` [1/s^2].
+    kp_rate : float, default 0.013
+        Inner proportional gain ``K_pr`` [N m s/rad].
+    ki_rate : float, default 0.025
+        Inner integral gain ``K_ir`` [N m/rad].
+    dt : float, default 0.1
+        Control period ``Delta t`` [s] of both loops (Section 6.1: 0.1).
+    rate_limit : float, optional
+        Largest ``|r_c|`` [rad/s]; ``None`` (default) for none.
+    moment_limit : float, optional
+        Largest ``|M_psi|`` [N m]; ``None`` (default) for none.
 
     Raises
     ------
     ValueError, TypeError
         If a gain, ``dt`` or a given limit is not a finite positive number.
+
+    Notes
+    -----
+    Anti-windup is by clamping (conditional integration, as in Simulink's PID
+    block): while a loop's output is at its limit and its error would drive
+    it further out, that loop's integrator is frozen.
     """
 
     kp_angle: float = 2.0
@@ -111,6 +117,17 @@ class YawPISettings:
         Without it a vehicle with 3.9 times the inertia (RotorPy's
         Hummingbird, 7.03e-3) runs the loop at gain factor 0.26, outside the
         stable 0.28 .. 2.5, and one with 1/62 of it (Crazyflie) at 62.
+
+        Parameters
+        ----------
+        Izz : float
+            The vehicle's yaw moment of inertia ``I_zz`` [kg m^2], > 0.
+
+        Returns
+        -------
+        YawPISettings
+            These settings with ``kp_rate``, ``ki_rate`` and ``moment_limit``
+            scaled by ``Izz / 0.0018``; ``self`` itself when the factor is 1.
 
         Raises
         ------
@@ -412,6 +429,15 @@ class YawReference:
             Measured yaws [rad].
         velocity : numpy.ndarray, shape (count, 2)
             Inertial horizontal velocities ``[v_north, v_east]`` [m/s].
+
+        Returns
+        -------
+        numpy.ndarray, shape (count,)
+            The references [rad]: with ``mode="hold"`` the start's
+            (``initial``, or the yaw measured at the first step); with
+            ``"course"`` the previous reference turned toward
+            ``atan2(v_east, v_north)`` by at most ``max_rate * dt``, wrapped
+            (held below ``min_speed``).  A new array.
 
         Raises
         ------

@@ -123,6 +123,20 @@ def to_yaw_frame(x: Any, psi: Any) -> np.ndarray:
 def to_inertial(x: Any, psi: Any) -> np.ndarray:
     """The inverse of :func:`to_yaw_frame`: pairs ``[f, r]`` to ``[north, east]``.
 
+    Parameters
+    ----------
+    x : array_like, shape (..., 2k)
+        Consecutive pairs of yaw-frame components (forward, right), e.g. a
+        plan's predicted states (N+1, 8) or its first controls
+        ``[M~theta, M~phi]`` (2,).
+    psi : float or array_like
+        Yaw [rad]; an array broadcasts against the leading axes of ``x``.
+
+    Returns
+    -------
+    numpy.ndarray
+        A new array, ``R(psi)`` applied to every pair.
+
     Examples
     --------
     >>> import math
