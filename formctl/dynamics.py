@@ -13,7 +13,7 @@ over the math backend, so that the same expressions serve NumPy (simulation,
 :mod:`formctl.models`) and plain floats; a plant that adds terms of its own
 (drag, motor lag) calls them as :func:`equations_of_motion`, a fixed-step
 integrator as :func:`derivatives_unchecked`.  The body-to-inertial rotation
-of eqs. (5)-(8) is written once too, in :func:`_body_to_inertial`, and gives
+of eqs. (5)-(8) is written once too, in :func:`body_to_inertial`, and gives
 the EOM's position rates, :func:`inertial_velocity` and :func:`rotation_i2b`;
 :func:`inertial_to_body` is its inverse.
 The linear design models obtained from these equations are in

@@ -2,10 +2,11 @@
 
 One control period ``k`` reads like the paper's block diagrams (Figs. 3, 5, 6):
 
-1. the followers publish their (measured) normalised states on the network;
+1. the followers publish their (estimated) normalised states on the network;
 2. the leader steps (Fig. 3): its controls, and the desired formation
    trajectories it sends over the network;
-3. each follower reads its inbox and steps (Fig. 5);
+3. the network hands all followers one :class:`formctl.messages.Received`, and
+   the one batched law :meth:`formctl.follower.FollowerFleet.step` steps them (Fig. 5);
 4. the plant integrates all vehicles over the period (ZOH controls, RK4);
 5. the run ends on a non-finite or runaway state, a solver failure (with
    ``fallback="raise"``), the scenario's duration, or ``hold_time`` after the
@@ -84,7 +85,7 @@ class BuildError(FormctlError, ValueError):
 class Work:
     """The size of a run, known before it starts (:func:`estimate_work`).
 
-    Attributes
+    Parameters
     ----------
     control_steps : int
         Control periods to the duration.

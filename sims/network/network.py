@@ -15,14 +15,20 @@ The leader receives nothing (Section 2).  A :class:`Channel` decides per
 message ``(sender, receiver, step)`` whether it arrives and after how many
 steps; a receiver holds the newest message it got from each sender, so a lost
 or late message leaves the previous one in place and its age grows.  Node
-numbers are those of :class:`formctl.consensus.Topology`: followers ``0 ..
+numbers are those of :class:`formctl.topology.Topology`: followers ``0 ..
 N_F - 1`` (the paper's followers 1 .. N_F), leader ``N_F``.
 
 A control step reads::
 
     net.publish_states(k, followers_xh)  # (N_F, 8), eq. (43)
     net.send_trajectories(k, horizontal, vertical)  # (N_F, N+1, 2), (N+1,)
-    inbox = net.inbox(i)  # what follower i knows at k
+    received = net.received()  # what every follower holds at k, for FollowerFleet.step
+    inbox = net.inbox(i)  # the same for follower i alone, per node
+
+:meth:`Network.received` is what the closed loop uses (:mod:`sims.runner`):
+one :class:`formctl.messages.Received` for the batched follower law
+:meth:`formctl.follower.FollowerFleet.step`; :meth:`Network.inbox` is one
+follower's view of the same messages.
 """
 
 from __future__ import annotations
@@ -62,7 +68,9 @@ _STATE = 1
 class Inbox:
     """What one follower holds after the messages of a step were delivered.
 
-    Attributes
+    Built by :meth:`Network.inbox`; the arrays are read-only.
+
+    Parameters
     ----------
     follower : int
         Receiving follower ``i``.
@@ -71,7 +79,7 @@ class Inbox:
     nodes : tuple of int
         ``topology.known_nodes(i)``: ``i`` first, then its follower
         in-neighbours, the order of every per-node array here and of
-        :class:`formctl.consensus.ConsensusRollout`'s stacked arguments.
+        :class:`formctl.rollout.ConsensusRollout`'s stacked arguments.
     horizontal : numpy.ndarray or None
         ``(len(nodes), N+1, 2)`` desired formation positions ``[x, y]`` [m] of
         ``nodes`` over the horizon (Section 5.1.1), read-only; ``None`` until
@@ -125,6 +133,12 @@ class Inbox:
             The follower's own normalised horizontal state (its own sensors,
             not the network).
 
+        Returns
+        -------
+        numpy.ndarray, shape (len(nodes), 8)
+            A new array: ``own`` in row 0, then the neighbours' held states
+            (NaN rows where none was received).
+
         Raises
         ------
         DimensionError, NonFiniteError, TypeError
@@ -140,7 +154,7 @@ class Network:
 
     Parameters
     ----------
-    topology : formctl.consensus.Topology
+    topology : formctl.topology.Topology
         Who receives from whom.  Every follower must receive from the leader:
         the desired formation trajectories come only from the leader (Section 2).
     channel : Channel, optional
@@ -229,7 +243,14 @@ class Network:
         States held on links that remain are kept; links that appear start
         empty (their neighbour is unknown until its first state arrives);
         messages in flight on links that disappeared are dropped on arrival
-        (:attr:`messages_dropped`).
+        (:attr:`messages_dropped`).  Held trajectories are kept; each follower
+        then reads the rows of its new known nodes.
+
+        Parameters
+        ----------
+        topology : formctl.topology.Topology
+            The new graph, of the same followers; every follower must still
+            receive from the leader.
 
         Raises
         ------
@@ -298,7 +319,7 @@ class Network:
         states : array_like, shape (N_F, 8)
             Normalised horizontal states of eq. (43), follower ``j`` in row ``j``.
             Carried as they are (non-finite values included: judging them is
-            the plant's job, :meth:`sims.plant.Plant.check`).
+            the plant's job, :meth:`sims.plants.plant.Plant.check`).
         altitudes : array_like, shape (N_F,), optional
             Altitudes ``h = -z`` [m].
 
@@ -422,6 +443,17 @@ class Network:
         :meth:`send_trajectories`: messages due at the current step are
         delivered first.
 
+        Parameters
+        ----------
+        follower : int
+            The receiving follower ``i``, ``0 .. N_F - 1``.
+
+        Returns
+        -------
+        Inbox
+            Its trajectories (rows of ``topology.known_nodes(i)``) and its
+            neighbours' newest states, with the steps they were sent at.
+
         Raises
         ------
         TypeError, ValueError
@@ -463,7 +495,7 @@ class Network:
         """What every follower holds at the current step, stacked for the followers' step.
 
         The batched form of :meth:`inbox` for followers ``0 .. N_F - 1``
-        (:class:`formctl.follower.Received`): the distinct trajectory messages
+        (:class:`formctl.messages.Received`): the distinct trajectory messages
         held, which one each follower holds and its age; every link's newest
         state and its age, the links follower by follower in the order of
         :meth:`Topology.known_nodes`.  Call it after the step's
@@ -472,7 +504,11 @@ class Network:
 
         Returns
         -------
-        formctl.follower.Received
+        formctl.messages.Received
+            For :meth:`formctl.follower.FollowerFleet.step`.  When every
+            follower holds the same trajectory message (always so on an ideal
+            channel), its arrays are read-only views of the sent ones, not
+            copies.
         """
         self._deliver_due()
         step, n_f = self._step, self._n_f
