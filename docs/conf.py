@@ -60,8 +60,4 @@ numpydoc_validation_exclude = {
     # An Enum's signature is Enum's own functional API (value, names, module, ...),
     # not parameters of ours; its members are documented in its docstring.
     r"^solvers\.solution\.Status$",
-    # TODO(issue 22): sims/runner.py is at the house's module-length limit
-    # (tests/test_layout.py, MAX_LINES = 700, 692 lines): its entry points get their
-    # Parameters/Returns sections (about 90 lines) once the module is split.
-    r"^sims\.runner\.(SimulationResult|build|check_work|estimate_work|simulate)(\.|$)",
 }

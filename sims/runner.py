@@ -96,7 +96,8 @@ class Work:
     log_bytes : int
         Memory of the run's log arrays [bytes].
     seconds : float
-        A rough wall time [s] (:data:`SECONDS_PER_VEHICLE_STEP`).
+        A rough wall time [s] (:data:`SECONDS_PER_VEHICLE_STEP`, or
+        :data:`SECONDS_PER_VEHICLE_STEP_ROTORPY` on RotorPy's plant).
     """
 
     control_steps: int
@@ -143,6 +144,20 @@ def _duration_text(seconds: float) -> str:
 def estimate_work(scenario: Scenario) -> Work:
     """The size of ``scenario``'s run, from its timing and formation, before allocating.
 
+    Nothing is built: the counts follow from ``duration``, the control period,
+    the integration step and the number of followers.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        A validated scenario (:func:`~sims.scenario.files.load_scenario`).
+
+    Returns
+    -------
+    Work
+        Its control and integration steps, vehicles, log memory and a rough
+        wall time.
+
     Examples
     --------
     >>> w = estimate_work(load_scenario("hover"))
@@ -172,14 +187,48 @@ def estimate_work(scenario: Scenario) -> Work:
 
 @dataclass
 class SimulationResult:
-    """A finished run: the log, its metrics, and where its files went (if written)."""
+    """A finished run: the log, its metrics, and where its files went (if written).
+
+    Parameters
+    ----------
+    log : SimulationLog
+        Everything the run produced, up to its last completed control step.
+    metrics : dict
+        The run's numbers, JSON-ready
+        (:func:`sims.evaluation.metrics.compute_metrics`, its ``violations``
+        of the scenario's limits included).
+    files : dict of str to pathlib.Path, optional
+        What :meth:`write` wrote (``None`` until it is called).
+    """
 
     log: SimulationLog
     metrics: dict[str, Any]
     files: dict[str, Path] | None = None
 
     def write(self, out_dir: str | Path, *, figures: bool = True) -> dict[str, Path]:
-        """Write ``metrics.json``, ``timeseries.csv``, figures and ``summary.md``."""
+        """Write ``metrics.json``, ``timeseries.csv``, figures and ``summary.md``.
+
+        Parameters
+        ----------
+        out_dir : str or pathlib.Path
+            Folder, created if missing; existing files of the same names are
+            replaced.
+        figures : bool, default True
+            Also write the PNG figures.
+
+        Returns
+        -------
+        dict of str to pathlib.Path
+            ``"metrics"``, ``"timeseries"``, ``"summary"`` and one entry per
+            figure (its file stem) to its path; also kept as :attr:`files`.
+
+        Raises
+        ------
+        TypeError
+            If ``out_dir`` is not a path or ``figures`` is not a bool.
+        NotADirectoryError
+            If ``out_dir`` exists and is not a folder.
+        """
         from .output.outputs import write_outputs
 
         self.files = write_outputs(self.log, out_dir, figures=figures, metrics=self.metrics)
@@ -212,9 +261,45 @@ def build(
 ) -> Vehicles:
     """Build every block of ``scenario`` (the MPCs' QPs are set up here, once).
 
-    With ``record_analytic`` every strategy also returns the closed-form first
-    control of eq. (29) at its own state and reference, and :func:`run` logs
-    it beside the applied one (``SimulationLog.analytic_moments``).
+    The leader's waypoint reference and :class:`formctl.leader.LeaderStrategy`,
+    the followers' :class:`formctl.follower_design.FollowerDesign` over every
+    graph of the scenario and their :class:`formctl.follower.FollowerFleet`,
+    the plant, the :class:`~sims.network.network.Network` on the first graph with the
+    scenario's channel, and the sensors.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        A validated scenario.
+    params : QuadrotorParams, optional
+        The parameters the controllers are designed with and the plant flies;
+        default the plant's nominal vehicle
+        (:func:`sims.plants.interface.nominal_params`: Table 4, or RotorPy's
+        vehicle).
+    record_analytic : bool, default False
+        Every strategy also returns the closed-form first control of eq. (29)
+        at its own state and reference, and :func:`run` logs it beside the
+        applied one (``SimulationLog.analytic_moments``).
+
+    Returns
+    -------
+    Vehicles
+        The blocks: ``scenario``, ``params``, ``leader``, ``followers``,
+        ``network``, ``plant``, ``rng`` (the network's generator, seeded from
+        the scenario) and ``sensors``; what :func:`run` flies.
+
+    Raises
+    ------
+    solvers.BackendNotAvailableError
+        If the scenario's solver is not installed (the message lists those
+        that are).
+    BuildError
+        If a controller cannot be built numerically (e.g. weights with no
+        stabilising DARE).
+    formctl.TopologyError
+        If a follower's consensus rollout is unstable in one of the graphs.
+    PlantNotAvailableError
+        For ``plant.model = "rotorpy"`` without RotorPy installed.
     """
     # is_available probes only the named family: the closed form imports no QP solver.
     if not solvers.is_available(scenario.controller.solver):
@@ -310,11 +395,44 @@ def simulate(
 ) -> SimulationResult:
     """Run a scenario (name, path or :class:`Scenario`) and compute its metrics.
 
-    ``solver``, ``horizon`` and ``formation_mode`` override the scenario's
-    ``[controller]`` keys; ``record_analytic`` see :func:`build`.
+    The scenario is loaded, its overrides applied, its size checked
+    (:func:`check_work`), its blocks built (:func:`build`) and flown
+    (:func:`run`); the metrics are computed against the scenario's limits.
+    A run that ends early (a lost vehicle, a solver or controller failure)
+    is not an error: its log says how it ended (``exit_status``).
+
+    Parameters
+    ----------
+    scenario : Scenario, str or pathlib.Path
+        The scenario, a shipped scenario's name or a TOML file
+        (:func:`~sims.scenario.files.load_scenario`).
+    solver : str, optional
+        Overrides ``[controller] solver``: the QP backend's registry name.
+    horizon : int, optional
+        Overrides ``[controller] horizon`` [steps].
+    formation_mode : {"paper", "improved"}, optional
+        Overrides ``[controller] formation_mode``.
+    progress : callable, optional
+        ``progress(k, k_max)``, called every :data:`PROGRESS_EVERY` control
+        steps and once at the end with ``(k, k)``.
+    params : QuadrotorParams, optional
+        The vehicles' parameters, as in :func:`build`.
+    record_analytic : bool, default False
+        Log the closed-form first controls beside the applied ones, as in
+        :func:`build`.
+    force : bool, default False
+        Run even a run beyond reason (:func:`check_work`).
+
+    Returns
+    -------
+    SimulationResult
+        The log and its metrics (nothing written yet:
+        :meth:`SimulationResult.write`).
 
     Raises
     ------
+    ScenarioError
+        If the scenario cannot be loaded or an override makes it invalid.
     WorkTooLargeError
         Before anything is built, when the run is beyond reason
         (:func:`estimate_work`: vehicle steps, integration steps, log memory);
@@ -356,7 +474,27 @@ def simulate(
 
 
 def check_work(scenario: Scenario, *, force: bool = False) -> Work:
-    """:func:`estimate_work`, refusing a run beyond reason unless ``force``."""
+    """:func:`estimate_work`, refusing a run beyond reason unless ``force``.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        A validated scenario.
+    force : bool, default False
+        Log a warning instead of refusing a run beyond reason.
+
+    Returns
+    -------
+    Work
+        The run's size (also logged).
+
+    Raises
+    ------
+    TypeError
+        If ``force`` is not a bool.
+    WorkTooLargeError
+        If :attr:`Work.too_large` gives a reason and ``force`` is false.
+    """
     if not isinstance(force, bool):
         raise TypeError(f"force must be a bool, got {type(force).__name__}")
     work = estimate_work(scenario)
