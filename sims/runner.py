@@ -17,7 +17,6 @@ One control period ``k`` reads like the paper's block diagrams (Figs. 3, 5, 6):
 from __future__ import annotations
 
 import logging
-import math
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -42,15 +41,12 @@ from .log import ExitStatus, SimulationLog, SolverStats
 from .network import Network
 from .plants.interface import PlantInterface, make_plant, nominal_params
 from .scenario import DEFAULT_TURN_RADIUS, Scenario, load_scenario
+from .scenario.work import check_work, estimate_work
 
 __all__ = [
     "BuildError",
     "SimulationResult",
-    "Work",
-    "WorkTooLargeError",
     "build",
-    "check_work",
-    "estimate_work",
     "simulate",
 ]
 
@@ -59,72 +55,9 @@ logger = logging.getLogger("formctl.sims.runner")
 #: ``progress(k, k_max)`` is called every this many control steps.
 PROGRESS_EVERY = 50
 
-#: The largest run :func:`simulate` starts without ``force``: vehicle control
-#: steps (one MPC pair each; about 0.5 ms here, so about 3 h), vehicle
-#: integration steps (RK4) and bytes of the in-memory log.
-MAX_VEHICLE_STEPS = 2e7
-MAX_INTEGRATION_STEPS = 2e9
-MAX_LOG_BYTES = 4 * 2**30
-#: Rough cost of one vehicle control step [s] for the estimate's wall time
-#: (measured on the comprehensive maneuver, analytic MPC; machines differ).
-SECONDS_PER_VEHICLE_STEP = 5e-4
-#: The same on RotorPy's plant (``plant.model = "rotorpy"``: its ``solve_ivp``
-#: per vehicle and period): 137 s for the comprehensive maneuver's 13 840.
-SECONDS_PER_VEHICLE_STEP_ROTORPY = 1e-2
-
-
-class WorkTooLargeError(FormctlError, ValueError):
-    """A run whose size (vehicles x steps, log memory) is beyond reason; ``force`` to insist."""
-
 
 class BuildError(FormctlError, ValueError):
     """A scenario whose controllers cannot be built (e.g. weights with no stabilising DARE)."""
-
-
-@dataclass(frozen=True)
-class Work:
-    """The size of a run, known before it starts (:func:`estimate_work`).
-
-    Parameters
-    ----------
-    control_steps : int
-        Control periods to the duration.
-    vehicles : int
-        Leader and followers.
-    integration_steps : int
-        RK4 steps of one vehicle to the duration.
-    log_bytes : int
-        Memory of the run's log arrays [bytes].
-    seconds : float
-        A rough wall time [s] (:data:`SECONDS_PER_VEHICLE_STEP`).
-    """
-
-    control_steps: int
-    vehicles: int
-    integration_steps: int
-    log_bytes: int
-    seconds: float
-
-    @property
-    def too_large(self) -> str | None:
-        """Why the run is refused without ``force``, or None."""
-        vehicle_steps = self.control_steps * self.vehicles
-        if vehicle_steps > MAX_VEHICLE_STEPS:
-            return (
-                f"{self.control_steps:.3g} control steps x {self.vehicles} vehicles = "
-                f"{vehicle_steps:.3g} vehicle steps (limit {MAX_VEHICLE_STEPS:.0e}), about "
-                f"{_duration_text(self.seconds)} of computing"
-            )
-        if self.integration_steps * self.vehicles > MAX_INTEGRATION_STEPS:
-            return (
-                f"{self.integration_steps:.3g} integration steps x {self.vehicles} vehicles "
-                f"(limit {MAX_INTEGRATION_STEPS:.0e})"
-            )
-        if self.log_bytes > MAX_LOG_BYTES:
-            return (
-                f"a log of {self.log_bytes / 2**30:.3g} GiB (limit {MAX_LOG_BYTES / 2**30:g} GiB)"
-            )
-        return None
 
 
 #: Vehicle-steps (control steps x vehicles) from which a run's plant is compiled to
@@ -133,53 +66,50 @@ class Work:
 NATIVE_FROM = 10_000
 
 
-def _duration_text(seconds: float) -> str:
-    for unit, size in (("years", 3.15e7), ("days", 86400.0), ("h", 3600.0), ("min", 60.0)):
-        if seconds >= size:
-            return f"{seconds / size:.3g} {unit}"
-    return f"{seconds:.3g} s"
-
-
-def estimate_work(scenario: Scenario) -> Work:
-    """The size of ``scenario``'s run, from its timing and formation, before allocating.
-
-    Examples
-    --------
-    >>> w = estimate_work(load_scenario("hover"))
-    >>> w.control_steps, w.vehicles, w.too_large is None
-    (100, 4, True)
-    """
-    timing = scenario.timing
-    steps = math.ceil(scenario.duration / timing.control_period)
-    vehicles = scenario.n_followers + 1
-    integration = math.ceil(scenario.duration / timing.integration_step)
-    # The per-step arrays of run(): states, controls, desired, and a few per step.
-    per_step = vehicles * (12 + 4 + 2 + 2 + 1) + scenario.n_followers * 3 + 8
-    return Work(
-        control_steps=steps,
-        vehicles=vehicles,
-        integration_steps=integration,
-        log_bytes=8 * per_step * steps,
-        seconds=steps
-        * vehicles
-        * (
-            SECONDS_PER_VEHICLE_STEP_ROTORPY
-            if scenario.plant.model == "rotorpy"
-            else SECONDS_PER_VEHICLE_STEP
-        ),
-    )
-
-
 @dataclass
 class SimulationResult:
-    """A finished run: the log, its metrics, and where its files went (if written)."""
+    """A finished run: the log, its metrics, and where its files went (if written).
+
+    Parameters
+    ----------
+    log : SimulationLog
+        Everything the run produced, up to its last completed control step.
+    metrics : dict
+        The run's numbers, JSON-ready
+        (:func:`sims.evaluation.metrics.compute_metrics`, its ``violations``
+        of the scenario's limits included).
+    files : dict of str to pathlib.Path, optional
+        What :meth:`write` wrote (``None`` until it is called).
+    """
 
     log: SimulationLog
     metrics: dict[str, Any]
     files: dict[str, Path] | None = None
 
     def write(self, out_dir: str | Path, *, figures: bool = True) -> dict[str, Path]:
-        """Write ``metrics.json``, ``timeseries.csv``, figures and ``summary.md``."""
+        """Write ``metrics.json``, ``timeseries.csv``, figures and ``summary.md``.
+
+        Parameters
+        ----------
+        out_dir : str or pathlib.Path
+            Folder, created if missing; existing files of the same names are
+            replaced.
+        figures : bool, default True
+            Also write the PNG figures.
+
+        Returns
+        -------
+        dict of str to pathlib.Path
+            ``"metrics"``, ``"timeseries"``, ``"summary"`` and one entry per
+            figure (its file stem) to its path; also kept as :attr:`files`.
+
+        Raises
+        ------
+        TypeError
+            If ``out_dir`` is not a path or ``figures`` is not a bool.
+        NotADirectoryError
+            If ``out_dir`` exists and is not a folder.
+        """
         from .output.outputs import write_outputs
 
         self.files = write_outputs(self.log, out_dir, figures=figures, metrics=self.metrics)
@@ -212,9 +142,45 @@ def build(
 ) -> Vehicles:
     """Build every block of ``scenario`` (the MPCs' QPs are set up here, once).
 
-    With ``record_analytic`` every strategy also returns the closed-form first
-    control of eq. (29) at its own state and reference, and :func:`run` logs
-    it beside the applied one (``SimulationLog.analytic_moments``).
+    The leader's waypoint reference and :class:`formctl.leader.LeaderStrategy`,
+    the followers' :class:`formctl.follower_design.FollowerDesign` over every
+    graph of the scenario and their :class:`formctl.follower.FollowerFleet`,
+    the plant, the :class:`~sims.network.network.Network` on the first graph with the
+    scenario's channel, and the sensors.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        A validated scenario.
+    params : QuadrotorParams, optional
+        The parameters the controllers are designed with and the plant flies;
+        default the plant's nominal vehicle
+        (:func:`sims.plants.interface.nominal_params`: Table 4, or RotorPy's
+        vehicle).
+    record_analytic : bool, default False
+        Every strategy also returns the closed-form first control of eq. (29)
+        at its own state and reference, and :func:`run` logs it beside the
+        applied one (``SimulationLog.analytic_moments``).
+
+    Returns
+    -------
+    Vehicles
+        The blocks: ``scenario``, ``params``, ``leader``, ``followers``,
+        ``network``, ``plant``, ``rng`` (the network's generator, seeded from
+        the scenario) and ``sensors``; what :func:`run` flies.
+
+    Raises
+    ------
+    solvers.BackendNotAvailableError
+        If the scenario's solver is not installed (the message lists those
+        that are).
+    BuildError
+        If a controller cannot be built numerically (e.g. weights with no
+        stabilising DARE).
+    formctl.TopologyError
+        If a follower's consensus rollout is unstable in one of the graphs.
+    PlantNotAvailableError
+        For ``plant.model = "rotorpy"`` without RotorPy installed.
     """
     # is_available probes only the named family: the closed form imports no QP solver.
     if not solvers.is_available(scenario.controller.solver):
@@ -310,14 +276,47 @@ def simulate(
 ) -> SimulationResult:
     """Run a scenario (name, path or :class:`Scenario`) and compute its metrics.
 
-    ``solver``, ``horizon`` and ``formation_mode`` override the scenario's
-    ``[controller]`` keys; ``record_analytic`` see :func:`build`.
+    The scenario is loaded, its overrides applied, its size checked
+    (:func:`sims.scenario.work.check_work`), its blocks built (:func:`build`) and flown
+    (:func:`run`); the metrics are computed against the scenario's limits.
+    A run that ends early (a lost vehicle, a solver or controller failure)
+    is not an error: its log says how it ended (``exit_status``).
+
+    Parameters
+    ----------
+    scenario : Scenario, str or pathlib.Path
+        The scenario, a shipped scenario's name or a TOML file
+        (:func:`~sims.scenario.files.load_scenario`).
+    solver : str, optional
+        Overrides ``[controller] solver``: the QP backend's registry name.
+    horizon : int, optional
+        Overrides ``[controller] horizon`` [steps].
+    formation_mode : {"paper", "improved"}, optional
+        Overrides ``[controller] formation_mode``.
+    progress : callable, optional
+        ``progress(k, k_max)``, called every :data:`PROGRESS_EVERY` control
+        steps and once at the end with ``(k, k)``.
+    params : QuadrotorParams, optional
+        The vehicles' parameters, as in :func:`build`.
+    record_analytic : bool, default False
+        Log the closed-form first controls beside the applied ones, as in
+        :func:`build`.
+    force : bool, default False
+        Run even a run beyond reason (:func:`sims.scenario.work.check_work`).
+
+    Returns
+    -------
+    SimulationResult
+        The log and its metrics (nothing written yet:
+        :meth:`SimulationResult.write`).
 
     Raises
     ------
+    ScenarioError
+        If the scenario cannot be loaded or an override makes it invalid.
     WorkTooLargeError
         Before anything is built, when the run is beyond reason
-        (:func:`estimate_work`: vehicle steps, integration steps, log memory);
+        (:func:`sims.scenario.work.estimate_work`: vehicle steps, integration steps, log memory);
         ``force=True`` runs it anyway.
     BuildError, formctl.TopologyError, solvers.BackendNotAvailableError
         The controllers cannot be built from the scenario.
@@ -353,30 +352,6 @@ def simulate(
     for v in metrics["violations"]:
         logger.warning("violation: %s", describe(v))
     return SimulationResult(log, metrics)
-
-
-def check_work(scenario: Scenario, *, force: bool = False) -> Work:
-    """:func:`estimate_work`, refusing a run beyond reason unless ``force``."""
-    if not isinstance(force, bool):
-        raise TypeError(f"force must be a bool, got {type(force).__name__}")
-    work = estimate_work(scenario)
-    why = work.too_large
-    if why is not None:
-        if not force:
-            raise WorkTooLargeError(
-                f"scenario {scenario.name!r} is too large to run: {why}; check duration, "
-                "timing.control_period and timing.integration_step, or pass --force "
-                "(force=True) to run it anyway"
-            )
-        logger.warning("running a very large scenario (forced): %s", why)
-    logger.info(
-        "work: %d control steps x %d vehicles, %d integration steps, log %.1f MiB",
-        work.control_steps,
-        work.vehicles,
-        work.integration_steps,
-        work.log_bytes / 2**20,
-    )
-    return work
 
 
 def run(

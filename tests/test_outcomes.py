@@ -39,8 +39,9 @@ from sims.evaluation.verdict import (
 from sims.output import outputs
 from sims.output.outdir import OutputFolder, OutputFolderError, default_folder, safe_name
 from sims.plants.plant import Plant
-from sims.runner import WorkTooLargeError, build, estimate_work, run, simulate
+from sims.runner import build, run, simulate
 from sims.scenario import dumps, load_scenario
+from sims.scenario.work import WorkTooLargeError, estimate_work
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "sims" / "scenarios"
 

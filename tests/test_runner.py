@@ -464,7 +464,7 @@ def test_one_seed_gives_bit_identical_runs():
 
 
 def test_the_work_estimate_knows_rotorpy_is_slower():
-    from sims.runner import (
+    from sims.scenario.work import (
         SECONDS_PER_VEHICLE_STEP,
         SECONDS_PER_VEHICLE_STEP_ROTORPY,
         estimate_work,

@@ -24,8 +24,8 @@ from typing import Any
 
 import numpy as np
 
-from ..runner import check_work
 from ..scenario import Scenario, ScenarioError, load_scenario
+from ..scenario.work import check_work
 from .spec import CampaignError, CampaignSpec, key_location
 from .version import code_version
 

@@ -192,8 +192,9 @@ def run(args: argparse.Namespace) -> int:
     from ..evaluation.verdict import exit_code
     from ..output.outdir import OutputFolder, default_folder
     from ..output.runlog import attach, console_level, log_header
-    from ..runner import check_work, simulate
+    from ..runner import simulate
     from ..scenario import load_scenario
+    from ..scenario.work import check_work
 
     scenario = load_scenario(args.scenario)
     overrides = given(args, "solver", "horizon", "formation_mode", "tilt_limit_deg")
