@@ -670,8 +670,9 @@ def solve_horizontal(
                 "a QP backend's MPC keeps one vehicle's warm start: pass one per vehicle"
             )
         if plans:
-            solved = tuple(mpc.solve_stacked(row) for row in to_yaw_frame(stacked, psi))
-            first = np.array([p.first for p in solved])
+            xr = to_yaw_frame(stacked, psi)
+            solved = tuple(mpc.solve_stacked(row) for row in xr)
+            first = solved[0].first[None] if k == 1 else np.array([p.first for p in solved])
         else:
             solved, first = None, _turned_first(mpc, stacked, psi)
         solve_time = time.perf_counter() - t0

@@ -425,10 +425,14 @@ class YawReference:
             raise ValueError(
                 f"step is for one vehicle and this YawReference holds {self.count}; use step_many"
             )
-        v = velocity if type(velocity) is np.ndarray else np.asarray(velocity, dtype=float)
-        if v.shape != (2,):
-            v = v.reshape(2)  # raises on a wrong size
-        ref = self._law(_scalar("psi", psi), float(v[0]), float(v[1]), float(self._ref[0]))
+        psi = _scalar("psi", psi)
+        v = velocity
+        if type(v) is not np.ndarray or v.shape != (2,):
+            v = np.asarray(velocity, dtype=float).reshape(2)  # raises on a wrong size
+        ref = float(self._ref[0])
+        if self.mode == "hold" and ref == ref:  # latched: the reference holds
+            return ref
+        ref = self._law(psi, float(v[0]), float(v[1]), ref)
         self._ref[0] = ref
         return float(ref)
 
