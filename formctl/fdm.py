@@ -497,6 +497,11 @@ class DesiredStates:
 
     def __init__(self, samples: int, dt: float, *, boundary: str = DEFAULT_BOUNDARY) -> None:
         n = as_positive_int("samples", samples)
+        if boundary in BOUNDARIES and n < MIN_SAMPLES[boundary]:
+            raise DimensionError(
+                f"samples must be at least {MIN_SAMPLES[boundary]} for boundary={boundary!r}, "
+                f"got {n}"
+            )
         _, h = _checked("samples", np.zeros(n), dt, boundary, converted=True)
         self.samples, self.dt, self.boundary = n, h, boundary
         op = _operator(n, h, boundary)  # rows [I; D1; D2; D3], (4 n, n)

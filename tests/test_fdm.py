@@ -16,6 +16,7 @@ from formctl.exceptions import DimensionError, NonFiniteError
 from formctl.fdm import (
     BOUNDARIES,
     MIN_SAMPLES,
+    DesiredStates,
     derivatives,
     differentiation_matrices,
     horizontal_desired_states,
@@ -332,3 +333,59 @@ def test_batched_desired_states_equal_one_by_one(rng):
             rtol=TOL["roundoff_rel"],
             atol=TOL["roundoff_abs"],
         )
+
+
+@given(
+    boundary=st.sampled_from(BOUNDARIES),
+    extra=st.integers(0, 30),
+    m=st.integers(1, 5),
+    dt=st.floats(0.01, 1.0),
+    seed=st.integers(0, 2**32 - 1),
+)
+def test_desired_states_are_the_functions_of_eq_40(boundary, extra, m, dt, seed):
+    # The control loop's operators built once give what the functions give, trajectory
+    # by trajectory (the same operator; one product against another: round-off).
+    n = MIN_SAMPLES[boundary] + extra
+    rng = np.random.default_rng(seed)
+    positions, altitudes = (
+        rng.standard_normal((m, n, 2)) * 50.0,
+        rng.standard_normal((m, n)) * 20.0,
+    )
+    eq40 = DesiredStates(n, dt, boundary=boundary)
+    horizontal_ = eq40.horizontal(positions)
+    vertical_ = eq40.vertical(altitudes)
+    assert horizontal_.shape == (m, n, 8)
+    assert vertical_.shape == (m, n, 2)
+    for i in range(m):
+        want_h = horizontal_desired_states(positions[i], dt, boundary=boundary)
+        want_v = vertical_desired_states(altitudes[i], dt, boundary=boundary)
+        for got, want in ((horizontal_[i], want_h), (vertical_[i], want_v)):
+            scale = max(1.0, float(np.abs(want).max()))
+            np.testing.assert_allclose(got, want, rtol=0, atol=TOL["roundoff_rel"] * scale)
+
+
+def test_desired_states_refuse_what_the_functions_refuse():
+    eq40 = DesiredStates(21, 0.1)
+    with pytest.raises(
+        DimensionError, match=r"positions must have shape \(m, 21, 2\), got shape \(2, 20, 2\)"
+    ):
+        eq40.horizontal(np.zeros((2, 20, 2)))
+    with pytest.raises(
+        DimensionError, match=r"altitudes must have shape \(m, 21\), got shape \(21,\)"
+    ):
+        eq40.vertical(np.zeros(21))
+    bad = np.zeros((1, 21, 2))
+    bad[0, 3, 1] = np.nan
+    with pytest.raises(NonFiniteError, match="positions must be finite"):
+        eq40.horizontal(bad)
+    with pytest.raises(NonFiniteError, match="altitudes must be finite"):
+        eq40.vertical(np.full((1, 21), np.inf))
+    with pytest.raises(
+        DimensionError, match=r"samples must be at least 4 for boundary=.cubic., got 3"
+    ):
+        DesiredStates(3, 0.1)
+    with pytest.raises(ValueError, match="boundary must be one of"):
+        DesiredStates(21, 0.1, boundary="quadratic")
+    np.testing.assert_array_equal(
+        eq40.horizontal([[[1.0, 2.0]] * 21])[0, :, :2], [[1.0, 2.0]] * 21
+    )
