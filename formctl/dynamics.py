@@ -30,9 +30,10 @@ from __future__ import annotations
 import functools
 import math
 from types import ModuleType
-from typing import TYPE_CHECKING, Any, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple, TypeVar
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from solvers.validation import as_batch, as_positive_scalar, read_only
 
@@ -66,6 +67,10 @@ STATES = ("x", "y", "z", "u", "v", "w", "phi", "theta", "psi", "p", "q", "r")
 CONTROLS = ("T_total", "M_phi", "M_theta", "M_psi")
 _N_STATES = 12
 _N_CONTROLS = 4
+
+#: What the rotation kernels run on: floats (one vehicle) or arrays of a common shape.
+#: CasADi expressions are untyped (Any) to mypy and pass as either.
+_F = TypeVar("_F", float, NDArray[np.float64])
 
 
 # --------------------------------------------------------------------------- parameters
@@ -116,7 +121,7 @@ def _plant(p: QuadrotorParams) -> _Plant:
 
 
 # --------------------------------------------------------------------------- validation
-def _state_and_controls(state: Any, controls: Any) -> tuple[np.ndarray, np.ndarray]:
+def _state_and_controls(state: ArrayLike, controls: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     x = as_batch("state", state, _N_STATES)
     u = as_batch("controls", controls, _N_CONTROLS)
     if x.shape[:-1] != u.shape[:-1]:
@@ -129,8 +134,8 @@ def _state_and_controls(state: Any, controls: Any) -> tuple[np.ndarray, np.ndarr
 
 # --------------------------------------------------------------------------- the EOM
 def body_to_inertial(
-    u: Any, v: Any, w: Any, s_phi: Any, c_phi: Any, s_th: Any, c_th: Any, s_psi: Any, c_psi: Any
-) -> tuple[Any, Any, Any]:
+    u: _F, v: _F, w: _F, s_phi: _F, c_phi: _F, s_th: _F, c_th: _F, s_psi: _F, c_psi: _F
+) -> tuple[_F, _F, _F]:
     """Eqs. (6)-(8), ``V_I = R_B2I V_B``: the one place the rotation is written.
 
     ``R_B2I = Rz(psi) Ry(theta) Rx(phi)`` applied one factor at a time (18
@@ -163,8 +168,8 @@ def body_to_inertial(
 
 
 def inertial_to_body(
-    n: Any, e: Any, d: Any, s_phi: Any, c_phi: Any, s_th: Any, c_th: Any, s_psi: Any, c_psi: Any
-) -> tuple[Any, Any, Any]:
+    n: _F, e: _F, d: _F, s_phi: _F, c_phi: _F, s_th: _F, c_th: _F, s_psi: _F, c_psi: _F
+) -> tuple[_F, _F, _F]:
     """A vector's body components from its inertial ones, ``V_B = R_B2I^T V_I`` (eq. 5).
 
     The inverse of eqs. (6)-(8) (the same factors as the body-to-inertial
@@ -197,6 +202,8 @@ def inertial_to_body(
     return c_th * u2 - s_th * d, c_phi * v1 + s_phi * w1, c_phi * w1 - s_phi * v1
 
 
+# Any: the components are float or complex arrays, floats or CasADi symbols (untyped),
+# held in a list or as an array's rows; no one type covers them.
 def _eom(xs: Any, us: Any, k: _EomConstants, ns: ModuleType) -> list[Any]:
     """Right-hand side of eqs. (8)-(11), written once for every backend.
 
@@ -247,6 +254,7 @@ def _eom(xs: Any, us: Any, k: _EomConstants, ns: ModuleType) -> list[Any]:
     ]
 
 
+# Any: backend-generic components, as in _eom.
 def equations_of_motion(xs: Any, us: Any, params: QuadrotorParams, ns: ModuleType) -> list[Any]:
     """Right-hand side of eqs. (8)-(11) on components, for any math backend.
 
@@ -324,7 +332,9 @@ def derivatives_unchecked(
     return np.moveaxis(np.array(_eom(xs, us, k, np)), 0, -1)
 
 
-def derivatives(state: Any, controls: Any, params: QuadrotorParams | None = None) -> np.ndarray:
+def derivatives(
+    state: ArrayLike, controls: ArrayLike, params: QuadrotorParams | None = None
+) -> np.ndarray:
     r"""Time derivative of the full state, the nonlinear EOM of eqs. (3)-(11).
 
     .. math::
@@ -373,7 +383,7 @@ def derivatives(state: Any, controls: Any, params: QuadrotorParams | None = None
     return derivatives_unchecked(x, u, p)
 
 
-def rotation_i2b(angles: Any) -> np.ndarray:
+def rotation_i2b(angles: ArrayLike) -> np.ndarray:
     """Rotation matrix ``R_I2B`` of eq. (5) (inertial to body coordinates).
 
     Parameters
@@ -487,7 +497,7 @@ def mixer(params: QuadrotorParams | None = None) -> np.ndarray:
     return _plant(as_params(params)).mixer.copy()
 
 
-def controls_from_thrusts(thrusts: Any, params: QuadrotorParams | None = None) -> np.ndarray:
+def controls_from_thrusts(thrusts: ArrayLike, params: QuadrotorParams | None = None) -> np.ndarray:
     """Rotor thrusts ``[T1, T2, T3, T4]`` [N] to controls ``[T_total, M_phi, M_theta, M_psi]``.
 
     Eq. (12).
@@ -518,7 +528,9 @@ def controls_from_thrusts(thrusts: Any, params: QuadrotorParams | None = None) -
     return as_batch("thrusts", thrusts, 4) @ d.mixer.T
 
 
-def thrusts_from_controls(controls: Any, params: QuadrotorParams | None = None) -> np.ndarray:
+def thrusts_from_controls(
+    controls: ArrayLike, params: QuadrotorParams | None = None
+) -> np.ndarray:
     """Controls ``[T_total, M_phi, M_theta, M_psi]`` to rotor thrusts ``[T1..T4]`` [N].
 
     The inverse of eq. (12), through the mixer inverse computed once per
@@ -551,7 +563,7 @@ def thrusts_from_controls(controls: Any, params: QuadrotorParams | None = None) 
 
 
 def saturate_controls(
-    controls: Any,
+    controls: ArrayLike,
     params: QuadrotorParams | None = None,
     *,
     t_min: float = 0.0,
@@ -650,7 +662,7 @@ def _inertial_velocity_one(x: np.ndarray) -> np.ndarray:
     return np.array(body_to_inertial(u, v, w, *trig))
 
 
-def inertial_velocity(state12: Any) -> np.ndarray:
+def inertial_velocity(state12: ArrayLike) -> np.ndarray:
     """Inertial velocity ``[x', y', z']`` of eqs. (7)-(8), ``V_I = R_B2I V_B``.
 
     Parameters

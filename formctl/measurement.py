@@ -17,9 +17,9 @@ from __future__ import annotations
 
 import functools
 import math
-from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from solvers.validation import as_array
 
@@ -37,7 +37,7 @@ VELOCITY_FRAMES = ("inertial", "body")
 
 
 def controller_states(
-    state12: Any, params: QuadrotorParams | None = None, velocity: str = "inertial"
+    state12: ArrayLike, params: QuadrotorParams | None = None, velocity: str = "inertial"
 ) -> tuple[np.ndarray, np.ndarray]:
     """Normalised horizontal state (eq. 43) and vertical state ``[h, w]`` (eq. 38).
 

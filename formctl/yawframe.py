@@ -37,18 +37,20 @@ current yaw), as eq. (13) neglects it.
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import SupportsFloat, cast
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 __all__ = ["to_inertial", "to_yaw_frame"]
 
 
-def _rotate(x: np.ndarray, psi: Any, sign: float) -> np.ndarray:
+def _rotate(x: np.ndarray, psi: ArrayLike, sign: float) -> np.ndarray:
     """Each planar pair of the last axis of ``x`` turned by ``sign * psi``."""
     if isinstance(psi, float) or np.ndim(psi) == 0:
         # One yaw (every control step, every vehicle): one (k, 2) @ (2, 2) product.
-        c, s = math.cos(psi), sign * math.sin(psi)
+        angle = cast(SupportsFloat, psi)  # a float, a NumPy scalar or a 0-d array
+        c, s = math.cos(angle), sign * math.sin(angle)
         if x.shape == (2,):  # one pair (a vehicle's moments): the product in floats
             a, b = x.tolist()
             return np.array([a * c - b * s, a * s + b * c])
@@ -95,7 +97,7 @@ def _rotate_broadcast(x: np.ndarray, psi: np.ndarray, sign: float) -> np.ndarray
     return out
 
 
-def to_yaw_frame(x: Any, psi: Any) -> np.ndarray:
+def to_yaw_frame(x: ArrayLike, psi: ArrayLike) -> np.ndarray:
     """Planar pairs ``[north, east]`` of the last axis of ``x`` into the yaw frame ``[f, r]``.
 
     Parameters
@@ -120,7 +122,7 @@ def to_yaw_frame(x: Any, psi: Any) -> np.ndarray:
     return _rotate(np.asarray(x, dtype=float), psi, -1.0)
 
 
-def to_inertial(x: Any, psi: Any) -> np.ndarray:
+def to_inertial(x: ArrayLike, psi: ArrayLike) -> np.ndarray:
     """The inverse of :func:`to_yaw_frame`: pairs ``[f, r]`` to ``[north, east]``.
 
     Parameters
