@@ -23,14 +23,18 @@ from __future__ import annotations
 import functools
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from solvers.validation import as_matrix, as_positive_scalar
 
 from . import paper
 from .topology import Topology
+
+if TYPE_CHECKING:
+    import control as ct
 
 __all__ = [
     "GAIN_SCALINGS",
@@ -111,7 +115,7 @@ class ConsensusGains:
         return np.kron(np.array([self.beta]), np.eye(N_INPUTS))
 
 
-def model_matrices(model: Any) -> tuple[np.ndarray, np.ndarray]:
+def model_matrices(model: ct.StateSpace | Sequence[ArrayLike]) -> tuple[np.ndarray, np.ndarray]:
     """``(A, B)`` of the discrete normalised model of eq. (44), checked.
 
     Parameters
@@ -153,13 +157,13 @@ def model_matrices(model: Any) -> tuple[np.ndarray, np.ndarray]:
     )
 
 
-def _check_gains(gains: Any) -> ConsensusGains:
+def _check_gains(gains: object) -> ConsensusGains:
     if not isinstance(gains, ConsensusGains):
         raise TypeError(f"gains must be a ConsensusGains, got {type(gains).__name__}")
     return gains
 
 
-def _check_topology(topology: Any) -> Topology:
+def _check_topology(topology: object) -> Topology:
     if not isinstance(topology, Topology):
         raise TypeError(f"topology must be a Topology, got {type(topology).__name__}")
     return topology
@@ -167,7 +171,7 @@ def _check_topology(topology: Any) -> Topology:
 
 def closed_loop_matrix(
     topology: Topology,
-    sysd: Any,
+    sysd: ct.StateSpace | Sequence[ArrayLike],
     gains: ConsensusGains,
     nodes: Sequence[int] | None = None,
     *,
@@ -244,7 +248,7 @@ def closed_loop_matrix(
 
 def spectral_radius(
     topology: Topology,
-    sysd: Any,
+    sysd: ct.StateSpace | Sequence[ArrayLike],
     gains: ConsensusGains,
     nodes: Sequence[int] | None = None,
     *,
@@ -289,7 +293,7 @@ def spectral_radius(
     return float(np.max(np.abs(np.linalg.eigvals(M))))
 
 
-def coupling_radius(sysd: Any, gains: ConsensusGains) -> float:
+def coupling_radius(sysd: ct.StateSpace | Sequence[ArrayLike], gains: ConsensusGains) -> float:
     r"""Largest ``r`` for which every ``A - lambda B K_c`` with ``|lambda - 1| < r`` is stable.
 
     With ``A_0 = A - B K_c`` (one follower hearing only the leader) and
@@ -342,7 +346,7 @@ def coupling_matrix(
     topology: Topology,
     scaling: str = "paper",
     *,
-    sysd: Any = None,
+    sysd: ct.StateSpace | Sequence[ArrayLike] | None = None,
     gains: ConsensusGains | None = None,
 ) -> np.ndarray:
     r"""The weighted grounded Laplacian ``L_w`` of eq. (15): ``u = -(L_w (x) K_c) e``.
@@ -438,7 +442,7 @@ def coupling_matrix(
 
 def rollout_radii(
     topology: Topology,
-    sysd: Any,
+    sysd: ct.StateSpace | Sequence[ArrayLike],
     gains: ConsensusGains,
     *,
     scaling: str = "paper",
@@ -494,7 +498,11 @@ def rollout_radii(
 
 
 def rollout_stable(
-    topology: Topology, sysd: Any, gains: ConsensusGains, *, scaling: str = "paper"
+    topology: Topology,
+    sysd: ct.StateSpace | Sequence[ArrayLike],
+    gains: ConsensusGains,
+    *,
+    scaling: str = "paper",
 ) -> bool:
     """True when every follower's rollout is stable (:func:`rollout_radii` all < 1).
 

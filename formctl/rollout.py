@@ -25,7 +25,7 @@ from __future__ import annotations
 import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -42,6 +42,9 @@ from .consensus import (
 )
 from .exceptions import TopologyError
 from .topology import Topology
+
+if TYPE_CHECKING:
+    import control as ct
 
 __all__ = ["ConsensusRollout", "FleetRollouts", "RolloutPlan"]
 
@@ -171,7 +174,7 @@ class ConsensusRollout:
     def __init__(
         self,
         topology: Topology,
-        sysd: Any,
+        sysd: ct.StateSpace | Sequence[ArrayLike],
         gains: ConsensusGains,
         horizon: int,
         *,
@@ -333,7 +336,10 @@ class ConsensusRollout:
         return self._topology.known_nodes(i)
 
     def _inputs(
-        self, i: Any, states: Any, desired: Any
+        self,
+        i: int,
+        states: ArrayLike | Mapping[int, ArrayLike],
+        desired: ArrayLike | Mapping[int, ArrayLike],
     ) -> tuple[RolloutPlan, np.ndarray, np.ndarray]:
         """The plan of ``i``, ``S(0)`` (8 n,) and the desired trajectories (n, N+1, 8)."""
         plan = self.plan(i)
@@ -342,7 +348,12 @@ class ConsensusRollout:
         d = _stack("desired", desired, plan.nodes, (N + 1, N_STATES))
         return plan, s.reshape(n * N_STATES), d
 
-    def flight_path(self, i: int, states: Any, desired: Any) -> NDArray[np.float64]:
+    def flight_path(
+        self,
+        i: int,
+        states: ArrayLike | Mapping[int, ArrayLike],
+        desired: ArrayLike | Mapping[int, ArrayLike],
+    ) -> NDArray[np.float64]:
         """Flight path of follower ``i`` over the horizon, the MPC reference of Fig. 11.
 
         Parameters
@@ -375,7 +386,12 @@ class ConsensusRollout:
         path = _paths(plan.Phi.T, plan.Gamma.T, s[None, :], drive.reshape(1, -1))
         return path.reshape(self._N + 1, N_STATES)
 
-    def flight_paths(self, i: int, states: Any, desired: Any) -> NDArray[np.float64]:
+    def flight_paths(
+        self,
+        i: int,
+        states: ArrayLike | Mapping[int, ArrayLike],
+        desired: ArrayLike | Mapping[int, ArrayLike],
+    ) -> NDArray[np.float64]:
         """Flight paths of all of follower ``i``'s known nodes, (n, N+1, 8).
 
         In the order of ``known_nodes(i)``, so ``[0]`` is :meth:`flight_path`.
@@ -423,7 +439,12 @@ def _paths(
     return path
 
 
-def _stack(name: str, value: Any, nodes: tuple[int, ...], shape: tuple[int, ...]) -> np.ndarray:
+def _stack(
+    name: str,
+    value: ArrayLike | Mapping[int, ArrayLike],
+    nodes: tuple[int, ...],
+    shape: tuple[int, ...],
+) -> np.ndarray:
     """Per-node data as an array (n, *shape) in the order of ``nodes``."""
     if isinstance(value, Mapping):
         missing = [j for j in nodes if j not in value]

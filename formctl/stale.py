@@ -41,9 +41,9 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from solvers.validation import as_array, as_positive_int, as_positive_scalar
 
@@ -162,7 +162,7 @@ class StaleMessages:
         return math.floor(self.max_trajectory_age / dt + 1e-9)
 
 
-def extend_profile(values: Any, count: int, *, hold_after: int | None = None) -> np.ndarray:
+def extend_profile(values: ArrayLike, count: int, *, hold_after: int | None = None) -> np.ndarray:
     """A profile (e.g. the desired altitude) continued smoothly past its end.
 
     The rate ``r`` and its change ``c`` at the last sample (one-sided
@@ -212,7 +212,7 @@ def extend_profile(values: Any, count: int, *, hold_after: int | None = None) ->
     return out if v.ndim == 2 else out[0]
 
 
-def _ages(age: Any, rows: int) -> np.ndarray:
+def _ages(age: int | NDArray[np.int64], rows: int) -> np.ndarray:
     """``age`` as one integer >= 0 per row, (rows,)."""
     if isinstance(age, np.ndarray) and age.ndim == 1:
         if age.shape != (rows,) or age.dtype.kind not in "iu":
@@ -233,9 +233,9 @@ def _continued(rows: np.ndarray, age: np.ndarray, tail: np.ndarray) -> np.ndarra
 
 
 def shift_states(
-    states: Any,
-    age: Any,
-    A: Any,
+    states: ArrayLike,
+    age: int | NDArray[np.int64],
+    A: ArrayLike,
     dt: float,
     *,
     brake_after: int | None = None,
@@ -383,7 +383,7 @@ class TrajectoryAger:
         Followers.
     """
 
-    def __init__(self, A: Any, dt: float, settings: StaleMessages, count: int = 1) -> None:
+    def __init__(self, A: ArrayLike, dt: float, settings: StaleMessages, count: int = 1) -> None:
         self._A = as_array("A", A, shape=(_N_STATES, _N_STATES))
         self._dt = as_positive_scalar("dt", dt)
         if not isinstance(settings, StaleMessages):
@@ -401,7 +401,7 @@ class TrajectoryAger:
         self._states: np.ndarray | None = None  # newest message's rows (R, M, 8)
         self._previous: np.ndarray | None = None  # the one before it, the same rows
 
-    def _shift(self, states: np.ndarray, age: Any) -> np.ndarray:
+    def _shift(self, states: np.ndarray, age: int | NDArray[np.int64]) -> np.ndarray:
         return shift_states(
             states,
             age,
@@ -476,7 +476,9 @@ class TrajectoryAger:
         return out
 
 
-def shift_profile(values: Any, age: Any, *, hold_after: int | None = None) -> np.ndarray:
+def shift_profile(
+    values: ArrayLike, age: int | NDArray[np.int64], *, hold_after: int | None = None
+) -> np.ndarray:
     """A profile sent ``age`` steps ago, advanced by ``age`` samples (:func:`extend_profile`).
 
     Parameters
@@ -508,7 +510,7 @@ def shift_profile(values: Any, age: Any, *, hold_after: int | None = None) -> np
     return out if v.ndim == 2 else out[0]
 
 
-def hold_path(position: Any, n_nodes: int, samples: int) -> np.ndarray:
+def hold_path(position: ArrayLike, n_nodes: int, samples: int) -> np.ndarray:
     """``n_nodes`` paths that stay at ``position`` ``[x, y]`` for ``samples`` samples.
 
     What a follower flies before its first trajectory message: it holds

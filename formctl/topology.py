@@ -11,9 +11,9 @@ The paper, Section 2 (Fig. 1b), Section 4.1 (eq. 15).
 from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
-from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from solvers.validation import as_array, as_positive_int, read_only
 
@@ -58,7 +58,7 @@ class Topology:
     [[3.0, -1.0, -1.0], [-1.0, 2.0, 0.0], [-1.0, 0.0, 2.0]]
     """
 
-    def __init__(self, adjacency: Any) -> None:
+    def __init__(self, adjacency: ArrayLike) -> None:
         a = as_array("adjacency", adjacency)
         if a.ndim != 2 or a.shape[0] != a.shape[1] or a.shape[0] < 2:
             raise TopologyError(
@@ -220,7 +220,7 @@ class Topology:
         i = _node_index("i", i, self._n_f - 1)
         return (i, *(j for j in self._in[i] if j != self._n_f))
 
-    def follower(self, name: str, value: Any) -> int:
+    def follower(self, name: str, value: int) -> int:
         """``value`` checked as a follower index ``0 .. N_F - 1`` of this graph.
 
         Parameters
@@ -274,7 +274,7 @@ class Topology:
         return f"Topology.from_edges({self._n_f}, {edges})"
 
 
-def _node_index(name: str, value: Any, largest: int) -> int:
+def _node_index(name: str, value: object, largest: int) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
         raise TypeError(f"{name} must be an integer node index, got {type(value).__name__}")
     if not 0 <= value <= largest:
