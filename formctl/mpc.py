@@ -12,23 +12,27 @@ condensed or the sparse transcription (:mod:`formctl.transcription`);
 from __future__ import annotations
 
 import copy
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 import solvers
 from solvers import QP, QPSolution, Status
 from solvers.analytic_ import AnalyticBackend
 from solvers.validation import as_array, as_positive_scalar, read_only
 
-from .constraints import InputBox, validate_constraints
+from .constraints import Constraint, InputBox, validate_constraints
 from .exceptions import DefinitenessError, SolverError
 from .plan import LinearPlanner, Plan
 from .terminal import terminal_weight
 from .transcription import CondensedTranscription, SparseTranscription, Transcription
+
+if TYPE_CHECKING:
+    import control as ct
 
 __all__ = ["FALLBACKS", "FORMULATIONS", "CondensedMPC", "MPCSettings"]
 
@@ -39,12 +43,12 @@ FORMULATIONS = ("condensed", "sparse")
 
 
 def _check_options(
-    solver: Any,
-    formulation: Any,
-    fallback: Any,
-    accept_inaccurate: Any,
-    solver_settings: Any,
-    verify_tol: Any,
+    solver: object,
+    formulation: object,
+    fallback: object,
+    accept_inaccurate: object,
+    solver_settings: object,
+    verify_tol: object,
 ) -> float:
     """The one check of how an MPC's QP is solved; returns the validated ``verify_tol``."""
     if not isinstance(solver, str):
@@ -67,6 +71,7 @@ def _check_options(
     return as_positive_scalar("verify_tol", verify_tol)
 
 
+# Any: each backend's settings have their own types (solvers.check_settings).
 def _check_solver_settings(solver: str, settings: Mapping[str, Any]) -> None:
     """``settings`` checked by ``solver``'s backend now (names, types, values).
 
@@ -145,7 +150,14 @@ class MPCSettings:
         object.__setattr__(self, "verify_tol", tol)
 
     def build(
-        self, sysd: Any, Q: Any, R: Any, horizon: int, *, P: Any = None, constraints: Any = ()
+        self,
+        sysd: ct.StateSpace,
+        Q: ArrayLike,
+        R: ArrayLike,
+        horizon: int,
+        *,
+        P: ArrayLike | None = None,
+        constraints: Constraint | Iterable[Constraint] | None = (),
     ) -> CondensedMPC:
         """A :class:`CondensedMPC` of the problem, solved as these settings say.
 
@@ -287,14 +299,14 @@ class CondensedMPC(LinearPlanner):
 
     def __init__(
         self,
-        sysd: Any,
-        Q: Any,
-        R: Any,
-        horizon: Any,
+        sysd: ct.StateSpace,
+        Q: ArrayLike,
+        R: ArrayLike,
+        horizon: int,
         *,
-        P: Any = None,
-        C: Any = None,
-        constraints: Any = None,
+        P: ArrayLike | None = None,
+        C: ArrayLike | None = None,
+        constraints: Constraint | Iterable[Constraint] | None = None,
         settings: MPCSettings | None = None,
     ) -> None:
         if settings is None:
@@ -356,7 +368,9 @@ class CondensedMPC(LinearPlanner):
         self._set_gains(gain[:, :n], Gr)
 
     # --- constrained MPC through a QP backend ----------------------------------
-    def _setup_backend(self, settings: MPCSettings, constraints: Any) -> None:
+    def _setup_backend(
+        self, settings: MPCSettings, constraints: Constraint | Iterable[Constraint] | None
+    ) -> None:
         #: How the QP is solved (validated by :class:`MPCSettings`, once).
         self.settings = settings
         solver, formulation = settings.solver, settings.formulation
@@ -398,7 +412,9 @@ class CondensedMPC(LinearPlanner):
         """The QP the backend solves (``None`` on the closed-form path)."""
         return None if self.transcription is None else self.transcription.qp
 
-    def solve(self, x0: Any, reference: Any, *, u_prev: Any = None) -> Plan:
+    def solve(
+        self, x0: ArrayLike, reference: ArrayLike, *, u_prev: ArrayLike | None = None
+    ) -> Plan:
         """Solve the (constrained) tracking problem from ``x0``.
 
         Parameters
@@ -537,7 +553,7 @@ class CondensedMPC(LinearPlanner):
             )
         return u, used
 
-    def xbar(self, x0: Any, reference: Any) -> np.ndarray:
+    def xbar(self, x0: ArrayLike, reference: ArrayLike) -> np.ndarray:
         """``x̄ = [x_0; r_1; ...; r_N]`` of Eq. (27), as a column (1-D) vector.
 
         Parameters
@@ -559,7 +575,7 @@ class CondensedMPC(LinearPlanner):
         x0, r = self._inputs(x0, reference)
         return np.concatenate([x0, r[1:].ravel()])
 
-    def gradient(self, x0: Any, reference: Any) -> np.ndarray:
+    def gradient(self, x0: ArrayLike, reference: ArrayLike) -> np.ndarray:
         """Linear term ``F^T x̄`` of the QP ``1/2 u~' H u~ + (F^T x̄)' u~`` (Eq. (27)).
 
         Parameters

@@ -46,9 +46,10 @@ from __future__ import annotations
 import copy
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from solvers.validation import as_array, as_positive_int, as_positive_scalar
 
@@ -59,7 +60,7 @@ from .params import QuadrotorParams
 from .yawframe import to_inertial
 
 if TYPE_CHECKING:
-    pass
+    import control as ct
 
 __all__ = ["DisturbanceObserver", "ObserverSettings", "OffsetFree"]
 
@@ -206,12 +207,12 @@ class DisturbanceObserver:
 
     def __init__(
         self,
-        A: Any,
-        B: Any,
-        Bd: Any,
-        process_std: Any,
-        disturbance_std: Any,
-        measurement_std: Any,
+        A: ArrayLike,
+        B: ArrayLike,
+        Bd: ArrayLike,
+        process_std: ArrayLike,
+        disturbance_std: ArrayLike,
+        measurement_std: ArrayLike,
         *,
         count: int = 1,
     ) -> None:
@@ -295,7 +296,7 @@ class DisturbanceObserver:
         """Forget the estimates: the next :meth:`update` starts from its measurement."""
         self._x = self._prior = None
 
-    def update(self, y: Any) -> np.ndarray:
+    def update(self, y: ArrayLike) -> np.ndarray:
         """Correct with the measurements ``y``; returns the state estimates (a new array).
 
         Parameters
@@ -321,7 +322,7 @@ class DisturbanceObserver:
         out = self._x[:, : self.n]
         return out[0].copy() if single else out.copy()
 
-    def predict(self, u: Any) -> None:
+    def predict(self, u: ArrayLike) -> None:
         """Propagate the estimates over one step with the applied inputs ``u``.
 
         ``x^-_{k+1} = A_a x^_k + B_a u_k``, for the next :meth:`update`;
@@ -342,7 +343,7 @@ class DisturbanceObserver:
             u_rows, _ = self._rows("u", u, self.B.shape[1])
             self._prior = self._x @ self.A.T + u_rows @ self.B.T
 
-    def _rows(self, name: str, value: Any, width: int) -> tuple[np.ndarray, bool]:
+    def _rows(self, name: str, value: ArrayLike, width: int) -> tuple[np.ndarray, bool]:
         """``value`` as (count, width) rows, and whether it was one vehicle's 1-D row."""
         arr = value if type(value) is np.ndarray else as_array(name, value, finite=False)
         if arr.shape == (self.count, width):
@@ -356,7 +357,7 @@ class DisturbanceObserver:
         )
 
 
-def _sigmas(name: str, value: Any, n: int) -> np.ndarray:
+def _sigmas(name: str, value: ArrayLike, n: int) -> np.ndarray:
     arr = np.asarray(value, dtype=float).reshape(-1)
     if arr.shape != (n,) or not (np.isfinite(arr).all() and (arr > 0).all()):
         raise ValueError(f"{name} must hold {n} finite positive values, got {value!r}")
@@ -456,7 +457,7 @@ class OffsetFree:
         return self.horizontal.disturbance
 
     @property
-    def vertical_disturbance(self) -> Any:
+    def vertical_disturbance(self) -> float | NDArray[np.float64]:
         """Estimated vertical force bias ``d`` [N] (``w' = -(dT + d)/m``): a float for
         one vehicle, else (count,)."""
         d = self.vertical.disturbance
@@ -592,7 +593,7 @@ class OffsetFree:
         """
         return states + self._forced(self.horizontal.disturbance, len(states))
 
-    def thrust(self, dT: Any) -> Any:
+    def thrust(self, dT: float | NDArray[np.float64]) -> float | NDArray[np.float64]:
         """The vertical command ``dT - d^`` [N] that cancels the force bias (``B_d = B``).
 
         Parameters
@@ -607,7 +608,12 @@ class OffsetFree:
         """
         return dT - self.vertical_disturbance
 
-    def applied(self, moments: np.ndarray, psi: Any, dT: Any) -> None:
+    def applied(
+        self,
+        moments: np.ndarray,
+        psi: float | NDArray[np.float64],
+        dT: float | NDArray[np.float64],
+    ) -> None:
         """Propagate both observers with what was commanded.
 
         The moments are turned into the inertial frame the observers work in
@@ -666,7 +672,7 @@ class OffsetFree:
         return out
 
 
-def _horizontal_augmented(params: QuadrotorParams, dt: float) -> tuple[Any, np.ndarray]:
+def _horizontal_augmented(params: QuadrotorParams, dt: float) -> tuple[ct.StateSpace, np.ndarray]:
     """The ZOH model of eq. (44) and its disturbance input, discretised together."""
     import control as ct  # lazy: `import formctl` stays free of python-control (~1.4 s)
 

@@ -13,9 +13,10 @@ solve returns.
 from __future__ import annotations
 
 from math import isfinite
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from solvers import QPSolution, Status
 from solvers.validation import (
@@ -29,10 +30,13 @@ from solvers.validation import (
 
 from .exceptions import DimensionError, NonFiniteError
 
+if TYPE_CHECKING:
+    import control as ct
+
 __all__ = ["LinearPlanner", "Plan", "prediction_matrices", "system_matrices"]
 
 
-def system_matrices(sysd: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def system_matrices(sysd: ct.StateSpace) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """``(A, B, C, D)`` of a discrete-time state-space model, Eq. (16).
 
     Parameters
@@ -246,7 +250,14 @@ class LinearPlanner:
         names the argument.
     """
 
-    def __init__(self, sysd: Any, Q: Any, R: Any, horizon: Any, C: Any = None) -> None:
+    def __init__(
+        self,
+        sysd: ct.StateSpace,
+        Q: ArrayLike,
+        R: ArrayLike,
+        horizon: int,
+        C: ArrayLike | None = None,
+    ) -> None:
         A, B, C_sys, D = system_matrices(sysd)
         n, m = B.shape
         if C is None:
@@ -277,7 +288,7 @@ class LinearPlanner:
         self._len_full = n + q * (self.horizon + 1)
         self._len_const = n + q
 
-    def _check_terminal(self, P: Any) -> np.ndarray:
+    def _check_terminal(self, P: ArrayLike) -> np.ndarray:
         return read_only(as_psd("P", P, self.n_outputs))
 
     def _set_gains(self, Gx: np.ndarray, Gr: np.ndarray) -> None:
@@ -293,7 +304,7 @@ class LinearPlanner:
         # The first control's rows, transposed for (k, n + q (N+1)) @ (., m).
         self._first_t = read_only(self._G[: self.n_inputs].T.copy())
 
-    def solve(self, x0: Any, reference: Any) -> Plan:
+    def solve(self, x0: ArrayLike, reference: ArrayLike) -> Plan:
         """Minimise the tracking cost of Eq. (17) from ``x0``.
 
         Parameters
@@ -323,7 +334,7 @@ class LinearPlanner:
         xr, full = self._stacked(x0, reference)
         return Plan(self, xr, (self._G if full else self._Gc).dot(xr))
 
-    def _stacked(self, x0: Any, reference: Any) -> tuple[np.ndarray, bool]:
+    def _stacked(self, x0: ArrayLike, reference: ArrayLike) -> tuple[np.ndarray, bool]:
         """``xr = [x0; r]`` in a new buffer, validated, and whether ``r`` is the full
         reference ``r_0..r_N`` (else one constant row); the errors of :meth:`solve`."""
         try:
@@ -437,7 +448,7 @@ class LinearPlanner:
             f"(constant), got shape {shape}"
         )
 
-    def _inputs(self, x0: Any, reference: Any) -> tuple[np.ndarray, np.ndarray]:
+    def _inputs(self, x0: ArrayLike, reference: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """Validated ``x0`` and the full reference ``(N + 1, q)`` (slow path)."""
         x0 = as_array("x0", x0, shape=self._x0_shape)
         r = as_array("reference", reference)
@@ -447,7 +458,7 @@ class LinearPlanner:
             raise DimensionError(self._reference_message(r.shape))
         return x0, np.array(r)
 
-    def predict(self, x0: Any, controls: Any) -> np.ndarray:
+    def predict(self, x0: ArrayLike, controls: ArrayLike) -> np.ndarray:
         """States ``x_0..x_N`` of Eq. (21) under a given control sequence.
 
         Parameters

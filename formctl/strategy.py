@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from solvers.validation import as_array, as_positive_int, as_positive_scalar
 
@@ -47,7 +48,7 @@ __all__ = [
 DEFAULT_HORIZON = 20
 
 
-def _diag(name: str, value: Any, n: int, *, positive: bool = False) -> tuple[float, ...]:
+def _diag(name: str, value: ArrayLike, n: int, *, positive: bool = False) -> tuple[float, ...]:
     """A weight diagonal of ``n`` entries, each >= 0 (> 0 with ``positive``)."""
     arr = as_array(name, value, shape=(n,))
     bad = np.flatnonzero(arr <= 0 if positive else arr < 0)
@@ -425,7 +426,7 @@ class ControllerSettings:
         """
         return controller_states(state, params, self.velocity)
 
-    def tilt_factor(self, state: np.ndarray) -> Any:
+    def tilt_factor(self, state: np.ndarray) -> float | NDArray[np.float64] | None:
         """``cos phi cos theta`` (capped below at 0.5) with tilt compensation, else ``None``.
 
         Parameters
@@ -522,7 +523,7 @@ class ControllerSettings:
         return _budget(params, self.rotor_limits)
 
 
-def _tilt_factor(state: np.ndarray) -> Any:
+def _tilt_factor(state: np.ndarray) -> float | NDArray[np.float64]:
     """``cos phi cos theta``, capped below at 0.5 (60 deg of combined tilt: factor 2)."""
     if state.ndim == 1:  # one vehicle, every control step: float math
         return max(math.cos(state[6]) * math.cos(state[7]), 0.5)
