@@ -177,10 +177,10 @@ _STRATEGY_BLOCKS: dict[str, tuple[Key, ...]] = {
     "formation, Eqs. (30)-(36)": (
         ("formctl/formation.py", "desired_positions"),
         ("formctl/dynamics.py", "inertial_velocity"),
-        ("formctl/strategy.py", "inertial_states"),
+        ("formctl/horizontal_mpc.py", "inertial_states"),
     ),
     "formation heading (bounded rate)": (("formctl/heading.py", "step"),),
-    "MPC in the yaw frame, Eq. (29)": (("formctl/strategy.py", "solve_horizontal"),),
+    "MPC in the yaw frame, Eq. (29)": (("formctl/horizontal_mpc.py", "solve_horizontal"),),
     # The leader's LQT.solve is inherited from formctl/plan.py, as is the fleet's
     # batched first_controls; the MPC's own calls of them are made inside
     # solve_horizontal and counted there, because only edges from the step are summed.

@@ -47,6 +47,7 @@ from .consensus import ConsensusGains
 from .dynamics import inertial_velocity
 from .exceptions import DimensionError
 from .follower_design import FollowerDesign
+from .horizontal_mpc import HorizontalSolve, solve_horizontal
 from .messages import NO_MESSAGE, Received
 from .models import physical_moments
 from .mpc import CondensedMPC
@@ -54,7 +55,7 @@ from .params import QuadrotorParams
 from .plan import Plan
 from .rollout import FleetRollouts
 from .stale import NEVER, StaleMessages, TrajectoryAger, shift_profile
-from .strategy import ControllerSettings, HorizontalSolve, solve_horizontal
+from .strategy import ControllerSettings
 from .topology import Topology
 from .yaw import YawPI
 

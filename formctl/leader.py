@@ -27,11 +27,12 @@ import numpy as np
 from .dynamics import inertial_velocity
 from .formation import FormationPattern, desired_positions
 from .heading import DEFAULT_MIN_SPEED, DEFAULT_TURN_ACCEL, FormationHeading
+from .horizontal_mpc import solve_horizontal
 from .models import physical_moments
 from .params import QuadrotorParams
 from .plan import Plan
 from .references import AltitudeCommand, VerticalReference, WaypointReference
-from .strategy import ControllerSettings, solve_horizontal
+from .strategy import ControllerSettings
 
 __all__ = ["DEFAULT_FORMATION_MODE", "FORMATION_MODES", "LeaderOutput", "LeaderStrategy"]
 

@@ -364,7 +364,7 @@ class LinearPlanner:
         """:meth:`solve` on ``xr = [x0; r_0; ...; r_N]``, shape ``(n + q (N + 1),)``.
 
         For a caller that builds the stacked vector itself as a new float
-        array (:func:`formctl.strategy.solve_horizontal` turns state and
+        array (:func:`formctl.horizontal_mpc.solve_horizontal` turns state and
         reference into the yaw frame in one product): the plan keeps ``xr``.
         Only its shape and finiteness are checked.
 
@@ -414,7 +414,7 @@ class LinearPlanner:
         gain : numpy.ndarray, shape (n + q (N + 1), p), optional
             Another linear map of the same rows to apply instead of
             :attr:`first_gain` transposed (e.g. one composed with a change of
-            frame, :func:`formctl.strategy.solve_horizontal`); the rows are
+            frame, :func:`formctl.horizontal_mpc.solve_horizontal`); the rows are
             checked alike.
 
         Returns

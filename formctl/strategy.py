@@ -12,10 +12,8 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
-import time
-from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -32,17 +30,19 @@ from .models import horizontal, vertical
 from .mpc import CondensedMPC, MPCSettings
 from .offset_free import ObserverSettings, OffsetFree
 from .params import QuadrotorParams
-from .plan import Plan
 from .yaw import DEFAULT_YAW_RATE, YAW_MODES, YawPI, YawPISettings, YawReference
-from .yawframe import to_inertial, to_yaw_frame
+
+if TYPE_CHECKING:
+    import control as ct
 
 __all__ = [
     "DEFAULT_HORIZON",
     "ControllerSettings",
-    "HorizontalSolve",
     "Weights",
-    "solve_horizontal",
 ]
+
+#: A per-vehicle number: a float for one vehicle, an array (k,) for k of one design.
+_Per = float | NDArray[np.float64]
 
 #: The paper gives no horizon; 20 steps = 2 s at 0.1 s.
 DEFAULT_HORIZON = 20
@@ -280,7 +280,7 @@ class ControllerSettings:
         return cls(_paper_weights("follower", kwargs, Weights.follower()), **kwargs)
 
     # --- builders --------------------------------------------------------------
-    def horizontal_model(self, params: QuadrotorParams) -> Any:
+    def horizontal_model(self, params: QuadrotorParams) -> ct.StateSpace:
         """The ZOH-discretised normalised model of eq. (44) (a ``control.StateSpace``).
 
         Parameters
@@ -441,7 +441,13 @@ class ControllerSettings:
         """
         return _tilt_factor(state) if self.tilt_compensation else None
 
-    def thrust(self, state: np.ndarray, params: QuadrotorParams, dT: Any, tilt: Any = None) -> Any:
+    def thrust(
+        self,
+        state: NDArray[np.float64],
+        params: QuadrotorParams,
+        dT: _Per,
+        tilt: _Per | None = None,
+    ) -> _Per:
         """``T_total = m g + dT`` (Section 6.2), over ``cos phi cos theta`` with tilt compensation.
 
         Parameters
@@ -469,8 +475,12 @@ class ControllerSettings:
         return thrust
 
     def applied_dT(
-        self, state: np.ndarray, params: QuadrotorParams, thrust: Any, tilt: Any = None
-    ) -> Any:
+        self,
+        state: NDArray[np.float64],
+        params: QuadrotorParams,
+        thrust: _Per,
+        tilt: _Per | None = None,
+    ) -> _Per:
         """The inverse of :meth:`thrust`: the ``dT`` [N] a (possibly clipped) thrust amounts to.
 
         Parameters
@@ -489,7 +499,7 @@ class ControllerSettings:
             thrust = thrust * (_tilt_factor(state) if tilt is None else tilt)
         return thrust - params.hover_thrust
 
-    def yaw_moment(self, params: QuadrotorParams, m_psi: Any) -> Any:
+    def yaw_moment(self, params: QuadrotorParams, m_psi: _Per) -> _Per:
         """The yaw PI's moment [N m], clipped to the rotor budget if there is one.
 
         Parameters
@@ -536,165 +546,10 @@ def _budget(params: QuadrotorParams, limits: tuple[float, float]) -> RotorBudget
 
 
 def _paper_weights(role: str, kwargs: dict[str, Any], weights: Weights) -> Weights:
+    # kwargs: the other fields of ControllerSettings, forwarded as they came (Any).
     if "weights" in kwargs:
         raise TypeError(
             f"ControllerSettings.{role}() sets the paper's {role} weights; for other weights "
             "build ControllerSettings(weights=Weights(...), ...) instead"
         )
     return weights
-
-
-@dataclass(frozen=True)
-class HorizontalSolve:
-    """The horizontal MPC solves of ``k`` vehicles in their yaw frames (:func:`solve_horizontal`).
-
-    Parameters
-    ----------
-    first : numpy.ndarray, shape (k, 2)
-        Each vehicle's first control ``[M~theta, M~phi]`` of the body axes (the
-        MPC's ``u_0`` in its yaw frame, eq. 43 units).
-    stacked : numpy.ndarray, shape (k, 8 + 8 (N+1))
-        The stacked ``[x0; r_0..r_N]`` of each vehicle, inertial.
-    psi : numpy.ndarray, shape (k,)
-        The yaws [rad] of their frames.
-    solve_time : float
-        Wall time of the MPC solves [s], all vehicles.
-    plans : tuple of Plan or None
-        The plans, one per vehicle: always with a QP backend (each vehicle's
-        own solve), for the closed form only when asked for (``plans=True``).
-    analytic : numpy.ndarray or None, shape (k, 2)
-        The closed-form first controls of eq. (29) at the same states and
-        references (body axes), when asked for.
-    """
-
-    first: np.ndarray
-    stacked: np.ndarray
-    psi: np.ndarray
-    solve_time: float
-    plans: tuple[Plan, ...] | None = None
-    analytic: np.ndarray | None = None
-
-    @functools.cached_property
-    def xr(self) -> np.ndarray:
-        """The stacked ``[x0; r_0..r_N]`` in each yaw frame, what the MPC solved (k, .)."""
-        return to_yaw_frame(self.stacked, self.psi)
-
-    def inertial_states(self, i: int = 0) -> np.ndarray:
-        """Vehicle ``i``'s predicted states (N+1, 8) in the inertial frame (needs :attr:`plans`).
-
-        Parameters
-        ----------
-        i : int, default 0
-            The vehicle's row.
-
-        Returns
-        -------
-        numpy.ndarray, shape (N+1, 8)
-        """
-        if self.plans is None:
-            raise ValueError("the predicted states need the plans: solve with plans=True")
-        return to_inertial(self.plans[i].states, float(self.psi[i]))
-
-
-@functools.lru_cache(maxsize=32)
-def _turned_gain(mpc: CondensedMPC) -> np.ndarray:
-    """``[W | J W]`` (n + q (N+1), 4): eq. (29)'s first control on inertial rows.
-
-    With ``W`` the first control's gain on the yaw-frame ``[x0; r]``
-    (:attr:`LinearPlanner.first_gain`) and the yaw-frame turn of every pair
-    ``R(psi)^T = cos(psi) I + sin(psi) J`` (``J [a, b] = [b, -a]``),
-    ``u_0 = cos(psi) (x W) + sin(psi) (x J^T W)``: the turn moves past the gain
-    and costs two numbers per vehicle instead of a turn of every row.
-    """
-    W = np.ascontiguousarray(mpc.first_gain.T)
-    turned = np.empty_like(W)
-    turned[0::2] = -W[1::2]
-    turned[1::2] = W[0::2]
-    K = np.hstack([W, turned])
-    K.setflags(write=False)
-    return K
-
-
-def solve_horizontal(
-    mpc: CondensedMPC | Sequence[CondensedMPC],
-    xh: np.ndarray,
-    reference: np.ndarray,
-    psi: np.ndarray,
-    *,
-    analytic: bool = False,
-    plans: bool = False,
-) -> HorizontalSolve:
-    """Solve the horizontal MPC of ``k`` vehicles, each in its yaw frame.
-
-    ``xh`` and ``reference`` are in the inertial frame (every planar pair
-    ``[north, east]``, :func:`formctl.measurement.controller_states`); the
-    models of eqs. (13)/(44) hold in the yaw frame (:mod:`formctl.yawframe`),
-    so state and reference are turned into it (for the closed form, the turn is
-    moved past its gain) and the first controls are body moments.
-
-    Parameters
-    ----------
-    mpc : CondensedMPC or sequence of CondensedMPC
-        One closed-form MPC (no QP backend) for every vehicle of the design,
-        or one MPC per vehicle (a QP backend keeps each vehicle's warm start).
-    xh : numpy.ndarray, shape (k, 8)
-        The vehicles' (estimated) normalised horizontal states, inertial.
-    reference : numpy.ndarray, shape (k, N+1, 8)
-        Their references (flight paths, or the leader's waypoint reference).
-    psi : numpy.ndarray, shape (k,)
-        Their yaws [rad].
-    analytic : bool, default False
-        Also return the closed-form first controls (:attr:`HorizontalSolve.analytic`).
-    plans : bool, default False
-        Return the closed form's plans too (a QP backend's always are).
-
-    Returns
-    -------
-    HorizontalSolve
-
-    Raises
-    ------
-    SolverError
-        If a QP backend's solution is not accepted and the MPC's fallback is ``"raise"``.
-    NonFiniteError
-        If a state or reference is not finite.
-    """
-    k = len(xh)
-    stacked = np.empty((k, xh.shape[1] + reference[0].size))
-    stacked[:, : xh.shape[1]] = xh
-    stacked[:, xh.shape[1] :] = reference.reshape(k, -1)
-    one = mpc if isinstance(mpc, CondensedMPC) else mpc[0]
-    t0 = time.perf_counter()
-    if isinstance(mpc, CondensedMPC):
-        if mpc.backend is not None:
-            raise ValueError(
-                "a QP backend's MPC keeps one vehicle's warm start: pass one per vehicle"
-            )
-        if plans:
-            xr = to_yaw_frame(stacked, psi)
-            solved = tuple(mpc.solve_stacked(row) for row in xr)
-            first = solved[0].first[None] if k == 1 else np.array([p.first for p in solved])
-        else:
-            solved, first = None, _turned_first(mpc, stacked, psi)
-        solve_time = time.perf_counter() - t0
-        closed = first.copy() if analytic else None
-        return HorizontalSolve(first, stacked, psi, solve_time, solved, closed)
-    if len(mpc) != k:
-        raise ValueError(f"mpc must hold one MPC per vehicle ({k}), got {len(mpc)}")
-    n, q, M = one.n_states, one.n_outputs, one.horizon + 1
-    xr = to_yaw_frame(stacked, psi)
-    solved = tuple(m.solve(row[:n], row[n:].reshape(M, q)) for m, row in zip(mpc, xr, strict=True))
-    solve_time = time.perf_counter() - t0
-    first = np.array([p.first for p in solved])
-    # The same design: every vehicle's MPC has the same closed form.
-    closed = _turned_first(one, stacked, psi) if analytic else None
-    out = HorizontalSolve(first, stacked, psi, solve_time, solved, closed)
-    out.__dict__["xr"] = xr  # turned already
-    return out
-
-
-def _turned_first(mpc: CondensedMPC, stacked: np.ndarray, psi: np.ndarray) -> np.ndarray:
-    """The closed form's first controls (k, 2) of inertial ``stacked`` rows at yaws ``psi``."""
-    Y = mpc.first_controls(stacked, gain=_turned_gain(mpc))  # (k, 4), checked finite
-    c, s = np.cos(psi)[:, None], np.sin(psi)[:, None]
-    return c * Y[:, :2] + s * Y[:, 2:]

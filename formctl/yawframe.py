@@ -23,7 +23,7 @@ different ways) and cross into the yaw frame at two boundaries, both here:
 * **measurement** (:func:`formctl.measurement.controller_states`): the body
   tilt blocks ``[th~, ph~]``, ``[q~, p~]`` (and body velocities with
   ``velocity="body"``) are turned into the inertial frame by ``R(psi)``;
-* **MPC** (:func:`formctl.strategy.solve_horizontal` in the strategies): the
+* **MPC** (:func:`formctl.horizontal_mpc.solve_horizontal` in the strategies): the
   state and reference are turned into the yaw frame by ``R(psi)^T``, the plan
   back by ``R(psi)``; the plan's inputs ``[M~theta, M~phi]`` are body moments
   already, so the command needs no rotation, and the MPC's tilt box bounds the

@@ -18,10 +18,11 @@ from hypothesis import strategies as st
 from tolerances import TOL
 
 from formctl.exceptions import DimensionError, NonFiniteError
+from formctl.horizontal_mpc import solve_horizontal
 from formctl.measurement import controller_states
 from formctl.models import derivatives, equilibrium, inertial_velocity
 from formctl.params import QuadrotorParams
-from formctl.strategy import ControllerSettings, solve_horizontal
+from formctl.strategy import ControllerSettings
 from formctl.yawframe import to_inertial, to_yaw_frame
 
 GEOM = TOL["geometry_abs"]
