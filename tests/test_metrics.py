@@ -32,6 +32,7 @@ from sims.evaluation.metrics import (
     phases,
     solver_summary,
 )
+from sims.evaluation.stats import TIE_ABS, TIE_REL, first_peak
 from sims.log import ExitStatus, SimulationLog, SolverStats
 
 DT = 0.1
@@ -558,3 +559,22 @@ def test_array_helpers_validate_their_inputs():
         phases([0.0], [0.0], "straight")
     with pytest.raises(TypeError, match="stats must be a SolverStats, got list"):
         solver_summary([])
+
+
+@given(
+    values=st.lists(st.floats(-1e6, 1e6), min_size=1, max_size=40),
+    noise=st.lists(st.floats(-1.0, 1.0), min_size=40, max_size=40),
+)
+def test_first_peak_is_the_first_sample_tied_with_the_largest(values, noise):
+    # A series with round-off on its samples: the peak reported is the first sample
+    # within TIE_REL of the largest, whatever the round-off ranks last.
+    v = np.array(values)
+    v = v + 1e-3 * TIE_REL * np.abs(v) * np.array(noise[: len(v)])
+    k = first_peak(v)
+    top = v.max()
+    tied = v >= top - max(TIE_REL * abs(top), TIE_ABS)
+    assert tied[k]
+    assert not tied[:k].any()
+    assert first_peak(np.array([2.0, 7.0, 7.0 + 1e-12, 7.0])) == 1
+    assert first_peak(np.array([1.0, np.nan, 3.0])) == 1  # as numpy.argmax: NaN first
+    assert first_peak(np.array([4e-13, 1e-12, 0.0])) == 0  # round-off alone: the first

@@ -10,7 +10,7 @@ from formctl.exceptions import DimensionError
 from formctl.paper import TILT_LIMIT_DEG
 from solvers.validation import as_array
 
-from .stats import deg_max_abs
+from .stats import deg_max_abs, first_peak
 
 __all__ = ["attitude_maxima", "min_separation"]
 
@@ -39,7 +39,7 @@ def attitude_maxima(s: np.ndarray, t: np.ndarray) -> dict[str, Any]:
     t_tilt = None
     if roll is not None and pitch is not None:
         within = bool(max(roll, pitch) <= TILT_LIMIT_DEG)
-        t_tilt = float(t[int(np.argmax(np.max(np.abs(s[:, 6:8]), axis=1)))])
+        t_tilt = float(t[first_peak(np.max(np.abs(s[:, 6:8]), axis=1))])
     return {
         "max_abs_roll_deg": roll,
         "max_abs_pitch_deg": pitch,
@@ -47,10 +47,6 @@ def attitude_maxima(s: np.ndarray, t: np.ndarray) -> dict[str, Any]:
         "within_tilt_limit": within,
         "t_max_tilt_s": t_tilt,
     }
-
-
-#: Distances within this relative tolerance of the smallest are ties (round-off).
-_TIE_REL = 1e-9
 
 
 @np.errstate(over="ignore")  # as compute_metrics: far-apart pairs are inf apart
@@ -66,10 +62,10 @@ def min_separation(states: Any) -> tuple[float, int, int, int]:
     -------
     (distance, k, i, j)
         The distance [m], the step and the two vehicle indices (``i < j``).
-        The step is the first at which a pair is within ``1e-9`` (relative)
-        of the smallest distance: a separation held constant (a hover, a rigid
-        formation) is reported where it was first reached, not at the step
-        whose round-off happens to be the smallest.
+        The step is the first at which a pair is tied with the smallest
+        distance (:func:`~sims.evaluation.stats.first_peak`): a separation held
+        constant (a hover, a rigid formation) is reported where it was first
+        reached, not at the step whose round-off happens to be the smallest.
 
     Raises
     ------
@@ -83,6 +79,5 @@ def min_separation(states: Any) -> tuple[float, int, int, int]:
         )
     i, j = np.triu_indices(s.shape[1], k=1)
     d = np.linalg.norm(s[:, i, :3] - s[:, j, :3], axis=-1)  # (K, pairs)
-    smallest = float(d.min())
-    k, p = np.unravel_index(np.argmax(d <= smallest * (1.0 + _TIE_REL)), d.shape)
-    return smallest, int(k), int(i[p]), int(j[p])
+    k, p = np.unravel_index(first_peak(-d.ravel()), d.shape)  # the first closest pair
+    return float(d.min()), int(k), int(i[p]), int(j[p])

@@ -21,7 +21,7 @@ from solvers.validation import as_array
 
 from ..log import SimulationLog
 from .samples import valid_rows
-from .stats import max_or_none, rms_or_none
+from .stats import first_peak, max_or_none, rms_or_none
 
 __all__ = [
     "HEADING_MIN_SPEED",
@@ -287,7 +287,7 @@ def tracking_errors(log: SimulationLog, rows: np.ndarray, t: np.ndarray) -> dict
         ("horizontal", np.hypot(lead[:, 0] - ref[:, 0], lead[:, 1] - ref[:, 1])),
     ):
         e = err[ok]
-        k = int(np.argmax(e)) if e.size else None
+        k = first_peak(e) if e.size else None
         out[key] = {
             "rms": rms_or_none(e),
             "max": max_or_none(e),

@@ -63,7 +63,7 @@ from .network_stats import network_summary
 from .samples import check_log, check_rule, intervals, valid_rows
 from .segments import Phase, SegmentRule, log_phases, phases
 from .solver_stats import solver_summary
-from .stats import finite_or_none, jsonable, max_or_none, rms_or_none
+from .stats import finite_or_none, first_peak, jsonable, max_or_none, rms_or_none
 from .verdict import Limits, violations
 
 # compute_metrics, mission_status and, re-exported, the pieces they are made of:
@@ -97,7 +97,7 @@ __all__ = [
 
 def _error_stats(err: np.ndarray, t: np.ndarray, labels: np.ndarray) -> dict[str, Any]:
     straight, turn = labels == Phase.STRAIGHT, labels == Phase.TURN
-    k_max = int(np.argmax(err)) if err.size else None
+    k_max = first_peak(err) if err.size else None
     return {
         "rms": rms_or_none(err),
         "max": max_or_none(err),

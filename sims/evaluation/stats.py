@@ -19,7 +19,25 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["deg_max_abs", "finite_or_none", "jsonable", "max_or_none", "rms_or_none"]
+__all__ = [
+    "TIE_ABS",
+    "TIE_REL",
+    "deg_max_abs",
+    "finite_or_none",
+    "first_peak",
+    "jsonable",
+    "max_or_none",
+    "rms_or_none",
+]
+
+#: Samples within this relative tolerance of a series' largest value, or within
+#: :data:`TIE_ABS` of it, are ties: the round-off of a held value (a hover, a rigid
+#: formation) must not decide *when* a metric's extreme is reported (:func:`first_peak`).
+TIE_REL = 1e-9
+#: ... and this absolute one, in the series' unit (m, deg, s): a series of round-off
+#: alone (the tilt of a hover, 1e-12 deg) has no peak to time, its first sample is
+#: reported.
+TIE_ABS = 1e-9
 
 
 def finite_or_none(x: Any) -> float | None:
@@ -118,3 +136,33 @@ def jsonable(value: Any) -> Any:
     if isinstance(value, enum.Enum):
         return jsonable(value.value)
     return str(value)
+
+
+def first_peak(values: np.ndarray) -> int:
+    """Index of the first sample tied with the largest (:data:`TIE_REL`, :data:`TIE_ABS`).
+
+    ``numpy.argmax`` reports the sample whose round-off happens to be the
+    largest; a value held for a while (the separation of a hover, the tilt
+    of a steady climb) is reported here where it was first reached.
+
+    Parameters
+    ----------
+    values : numpy.ndarray, shape (n,), n >= 1
+        The series.
+
+    Returns
+    -------
+    int
+        ``numpy.argmax(values)`` when the largest value is not finite.
+
+    Examples
+    --------
+    >>> first_peak(np.array([1.0, 5.0, 5.0 + 1e-12, 3.0]))
+    1
+    >>> first_peak(np.array([3e-13, 1e-12, 2e-13]))  # round-off alone: no peak
+    0
+    """
+    peak = float(np.max(values))
+    if not math.isfinite(peak):
+        return int(np.argmax(values))
+    return int(np.argmax(values >= peak - max(TIE_REL * abs(peak), TIE_ABS)))
