@@ -68,9 +68,12 @@ CONTROLS = ("T_total", "M_phi", "M_theta", "M_psi")
 _N_STATES = 12
 _N_CONTROLS = 4
 
+Array = NDArray[np.float64]
 #: What the rotation kernels run on: floats (one vehicle) or arrays of a common shape.
 #: CasADi expressions are untyped (Any) to mypy and pass as either.
 _F = TypeVar("_F", float, NDArray[np.float64])
+#: The dtype derivatives_unchecked keeps: float, or complex for complex-step differentiation.
+_Num = TypeVar("_Num", np.float64, np.complex128)
 
 
 # --------------------------------------------------------------------------- parameters
@@ -89,8 +92,8 @@ class _Plant(NamedTuple):
     """Everything the EOM and the mixer derive from one parameter set (read-only arrays)."""
 
     eom: _EomConstants
-    mixer: np.ndarray
-    mixer_inv: np.ndarray
+    mixer: Array
+    mixer_inv: Array
 
 
 @functools.lru_cache(maxsize=64)
@@ -121,7 +124,7 @@ def _plant(p: QuadrotorParams) -> _Plant:
 
 
 # --------------------------------------------------------------------------- validation
-def _state_and_controls(state: ArrayLike, controls: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+def _state_and_controls(state: ArrayLike, controls: ArrayLike) -> tuple[Array, Array]:
     x = as_batch("state", state, _N_STATES)
     u = as_batch("controls", controls, _N_CONTROLS)
     if x.shape[:-1] != u.shape[:-1]:
@@ -293,8 +296,8 @@ def equations_of_motion(xs: Any, us: Any, params: QuadrotorParams, ns: ModuleTyp
 
 
 def derivatives_unchecked(
-    state: np.ndarray, controls: np.ndarray, params: QuadrotorParams
-) -> np.ndarray:
+    state: NDArray[_Num], controls: NDArray[_Num], params: QuadrotorParams
+) -> NDArray[_Num]:
     """:func:`derivatives` without validation, for fixed-step integrators.
 
     The same arithmetic as :func:`derivatives`, minus the checks that cost
@@ -334,7 +337,7 @@ def derivatives_unchecked(
 
 def derivatives(
     state: ArrayLike, controls: ArrayLike, params: QuadrotorParams | None = None
-) -> np.ndarray:
+) -> Array:
     r"""Time derivative of the full state, the nonlinear EOM of eqs. (3)-(11).
 
     .. math::
@@ -383,7 +386,7 @@ def derivatives(
     return derivatives_unchecked(x, u, p)
 
 
-def rotation_i2b(angles: ArrayLike) -> np.ndarray:
+def rotation_i2b(angles: ArrayLike) -> Array:
     """Rotation matrix ``R_I2B`` of eq. (5) (inertial to body coordinates).
 
     Parameters
@@ -461,7 +464,7 @@ def _casadi_dynamics(p: QuadrotorParams) -> casadi.Function:
 
 
 # --------------------------------------------------------------------------- mixer
-def mixer(params: QuadrotorParams | None = None) -> np.ndarray:
+def mixer(params: QuadrotorParams | None = None) -> Array:
     r"""The 4x4 matrix of eq. (12): ``[T_total, M_phi, M_theta, M_psi] = M @ [T1..T4]``.
 
     .. math::
@@ -497,7 +500,7 @@ def mixer(params: QuadrotorParams | None = None) -> np.ndarray:
     return _plant(as_params(params)).mixer.copy()
 
 
-def controls_from_thrusts(thrusts: ArrayLike, params: QuadrotorParams | None = None) -> np.ndarray:
+def controls_from_thrusts(thrusts: ArrayLike, params: QuadrotorParams | None = None) -> Array:
     """Rotor thrusts ``[T1, T2, T3, T4]`` [N] to controls ``[T_total, M_phi, M_theta, M_psi]``.
 
     Eq. (12).
@@ -528,9 +531,7 @@ def controls_from_thrusts(thrusts: ArrayLike, params: QuadrotorParams | None = N
     return as_batch("thrusts", thrusts, 4) @ d.mixer.T
 
 
-def thrusts_from_controls(
-    controls: ArrayLike, params: QuadrotorParams | None = None
-) -> np.ndarray:
+def thrusts_from_controls(controls: ArrayLike, params: QuadrotorParams | None = None) -> Array:
     """Controls ``[T_total, M_phi, M_theta, M_psi]`` to rotor thrusts ``[T1..T4]`` [N].
 
     The inverse of eq. (12), through the mixer inverse computed once per
@@ -568,7 +569,7 @@ def saturate_controls(
     *,
     t_min: float = 0.0,
     t_max: float,
-) -> np.ndarray:
+) -> Array:
     """Clip the rotor thrusts behind ``controls`` to ``[t_min, t_max]``, map back.
 
     The controls are mapped to rotor thrusts (inverse of eq. 12), each rotor
@@ -614,7 +615,7 @@ def saturate_controls(
     return np.clip(thrusts, t_min, t_max) @ d.mixer.T
 
 
-def equilibrium(params: QuadrotorParams | None = None) -> tuple[np.ndarray, np.ndarray]:
+def equilibrium(params: QuadrotorParams | None = None) -> tuple[Array, Array]:
     """Hover equilibrium of Tables 1-2: ``x0 = 0`` (12,), ``u0 = [m g, 0, 0, 0]`` (4,).
 
     Any position is an equilibrium too (``x0 = x_Init`` etc. in the tables);
@@ -649,7 +650,7 @@ def equilibrium(params: QuadrotorParams | None = None) -> tuple[np.ndarray, np.n
     return np.zeros(_N_STATES), np.array([p.hover_thrust, 0.0, 0.0, 0.0])
 
 
-def _inertial_velocity_one(x: np.ndarray) -> np.ndarray:
+def _inertial_velocity_one(x: Array) -> Array:
     u, v, w, phi, theta, psi = x[3:9].tolist()
     trig = (
         math.sin(phi),
@@ -662,7 +663,7 @@ def _inertial_velocity_one(x: np.ndarray) -> np.ndarray:
     return np.array(body_to_inertial(u, v, w, *trig))
 
 
-def inertial_velocity(state12: ArrayLike) -> np.ndarray:
+def inertial_velocity(state12: ArrayLike) -> Array:
     """Inertial velocity ``[x', y', z']`` of eqs. (7)-(8), ``V_I = R_B2I V_B``.
 
     Parameters
