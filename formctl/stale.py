@@ -162,7 +162,9 @@ class StaleMessages:
         return math.floor(self.max_trajectory_age / dt + 1e-9)
 
 
-def extend_profile(values: ArrayLike, count: int, *, hold_after: int | None = None) -> np.ndarray:
+def extend_profile(
+    values: ArrayLike, count: int, *, hold_after: int | None = None
+) -> NDArray[np.float64]:
     """A profile (e.g. the desired altitude) continued smoothly past its end.
 
     The rate ``r`` and its change ``c`` at the last sample (one-sided
@@ -212,7 +214,7 @@ def extend_profile(values: ArrayLike, count: int, *, hold_after: int | None = No
     return out if v.ndim == 2 else out[0]
 
 
-def _ages(age: int | NDArray[np.int64], rows: int) -> np.ndarray:
+def _ages(age: int | NDArray[np.int64], rows: int) -> NDArray[np.int64]:
     """``age`` as one integer >= 0 per row, (rows,)."""
     if isinstance(age, np.ndarray) and age.ndim == 1:
         if age.shape != (rows,) or age.dtype.kind not in "iu":
@@ -223,7 +225,9 @@ def _ages(age: int | NDArray[np.int64], rows: int) -> np.ndarray:
     return np.full(rows, as_positive_int("age", age, minimum=0))
 
 
-def _continued(rows: np.ndarray, age: np.ndarray, tail: np.ndarray) -> np.ndarray:
+def _continued(
+    rows: NDArray[np.float64], age: NDArray[np.int64], tail: NDArray[np.float64]
+) -> NDArray[np.float64]:
     """Each row of ``rows`` (k, M, ...) advanced by its own ``age`` samples, the samples
     past its end taken from ``tail`` (k, J, ...), ``J >= max(age)``."""
     m = rows.shape[1]
@@ -240,7 +244,7 @@ def shift_states(
     *,
     brake_after: int | None = None,
     brake_accel: float = 1.0,
-) -> np.ndarray:
+) -> NDArray[np.float64]:
     """Desired horizontal state sequences sent ``age`` steps ago, as meant for now.
 
     ``states`` are the desired normalised states (eq. 43, by eq. 40) of the
@@ -311,7 +315,7 @@ def shift_states(
 
 
 @functools.lru_cache(maxsize=16)
-def _continuation_cached(a: bytes, h: float, count: int) -> np.ndarray:
+def _continuation_cached(a: bytes, h: float, count: int) -> NDArray[np.float64]:
     A_t = np.frombuffer(a).reshape(_N_STATES, _N_STATES).T
     cubic = max(0, round(TAIL_TIME / h))
     fade = np.diag([1.0, 1.0, 1.0, 1.0] + [math.exp(-h / TAIL_TIME)] * 2 + [0.0, 0.0])
@@ -325,7 +329,7 @@ def _continuation_cached(a: bytes, h: float, count: int) -> np.ndarray:
     return P
 
 
-def _continuation(a: bytes, h: float, count: int) -> np.ndarray:
+def _continuation(a: bytes, h: float, count: int) -> NDArray[np.float64]:
     """``P_j`` (count, 8, 8): sample ``j`` past the end of a trajectory is ``last @ P_j``,
     the model run on (``A^T``) with, from :data:`TAIL_TIME` on, no jerk and a fading
     acceleration; cached in blocks of 32 samples."""
@@ -334,13 +338,13 @@ def _continuation(a: bytes, h: float, count: int) -> np.ndarray:
 
 
 def _brake(
-    d: np.ndarray,
-    ages: np.ndarray,
-    tail: np.ndarray,
+    d: NDArray[np.float64],
+    ages: NDArray[np.int64],
+    tail: NDArray[np.float64],
     brake_after: int,
     slow: float,
     h: float,
-    P: np.ndarray,
+    P: NDArray[np.float64],
 ) -> None:
     """Overwrite, in place, the samples of ``tail`` sent more than ``brake_after`` steps
     ago: the velocity falls by ``slow`` per step to a stop, no acceleration or jerk."""
@@ -398,10 +402,12 @@ class TrajectoryAger:
         """Forget the messages (a topology switch changes the nodes they hold)."""
         self._sent = np.full(self.count, NEVER)
         self._before = np.full(self.count, NEVER)
-        self._states: np.ndarray | None = None  # newest message's rows (R, M, 8)
-        self._previous: np.ndarray | None = None  # the one before it, the same rows
+        self._states: NDArray[np.float64] | None = None  # newest message's rows (R, M, 8)
+        self._previous: NDArray[np.float64] | None = None  # the one before it, the same rows
 
-    def _shift(self, states: np.ndarray, age: int | NDArray[np.int64]) -> np.ndarray:
+    def _shift(
+        self, states: NDArray[np.float64], age: int | NDArray[np.int64]
+    ) -> NDArray[np.float64]:
         return shift_states(
             states,
             age,
@@ -412,8 +418,12 @@ class TrajectoryAger:
         )
 
     def desired(
-        self, states: np.ndarray, owner: np.ndarray, sent: np.ndarray, age: np.ndarray
-    ) -> np.ndarray:
+        self,
+        states: NDArray[np.float64],
+        owner: NDArray[np.int64],
+        sent: NDArray[np.int64],
+        age: NDArray[np.int64],
+    ) -> NDArray[np.float64]:
         """The desired states of each follower's newest message, as meant for now.
 
         Parameters
@@ -478,7 +488,7 @@ class TrajectoryAger:
 
 def shift_profile(
     values: ArrayLike, age: int | NDArray[np.int64], *, hold_after: int | None = None
-) -> np.ndarray:
+) -> NDArray[np.float64]:
     """A profile sent ``age`` steps ago, advanced by ``age`` samples (:func:`extend_profile`).
 
     Parameters
@@ -510,7 +520,7 @@ def shift_profile(
     return out if v.ndim == 2 else out[0]
 
 
-def hold_path(position: ArrayLike, n_nodes: int, samples: int) -> np.ndarray:
+def hold_path(position: ArrayLike, n_nodes: int, samples: int) -> NDArray[np.float64]:
     """``n_nodes`` paths that stay at ``position`` ``[x, y]`` for ``samples`` samples.
 
     What a follower flies before its first trajectory message: it holds
