@@ -550,7 +550,7 @@ class OffsetFree:
         flat = d @ self._G_t[:, : 8 * samples]
         return flat.reshape(*d.shape[:-1], samples, 8)
 
-    def compensated(self, xh: np.ndarray) -> np.ndarray:
+    def compensated(self, xh: ArrayLike) -> NDArray[np.float64]:
         """``xh`` with its tilt pair replaced by the net acceleration ``th~ + d^``.
 
         The compensated state follows the *nominal* model exactly (``(th~ + d)'

@@ -16,7 +16,7 @@ from math import isfinite
 from typing import TYPE_CHECKING
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 from solvers import QPSolution, Status
 from solvers.validation import (
@@ -78,8 +78,8 @@ def system_matrices(sysd: ct.StateSpace) -> tuple[np.ndarray, np.ndarray, np.nda
 
 
 def prediction_matrices(
-    A: np.ndarray, B: np.ndarray, horizon: int
-) -> tuple[np.ndarray, np.ndarray]:
+    A: ArrayLike, B: ArrayLike, horizon: int
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """The prediction matrices ``A~`` and ``B~`` of Eq. (23).
 
     .. math::
