@@ -26,7 +26,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 from solvers.validation import as_matrix, as_positive_scalar
 
@@ -106,7 +106,7 @@ class ConsensusGains:
         object.__setattr__(self, "beta", checked)
 
     @property
-    def matrix(self) -> np.ndarray:
+    def matrix(self) -> NDArray[np.float64]:
         """``K_c = [b1 I2, b2 I2, b3 I2, b4 I2]``, (2, 8), a new array.
 
         Rows give ``[M~_theta, M~_phi]`` (pitch, roll commands, Section 5.2.1)
@@ -115,7 +115,9 @@ class ConsensusGains:
         return np.kron(np.array([self.beta]), np.eye(N_INPUTS))
 
 
-def model_matrices(model: ct.StateSpace | Sequence[ArrayLike]) -> tuple[np.ndarray, np.ndarray]:
+def model_matrices(
+    model: ct.StateSpace | Sequence[ArrayLike],
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """``(A, B)`` of the discrete normalised model of eq. (44), checked.
 
     Parameters
@@ -176,7 +178,7 @@ def closed_loop_matrix(
     nodes: Sequence[int] | None = None,
     *,
     scaling: str = "paper",
-) -> np.ndarray:
+) -> NDArray[np.float64]:
     """One-step matrix of the stacked consensus error dynamics, eq. (15).
 
     With ``e_j = s_j - d_j`` and desired trajectories that the model follows
@@ -348,7 +350,7 @@ def coupling_matrix(
     *,
     sysd: ct.StateSpace | Sequence[ArrayLike] | None = None,
     gains: ConsensusGains | None = None,
-) -> np.ndarray:
+) -> NDArray[np.float64]:
     r"""The weighted grounded Laplacian ``L_w`` of eq. (15): ``u = -(L_w (x) K_c) e``.
 
     ``"paper"``

@@ -17,6 +17,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 
 from .mpc import CondensedMPC
 from .plan import Plan
@@ -48,19 +49,19 @@ class HorizontalSolve:
         references (body axes), when asked for.
     """
 
-    first: np.ndarray
-    stacked: np.ndarray
-    psi: np.ndarray
+    first: NDArray[np.float64]
+    stacked: NDArray[np.float64]
+    psi: NDArray[np.float64]
     solve_time: float
     plans: tuple[Plan, ...] | None = None
-    analytic: np.ndarray | None = None
+    analytic: NDArray[np.float64] | None = None
 
     @functools.cached_property
-    def xr(self) -> np.ndarray:
+    def xr(self) -> NDArray[np.float64]:
         """The stacked ``[x0; r_0..r_N]`` in each yaw frame, what the MPC solved (k, .)."""
         return to_yaw_frame(self.stacked, self.psi)
 
-    def inertial_states(self, i: int = 0) -> np.ndarray:
+    def inertial_states(self, i: int = 0) -> NDArray[np.float64]:
         """Vehicle ``i``'s predicted states (N+1, 8) in the inertial frame (needs :attr:`plans`).
 
         Parameters
@@ -78,7 +79,7 @@ class HorizontalSolve:
 
 
 @functools.lru_cache(maxsize=32)
-def _turned_gain(mpc: CondensedMPC) -> np.ndarray:
+def _turned_gain(mpc: CondensedMPC) -> NDArray[np.float64]:
     """``[W | J W]`` (n + q (N+1), 4): eq. (29)'s first control on inertial rows.
 
     With ``W`` the first control's gain on the yaw-frame ``[x0; r]``
@@ -98,9 +99,9 @@ def _turned_gain(mpc: CondensedMPC) -> np.ndarray:
 
 def solve_horizontal(
     mpc: CondensedMPC | Sequence[CondensedMPC],
-    xh: np.ndarray,
-    reference: np.ndarray,
-    psi: np.ndarray,
+    xh: NDArray[np.float64],
+    reference: NDArray[np.float64],
+    psi: NDArray[np.float64],
     *,
     analytic: bool = False,
     plans: bool = False,
@@ -174,7 +175,9 @@ def solve_horizontal(
     return out
 
 
-def _turned_first(mpc: CondensedMPC, stacked: np.ndarray, psi: np.ndarray) -> np.ndarray:
+def _turned_first(
+    mpc: CondensedMPC, stacked: NDArray[np.float64], psi: NDArray[np.float64]
+) -> NDArray[np.float64]:
     """The closed form's first controls (k, 2) of inertial ``stacked`` rows at yaws ``psi``."""
     Y = mpc.first_controls(stacked, gain=_turned_gain(mpc))  # (k, 4), checked finite
     c, s = np.cos(psi)[:, None], np.sin(psi)[:, None]

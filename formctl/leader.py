@@ -23,6 +23,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 
 from .dynamics import inertial_velocity
 from .formation import FormationPattern, desired_positions
@@ -90,18 +91,18 @@ class LeaderOutput:
         otherwise.
     """
 
-    controls: np.ndarray
-    formation: np.ndarray
-    altitude: np.ndarray
+    controls: NDArray[np.float64]
+    formation: NDArray[np.float64]
+    altitude: NDArray[np.float64]
     horizontal: Plan
     vertical: Plan
     active_waypoint: int
     done: bool
     formation_heading: float = 0.0
-    reference: np.ndarray | None = None
+    reference: NDArray[np.float64] | None = None
     altitude_target: float = float("nan")
     solve_time: float = float("nan")
-    analytic: np.ndarray | None = None
+    analytic: NDArray[np.float64] | None = None
 
 
 class LeaderStrategy:
@@ -214,7 +215,7 @@ class LeaderStrategy:
         )
         self.yaw_reference = self.settings.build_yaw_reference(initial_yaw)
 
-    def step(self, state: np.ndarray) -> LeaderOutput:
+    def step(self, state: NDArray[np.float64]) -> LeaderOutput:
         """One control period from the leader's measured 12-state (Fig. 3).
 
         The measurement becomes the controller states of eqs. (43) and (38)

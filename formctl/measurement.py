@@ -19,7 +19,7 @@ import functools
 import math
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 from solvers.validation import as_array
 
@@ -38,7 +38,7 @@ VELOCITY_FRAMES = ("inertial", "body")
 
 def controller_states(
     state12: ArrayLike, params: QuadrotorParams | None = None, velocity: str = "inertial"
-) -> tuple[np.ndarray, np.ndarray]:
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Normalised horizontal state (eq. 43) and vertical state ``[h, w]`` (eq. 38).
 
     Parameters
@@ -112,7 +112,9 @@ def _scale_floats(p: QuadrotorParams) -> tuple[float, ...]:
     return tuple(horizontal_scale(p).tolist())
 
 
-def _inertial_one(x: np.ndarray, p: QuadrotorParams) -> tuple[np.ndarray, np.ndarray]:
+def _inertial_one(
+    x: NDArray[np.float64], p: QuadrotorParams
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """One 12-state (12,) in Python floats."""
     xh, xv = _inertial_floats(x.tolist(), p)
     return np.array(xh), np.array(xv)
@@ -142,7 +144,9 @@ def _inertial_floats(values: list, p: QuadrotorParams) -> tuple[list, list]:
     return xh, [-d, vd]
 
 
-def _inertial_many(x: np.ndarray, p: QuadrotorParams) -> tuple[np.ndarray, np.ndarray]:
+def _inertial_many(
+    x: NDArray[np.float64], p: QuadrotorParams
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Stacked 12-states (k, 12), validated."""
     k = len(x)
     if k <= _ROW_BY_ROW:

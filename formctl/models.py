@@ -83,8 +83,8 @@ _HORIZONTAL_INPUT_IDX = (2, 1)
 class _Derived(NamedTuple):
     """The eq. (43) scalings of one parameter set, built once (read-only arrays)."""
 
-    horizontal_scale: np.ndarray  # x~_h = horizontal_scale * x_h, i.e. diag(T_s^-1)
-    tu_diag: np.ndarray  # diag(T_u)
+    horizontal_scale: NDArray[np.float64]  # x~_h = horizontal_scale * x_h, i.e. diag(T_s^-1)
+    tu_diag: NDArray[np.float64]  # diag(T_u)
     # The same as Python floats, for the one-vehicle path of physical_moments.
     tu_floats: tuple[float, float]
 
@@ -99,7 +99,7 @@ def _derived(p: QuadrotorParams) -> _Derived:
 
 # --------------------------------------------------------------------------- linearisation
 @functools.lru_cache(maxsize=16)
-def _hover_jacobians(p: QuadrotorParams) -> tuple[np.ndarray, np.ndarray]:
+def _hover_jacobians(p: QuadrotorParams) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     import casadi as ca  # lazy, see _casadi_dynamics
 
     f = casadi_dynamics(p)

@@ -18,7 +18,7 @@ from types import MappingProxyType
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 import solvers
 from solvers import QP, QPSolution, Status
@@ -294,8 +294,8 @@ class CondensedMPC(LinearPlanner):
 
     #: The condensed Hessian and linear-term matrix of eq. (27); ``None`` only for a sparse
     #: MPC whose condensing failed (:attr:`condensing_error`).
-    H: np.ndarray
-    F: np.ndarray
+    H: NDArray[np.float64]
+    F: NDArray[np.float64]
 
     def __init__(
         self,
@@ -381,8 +381,8 @@ class CondensedMPC(LinearPlanner):
         m, N = self.n_inputs, self.horizon
         self._u_lo = np.tile(box.lower, N) if box is not None else None
         self._u_hi = np.tile(box.upper, N) if box is not None else None
-        self._last: np.ndarray | None = None
-        self._warm: np.ndarray | None = None
+        self._last: NDArray[np.float64] | None = None
+        self._warm: NDArray[np.float64] | None = None
         self.backend: solvers.Backend | None = None
         self.transcription: Transcription | None = None
         if solver == "analytic" and not self.constraints and formulation == "condensed":
@@ -465,7 +465,7 @@ class CondensedMPC(LinearPlanner):
         self._u_prev = u[: self.n_inputs].copy()
         return Plan(self, xr, u, status=sol.status, solution=sol, fallback=used)
 
-    def _accepted(self, sol: QPSolution, lo: np.ndarray, hi: np.ndarray) -> bool:
+    def _accepted(self, sol: QPSolution, lo: NDArray[np.float64], hi: NDArray[np.float64]) -> bool:
         """Status accepted, and ``z`` satisfies every hard row and bound, each relative
         to its own bound: ``violation_i <= verify_tol * max(1, |bound_i|)``.
 
@@ -491,7 +491,7 @@ class CondensedMPC(LinearPlanner):
             return False
         return self._verify_A is None or _within(self._verify_A.dot(z), lo, hi, tol)
 
-    def _rejection(self, sol: QPSolution, lo: np.ndarray, hi: np.ndarray) -> str:
+    def _rejection(self, sol: QPSolution, lo: NDArray[np.float64], hi: NDArray[np.float64]) -> str:
         """Why :meth:`_accepted` refused ``sol``, naming the bound and by how much."""
         head = f"backend {sol.backend!r} returned status {sol.status.value!r}"
         if not sol.found:
@@ -524,8 +524,13 @@ class CondensedMPC(LinearPlanner):
         return f"{head} but its solution breaks a hard bound: {worst[1]}"
 
     def _fall_back(
-        self, xr: np.ndarray, full: bool, sol: QPSolution, lo: np.ndarray, hi: np.ndarray
-    ) -> tuple[np.ndarray, str]:
+        self,
+        xr: NDArray[np.float64],
+        full: bool,
+        sol: QPSolution,
+        lo: NDArray[np.float64],
+        hi: NDArray[np.float64],
+    ) -> tuple[NDArray[np.float64], str]:
         if self.fallback == "raise":
             raise SolverError(
                 f"{self._rejection(sol, lo, hi)}; "
@@ -553,7 +558,7 @@ class CondensedMPC(LinearPlanner):
             )
         return u, used
 
-    def xbar(self, x0: ArrayLike, reference: ArrayLike) -> np.ndarray:
+    def xbar(self, x0: ArrayLike, reference: ArrayLike) -> NDArray[np.float64]:
         """``x̄ = [x_0; r_1; ...; r_N]`` of Eq. (27), as a column (1-D) vector.
 
         Parameters
@@ -575,7 +580,7 @@ class CondensedMPC(LinearPlanner):
         x0, r = self._inputs(x0, reference)
         return np.concatenate([x0, r[1:].ravel()])
 
-    def gradient(self, x0: ArrayLike, reference: ArrayLike) -> np.ndarray:
+    def gradient(self, x0: ArrayLike, reference: ArrayLike) -> NDArray[np.float64]:
         """Linear term ``F^T x̄`` of the QP ``1/2 u~' H u~ + (F^T x̄)' u~`` (Eq. (27)).
 
         Parameters
@@ -603,7 +608,9 @@ class CondensedMPC(LinearPlanner):
         return self.F.T @ self.xbar(x0, reference)
 
 
-def _within(v: np.ndarray, lo: np.ndarray, hi: np.ndarray, tol: float) -> bool:
+def _within(
+    v: NDArray[np.float64], lo: NDArray[np.float64], hi: NDArray[np.float64], tol: float
+) -> bool:
     """``lo - v <= tol max(1, |lo|)`` and ``v - hi <= tol max(1, |hi|)`` elementwise.
 
     The common case costs three vector operations: when no entry is off by

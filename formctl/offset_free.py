@@ -125,7 +125,7 @@ class ObserverSettings:
         for name in self.__dataclass_fields__:
             object.__setattr__(self, name, as_positive_scalar(name, getattr(self, name)))
 
-    def horizontal_measurement(self, g: float) -> np.ndarray:
+    def horizontal_measurement(self, g: float) -> NDArray[np.float64]:
         """Measurement 1-sigma of the normalised horizontal state of eq. (43).
 
         Parameters
@@ -145,7 +145,7 @@ class ObserverSettings:
         pos, vel = self.position_noise, self.velocity_noise
         return np.array([pos, pos, vel, vel, tilt, tilt, rate, rate])
 
-    def vertical_measurement(self) -> np.ndarray:
+    def vertical_measurement(self) -> NDArray[np.float64]:
         """Measurement 1-sigma of ``[h, w]``, the vertical state of eq. (38).
 
         Returns
@@ -248,22 +248,22 @@ class DisturbanceObserver:
         self.count = as_positive_int("count", count)
         #: x^_k and x^-_k of every vehicle, augmented, (count, n + nd); None
         #: before the first update (and after a step without a prediction).
-        self._x: np.ndarray | None = None
-        self._prior: np.ndarray | None = None
+        self._x: NDArray[np.float64] | None = None
+        self._prior: NDArray[np.float64] | None = None
 
     @property
-    def state(self) -> np.ndarray:
+    def state(self) -> NDArray[np.float64]:
         """The current estimate of ``x``: (n,) for one vehicle, else (count, n); a copy,
         zeros before :meth:`update`."""
         return self._part(0, self.n)
 
     @property
-    def disturbance(self) -> np.ndarray:
+    def disturbance(self) -> NDArray[np.float64]:
         """The current estimate of ``d``: (nd,) for one vehicle, else (count, nd); a
         copy, zeros before :meth:`update`."""
         return self._part(self.n, self.n + self.nd)
 
-    def _part(self, start: int, stop: int) -> np.ndarray:
+    def _part(self, start: int, stop: int) -> NDArray[np.float64]:
         rows = np.zeros((self.count, stop - start)) if self._x is None else self._x[:, start:stop]
         return rows[0].copy() if self.count == 1 else rows.copy()
 
@@ -296,7 +296,7 @@ class DisturbanceObserver:
         """Forget the estimates: the next :meth:`update` starts from its measurement."""
         self._x = self._prior = None
 
-    def update(self, y: ArrayLike) -> np.ndarray:
+    def update(self, y: ArrayLike) -> NDArray[np.float64]:
         """Correct with the measurements ``y``; returns the state estimates (a new array).
 
         Parameters
@@ -343,7 +343,7 @@ class DisturbanceObserver:
             u_rows, _ = self._rows("u", u, self.B.shape[1])
             self._prior = self._x @ self.A.T + u_rows @ self.B.T
 
-    def _rows(self, name: str, value: ArrayLike, width: int) -> tuple[np.ndarray, bool]:
+    def _rows(self, name: str, value: ArrayLike, width: int) -> tuple[NDArray[np.float64], bool]:
         """``value`` as (count, width) rows, and whether it was one vehicle's 1-D row."""
         arr = value if type(value) is np.ndarray else as_array(name, value, finite=False)
         if arr.shape == (self.count, width):
@@ -357,7 +357,7 @@ class DisturbanceObserver:
         )
 
 
-def _sigmas(name: str, value: ArrayLike, n: int) -> np.ndarray:
+def _sigmas(name: str, value: ArrayLike, n: int) -> NDArray[np.float64]:
     arr = np.asarray(value, dtype=float).reshape(-1)
     if arr.shape != (n,) or not (np.isfinite(arr).all() and (arr > 0).all()):
         raise ValueError(f"{name} must hold {n} finite positive values, got {value!r}")
@@ -451,7 +451,7 @@ class OffsetFree:
         self._correction_t = (G + E).reshape(-1, 2).T.copy()
 
     @property
-    def horizontal_disturbance(self) -> np.ndarray:
+    def horizontal_disturbance(self) -> NDArray[np.float64]:
         """Estimated horizontal acceleration bias ``[a_n, a_e]`` [m/s^2], inertial:
         (2,) for one vehicle, else (count, 2)."""
         return self.horizontal.disturbance
@@ -464,7 +464,7 @@ class OffsetFree:
         return float(d[0]) if d.ndim == 1 else d[:, 0]
 
     @property
-    def disturbances(self) -> np.ndarray:
+    def disturbances(self) -> NDArray[np.float64]:
         """Both estimates in one new array ``[a_n, a_e, d]``, (3,) for one vehicle, else
         (count, 3): :attr:`horizontal_disturbance` [m/s^2], :attr:`vertical_disturbance` [N]."""
         h, v = self.horizontal._x, self.vertical._x
@@ -474,7 +474,9 @@ class OffsetFree:
             out = np.concatenate([h[:, self.horizontal.n :], v[:, self.vertical.n :]], axis=1)
         return out[0] if self.count == 1 else out
 
-    def estimate(self, xh: np.ndarray, xv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def estimate(
+        self, xh: NDArray[np.float64], xv: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Filtered controller states from measured ones (both new arrays, their shapes).
 
         Both observers' :meth:`DisturbanceObserver.update`.
@@ -498,7 +500,7 @@ class OffsetFree:
         """
         return self.horizontal.update(xh), self.vertical.update(xv)
 
-    def reference(self, reference: np.ndarray) -> np.ndarray:
+    def reference(self, reference: NDArray[np.float64]) -> NDArray[np.float64]:
         """The horizontal reference, corrected for each vehicle's disturbance estimate.
 
         :meth:`corrected` at the estimate ``d^``: what the nominal MPC of
@@ -517,7 +519,9 @@ class OffsetFree:
         """
         return self.corrected(reference, self.horizontal.disturbance)
 
-    def corrected(self, reference: np.ndarray, d: np.ndarray) -> np.ndarray:
+    def corrected(
+        self, reference: NDArray[np.float64], d: NDArray[np.float64]
+    ) -> NDArray[np.float64]:
         """``reference`` corrected for a disturbance ``d``: :meth:`reference` at given estimates.
 
         ``r'_k = r_k - G_k d`` (``G_k = sum_{j<k} A^j B_d``), the tilt rows
@@ -544,7 +548,7 @@ class OffsetFree:
         flat = d @ self._correction_t[:, : 8 * samples]
         return reference - flat.reshape(*d.shape[:-1], samples, 8)
 
-    def _forced(self, d: np.ndarray, samples: int) -> np.ndarray:
+    def _forced(self, d: NDArray[np.float64], samples: int) -> NDArray[np.float64]:
         """``G_k d`` for ``k < samples``, (samples, 8), or (v, samples, 8) for stacked ``d``."""
         # One product with G as a (8 (N+1), 2) matrix rather than N+1 broadcast ones.
         flat = d @ self._G_t[:, : 8 * samples]
@@ -574,7 +578,7 @@ class OffsetFree:
         out[..., _TILT_ROWS] += self.horizontal.disturbance
         return out
 
-    def predicted(self, states: np.ndarray) -> np.ndarray:
+    def predicted(self, states: NDArray[np.float64]) -> NDArray[np.float64]:
         """The MPC's nominal predicted states plus the disturbance's response ``G_k d^``.
 
         Where the augmented model puts the disturbed vehicle (module notes,
@@ -610,7 +614,7 @@ class OffsetFree:
 
     def applied(
         self,
-        moments: np.ndarray,
+        moments: NDArray[np.float64],
         psi: float | NDArray[np.float64],
         dT: float | NDArray[np.float64],
     ) -> None:
@@ -672,7 +676,9 @@ class OffsetFree:
         return out
 
 
-def _horizontal_augmented(params: QuadrotorParams, dt: float) -> tuple[ct.StateSpace, np.ndarray]:
+def _horizontal_augmented(
+    params: QuadrotorParams, dt: float
+) -> tuple[ct.StateSpace, NDArray[np.float64]]:
     """The ZOH model of eq. (44) and its disturbance input, discretised together."""
     import control as ct  # lazy: `import formctl` stays free of python-control (~1.4 s)
 

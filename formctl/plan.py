@@ -36,7 +36,9 @@ if TYPE_CHECKING:
 __all__ = ["LinearPlanner", "Plan", "prediction_matrices", "system_matrices"]
 
 
-def system_matrices(sysd: ct.StateSpace) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def system_matrices(
+    sysd: ct.StateSpace,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     """``(A, B, C, D)`` of a discrete-time state-space model, Eq. (16).
 
     Parameters
@@ -135,7 +137,7 @@ def prediction_matrices(
     return A_pred, B_pred
 
 
-def _check_finite(xr: np.ndarray) -> None:
+def _check_finite(xr: NDArray[np.float64]) -> None:
     """Raise NonFiniteError unless the stacked ``[x0; r]`` is finite."""
     # One dot product tells whether xr is finite: a NaN stays NaN and an inf
     # squares to +inf without the invalid-operation warning that 0 * inf in
@@ -180,8 +182,8 @@ class Plan:
     def __init__(
         self,
         planner: LinearPlanner,
-        xr: np.ndarray,
-        u: np.ndarray,
+        xr: NDArray[np.float64],
+        u: NDArray[np.float64],
         status: Status = Status.OPTIMAL,
         solution: QPSolution | None = None,
         fallback: str | None = None,
@@ -190,7 +192,7 @@ class Plan:
         self._planner = planner
         self._xr = xr
         self._u = u
-        self._states: np.ndarray | None = None
+        self._states: NDArray[np.float64] | None = None
         #: Status of the QP solve (``OPTIMAL`` for the closed-form solutions).
         self.status = status
         #: The backend's :class:`solvers.QPSolution`, ``None`` for closed forms.
@@ -201,17 +203,17 @@ class Plan:
         self.fallback = fallback
 
     @property
-    def controls(self) -> np.ndarray:
+    def controls(self) -> NDArray[np.float64]:
         """Controls ``u_0..u_{N-1}``, shape ``(N, m)`` (read-only view)."""
         return read_only(self._u.reshape(self._planner.horizon, -1))
 
     @property
-    def first(self) -> np.ndarray:
+    def first(self) -> NDArray[np.float64]:
         """The control applied in a receding-horizon loop, ``u_0``, shape ``(m,)``."""
         return read_only(self._u[: self._planner.n_inputs])
 
     @property
-    def states(self) -> np.ndarray:
+    def states(self) -> NDArray[np.float64]:
         """Predicted states ``x_0..x_N`` under :attr:`controls`, shape ``(N + 1, n)``."""
         if self._states is None:
             planner = self._planner
@@ -288,10 +290,10 @@ class LinearPlanner:
         self._len_full = n + q * (self.horizon + 1)
         self._len_const = n + q
 
-    def _check_terminal(self, P: ArrayLike) -> np.ndarray:
+    def _check_terminal(self, P: ArrayLike) -> NDArray[np.float64]:
         return read_only(as_psd("P", P, self.n_outputs))
 
-    def _set_gains(self, Gx: np.ndarray, Gr: np.ndarray) -> None:
+    def _set_gains(self, Gx: NDArray[np.float64], Gr: NDArray[np.float64]) -> None:
         """Store ``u~ = Gx x0 + Gr [r_0; ...; r_N]`` as the gains the solve uses."""
         q, N = self.n_outputs, self.horizon
         mN = self.n_inputs * N
@@ -334,7 +336,7 @@ class LinearPlanner:
         xr, full = self._stacked(x0, reference)
         return Plan(self, xr, (self._G if full else self._Gc).dot(xr))
 
-    def _stacked(self, x0: ArrayLike, reference: ArrayLike) -> tuple[np.ndarray, bool]:
+    def _stacked(self, x0: ArrayLike, reference: ArrayLike) -> tuple[NDArray[np.float64], bool]:
         """``xr = [x0; r]`` in a new buffer, validated, and whether ``r`` is the full
         reference ``r_0..r_N`` (else one constant row); the errors of :meth:`solve`."""
         try:
@@ -360,7 +362,7 @@ class LinearPlanner:
         _check_finite(xr)
         return xr, full
 
-    def solve_stacked(self, xr: np.ndarray) -> Plan:
+    def solve_stacked(self, xr: NDArray[np.float64]) -> Plan:
         """:meth:`solve` on ``xr = [x0; r_0; ...; r_N]``, shape ``(n + q (N + 1),)``.
 
         For a caller that builds the stacked vector itself as a new float
@@ -390,13 +392,15 @@ class LinearPlanner:
         return Plan(self, xr, self._G.dot(xr))
 
     @property
-    def first_gain(self) -> np.ndarray:
+    def first_gain(self) -> NDArray[np.float64]:
         """The first control's gain ``(m, n + q (N + 1))`` on ``[x0; r_0..r_N]`` (read-only):
         ``u_0 = first_gain @ [x0; r]``, the first ``m`` rows of eq. (29)'s (or eq. (19)'s)
         unconstrained optimum."""
         return self._G[: self.n_inputs]
 
-    def first_controls(self, xr: np.ndarray, *, gain: np.ndarray | None = None) -> np.ndarray:
+    def first_controls(
+        self, xr: NDArray[np.float64], *, gain: NDArray[np.float64] | None = None
+    ) -> NDArray[np.float64]:
         """The first controls ``u_0`` of the unconstrained optimum of many problems at once.
 
         One product of the stacked rows with the first ``m`` rows of the gain
@@ -448,7 +452,9 @@ class LinearPlanner:
             f"(constant), got shape {shape}"
         )
 
-    def _inputs(self, x0: ArrayLike, reference: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+    def _inputs(
+        self, x0: ArrayLike, reference: ArrayLike
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Validated ``x0`` and the full reference ``(N + 1, q)`` (slow path)."""
         x0 = as_array("x0", x0, shape=self._x0_shape)
         r = as_array("reference", reference)
@@ -458,7 +464,7 @@ class LinearPlanner:
             raise DimensionError(self._reference_message(r.shape))
         return x0, np.array(r)
 
-    def predict(self, x0: ArrayLike, controls: ArrayLike) -> np.ndarray:
+    def predict(self, x0: ArrayLike, controls: ArrayLike) -> NDArray[np.float64]:
         """States ``x_0..x_N`` of Eq. (21) under a given control sequence.
 
         Parameters
@@ -481,7 +487,7 @@ class LinearPlanner:
         u = as_array("controls", controls, shape=(self.horizon, self.n_inputs))
         return self._predict(x0, u.ravel())
 
-    def _predict(self, x0: np.ndarray, u: np.ndarray) -> np.ndarray:
+    def _predict(self, x0: NDArray[np.float64], u: NDArray[np.float64]) -> NDArray[np.float64]:
         states = np.empty((self.horizon + 1, self.n_states))
         states[0] = x0
         states[1:] = (self.A_pred.dot(x0) + self.B_pred.dot(u)).reshape(self.horizon, -1)

@@ -340,7 +340,7 @@ class ConsensusRollout:
         i: int,
         states: ArrayLike | Mapping[int, ArrayLike],
         desired: ArrayLike | Mapping[int, ArrayLike],
-    ) -> tuple[RolloutPlan, np.ndarray, np.ndarray]:
+    ) -> tuple[RolloutPlan, NDArray[np.float64], NDArray[np.float64]]:
         """The plan of ``i``, ``S(0)`` (8 n,) and the desired trajectories (n, N+1, 8)."""
         plan = self.plan(i)
         n, N = len(plan.nodes), self._N
@@ -427,8 +427,11 @@ class ConsensusRollout:
 
 
 def _paths(
-    phi_t: np.ndarray, gamma_t: np.ndarray, s0: np.ndarray, drive: np.ndarray
-) -> np.ndarray:
+    phi_t: NDArray[np.float64],
+    gamma_t: NDArray[np.float64],
+    s0: NDArray[np.float64],
+    drive: NDArray[np.float64],
+) -> NDArray[np.float64]:
     """``Phi S(0) + Gamma V`` for ``g`` followers of equal maps: (g, 8 (N+1)).
 
     ``s0`` (g, 8 n) and ``drive`` (g, 2 n N) are their stacked known nodes' states
@@ -444,7 +447,7 @@ def _stack(
     value: ArrayLike | Mapping[int, ArrayLike],
     nodes: tuple[int, ...],
     shape: tuple[int, ...],
-) -> np.ndarray:
+) -> NDArray[np.float64]:
     """Per-node data as an array (n, *shape) in the order of ``nodes``."""
     if isinstance(value, Mapping):
         missing = [j for j in nodes if j not in value]
@@ -499,7 +502,7 @@ class FleetRollouts:
         #: as they are unless the graph interleaves them), Phi^T and Gamma^T.  Gamma^T
         #: has zero rows for the drive of the last sample, so the drive of every row's
         #: N + 1 samples enters as it is, (n (N+1) 2) per follower, without a copy.
-        self._groups: list[tuple[Any, Any, np.ndarray, np.ndarray]] = []
+        self._groups: list[tuple[Any, Any, NDArray[np.float64], NDArray[np.float64]]] = []
         for members in groups.values():
             plan = plans[members[0]]
             n = len(plan.nodes)

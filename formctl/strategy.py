@@ -116,7 +116,7 @@ class Weights:
             paper.FOLLOWER_V_P_DIAG,
         )
 
-    def horizontal(self) -> tuple[np.ndarray, np.ndarray]:
+    def horizontal(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """``(Q, R)`` of the horizontal QP as new arrays (P comes from the DARE).
 
         Returns
@@ -125,7 +125,7 @@ class Weights:
         """
         return np.diag(self.horizontal_q), np.diag(self.horizontal_r)
 
-    def vertical(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def vertical(self) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
         """``(Q, R, P)`` of the vertical LQT as new arrays, ``R`` of shape (1, 1).
 
         Returns
@@ -408,7 +408,9 @@ class ControllerSettings:
             self.yaw_mode, initial, dt=self.dt, max_rate=self.yaw_rate_limit, count=count
         )
 
-    def measure(self, state: np.ndarray, params: QuadrotorParams) -> tuple[np.ndarray, np.ndarray]:
+    def measure(
+        self, state: NDArray[np.float64], params: QuadrotorParams
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """The horizontal and vertical controller states of measured 12-states.
 
         Parameters
@@ -426,7 +428,7 @@ class ControllerSettings:
         """
         return controller_states(state, params, self.velocity)
 
-    def tilt_factor(self, state: np.ndarray) -> float | NDArray[np.float64] | None:
+    def tilt_factor(self, state: NDArray[np.float64]) -> float | NDArray[np.float64] | None:
         """``cos phi cos theta`` (capped below at 0.5) with tilt compensation, else ``None``.
 
         Parameters
@@ -533,7 +535,7 @@ class ControllerSettings:
         return _budget(params, self.rotor_limits)
 
 
-def _tilt_factor(state: np.ndarray) -> float | NDArray[np.float64]:
+def _tilt_factor(state: NDArray[np.float64]) -> float | NDArray[np.float64]:
     """``cos phi cos theta``, capped below at 0.5 (60 deg of combined tilt: factor 2)."""
     if state.ndim == 1:  # one vehicle, every control step: float math
         return max(math.cos(state[6]) * math.cos(state[7]), 0.5)

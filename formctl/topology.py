@@ -13,7 +13,7 @@ from __future__ import annotations
 from collections.abc import Iterable, Sequence
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 from solvers.validation import as_array, as_positive_int, read_only
 
@@ -162,7 +162,7 @@ class Topology:
         return cls.from_edges(n_f, [(i, n_f) for i in range(n_f)])
 
     @property
-    def adjacency(self) -> np.ndarray:
+    def adjacency(self) -> NDArray[np.float64]:
         """``a_ij`` of eq. (15), (N_F+1, N_F+1), read-only."""
         return self._a
 
@@ -177,7 +177,7 @@ class Topology:
         return self._n_f
 
     @property
-    def laplacian(self) -> np.ndarray:
+    def laplacian(self) -> NDArray[np.float64]:
         """Grounded Laplacian ``D - A_ff``, (N_F, N_F), read-only.
 
         ``D`` holds each follower's in-degree *including* its edge from the
@@ -282,7 +282,7 @@ def _node_index(name: str, value: object, largest: int) -> int:
     return int(value)
 
 
-def _unreachable(a: np.ndarray) -> list[int]:
+def _unreachable(a: NDArray[np.float64]) -> list[int]:
     """Followers without a directed path from the leader (information flows j -> i)."""
     n_f = a.shape[0] - 1
     reached = np.zeros(n_f + 1, dtype=bool)

@@ -40,12 +40,12 @@ import math
 from typing import SupportsFloat, cast
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 __all__ = ["to_inertial", "to_yaw_frame"]
 
 
-def _rotate(x: np.ndarray, psi: ArrayLike, sign: float) -> np.ndarray:
+def _rotate(x: NDArray[np.float64], psi: ArrayLike, sign: float) -> NDArray[np.float64]:
     """Each planar pair of the last axis of ``x`` turned by ``sign * psi``."""
     if isinstance(psi, float) or np.ndim(psi) == 0:
         # One yaw (every control step, every vehicle): one (k, 2) @ (2, 2) product.
@@ -75,7 +75,9 @@ def _rotate(x: np.ndarray, psi: ArrayLike, sign: float) -> np.ndarray:
 _ONE_BY_ONE = 8
 
 
-def _rotate_one_by_one(x: np.ndarray, psi: np.ndarray, sign: float) -> np.ndarray:
+def _rotate_one_by_one(
+    x: NDArray[np.float64], psi: NDArray[np.float64], sign: float
+) -> NDArray[np.float64]:
     """Pairs ``x`` (k, 2), row ``i`` turned by ``sign * psi[i]``: :func:`_rotate_broadcast`
     written out in floats (the same products in the same order)."""
     rows = []
@@ -85,7 +87,9 @@ def _rotate_one_by_one(x: np.ndarray, psi: np.ndarray, sign: float) -> np.ndarra
     return np.array(rows)
 
 
-def _rotate_broadcast(x: np.ndarray, psi: np.ndarray, sign: float) -> np.ndarray:
+def _rotate_broadcast(
+    x: NDArray[np.float64], psi: NDArray[np.float64], sign: float
+) -> NDArray[np.float64]:
     """Each planar pair of ``x`` turned by ``sign * psi`` (broadcast on its leading axes)."""
     c = np.cos(psi)[..., None]
     s = sign * np.sin(psi)[..., None]
@@ -97,7 +101,7 @@ def _rotate_broadcast(x: np.ndarray, psi: np.ndarray, sign: float) -> np.ndarray
     return out
 
 
-def to_yaw_frame(x: ArrayLike, psi: ArrayLike) -> np.ndarray:
+def to_yaw_frame(x: ArrayLike, psi: ArrayLike) -> NDArray[np.float64]:
     """Planar pairs ``[north, east]`` of the last axis of ``x`` into the yaw frame ``[f, r]``.
 
     Parameters
@@ -122,7 +126,7 @@ def to_yaw_frame(x: ArrayLike, psi: ArrayLike) -> np.ndarray:
     return _rotate(np.asarray(x, dtype=float), psi, -1.0)
 
 
-def to_inertial(x: ArrayLike, psi: ArrayLike) -> np.ndarray:
+def to_inertial(x: ArrayLike, psi: ArrayLike) -> NDArray[np.float64]:
     """The inverse of :func:`to_yaw_frame`: pairs ``[f, r]`` to ``[north, east]``.
 
     Parameters
