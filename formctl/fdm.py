@@ -512,13 +512,13 @@ class DesiredStates:
         self._horizontal = _frozen(by_sample)
         self._rate_t = _frozen(-op[n : 2 * n].T)  # w = -h', applied on the right
 
-    def horizontal(self, positions: NDArray[np.float64]) -> NDArray[np.float64]:
+    def horizontal(self, positions: ArrayLike) -> NDArray[np.float64]:
         """The desired states of eq. (40) of ``m`` trajectories at once.
 
         Parameters
         ----------
-        positions : numpy.ndarray, shape (m, N+1, 2)
-            Desired ``[x, y]`` [m], finite.
+        positions : array_like, shape (m, N+1, 2)
+            Desired ``[x, y]`` [m], finite (a float array takes the cheap path).
 
         Returns
         -------
@@ -534,13 +534,13 @@ class DesiredStates:
         p = _stacked("positions", positions, (self.samples, 2))
         return np.matmul(self._horizontal, p).reshape(len(p), self.samples, 8)
 
-    def vertical(self, altitudes: NDArray[np.float64]) -> NDArray[np.float64]:
+    def vertical(self, altitudes: ArrayLike) -> NDArray[np.float64]:
         """The desired vertical states ``[h, w]`` of ``m`` altitude profiles at once.
 
         Parameters
         ----------
-        altitudes : numpy.ndarray, shape (m, N+1)
-            Desired altitudes ``h`` [m], finite.
+        altitudes : array_like, shape (m, N+1)
+            Desired altitudes ``h`` [m], finite (a float array takes the cheap path).
 
         Returns
         -------
