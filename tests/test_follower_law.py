@@ -23,6 +23,7 @@ from tolerances import TOL
 from formctl.exceptions import DimensionError, NonFiniteError
 from formctl.follower import FollowerFleet
 from formctl.messages import NO_MESSAGE, Received
+from sims.missions import random_mission
 from sims.runner import build, run
 from sims.scenario import available_scenarios, load_scenario
 
@@ -160,6 +161,18 @@ def test_the_fleet_is_the_oracle_on_every_shipped_scenario(name, variant):
     log, shadow = fly_shadowed(sc)
     assert shadow.steps == len(log.t)
     assert len(log.t) * log.control_period >= min(sc.duration, 10.0)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", range(12))
+def test_the_fleet_is_the_oracle_on_random_missions(seed):
+    # Missions nobody tuned on (1-8 followers, every pattern, star/chain/ring/random
+    # graphs), each with one of the variants in turn: 40 s of every step compared.
+    variant = list(VARIANTS)[seed % len(VARIANTS)]
+    sc = random_mission(np.random.default_rng(seed))
+    sc = sc.with_overrides(duration=min(sc.duration, 40.0), **VARIANTS[variant])
+    log, shadow = fly_shadowed(sc)
+    assert shadow.steps == len(log.t) > 100
 
 
 def test_the_rotor_budget_binds_and_is_held_in_flight():
