@@ -25,7 +25,7 @@ from formctl.follower import FollowerFleet
 from formctl.messages import NO_MESSAGE, Received
 from sims.missions import random_mission
 from sims.runner import build, run
-from sims.scenario import available_scenarios, load_scenario
+from sims.scenario import Scenario, available_scenarios, load_scenario
 
 #: The agreement asked for: per step, relative to the largest number of the step.
 AGREE = TOL["follower_oracle_rel"]
@@ -173,6 +173,30 @@ def test_the_fleet_is_the_oracle_on_random_missions(seed):
     sc = sc.with_overrides(duration=min(sc.duration, 40.0), **VARIANTS[variant])
     log, shadow = fly_shadowed(sc)
     assert shadow.steps == len(log.t) > 100
+
+
+@pytest.mark.parametrize("network", [{}, {"loss": 0.2, "delay": 0.2}])
+def test_the_fleet_is_the_oracle_in_a_large_formation(network):
+    # 12 followers in a V: above the row-by-row thresholds of the measurement and the
+    # yaw-frame turn, so their vectorised kernels fly, on the paper's network and a lossy one.
+    sc = Scenario.from_dict(
+        {
+            "name": "large",
+            "duration": 10.0,
+            "leader": {"cruise_speed": 3.0, "altitude": 10.0},
+            "followers": {"pattern": "v", "count": 12, "spacing": 5.0},
+            "topology": {"kind": "star"},
+            "network": network,
+            "waypoints": [
+                {"label": "a", "x": 120.0, "y": 0.0},
+                {"label": "b", "x": 224.0, "y": 60.0},
+            ],
+        },
+        source="test",
+    )
+    log, shadow = fly_shadowed(sc)
+    assert shadow.fleet.n == 12
+    assert shadow.steps == len(log.t) == 100
 
 
 def test_the_rotor_budget_binds_and_is_held_in_flight():
