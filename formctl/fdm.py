@@ -33,7 +33,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from solvers.validation import as_array, as_positive_int, as_positive_scalar
 
-from .exceptions import DimensionError, NonFiniteError
+from .exceptions import DimensionError
 
 __all__ = [
     "BOUNDARIES",
@@ -386,18 +386,11 @@ def horizontal_desired_states(
     """
     p = as_array("positions", positions)
     if p.ndim == 3 and p.shape[2] == 2:  # several trajectories at once: one product
-        m, n = p.shape[0], p.shape[1]
-        f, h = _checked(
-            "positions", p.transpose(1, 0, 2).reshape(n, 2 * m), dt, boundary, converted=True
-        )
-        out = (_operator(n, h, boundary) @ f).reshape(4, n, m, 2)
-        return out.transpose(2, 1, 0, 3).reshape(m, n, 8)
+        _, h = _checked("positions", p.swapaxes(0, 1), dt, boundary, converted=True)
+        return _desired_states(p.shape[1], h, boundary).horizontal(p)
     p = as_array("positions", p, shape=(None, 2))
     f, h = _checked("positions", p, dt, boundary, converted=True)
-    n = f.shape[0]
-    # Blocks (4, n, 2) of f and its three derivatives, interleaved into the
-    # rows [x, y, dx, dy, ddx, ddy, dddx, dddy] of eq. (43).
-    return (_operator(n, h, boundary) @ f).reshape(4, n, 2).transpose(1, 0, 2).reshape(n, 8)
+    return _desired_states(len(f), h, boundary).horizontal(f[None])[0]
 
 
 def vertical_desired_states(
@@ -446,18 +439,18 @@ def vertical_desired_states(
                 f"altitudes must hold at least {MIN_SAMPLES[boundary]} samples per profile "
                 f"for boundary={boundary!r}, got shape {a.shape}"
             )
-        f, h = _checked("altitudes", a.T, dt, boundary, converted=True)
-        n = f.shape[0]
-        out = np.empty((a.shape[0], n, 2))
-        out[:, :, 0] = a
-        out[:, :, 1] = -(_operator(n, h, boundary)[n : 2 * n] @ f).T
-        return out
+        _, h = _checked("altitudes", a.T, dt, boundary, converted=True)
+        return _desired_states(a.shape[1], h, boundary).vertical(a)
     if a.ndim != 1:
         raise DimensionError(f"altitudes must have shape (N+1,) or (m, N+1), got shape {a.shape}")
     f, h = _checked("altitudes", a, dt, boundary, converted=True)
-    n = f.shape[0]
-    w = -(_operator(n, h, boundary)[n : 2 * n] @ f)
-    return np.column_stack((f, w))
+    return _desired_states(len(f), h, boundary).vertical(f[None])[0]
+
+
+@functools.lru_cache(maxsize=64)
+def _desired_states(n: int, h: float, boundary: str) -> DesiredStates:
+    """The functions' :class:`DesiredStates` of ``n`` samples, built once."""
+    return DesiredStates(n, h, boundary=boundary)
 
 
 class DesiredStates:
@@ -466,9 +459,8 @@ class DesiredStates:
     :func:`horizontal_desired_states` and :func:`vertical_desired_states`
     for a control loop that differentiates ``samples``-long trajectories
     every step: the operators are built and checked here, and each call is
-    one product on a stacked array, with the shapes checked and one sum
-    telling whether the input is finite.  The results are those functions'
-    (the same operator; to round-off of the product's order).
+    one product on a stacked array.  The functions evaluate eq. (40) through
+    it (one instance per length, period and boundary).
 
     Parameters
     ----------
@@ -566,18 +558,5 @@ def _frozen(a: NDArray[np.float64]) -> NDArray[np.float64]:
 
 
 def _stacked(name: str, value: ArrayLike, shape: tuple[int, ...]) -> NDArray[np.float64]:
-    """``value`` as a finite float array ``(m, *shape)``; the usual input costs a shape
-    test and one sum (a NaN or inf entry makes it NaN or inf)."""
-    arr = value if type(value) is np.ndarray and value.dtype == np.float64 else None
-    if arr is None:
-        arr = as_array(name, value, finite=False)
-    if arr.shape[1:] != shape or arr.ndim != len(shape) + 1:
-        raise DimensionError(
-            f"{name} must have shape (m, {', '.join(map(str, shape))}), got shape {arr.shape}"
-        )
-    if not math.isfinite(_add(arr, axis=None)) and not np.isfinite(arr).all():
-        raise NonFiniteError(f"{name} must be finite, got NaN or inf entries")
-    return arr
-
-
-_add = np.add.reduce  # the ufunc's own reduce: no Python wrapper in the per-step path
+    """``value`` as a finite float array ``(m, *shape)`` (:func:`~solvers.validation.as_array`)."""
+    return as_array(name, value, shape=(None, *shape))

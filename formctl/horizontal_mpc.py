@@ -145,33 +145,36 @@ def solve_horizontal(
     stacked = np.empty((k, xh.shape[1] + reference[0].size))
     stacked[:, : xh.shape[1]] = xh
     stacked[:, xh.shape[1] :] = reference.reshape(k, -1)
-    one = mpc if isinstance(mpc, CondensedMPC) else mpc[0]
     t0 = time.perf_counter()
     if isinstance(mpc, CondensedMPC):
         if mpc.backend is not None:
             raise ValueError(
                 "a QP backend's MPC keeps one vehicle's warm start: pass one per vehicle"
             )
-        if plans:
-            xr = to_yaw_frame(stacked, psi)
-            solved = tuple(mpc.solve_stacked(row) for row in xr)
-            first = solved[0].first[None] if k == 1 else np.array([p.first for p in solved])
-        else:
-            solved, first = None, _turned_first(mpc, stacked, psi)
+        if not plans:
+            first = _turned_first(mpc, stacked, psi)
+            solve_time = time.perf_counter() - t0
+            closed = first.copy() if analytic else None
+            return HorizontalSolve(first, stacked, psi, solve_time, None, closed)
+        xr = to_yaw_frame(stacked, psi)
+        solved = tuple(mpc.solve_stacked(row) for row in xr)
         solve_time = time.perf_counter() - t0
+        first = np.array([p.first for p in solved])
         closed = first.copy() if analytic else None
-        return HorizontalSolve(first, stacked, psi, solve_time, solved, closed)
-    if len(mpc) != k:
-        raise ValueError(f"mpc must hold one MPC per vehicle ({k}), got {len(mpc)}")
-    n, q, M = one.n_states, one.n_outputs, one.horizon + 1
-    xr = to_yaw_frame(stacked, psi)
-    solved = tuple(m.solve(row[:n], row[n:].reshape(M, q)) for m, row in zip(mpc, xr, strict=True))
-    solve_time = time.perf_counter() - t0
-    first = np.array([p.first for p in solved])
-    # The same design: every vehicle's MPC has the same closed form.
-    closed = _turned_first(one, stacked, psi) if analytic else None
+    else:
+        if len(mpc) != k:
+            raise ValueError(f"mpc must hold one MPC per vehicle ({k}), got {len(mpc)}")
+        n, q, M = mpc[0].n_states, mpc[0].n_outputs, mpc[0].horizon + 1
+        xr = to_yaw_frame(stacked, psi)
+        solved = tuple(
+            m.solve(row[:n], row[n:].reshape(M, q)) for m, row in zip(mpc, xr, strict=True)
+        )
+        solve_time = time.perf_counter() - t0
+        first = np.array([p.first for p in solved])
+        # The same design: every vehicle's MPC has the same closed form.
+        closed = _turned_first(mpc[0], stacked, psi) if analytic else None
     out = HorizontalSolve(first, stacked, psi, solve_time, solved, closed)
-    out.__dict__["xr"] = xr  # turned already
+    out.__dict__["xr"] = xr  # the cached property, turned already
     return out
 
 

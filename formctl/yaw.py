@@ -429,10 +429,7 @@ class YawReference:
         v = velocity
         if type(v) is not np.ndarray or v.shape != (2,):
             v = np.asarray(velocity, dtype=float).reshape(2)  # raises on a wrong size
-        ref = float(self._ref[0])
-        if self.mode == "hold" and ref == ref:  # latched: the reference holds
-            return ref
-        ref = self._law(psi, float(v[0]), float(v[1]), ref)
+        ref = self._law(psi, float(v[0]), float(v[1]), float(self._ref[0]))
         self._ref[0] = ref
         return float(ref)
 

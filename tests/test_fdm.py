@@ -342,9 +342,10 @@ def test_batched_desired_states_equal_one_by_one(rng):
     dt=st.floats(0.01, 1.0),
     seed=st.integers(0, 2**32 - 1),
 )
-def test_desired_states_are_the_functions_of_eq_40(boundary, extra, m, dt, seed):
-    # The control loop's operators built once give what the functions give, trajectory
-    # by trajectory (the same operator; one product against another: round-off).
+def test_desired_states_are_eq_40_of_the_derivatives(boundary, extra, m, dt, seed):
+    # The operators built once against the finite differences computed on each
+    # trajectory (Fornberg's weights, `derivatives`), interleaved as eq. (43) orders
+    # them and w = -h' (eq. 38); the functions of eq. (40) alike (they evaluate it).
     n = MIN_SAMPLES[boundary] + extra
     rng = np.random.default_rng(seed)
     positions, altitudes = (
@@ -357,21 +358,34 @@ def test_desired_states_are_the_functions_of_eq_40(boundary, extra, m, dt, seed)
     assert horizontal_.shape == (m, n, 8)
     assert vertical_.shape == (m, n, 2)
     for i in range(m):
-        want_h = horizontal_desired_states(positions[i], dt, boundary=boundary)
-        want_v = vertical_desired_states(altitudes[i], dt, boundary=boundary)
-        for got, want in ((horizontal_[i], want_h), (vertical_[i], want_v)):
-            scale = max(1.0, float(np.abs(want).max()))
-            np.testing.assert_allclose(got, want, rtol=0, atol=TOL["roundoff_rel"] * scale)
+        d1, d2, d3 = derivatives(positions[i], dt, boundary=boundary)
+        want_h = np.stack([positions[i], d1, d2, d3], axis=1).reshape(n, 8)
+        want_v = np.column_stack(
+            [altitudes[i], -derivatives(altitudes[i], dt, boundary=boundary)[0]]
+        )
+        # The same stencils summed in another order: round-off ~ eps |f| / dt^k in the
+        # k-th derivative (more where the stencil cancels), so each column is held to
+        # roundoff_rel of its order's scale.
+        scale_h = np.abs(positions[i]).max() / dt ** np.repeat(np.arange(4), 2)
+        scale_v = np.abs(altitudes[i]).max() / dt ** np.arange(2)
+        for got, want, scale in (
+            (horizontal_[i], want_h, scale_h),
+            (vertical_[i], want_v, scale_v),
+            (horizontal_desired_states(positions[i], dt, boundary=boundary), want_h, scale_h),
+            (vertical_desired_states(altitudes[i], dt, boundary=boundary), want_v, scale_v),
+        ):
+            ratio = float((np.abs(got - want) / scale).max())
+            assert ratio <= TOL["roundoff_rel"], f"differs by {ratio:.3g} of its order's scale"
 
 
 def test_desired_states_refuse_what_the_functions_refuse():
     eq40 = DesiredStates(21, 0.1)
     with pytest.raises(
-        DimensionError, match=r"positions must have shape \(m, 21, 2\), got shape \(2, 20, 2\)"
+        DimensionError, match=r"positions must have shape \(any, 21, 2\), got shape \(2, 20, 2\)"
     ):
         eq40.horizontal(np.zeros((2, 20, 2)))
     with pytest.raises(
-        DimensionError, match=r"altitudes must have shape \(m, 21\), got shape \(21,\)"
+        DimensionError, match=r"altitudes must have shape \(any, 21\), got shape \(21,\)"
     ):
         eq40.vertical(np.zeros(21))
     bad = np.zeros((1, 21, 2))

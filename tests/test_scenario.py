@@ -283,11 +283,11 @@ def test_constraints_from_the_controller_settings():
 
 
 def test_weights_default_to_eqs_45_to_49():
-    q, r = LeaderSection().horizontal_weights()
+    q, r = LeaderSection().weights.horizontal()
     assert np.array_equal(q, paper.leader_horizontal_weights()[0])
     assert np.array_equal(r, paper.leader_horizontal_weights()[1])
     for got, want in zip(
-        FollowersSection().vertical_weights(), paper.follower_vertical_weights(), strict=True
+        FollowersSection().weights.vertical(), paper.follower_vertical_weights(), strict=True
     ):
         assert np.array_equal(got, want)
     assert FollowersSection().consensus_gains().beta == paper.CONSENSUS_GAINS

@@ -191,32 +191,6 @@ class LeaderSection:
         """The leader's :class:`formctl.strategy.Weights`."""
         return self._weights
 
-    def horizontal_weights(self) -> tuple[np.ndarray, np.ndarray]:
-        """``(Q, R)`` of the horizontal QP as new arrays (P comes from the DARE).
-
-        Returns
-        -------
-        Q : numpy.ndarray, shape (8, 8)
-            Diagonal weight on the normalised horizontal state (eq. 43).
-        R : numpy.ndarray, shape (2, 2)
-            Diagonal weight on the normalised moments ``[M~theta, M~phi]``.
-        """
-        return self._weights.horizontal()
-
-    def vertical_weights(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(Q, R, P)`` of the vertical LQT (eq. 19) as new arrays.
-
-        Returns
-        -------
-        Q : numpy.ndarray, shape (2, 2)
-            Diagonal weight on ``[h, w]``.
-        R : numpy.ndarray, shape (1, 1)
-            Weight on the thrust deviation ``dT`` [1/N^2].
-        P : numpy.ndarray, shape (2, 2)
-            Diagonal terminal weight on ``[h, w]``.
-        """
-        return self._weights.vertical()
-
 
 @dataclass(frozen=True, kw_only=True)
 class FollowersSection:
@@ -373,29 +347,3 @@ class FollowersSection:
             ``beta_1 .. beta_4`` (``gains``).
         """
         return self._gains
-
-    def horizontal_weights(self) -> tuple[np.ndarray, np.ndarray]:
-        """``(Q, R)`` of the horizontal QP as new arrays (P comes from the DARE).
-
-        Returns
-        -------
-        Q : numpy.ndarray, shape (8, 8)
-            Diagonal weight on the normalised horizontal state (eq. 43).
-        R : numpy.ndarray, shape (2, 2)
-            Diagonal weight on the normalised moments ``[M~theta, M~phi]``.
-        """
-        return self._weights.horizontal()
-
-    def vertical_weights(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(Q, R, P)`` of the vertical LQT (eq. 19) as new arrays.
-
-        Returns
-        -------
-        Q : numpy.ndarray, shape (2, 2)
-            Diagonal weight on ``[h, w]``.
-        R : numpy.ndarray, shape (1, 1)
-            Weight on the thrust deviation ``dT`` [1/N^2].
-        P : numpy.ndarray, shape (2, 2)
-            Diagonal terminal weight on ``[h, w]``.
-        """
-        return self._weights.vertical()

@@ -27,7 +27,7 @@ __all__ = [
     "estimate_work",
 ]
 
-logger = logging.getLogger("formctl.sims.runner")
+logger = logging.getLogger("formctl.sims.scenario.work")
 
 #: The largest run :func:`simulate` starts without ``force``: vehicle control
 #: steps (one MPC pair each; about 0.5 ms here, so about 3 h), vehicle
