@@ -458,3 +458,19 @@ def test_record_analytic_must_be_a_bool(tiny):
         build(tiny, record_analytic="yes")
     with pytest.raises(TypeError, match="record_analytic must be a bool, got int"):
         FollowerStrategy(0, tiny.graph(), record_analytic=1)
+
+
+def test_an_unchanged_formation_error_costs_plus_zero_not_minus_zero():
+    # The constrained run's worst error a round-off below the analytic one: the outcome
+    # says "+0.00 m", as a user reads "no change" (it said "-0.00 m").
+    from types import SimpleNamespace
+
+    from sims.compare.outcome import _costs
+
+    def run(error: float, name: str) -> SimpleNamespace:
+        return SimpleNamespace(backend=name, numbers={"formation_max_m": error, "median_us": 10.0})
+
+    text = _costs([run(0.37 - 1e-12, "daqp")], run(0.37, "analytic"))[0]
+    assert text.startswith("+0.00 m of worst formation error")
+    assert _costs([run(0.40, "daqp")], run(0.37, "analytic"))[0].startswith("+0.03 m")
+    assert _costs([run(0.30, "daqp")], run(0.37, "analytic"))[0].startswith("-0.07 m")

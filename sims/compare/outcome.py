@@ -110,8 +110,10 @@ def _costs(done: list[BackendRun], base: BackendRun | None) -> list[str]:
     fe = [r.numbers["formation_max_m"] for r in done if r.numbers["formation_max_m"] is not None]
     if base is not None and fe and base.numbers["formation_max_m"] is not None:
         fa = base.numbers["formation_max_m"]
+        # Rounded first, then + 0.0: a difference of round-off reads "+0.00", not "-0.00".
+        change = round(max(fe) - fa, 2) + 0.0
         costs.append(
-            f"{max(fe) - fa:+.2f} m of worst formation error ({fa:.2f} m analytic, "
+            f"{change:+.2f} m of worst formation error ({fa:.2f} m analytic, "
             f"{_range(fe, 2, 'm')} constrained)"
         )
     med = [r.numbers["median_us"] for r in done if r.numbers["median_us"] is not None]
